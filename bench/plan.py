@@ -1,0 +1,90 @@
+"""Planner benchmark: median plan time, samples, segments and the ratio to the floor.
+
+The floor is the time to evaluate cos and sin of an array the size of the output (K x n),
+measured in the same run, so the ratio is comparable across machines.
+Run: `python -m bench.plan` (add `--quick` for the reduced table CI runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import planner
+from planner.random import random_problem
+
+# (n, class, strategy, repetitions, target seconds or None)
+CASES = [
+    (6, "three_long", "fast", 30, 1e-3),
+    (6, "connected", "fast", 30, 1e-3),
+    (6, "connected", "paper", 30, 1e-3),
+    (100, "three_long", "fast", 10, None),
+    (100, "connected", "fast", 10, None),
+    (100, "connected", "paper", 5, None),
+    (200, "connected", "paper", 3, 5.0),
+    (1000, "three_long", "fast", 5, None),
+    (1000, "connected", "fast", 5, None),
+    (10000, "three_long", "fast", 3, 0.1),
+    (10000, "connected", "fast", 3, 1.0),
+]
+QUICK = [(n, c, s, max(2, r // 5), t) for n, c, s, r, t in CASES if n <= 1000]
+
+
+def _floor(shape: tuple[int, int]) -> float:
+    x = np.random.default_rng(0).uniform(-3, 3, shape)
+    best = float("inf")
+    for _ in range(3):
+        began = time.perf_counter()
+        np.cos(x)
+        np.sin(x)
+        best = min(best, time.perf_counter() - began)
+    return best
+
+
+def run(cases) -> list[dict]:
+    rows = []
+    for n, cls, strategy, reps, target in cases:
+        rng = np.random.default_rng(n)
+        times, samples, segments, floors = [], [], [], []
+        for _ in range(reps):
+            p = random_problem(n, cls, rng)
+            while cls == "three_long" and planner.component(p.lengths, p.start) != planner.component(p.lengths, p.goal):
+                p = random_problem(n, cls, rng)  # time a problem that has a path
+            began = time.perf_counter()
+            res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
+            times.append(time.perf_counter() - began)
+            samples.append(res.path.shape[0])
+            segments.append(len(res.moves))
+            floors.append(_floor(res.path.shape))
+        t = statistics.median(times)
+        rows.append({
+            "n": n, "class": cls, "strategy": res.strategy, "ms": 1e3 * t,
+            "samples": int(statistics.median(samples)), "segments": max(segments),
+            "ratio": t / statistics.median(floors),
+            "target": "" if target is None else f"<= {target:g} s: {'met' if t <= target else 'MISSED'}",
+        })
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    head = f"| {'n':>6} | {'class':<10} | {'strategy':<8} | {'median ms':>10} | {'samples':>7} | {'segments':>8} | {'time/floor':>10} | target |"
+    sep = "|" + "|".join("-" * (len(c)) for c in head.split("|")[1:-1]) + "|"
+    lines = [head, sep]
+    for r in rows:
+        lines.append(f"| {r['n']:>6} | {r['class']:<10} | {r['strategy']:<8} | {r['ms']:>10.2f} | "
+                     f"{r['samples']:>7} | {r['segments']:>8} | {r['ratio']:>10.1f} | {r['target']} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="reduced table (n <= 1000, fewer repetitions)")
+    args = parser.parse_args()
+    print(table(run(QUICK if args.quick else CASES)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,219 @@
+"""Reachable-distance coordinates of a closed chain (planner-math.md, section 3).
+
+A chart fixes an order of m rigid units (single links, or links fused by accordion-moves) with
+lengths `L (m,)`. Partial sums `s_k` of the unit vectors give diagonals `d (m-1,)` with
+`d[0] = L[0]` and `d[m-2] = L[m-1]`; triangle `j` (1..m-2) has sides `d[j-1], L[j], d[j]` and
+orientation `sigma[j-1]` in {+1, -1} (0 where it is degenerate, so either sign is the same
+configuration). A configuration modulo rotation is a pair (d in D, sigma); D is a convex
+polytope, so straight lines in D with the signs held are exact closed motions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._geometry import triangle_angle
+from .errors import ConstructionError
+
+#: A triangle whose angle at the origin is within this of 0 or pi counts as degenerate.
+DEGENERATE_ANGLE = 1e-9
+#: Relative slack of interval tests (lengths normalised by their sum).
+INTERVAL_TOL = 1e-12
+
+Pick = Callable[..., float]
+"""pick(i, lo, hi, tri_lo, tri_hi, fut_lo, fut_hi, anchor) -> d[i]: choose in the feasible
+interval [lo, hi]. [tri_lo, tri_hi] is the interval of triangle i (its ends make it
+degenerate); [fut_lo, fut_hi] the distances from which the links up to index `anchor` reach
+the anchor's value (its ends, where positive, make every triangle up to the anchor degenerate)."""
+
+
+@dataclass(frozen=True)
+class Chart:
+    """One order of units of a linkage.
+
+    link_lengths: `(n,)` lengths of the links.
+    unit_lengths: `(m,)` lengths of the units, in chart order.
+    unit_of_link: `(n,)` chart position of the unit that holds each link.
+    offsets: `(n,)` angle of each link minus the direction of its unit (0 for single links).
+    base_angle: the fixed angle of link 0.
+    """
+
+    link_lengths: np.ndarray
+    unit_lengths: np.ndarray
+    unit_of_link: np.ndarray
+    offsets: np.ndarray
+    base_angle: float
+
+    @classmethod
+    def of_links(cls, lengths: np.ndarray, order: Sequence[int], base_angle: float) -> "Chart":
+        """Chart of single links in the given order (a permutation of `range(n)`)."""
+        order = np.asarray(order, dtype=int)
+        position = np.empty_like(order)
+        position[order] = np.arange(order.size)
+        return cls(lengths, lengths[order], position, np.zeros(lengths.size), base_angle)
+
+    @property
+    def m(self) -> int:
+        return self.unit_lengths.size
+
+    @property
+    def total(self) -> float:
+        return float(self.unit_lengths.sum())
+
+    def unit_vectors(self, theta: np.ndarray) -> np.ndarray:
+        """Vectors `(m, 2)` of the units of configuration `theta (n,)`, in chart order."""
+        w = self.link_lengths
+        vx = np.bincount(self.unit_of_link, weights=w * np.cos(theta), minlength=self.m)
+        vy = np.bincount(self.unit_of_link, weights=w * np.sin(theta), minlength=self.m)
+        return np.stack([vx, vy], axis=1)
+
+    def coordinates(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Diagonals `d (m-1,)` and triangle signs `sigma (m-2,)` of a closed configuration."""
+        s = np.cumsum(self.unit_vectors(theta), axis=0)[:-1]
+        d = np.hypot(s[:, 0], s[:, 1])
+        d[0] = self.unit_lengths[0]
+        d[-1] = self.unit_lengths[-1]
+        cross = s[:-1, 0] * s[1:, 1] - s[:-1, 1] * s[1:, 0]
+        dot = s[:-1, 0] * s[1:, 0] + s[:-1, 1] * s[1:, 1]
+        alpha = np.arctan2(np.abs(cross), dot)
+        sigma = np.where(cross >= 0, 1, -1).astype(np.int8)
+        sigma[(alpha < DEGENERATE_ANGLE) | (alpha > np.pi - DEGENERATE_ANGLE)] = 0
+        return d, sigma
+
+    def angles(self, d: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Link angles `(K, n)` of the configurations `(d[k], sigma)`, `d` of shape `(K, m-1)`.
+
+        Exact to rounding: closure holds by construction (the unit vectors are differences of
+        consecutive partial sums), no solver is involved. Link 0 gets `base_angle`.
+        """
+        L = self.unit_lengths
+        alpha = triangle_angle(d[:, :-1], d[:, 1:], L[1:-1])
+        omega = np.zeros_like(d)
+        np.cumsum(alpha * sigma, axis=1, out=omega[:, 1:])
+        sx = d * np.cos(omega)
+        sy = d * np.sin(omega)
+        vx = np.empty((d.shape[0], self.m))
+        vy = np.empty_like(vx)
+        vx[:, 0], vy[:, 0] = sx[:, 0], sy[:, 0]
+        vx[:, 1:-1] = sx[:, 1:] - sx[:, :-1]
+        vy[:, 1:-1] = sy[:, 1:] - sy[:, :-1]
+        vx[:, -1], vy[:, -1] = -sx[:, -1], -sy[:, -1]
+        phi = np.arctan2(vy, vx)
+        theta = phi[:, self.unit_of_link] + self.offsets
+        theta += self.base_angle - theta[:, :1]
+        return theta
+
+    def degenerate(self, d: np.ndarray) -> np.ndarray:
+        """Boolean `(m-2,)`: which triangles are degenerate at diagonals `d (m-1,)`."""
+        L = self.unit_lengths[1:-1]
+        tol = INTERVAL_TOL * self.total * 10
+        a, b = d[:-1], d[1:]
+        return (np.abs(b - (a + L)) <= tol) | (np.abs(b - np.abs(a - L)) <= tol)
+
+
+def reach(lengths: np.ndarray) -> tuple[float, float]:
+    """End-to-end distances `[lo, hi]` an open chain with these lengths can realise."""
+    total = float(lengths.sum())
+    return max(0.0, 2.0 * float(lengths.max()) - total), total
+
+
+def build_point(
+    L: np.ndarray, pick: Pick, anchors: Mapping[int, float] | None = None, floor: float = 0.0
+) -> np.ndarray:
+    """A point `d (m-1,)` of D chosen index by index (O(m)), with `d[i] = anchors[i]` fixed.
+
+    At index i the feasible interval is the triangle interval of triangle i intersected with
+    the distances from which the links up to the next anchor (or the chain's end) can still
+    reach that anchor's value; `pick` chooses inside it, so the remaining problem stays
+    feasible. Values below `floor` are avoided where the interval allows.
+    """
+    m = L.size
+    Ls = L.tolist()
+    d = [0.0] * (m - 1)
+    d[0] = Ls[0]
+    d[m - 2] = Ls[m - 1]
+    if m < 4:
+        return np.asarray(d)
+    fixed = dict(anchors or {})
+    fixed[m - 1] = 0.0  # the chain closes: |s_m| = 0
+    prefix = np.concatenate([[0.0], np.cumsum(L)]).tolist()
+    # seg_max[p] = max L[p..a] for the anchor a that closes the segment holding p
+    seg_max = np.empty(m)
+    nxt = np.empty(m, dtype=int)
+    start = 1
+    for a in sorted(fixed):
+        if a < 1:
+            continue
+        seg = L[start : a + 1]
+        seg_max[start : a + 1] = np.maximum.accumulate(seg[::-1])[::-1]
+        nxt[start : a + 1] = a
+        start = a + 1
+    seg_max_l = seg_max.tolist()
+    nxt_l = nxt.tolist()
+    tol = INTERVAL_TOL * prefix[-1]
+    for i in range(1, m - 2):
+        prev = d[i - 1]
+        tri_lo = abs(prev - Ls[i])
+        tri_hi = prev + Ls[i]
+        if i in fixed:
+            value = fixed[i]
+            if not tri_lo - 1e3 * tol <= value <= tri_hi + 1e3 * tol:
+                raise ConstructionError(f"anchor d[{i}] = {value!r} outside its triangle interval")
+            d[i] = value
+            continue
+        a = nxt_l[i]
+        x = fixed[a]
+        rest = prefix[a + 1] - prefix[i + 1]
+        top = seg_max_l[i + 1]
+        fut_lo = max(x - rest, 2.0 * top - rest - x)
+        fut_hi = x + rest
+        lo = max(tri_lo, fut_lo)
+        hi = min(tri_hi, fut_hi)
+        if lo > hi:
+            if lo - hi > 1e3 * tol:
+                raise ConstructionError(f"no feasible diagonal at index {i}: [{lo!r}, {hi!r}]")
+            lo = hi = 0.5 * (lo + hi)
+        if lo < floor < hi:
+            lo = floor
+        value = pick(i, lo, hi, tri_lo, tri_hi, fut_lo, fut_hi, a)
+        d[i] = min(max(value, lo), hi)
+    return np.asarray(d)
+
+
+def faces(L: np.ndarray, floor: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which triangles can degenerate, and where (planner-math.md: the faces F_j).
+
+    Returns `width (m-2,)`, `x (m-2,)`, `y (m-2,)`: triangle j (index j-1) can be degenerate
+    with `d[j-1] = x`, `d[j] = y` (both at least `floor`) iff `width >= 0`; `x, y` is the
+    middle of the widest of the three ways (`y = x + L[j]`, `y = x - L[j]`, `y = L[j] - x`).
+    """
+    m = L.size
+    c = L[1:-1]
+    pre_sum = np.cumsum(L)[:-2]  # sum L[0..j-1] for j = 1..m-2
+    pre_max = np.maximum.accumulate(L)[:-2]
+    suf_sum = np.cumsum(L[::-1])[::-1][2:]  # sum L[j+1..m-1]
+    suf_max = np.maximum.accumulate(L[::-1])[::-1][2:]
+    x_lo = np.maximum(0.0, 2 * pre_max - pre_sum)
+    x_hi = pre_sum
+    y_lo = np.maximum(0.0, 2 * suf_max - suf_sum)
+    y_hi = suf_sum
+    # ranges of y for each way, intersected with the reach of the tail and the floor
+    ways = [
+        (np.maximum.reduce([x_lo + c, y_lo, c + floor]), np.minimum(x_hi + c, y_hi)),
+        (np.maximum.reduce([np.maximum(x_lo, c) - c, y_lo, np.full_like(c, floor)]),
+         np.minimum(x_hi - c, y_hi)),
+        (np.maximum.reduce([c - np.minimum(x_hi, c), y_lo, np.full_like(c, floor)]),
+         np.minimum(c - np.maximum(x_lo, floor), y_hi)),
+    ]
+    widths = np.stack([hi - lo for lo, hi in ways])
+    best = np.argmax(widths, axis=0)
+    cols = np.arange(m - 2)
+    lo = np.stack([w[0] for w in ways])[best, cols]
+    hi = np.stack([w[1] for w in ways])[best, cols]
+    y = 0.5 * (lo + hi)
+    x = np.choose(best, [y - c, y + c, c - y])
+    width = widths[best, cols] + INTERVAL_TOL * float(L.sum())
+    return width, x, y

@@ -1,0 +1,78 @@
+"""The fast strategy: a few straight segments, each flipping many triangle signs at once (the
+paper's first planned improvement, made complete).
+
+One chart of single links in loop order from the base (other orders where a partial sum
+vanishes at start or goal): a greedy point folds every triangle whose sign must change, the
+segment to it keeps the start's signs, the folded ones switch there, and a second segment
+reaches the goal. Leftover flips (rare, near the chain's end) take another segment. Measured
+against charts sorted by link direction and a three-group hub configuration, this was as short
+or shorter on every size tried (bench/plan.py), so it is the only route.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from ._chart import Chart
+from ._flips import EmptyFace, Leg, flip_legs, leg_segment
+from ._pieces import Piece
+from ._sampling import sample_segment
+from .errors import ConstructionError
+
+#: A chart is used only where every diagonal at its ends exceeds this fraction of the total.
+MIN_DIAGONAL = 1e-6
+ORDER_TRIES = 12
+
+
+def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
+    """Link orders to try: loop order from the base, loop order from the longest link, then
+    seeded random permutations (closure does not depend on the order of the links)."""
+    n = lengths.size
+    yield np.arange(n)
+    longest = int(np.argmax(lengths))
+    if longest:
+        yield np.roll(np.arange(n), -longest)
+    rng = np.random.default_rng(20260101)
+    for _ in range(ORDER_TRIES - 2):
+        yield rng.permutation(n)
+
+
+def _usable_coordinates(chart: Chart, x: np.ndarray, g: np.ndarray):
+    d_x, s_x = chart.coordinates(x)
+    d_g, s_g = chart.coordinates(g)
+    if min(d_x.min(), d_g.min()) < MIN_DIAGONAL * chart.total:
+        return None
+    return d_x, s_x, d_g, s_g
+
+
+def _pieces(chart: Chart, order: np.ndarray, legs: list[Leg], max_step: float) -> list[Piece]:
+    out = []
+    for leg in legs:
+        samples = sample_segment(leg_segment(chart, leg), max_step)
+        out.append(Piece(samples, "multi_accordion", tuple(sorted(int(order[t + 1]) for t in leg.flips))))
+    return out
+
+
+def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_step: float) -> list[Piece]:
+    """Pieces from `start` to `goal` (both exactly closed, same base angle) in a connected C-space."""
+    failures = []
+    for order in candidate_orders(lengths):
+        chart = Chart.of_links(lengths, order, float(start[0]))
+        coords = _usable_coordinates(chart, start, goal)
+        if coords is None:
+            failures.append("a partial sum vanishes at start or goal")
+            continue
+        try:
+            return _pieces(chart, order, flip_legs(chart, *coords), max_step)
+        except EmptyFace as exc:
+            raise ConstructionError(
+                f"triangle of link {int(order[exc.index + 1])} cannot flip although the C-space "
+                "is connected (lengths too close to a topology boundary?)"
+            ) from None
+        except ConstructionError as exc:
+            failures.append(str(exc))
+    raise ConstructionError(
+        f"no link order among {ORDER_TRIES} tried gives a usable chart: {failures[-1]}"
+    )

@@ -1,0 +1,137 @@
+"""Straight segments in one chart that flip many triangle signs at once.
+
+From X to G in a chart: the triangles whose signs differ must each pass through a point of
+their face (where they are degenerate). A point of D is built index by index, folding every
+triangle that still needs a flip wherever the reach of the rest allows it (planner-math.md,
+"batching flips"); the segment to it keeps the current signs, the flipped ones switch there.
+Repeated until no sign differs; a flip the greedy point misses gets a point on its own face.
+A differing sign whose face is empty is a certificate that no path exists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._chart import INTERVAL_TOL, Chart, build_point, faces
+from .errors import ConstructionError
+
+#: Folded diagonals are kept at least this fraction of the total length away from zero.
+FOLD_FLOOR = 1e-6
+
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A straight segment `d_from -> d_to` (both `(m-1,)`) in a chart, signs `sigma (m-2,)` held.
+
+    `flips`: triangle indices (0-based) whose sign switches at `d_to`.
+    """
+
+    d_from: np.ndarray
+    d_to: np.ndarray
+    sigma: np.ndarray
+    flips: tuple[int, ...]
+
+
+class EmptyFace(Exception):
+    """Triangle `index` must flip but can never degenerate: no path (carries the index)."""
+
+    def __init__(self, index: int) -> None:
+        super().__init__(index)
+        self.index = index
+
+
+def resolve_signs(s_from: np.ndarray, s_to: np.ndarray) -> np.ndarray:
+    """Signs to travel with: a degenerate (0) sign takes the other end's, both 0 give +1."""
+    out = np.where(s_from != 0, s_from, s_to)
+    return np.where(out != 0, out, 1).astype(np.int8)
+
+
+def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: float):
+    """pick() that folds every triangle in `need` where the rest allows, choosing the fold
+    nearer the target diagonal; otherwise the target clamped. The tail fold (every later
+    triangle straight) is taken when it flips more than folding this triangle would."""
+    need_l = need.tolist()
+    cum = np.concatenate([[0], np.cumsum(need)]).tolist()  # cum[k] = need[0..k-1].sum()
+    last = len(need_l)
+    target_l = target.tolist()
+
+    def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float,
+             fut_lo: float, fut_hi: float, anchor: int) -> float:
+        t = i - 1  # the triangle that d[i] closes
+        tail = cum[min(anchor, last)] - cum[i]  # triangles i..anchor-1 fold at a future bound
+        if tail > int(need_l[t]):
+            for v in (fut_lo, fut_hi):
+                if v > 0 and lo - tol <= v <= hi + tol and v >= fold_floor:
+                    return v
+        goal = min(max(target_l[i], lo), hi)
+        if need_l[t]:
+            folds = [v for v in (tri_lo, tri_hi) if lo - tol <= v <= hi + tol and v >= fold_floor]
+            if folds:
+                return min(folds, key=lambda v: abs(v - goal))
+        return goal
+
+    return pick
+
+
+def _neutral_pick(target: np.ndarray):
+    target_l = target.tolist()
+
+    def pick(i: int, lo: float, hi: float, *_: float) -> float:
+        return min(max(target_l[i], lo), hi)
+
+    return pick
+
+
+def flip_legs(chart: Chart, d_x: np.ndarray, s_x: np.ndarray, d_g: np.ndarray, s_g: np.ndarray) -> list[Leg]:
+    """Legs from `(d_x, s_x)` to `(d_g, s_g)`; raises `EmptyFace` when no path exists."""
+    L = chart.unit_lengths
+    total = chart.total
+    tol = INTERVAL_TOL * total * 10
+    floor = FOLD_FLOOR * total
+    sigma = resolve_signs(s_x, s_g)
+    need = (s_x != 0) & (s_g != 0) & (s_x != s_g)
+    legs: list[Leg] = []
+    here = d_x
+    while need.any():
+        point = build_point(L, _greedy_pick(need, d_g, floor, tol), floor=floor)
+        flipped = need & chart.degenerate(point)
+        if not flipped.any():
+            width, x, y = faces(L, floor)
+            ok = np.flatnonzero(need & (width >= 0))
+            if ok.size == 0:
+                width0, _, _ = faces(L, 0.0)
+                bad = np.flatnonzero(need & (width0 < 0))
+                if bad.size:
+                    raise EmptyFace(int(bad[0]))
+                raise ConstructionError(
+                    "a triangle must flip but its face has only points with vanishing diagonals"
+                )
+            t = int(ok[0])
+            point = build_point(L, _neutral_pick(d_g), anchors={t: float(x[t]), t + 1: float(y[t])}, floor=floor)
+            flipped = need & chart.degenerate(point)
+            if not flipped[t]:
+                raise ConstructionError(f"face point of triangle {t} is not degenerate")
+        legs.append(Leg(here, point, sigma.copy(), tuple(np.flatnonzero(flipped).tolist())))
+        sigma[flipped] = s_g[flipped]
+        need &= ~flipped
+        here = point
+    legs.append(Leg(here, d_g, sigma.copy(), ()))
+    return legs
+
+
+def leg_segment(chart: Chart, leg: Leg):
+    """evaluate(u) for a leg: link angles `(K, n)` along the straight line in D.
+
+    The line parameter is `t = 3u^2 - 2u^3`: ends of legs are often degenerate triangles,
+    where angles grow like sqrt(t); in u they are smooth, so uniform samples suffice.
+    """
+    delta = leg.d_to - leg.d_from
+
+    def evaluate(u: np.ndarray) -> np.ndarray:
+        t = u * u * (3.0 - 2.0 * u)
+        return chart.angles(leg.d_from[None, :] + t[:, None] * delta[None, :], leg.sigma)
+
+    return evaluate

@@ -1,0 +1,78 @@
+"""Elementary geometry of closed chains: stable triangle angles, wrapping, closure residual and
+projection of a nearly closed configuration onto exact closure."""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap(angle: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to [-pi, pi] (nearest multiple of 2 pi removed; cheaper than a modulo)."""
+    angle = np.asarray(angle, dtype=float)
+    return angle - TWO_PI * np.rint(angle / TWO_PI)
+
+
+def triangle_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Angle in [0, pi] opposite side `c` of the triangle with sides `a`, `b`, `c` (broadcast).
+
+    Half-angle form `tan^2(C/2) = (c-a+b)(c+a-b) / ((a+b-c)(a+b+c))`: near degenerate
+    triangles it keeps the precision of its inputs, where the arccos of the law of cosines
+    loses half the digits. Side triples that violate the triangle inequality by rounding are
+    clamped to the degenerate angle (0 or pi).
+    """
+    ab = a + b
+    num = np.maximum(((c - a) + b) * ((c + a) - b), 0.0)
+    den = np.maximum((ab - c) * (ab + c), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = num / den
+    return 2.0 * np.arctan(np.sqrt(ratio))
+
+
+def closure_residual(lengths: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Relative closure residual `|sum_i l_i u_i| / sum_i l_i`.
+
+    `theta` is `(n,)` or `(K, n)`; returns a scalar array or `(K,)`.
+    """
+    theta = np.asarray(theta, dtype=float)
+    x = np.cos(theta) @ lengths
+    y = np.sin(theta) @ lengths
+    return np.hypot(x, y) / lengths.sum()
+
+
+def project_closure(
+    lengths: np.ndarray, theta: np.ndarray, iterations: int = 4, tol: float = 1e-15
+) -> np.ndarray:
+    """Move the non-base angles of `theta` onto exact closure by minimum-norm Newton steps.
+
+    Vectorised over samples: `theta` is `(n,)` or `(K, n)`, the result has the same shape.
+    Link 0 (the base) is never moved. Used only to clean up inputs and interpolated samples
+    that are already close to closure; it is not how the planner's moves comply.
+    """
+    theta = np.array(theta, dtype=float, copy=True)
+    single = theta.ndim == 1
+    th = theta[None, :] if single else theta
+    total = lengths.sum()
+    w = lengths.copy()
+    w[0] = 0.0  # the base does not move
+    for _ in range(iterations):
+        c = np.cos(th)
+        s = np.sin(th)
+        rx = c @ lengths
+        ry = s @ lengths
+        if np.all(np.hypot(rx, ry) <= tol * total):
+            break
+        # J = [[-l s], [l c]] with the base column removed; J J^T is 2x2 per sample.
+        jx = -s * w
+        jy = c * w
+        a11 = np.einsum("kn,kn->k", jx, jx)
+        a12 = np.einsum("kn,kn->k", jx, jy)
+        a22 = np.einsum("kn,kn->k", jy, jy)
+        det = a11 * a22 - a12 * a12
+        det = np.where(np.abs(det) > 1e-300, det, np.inf)
+        # solve (J J^T) lam = -r
+        lx = (-rx * a22 + ry * a12) / det
+        ly = (-ry * a11 + rx * a12) / det
+        th = th + jx * lx[:, None] + jy * ly[:, None]
+    return th[0] if single else th

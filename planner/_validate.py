@@ -1,0 +1,92 @@
+"""Input checks shared by the public functions: shapes, finiteness, closure, options.
+
+Each check converts once with `np.asarray(x, dtype=float)` and raises a narrow
+`PlannerError` subclass whose message names the argument and echoes what it got.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._geometry import closure_residual, wrap
+from .errors import ConfigurationError, LengthsError, OptionError
+
+#: A configuration is accepted when `|sum l_i u_i| / sum l_i` is at most this (the contract).
+CLOSURE_TOL = 1e-6
+#: Start and goal must share the base angle to this (radians, modulo 2 pi).
+BASE_ANGLE_TOL = 1e-9
+MAX_STEP_RANGE = (1e-4, 1.0)
+STRATEGIES = ("fast", "paper")
+
+
+def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
+    """Return `lengths` as a float array of shape `(n,)`, `n >= 3`, every entry positive and finite."""
+    try:
+        arr = np.asarray(lengths, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise LengthsError(f"`{name}` must be a list of numbers: {exc}") from None
+    if arr.ndim != 1:
+        raise LengthsError(f"expected `{name}` of shape (n,), got {arr.shape}")
+    if arr.size < 3:
+        raise LengthsError(f"`{name}` needs at least 3 links, got {arr.size}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be finite")
+    bad = np.flatnonzero(arr <= 0)
+    if bad.size:
+        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive")
+    return arr
+
+
+def as_configuration(theta: object, n: int, name: str) -> np.ndarray:
+    """Return `theta` as a finite float array of shape `(n,)`."""
+    try:
+        arr = np.asarray(theta, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"`{name}` must be a list of numbers: {exc}") from None
+    if arr.shape != (n,):
+        raise ConfigurationError(f"expected `{name}` of shape ({n},), got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ConfigurationError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: angles must be finite")
+    return arr
+
+
+def check_closes(lengths: np.ndarray, theta: np.ndarray, name: str) -> float:
+    """Raise unless `theta` closes to `CLOSURE_TOL`; return its relative residual."""
+    res = float(closure_residual(lengths, theta))
+    if not res <= CLOSURE_TOL:
+        raise ConfigurationError(
+            f"`{name}` does not close: relative closure residual {res:.3e} > {CLOSURE_TOL:.0e} "
+            "(|sum_i l_i (cos theta_i, sin theta_i)| / sum_i l_i)"
+        )
+    return res
+
+
+def check_same_base(start: np.ndarray, goal: np.ndarray) -> None:
+    """Raise unless start and goal share the base angle (link 0) modulo 2 pi."""
+    diff = float(abs(wrap(goal[0] - start[0])))
+    if diff > BASE_ANGLE_TOL:
+        raise ConfigurationError(
+            f"`start[0]` = {float(start[0])!r} and `goal[0]` = {float(goal[0])!r} differ by {diff:.3e} rad: "
+            "the base (link 0) is fixed, so start and goal must share its angle"
+        )
+
+
+def check_max_step(max_step: object) -> float:
+    """Return `max_step` as a float in `MAX_STEP_RANGE`."""
+    try:
+        value = float(max_step)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise OptionError(f"`max_step` must be a number, got {max_step!r}") from None
+    lo, hi = MAX_STEP_RANGE
+    if not lo <= value <= hi:
+        raise OptionError(f"`max_step` must be in [{lo:g}, {hi:g}] radians, got {max_step!r}")
+    return value
+
+
+def check_strategy(strategy: object) -> str:
+    """Return `strategy` if it is one of `STRATEGIES`."""
+    if strategy not in STRATEGIES:
+        raise OptionError(f"`strategy` must be one of {STRATEGIES}, got {strategy!r}")
+    return str(strategy)

@@ -1,0 +1,130 @@
+"""Seeded random problems for tests and benchmarks (planner-math.md, section 5).
+
+Length families cover both C-space classes, near-critical lengths and four-bars; the
+configuration sampler is O(n): diagonals are drawn one by one, each uniformly in the
+intersection of its triangle interval and the reach of the links not yet placed, with random
+triangle signs, so every sample closes exactly (rejection sampling never closes at n = 10,000).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._chart import Chart, build_point
+from ._topology import classify
+from ._validate import as_lengths
+from .errors import LengthsError
+
+__all__ = ["FAMILIES", "Problem", "random_configuration", "random_lengths", "random_problem"]
+
+#: family -> (smallest n, description)
+FAMILIES: dict[str, tuple[int, str]] = {
+    "uniform": (3, "lengths uniform in [0.1, 1], any topology except empty"),
+    "three_long": (3, "three links near 0.3 of the total plus short links: two components"),
+    "connected": (4, "lengths uniform in [0.1, 1] with L2 + L3 < 1/2: connected"),
+    "near_critical": (3, "L2 + L3 within 1e-5..1e-3 of 1/2, either side"),
+    "grashof": (4, "four-bar with L1 + L4 < L2 + L3 (two circles); n must be 4"),
+    "non_grashof": (4, "four-bar with L1 + L4 > L2 + L3 (one circle); n must be 4"),
+    "equal": (5, "all lengths equal (a regular polygon): connected, exact zero partial sums"),
+    "log_uniform": (4, "lengths log-uniform over three decades, connected"),
+}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A planning problem: `lengths (n,)`, `start (n,)`, `goal (n,)` sharing the base angle."""
+
+    lengths: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    family: str
+
+
+def _near_critical(n: int, rng: np.random.Generator) -> np.ndarray | None:
+    """L1 >= L2 >= L3 (+ shorts) with L2 + L3 = 1/2 + eps; None if this draw fails.
+
+    A triangle (n = 3) always has three long links, so only eps > 0 exists there.
+    """
+    sign = 1.0 if n == 3 else rng.choice([-1.0, 1.0])
+    eps = sign * 10.0 ** rng.uniform(-5, -3)
+    pair = 0.5 + eps  # L2 + L3
+    l2 = rng.uniform(pair / 2, min(pair, 0.5 - abs(eps)) * 0.999)
+    l3 = pair - l2
+    if n == 3:
+        l1 = 1.0 - pair
+        return np.array([l1, l2, l3]) if l2 <= l1 < 0.5 else None
+    l1 = rng.uniform(l2, min(0.5 - 1e-6, 1.0 - pair))
+    shorts_total = 1.0 - pair - l1
+    if shorts_total <= 0:
+        return None
+    w = rng.uniform(0.2, 1.0, n - 3)
+    shorts = shorts_total * w / w.sum()
+    return np.concatenate([[l1, l2, l3], shorts]) if shorts.max() < l3 else None
+
+
+def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
+    """Lengths `(n,)` of the given family (see `FAMILIES`), shuffled so any link may be long."""
+    if family not in FAMILIES:
+        raise LengthsError(f"`family` must be one of {tuple(FAMILIES)}, got {family!r}")
+    smallest = FAMILIES[family][0]
+    if n < smallest or (family in ("grashof", "non_grashof") and n != 4):
+        raise LengthsError(f"family {family!r} needs n >= {smallest} (four-bars: n = 4), got {n}")
+    for _ in range(10_000):
+        if family == "three_long":
+            shorts_total = rng.uniform(0.02, 0.2) if n > 3 else 0.0
+            w = rng.uniform(0.9, 1.1, 3)
+            longs = (1.0 - shorts_total) * w / w.sum()
+            s = rng.uniform(0.1, 1.0, n - 3)
+            lengths = np.concatenate([longs, shorts_total * s / max(s.sum(), 1e-300)])
+        elif family == "near_critical":
+            lengths = _near_critical(n, rng)
+            if lengths is None:
+                continue
+        elif family == "equal":
+            lengths = np.ones(n)
+        elif family == "log_uniform":
+            lengths = 10.0 ** rng.uniform(-3, 0, n)
+        else:
+            lengths = rng.uniform(0.1, 1.0, n)
+        kind = classify(lengths).kind
+        wanted = {
+            "three_long": kind == "two_components",
+            "grashof": kind == "two_components",
+            "non_grashof": kind == "connected",
+            "connected": kind == "connected",
+            "log_uniform": kind == "connected",
+            "uniform": kind in ("connected", "two_components"),
+            "near_critical": kind in ("connected", "two_components"),
+            "equal": True,
+        }[family]
+        if wanted:
+            return rng.permutation(lengths / lengths.sum())
+    raise LengthsError(f"could not draw lengths of family {family!r} for n = {n}")
+
+
+def random_configuration(lengths: object, rng: np.random.Generator, base_angle: float = 0.0) -> np.ndarray:
+    """A random exactly closed configuration `(n,)` with link 0 at `base_angle`, in O(n)."""
+    L = as_lengths(lengths)
+    if classify(L).kind == "empty":
+        raise LengthsError("`lengths` admit no configuration: the longest link exceeds half the total")
+    n = L.size
+    chart = Chart.of_links(L, np.arange(n), float(base_angle))
+    u = rng.random(n).tolist()
+
+    def pick(i: int, lo: float, hi: float, *_: float) -> float:
+        return lo + u[i] * (hi - lo)
+
+    d = build_point(L, pick)
+    sigma = rng.choice(np.array([-1, 1], dtype=np.int8), size=n - 2)
+    return chart.angles(d[None, :], sigma)[0]
+
+
+def random_problem(n: int, family: str, rng: np.random.Generator) -> Problem:
+    """Random lengths of `family` and two random configurations with a common random base angle."""
+    lengths = random_lengths(n, family, rng)
+    base = float(rng.uniform(-np.pi, np.pi))
+    start = random_configuration(lengths, rng, base)
+    goal = random_configuration(lengths, rng, base)
+    return Problem(lengths, start, goal, family)

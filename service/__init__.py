@@ -1,0 +1,1 @@
+"""nbar service: the HTTP API and the `nbar` command line."""

@@ -1,0 +1,75 @@
+"""Ground truth and a path validator written from first principles for the tests.
+
+Nothing here calls the planner's geometry: closure is summed from cos and sin, the topology
+is the table of planner-math.md section 2 on sorted normalised lengths, the component is the
+sign of a cross product of two long links' directions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def long_three(lengths) -> tuple[int, int, int] | None:
+    """Indices (ascending) of the three long links when L2 + L3 > 1/2 of the total, else None."""
+    lengths = [float(x) for x in lengths]
+    total = sum(lengths)
+    idx = sorted(range(len(lengths)), key=lambda i: -lengths[i])
+    if (lengths[idx[1]] + lengths[idx[2]]) / total > 0.5:
+        return tuple(sorted(idx[:3]))  # type: ignore[return-value]
+    return None
+
+
+def truth_component(lengths, theta) -> int:
+    """+1/-1: the sign of cross(u_a, u_b) for the first two long links (by index)."""
+    a, b, _ = long_three(lengths)
+    cross = math.cos(theta[a]) * math.sin(theta[b]) - math.sin(theta[a]) * math.cos(theta[b])
+    return 1 if cross > 0 else -1
+
+
+def truth_exists(lengths, start, goal) -> bool:
+    """A path exists iff C-space is connected or start and goal share the component."""
+    if long_three(lengths) is None:
+        return True
+    return truth_component(lengths, start) == truth_component(lengths, goal)
+
+
+def residuals(lengths, path) -> np.ndarray:
+    """Relative closure residual of each row of `path (K, n)`."""
+    lengths = np.asarray(lengths, dtype=float)
+    x = (np.cos(path) * lengths).sum(axis=1)
+    y = (np.sin(path) * lengths).sum(axis=1)
+    return np.sqrt(x * x + y * y) / lengths.sum()
+
+
+def check_path(lengths, start, goal, path, max_step, closure_tol=1e-9) -> None:
+    """Raise AssertionError unless `path` is a valid motion from `start` to `goal`."""
+    lengths = np.asarray(lengths, dtype=float)
+    n = lengths.size
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != n or path.shape[0] < 2:
+        raise AssertionError(f"path has shape {path.shape}, expected (K>=2, {n})")
+    if not np.all(np.isfinite(path)):
+        raise AssertionError("path has non-finite entries")
+    if not np.array_equal(path[0], np.asarray(start, dtype=float)):
+        raise AssertionError(f"path[0] != start: max diff {np.abs(path[0] - start).max():.3e}")
+    turns = (path[-1] - np.asarray(goal)) / (2 * math.pi)
+    off = np.abs(turns - np.round(turns)).max() * 2 * math.pi
+    if off > 1e-9:
+        raise AssertionError(f"path[-1] != goal modulo 2 pi: off by {off:.3e}")
+    res = residuals(lengths, path)
+    if path.shape[0] > 2 and res[1:-1].max() > closure_tol:
+        k = int(np.argmax(res[1:-1])) + 1
+        raise AssertionError(f"sample {k} does not close: residual {res[k]:.3e} > {closure_tol:.0e}")
+    steps = np.abs(np.diff(path, axis=0)).max(axis=1)
+    if steps.max() > max_step * (1 + 1e-12):
+        k = int(np.argmax(steps))
+        raise AssertionError(f"step {k}->{k + 1} changes an angle by {steps[k]:.4g} > max_step {max_step}")
+    if np.abs(path[:, 0] - path[0, 0]).max() > 1e-12:
+        raise AssertionError("the base angle moves")
+    if long_three(lengths) is not None:
+        comps = {truth_component(lengths, row) for row in path}
+        if len(comps) != 1:
+            raise AssertionError("the component sign changes along the path")
