@@ -37,8 +37,6 @@ PROBLEMS = _problems(2000, seed=2026, n_max=60)
 def test_random_problems_match_topology_and_validate(strategy):
     counts = {"path": 0, "no_path": 0}
     for k, p in enumerate(PROBLEMS):
-        if strategy == "paper" and p.lengths.size > 30 and k % 4:
-            continue  # the paper strategy is O(n^2): every fourth problem above 30 links
         res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
         expected = truth_exists(p.lengths, p.start, p.goal)
         assert res.exists == expected, f"problem {k} ({p.family}, n={p.lengths.size})"
