@@ -1,0 +1,65 @@
+"""Timing of a path: TOPP-RA (toppra) under joint velocity and acceleration limits, at rest at
+both ends; without limits, a unit-duration parameterisation by arc length."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ._paths import arc_length, joint_angles
+
+logging.getLogger("toppra").setLevel(logging.WARNING)
+
+
+def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times `(K,)` proportional to arc length over [0, 1], joint velocities and accelerations `(K, n)`."""
+    s = arc_length(path)
+    t = s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, path.shape[0])
+    q = joint_angles(path)
+    if path.shape[0] < 3:
+        vel = np.repeat(((q[-1] - q[0]) / max(t[-1] - t[0], 1e-300))[None], path.shape[0], axis=0)
+        return t, vel, np.zeros_like(q)
+    vel = np.gradient(q, t, axis=0, edge_order=2)
+    acc = np.gradient(vel, t, axis=0, edge_order=2)
+    return t, vel, acc
+
+
+def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """TOPP-RA on the joint angles of `path (K, n)`: times `(K,)`, velocities and accelerations
+    `(K, n)` with `|v| <= vmax` and `|a| <= amax` at the samples, at rest at both ends.
+
+    Raises RuntimeError if TOPP-RA finds no parameterisation.
+    """
+    import toppra
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    q = joint_angles(path)
+    s = arc_length(path)
+    keep = np.concatenate([[True], np.diff(s) > 1e-12])  # the spline needs increasing s
+    q, s = q[keep], s[keep]
+    if s.size < 2 or s[-1] <= 0:
+        return np.zeros(path.shape[0]), np.zeros_like(joint_angles(path)), np.zeros_like(joint_angles(path))
+    s = s / s[-1]
+    geometric = toppra.SplineInterpolator(s, q)
+    constraints = [
+        constraint.JointVelocityConstraint(np.stack([-vmax, vmax], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-amax, amax], axis=1)),
+    ]
+    instance = algo.TOPPRA(constraints, geometric, gridpoints=s, parametrizer="ParametrizeConstAccel")
+    sdd, sd, *_ = instance.compute_parameterization(0.0, 0.0)
+    if sd is None or sdd is None or not np.all(np.isfinite(sd)):
+        raise RuntimeError("TOPP-RA found no feasible time parameterisation")
+    sd = np.maximum(sd, 0.0)
+    dt = 2.0 * np.diff(s) / np.maximum(sd[:-1] + sd[1:], 1e-300)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    u = np.concatenate([sdd, sdd[-1:]])
+    dq = geometric(s, 1)
+    ddq = geometric(s, 2)
+    vel = dq * sd[:, None]
+    acc = ddq * (sd * sd)[:, None] + dq * u[:, None]
+    if not keep.all():  # repeated samples share the time and derivatives of their first copy
+        idx = np.cumsum(keep) - 1
+        t, vel, acc = t[idx], vel[idx], acc[idx]
+    return t, vel, acc

@@ -1,0 +1,178 @@
+"""The refiner: valid, smoother, kink-free, component-preserving paths; fallback that loses
+nothing; rejected bad input; timing within its limits and at rest at both ends."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner
+import refine
+from planner.random import random_problem
+from refine import PathError, RefineError, RefineOptionError
+from tests.truth import check_path, long_three, truth_component
+
+#: TOPP-RA enforces the limits at the samples; velocities are exact there, accelerations use
+#: the piecewise-constant path acceleration of the segment ahead (the last sample the one before).
+VEL_TOL = 1e-6
+ACC_TOL = 1e-3
+
+
+def _planned(n, family, strategy, rng):
+    while True:
+        p = random_problem(n, family, rng)
+        res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
+        if res.exists:
+            return p, res
+
+
+@pytest.mark.parametrize("strategy", ["fast", "paper"])
+@pytest.mark.parametrize("n", [4, 6, 12, 30, 50])
+def test_refined_planner_paths_are_valid_smoother_and_keep_the_component(n, strategy, rng):
+    for family in ("connected", "three_long") if n > 4 else ("non_grashof", "grashof"):
+        p, planned = _planned(n, family, strategy, rng)
+        out = refine.refine(p.lengths, planned.path, knots=48)
+        check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+        m = out.metrics
+        assert m["closure_residual_max"] <= 1e-9 and m["max_step"] <= 0.05
+        if out.status != "fallback":  # a four-bar's C-space is a curve: only the discretisation differs
+            assert m["smoothness_after"] <= m["smoothness_before"] * 1.01 + 1e-9
+        if long_three(p.lengths) is not None:
+            comps = {truth_component(p.lengths, row) for row in out.path}
+            assert comps == {truth_component(p.lengths, p.start)}
+
+
+@pytest.mark.parametrize("strategy", ["fast", "paper"])
+def test_accordion_kinks_are_smoothed_away(strategy, rng):
+    for n in (6, 10, 20):
+        p, planned = _planned(n, "connected", strategy, rng)
+        out = refine.refine(p.lengths, planned.path)
+        assert out.status in ("optimal", "acceptable")
+        m = out.metrics
+        assert m["smoothness_after"] < 0.5 * m["smoothness_before"]
+        assert m["max_kink_after"] < m["max_kink_before"]
+
+
+def test_user_path_is_accepted(six_bars):
+    # any valid path, not only the planner's: here a dense torus geodesic of a three-long-link six-bar
+    p = six_bars["two_components"]
+    goal = p.start.copy()
+    goal[3:] += np.array([0.6, -0.4, 0.3])
+    goal = planner.project_closure(p.lengths, goal)
+    path = planner.plan(p.lengths, p.start, goal, max_step=0.01).path
+    out = refine.refine(p.lengths, path[::3], max_step=0.05)
+    check_path(p.lengths, p.start, goal, out.path, 0.05)
+
+
+def test_second_request_of_the_same_shape_uses_the_cache(rng):
+    p1, r1 = _planned(7, "connected", "fast", rng)
+    p2, r2 = _planned(7, "connected", "fast", rng)
+    refine.refine(p1.lengths, r1.path, knots=37)
+    second = refine.refine(p2.lengths, r2.path, knots=37)
+    assert second.metrics["cached"] and second.metrics["build_seconds"] == 0.0
+    check_path(p2.lengths, p2.start, p2.goal, second.path, 0.05)
+
+
+@pytest.mark.parametrize("kwargs, reason", [({"max_iter": 1}, "did not converge"),
+                                            ({"time_limit_s": 1e-6}, "did not converge")])
+def test_forced_failure_falls_back_to_the_valid_input(kwargs, reason, six_bars):
+    p = six_bars["connected"]
+    planned = planner.plan(p.lengths, p.start, p.goal, strategy="paper")
+    out = refine.refine(p.lengths, planned.path, **kwargs)
+    assert out.status == "fallback" and reason in out.message
+    assert np.array_equal(out.path, planned.path)
+    assert out.knots is not None  # the failed iterate is kept
+    check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+
+
+def test_timing_respects_limits_and_rests_at_both_ends(six_bars):
+    p = six_bars["connected"]
+    vmax = np.array([1.0, 0.8, 1.2, 0.5, 2.0, 1.0])
+    amax = 3.0
+    _, out = refine.plan_and_refine(p.lengths, p.start, p.goal, limits={"velocity": vmax, "acceleration": amax})
+    assert out.metrics["timing"] == "topp_ra"
+    assert out.times[0] == 0.0 and np.all(np.diff(out.times) >= 0)
+    assert np.all(np.abs(out.velocities) <= vmax * (1 + VEL_TOL))
+    assert np.all(np.abs(out.accelerations) <= amax * (1 + ACC_TOL))
+    assert np.abs(out.velocities[[0, -1]]).max() < 1e-9
+    # the velocities are those of the path: joint-angle differences over time differences
+    q = refine.joint_angles(out.path)
+    mid = np.diff(q, axis=0) / np.diff(out.times)[:, None]
+    avg = 0.5 * (out.velocities[1:] + out.velocities[:-1])
+    assert np.allclose(mid, avg, atol=0.05 * vmax.max())
+    # some joint is at its limit somewhere: time-optimal, not merely feasible
+    assert np.max(np.abs(out.velocities) / vmax) > 0.99 or np.max(np.abs(out.accelerations) / amax) > 0.99
+
+
+def test_unit_duration_without_limits(six_bars):
+    p = six_bars["connected"]
+    _, out = refine.plan_and_refine(p.lengths, p.start, p.goal)
+    assert out.metrics["timing"] == "unit_duration"
+    assert out.times[0] == 0.0 and out.times[-1] == pytest.approx(1.0)
+
+
+def test_plan_and_refine_without_a_path(six_bars):
+    p = six_bars["two_components"]
+    planned, out = refine.plan_and_refine(p.lengths, p.start, p.goal)
+    assert not planned.exists and out is None
+
+
+def test_invalid_input_paths_are_rejected(six_bars):
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    bent = path.copy()
+    bent[10, 2] += 0.01
+    with pytest.raises(PathError, match=r"`path\[10\]` does not close: relative closure residual"):
+        refine.refine(p.lengths, bent)
+    with pytest.raises(PathError, match=r"`path` jumps by .* rad between samples \d+ and \d+, more than max_step = 0.05"):
+        refine.refine(p.lengths, path[::5])
+    with pytest.raises(PathError, match=r"`path` does not end at `goal`: off by"):
+        refine.refine(p.lengths, path, goal=p.start)
+    with pytest.raises(PathError, match=r"expected `path` of shape \(K, 6\) with K >= 2, got \(5,\)"):
+        refine.refine(p.lengths, path[0, :5])
+    nan = path.copy()
+    nan[3, 1] = np.nan
+    with pytest.raises(PathError, match=r"`path\[3\]\[1\]` is nan"):
+        refine.refine(p.lengths, nan)
+    moved = path + np.linspace(0, 0.01, path.shape[0])[:, None]
+    with pytest.raises(PathError, match=r"does not close|base angle"):
+        refine.refine(p.lengths, moved)
+
+
+def test_component_switch_is_rejected():
+    # nearly flat long links (L2 + L3 just above half), the short link on the base line: the
+    # mirror image lies in the other component, less than 1 rad away
+    lengths = np.array([1.0, 0.53, 0.5, 0.01])
+    gap = 1.01  # links 1 and 2 span from (1.01, 0) back to the base joint
+    a1 = np.arccos((gap**2 + 0.53**2 - 0.5**2) / (2 * gap * 0.53))
+    p2 = np.array([gap, 0.0]) + 0.53 * np.array([np.cos(np.pi - a1), np.sin(np.pi - a1)])
+    up = np.array([0.0, np.pi - a1, np.arctan2(-p2[1], -p2[0]), 0.0])
+    down = up + planner.wrap(-up - up)  # the mirror image, on the branch next to `up`
+    assert planner.closure_residual(lengths, np.array([up, down])).max() < 1e-12
+    assert planner.component(lengths, up) != planner.component(lengths, down)
+    assert np.abs(down - up).max() < 1.0
+    with pytest.raises(PathError, match=r"changes component at sample 1"):
+        refine.refine(lengths, np.array([up, down]), max_step=1.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"knots": 2}, r"`knots` must be an integer in \[3, 2000\], got 2"),
+    ({"knots": 10.5}, r"`knots` must be an integer"),
+    ({"max_step": 0.0}, r"`max_step` must be a number in \[0.0001, 1\]"),
+    ({"time_limit_s": 0}, r"`time_limit_s` must be a number in \(0, 3600\]"),
+    ({"max_iter": 0}, r"`max_iter` must be an integer in \[1, 10000\]"),
+    ({"limits": {"velocity": 1.0}}, r"give both `limits.velocity` and `limits.acceleration`"),
+    ({"limits": {"velocity": [1.0, 2.0], "acceleration": 1.0}}, r"expected `limits.velocity` scalar or of shape \(6,\), got \(2,\)"),
+    ({"limits": {"velocity": 1.0, "acceleration": -1.0}}, r"`limits.acceleration\[0\]` is -1.0: limits must be positive"),
+    ({"limits": {"speed": 1.0}}, r"`limits` takes 'velocity' and 'acceleration', got \['speed'\]"),
+])
+def test_bad_options_are_rejected(kwargs, message, six_bars):
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    with pytest.raises(RefineOptionError if "limits" not in kwargs or "speed" not in str(kwargs) else RefineError, match=message):
+        refine.refine(p.lengths, path, **kwargs)
+
+
+def test_bad_lengths_are_a_refine_error():
+    with pytest.raises(RefineError, match=r"`lengths\[1\]` is -1.0"):
+        refine.refine([1.0, -1.0, 1.0], np.zeros((2, 3)))
