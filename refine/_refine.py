@@ -51,7 +51,8 @@ class RefineResult:
     times: `(K,)` seconds from the start (unit duration by arc length without limits).
     velocities, accelerations: `(K, n)` of the joint angles (joint i between links i-1 and i).
     metrics: closure_residual_max, max_step, smoothness_before/after, max_kink_before/after
-        (radians), iterations, build_seconds, solve_seconds, cached, ipopt_status, ...
+        (radians), iterations, build_seconds (building the NLP, or looking it up when
+        `cached`), solve_seconds, cached, ipopt_status, ...
     message: what happened, in a sentence.
     knots: `(knots, n)` last Ipopt iterate (projected), or None if no solve ran.
     """
@@ -128,8 +129,9 @@ def refine(lengths, path, knots: int = 64, max_step: float = 0.05, *, limits=Non
     if n < 4 or np.allclose(original, original[:1]):
         message = "nothing to smooth: the C-space has dimension 0 here or the path does not move"
     else:
+        began = time.perf_counter()
         tr, cached = _transcription.get(n, N, opts.max_iter, opts.tol, opts.time_limit_s)
-        metrics.update(build_seconds=0.0 if cached else tr.build_seconds, cached=cached)
+        metrics.update(build_seconds=time.perf_counter() - began, cached=cached)
         knot_step = max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
         sel_a, sel_b, sign = np.zeros(n), np.zeros(n), 0.0
         cross_min = -1.0

@@ -69,7 +69,7 @@ def test_second_request_of_the_same_shape_uses_the_cache(rng):
     p2, r2 = _planned(7, "connected", "fast", rng)
     refine.refine(p1.lengths, r1.path, knots=37)
     second = refine.refine(p2.lengths, r2.path, knots=37)
-    assert second.metrics["cached"] and second.metrics["build_seconds"] == 0.0
+    assert second.metrics["cached"] and second.metrics["build_seconds"] < 1e-3
     check_path(p2.lengths, p2.start, p2.goal, second.path, 0.05)
 
 
