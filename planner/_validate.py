@@ -35,6 +35,8 @@ def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
     bad = np.flatnonzero(arr <= 0)
     if bad.size:
         raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive")
+    if not np.isfinite(arr.sum()) or arr.max() / arr.sum() == 0.0:
+        raise LengthsError(f"`{name}` span too many orders of magnitude: their sum is {arr.sum()!r}")
     return arr
 
 

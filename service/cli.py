@@ -1,20 +1,105 @@
-"""The `nbar` command line. `nbar demo` plans the paper's Fig. 1 six-bars and prints the
-answers and the moves."""
+"""The `nbar` command line: `serve` (the HTTP service), `plan FILE` and `refine FILE` (a JSON
+problem in the request format; JSON or CSV out), and `demo` (plans and refines the paper's
+Fig. 1 six-bars, writes figures and a CSV, and says where)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+import threading
+import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 import planner
-from planner.examples import fig1_six_bars
+import refine
+
+
+class Progress:
+    """Elapsed time of a long step on stderr, updated twice a second (only on a terminal)."""
+
+    def __init__(self, label: str) -> None:
+        self.label, self.began, self.done = label, time.perf_counter(), threading.Event()
+
+    def __enter__(self) -> "Progress":
+        if sys.stderr.isatty():
+            threading.Thread(target=self._tick, daemon=True).start()
+        else:
+            sys.stderr.write(f"{self.label}...\n")
+        return self
+
+    def _tick(self) -> None:
+        while not self.done.wait(0.5):
+            sys.stderr.write(f"\r{self.label}... {time.perf_counter() - self.began:.1f} s")
+            sys.stderr.flush()
+
+    def __exit__(self, *exc) -> None:
+        self.done.set()
+        sys.stderr.write(f"\r{self.label}: {time.perf_counter() - self.began:.2f} s\n")
+
+
+def _read(path: str) -> dict:
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SystemExit(f"nbar: cannot read {path}: {exc}") from None
+    if not isinstance(data, dict) or "lengths" not in data:
+        raise SystemExit(f"nbar: {path} must hold a JSON object with `lengths` (the request format)")
+    return data
+
+
+def _write(args: argparse.Namespace, body: bytes) -> None:
+    if args.output:
+        Path(args.output).write_bytes(body)
+        sys.stderr.write(f"wrote {args.output}\n")
+    else:
+        sys.stdout.write(body.decode())
+        if not body.endswith(b"\n"):
+            sys.stdout.write("\n")
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from service.jobs import plan_job
+
+    data = _read(args.file)
+    with Progress("planning"):
+        body, _ = plan_job(data, args.format)
+    _write(args, body)
+    return 0
+
+
+def _refine(args: argparse.Namespace) -> int:
+    from service.jobs import refine_job
+
+    data = _read(args.file)
+    with Progress("planning and refining" if data.get("path") is None else "refining"):
+        body, _ = refine_job(data, args.format, float(data.get("time_limit_s", 30.0)))
+    _write(args, body)
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    if args.workers:
+        os.environ["NBAR_WORKERS"] = str(args.workers)
+    uvicorn.run("service.app:create_app", factory=True, host=args.host, port=args.port, log_level="warning")
+    return 0
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from planner.examples import fig1_six_bars
+    from service.export import csv_bytes
+    from service.plots import plot_problem
+
     out = sys.stdout
+    folder = Path(args.out)
+    folder.mkdir(parents=True, exist_ok=True)
     out.write("nbar demo: the two six-bars of the paper's Fig. 1 (same base, slightly different lengths)\n")
     out.write("goal = start mirrored across the base line\n\n")
     for name, problem in fig1_six_bars().items():
@@ -23,33 +108,58 @@ def _demo(args: argparse.Namespace) -> int:
         out.write(f"   lengths   {np.array2string(problem.lengths, precision=3)}\n")
         out.write(f"   topology  {topo.kind}, long links {list(topo.long_links)}, "
                   f"{topo.components} component(s), dimension {topo.dimension}\n")
-        out.write(f"   start     {np.array2string(problem.start, precision=3)}\n")
-        out.write(f"   goal      {np.array2string(problem.goal, precision=3)}\n")
         for strategy in ("fast", "paper"):
-            res = planner.plan(problem.lengths, problem.start, problem.goal,
-                               max_step=args.max_step, strategy=strategy)
+            res = planner.plan(problem.lengths, problem.start, problem.goal, max_step=args.max_step, strategy=strategy)
             seconds = res.stats["seconds"]
             if not res.exists:
                 out.write(f"   [{strategy}] NO PATH ({seconds * 1e3:.2f} ms): {res.reason}\n")
                 break
-            out.write(f"   [{strategy}] path found: {res.path.shape[0]} samples, "
-                      f"{len(res.moves)} move(s), {seconds * 1e3:.2f} ms\n")
+            out.write(f"   [{strategy}] path found: {res.path.shape[0]} samples, {len(res.moves)} move(s), "
+                      f"{seconds * 1e3:.2f} ms\n")
             for move in res.moves:
                 out.write(f"      {move.kind:<18} samples {move.start:>4}..{move.end:<4} links {list(move.links)}\n")
-        out.write("\n")
+        body = {"lengths": problem.lengths, "start": problem.start, "goal": problem.goal, "max_step": args.max_step}
+        if res.exists:
+            with Progress("   refining"):
+                fine = refine.refine(problem.lengths, res.path, max_step=args.max_step,
+                                     limits={"velocity": 1.0, "acceleration": 2.0})
+            m = fine.metrics
+            out.write(f"   [refine] {fine.status}: smoothness {m['smoothness_before']:.1f} -> {m['smoothness_after']:.1f}, "
+                      f"largest kink {m['max_kink_before']:.3f} -> {m['max_kink_after']:.3f} rad, "
+                      f"{fine.path.shape[0]} samples timed over {fine.times[-1]:.2f} s\n")
+            csv = folder / f"six_bar_{name}.csv"
+            csv.write_bytes(csv_bytes("t", fine.times, fine.path))
+            out.write(f"   wrote {csv}\n")
+        png, _ = plot_problem({**body, "refine": res.exists}, "png")
+        figure = folder / f"six_bar_{name}.png"
+        figure.write_bytes(png)
+        out.write(f"   wrote {figure}\n\n")
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="nbar", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="plan the paper's Fig. 1 six-bars and print the moves")
+    demo = sub.add_parser("demo", help="plan and refine the paper's Fig. 1 six-bars; write figures and CSVs")
     demo.add_argument("--max-step", type=float, default=0.05, help="radians between samples (default 0.05)")
+    demo.add_argument("--out", default="nbar-demo", help="folder for the figures and CSVs (default ./nbar-demo)")
     demo.set_defaults(run=_demo)
+    serve = sub.add_parser("serve", help="run the HTTP service with uvicorn")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--workers", type=int, default=None, help="worker processes (default NBAR_WORKERS or the cores)")
+    serve.set_defaults(run=_serve)
+    for name, fn, formats in (("plan", _plan, ("json", "csv", "joint_trajectory")),
+                              ("refine", _refine, ("json", "csv", "joint_trajectory"))):
+        cmd = sub.add_parser(name, help=f"{name} the JSON problem in FILE (the /v1/{name} request format)")
+        cmd.add_argument("file")
+        cmd.add_argument("--format", choices=formats, default="json")
+        cmd.add_argument("--output", "-o", default=None, help="write here instead of standard output")
+        cmd.set_defaults(run=fn)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except planner.PlannerError as exc:
+    except (planner.PlannerError, refine.RefineError) as exc:
         print(f"nbar: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,27 +1,70 @@
-"""The `nbar` console script."""
+"""The `nbar` console script: demo, plan FILE, refine FILE."""
 
 from __future__ import annotations
 
+import csv
+import io
+import json
 import subprocess
 import sys
 
+import numpy as np
+
 from service.cli import main
+from tests.truth import check_path
 
 
-def test_demo_prints_both_answers(capsys):
-    assert main(["demo"]) == 0
+def test_demo_prints_answers_and_writes_figures_and_csv(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "six-bar 'connected'" in out and "six-bar 'two_components'" in out
-    assert "[fast] path found" in out and "[paper] path found" in out
+    assert "[fast] path found" in out and "[paper] path found" in out and "[refine]" in out
     assert "NO PATH" in out and "different components" in out
-    assert "accordion" in out and "four_bar" in out
+    for name in ("six_bar_connected.png", "six_bar_two_components.png", "six_bar_connected.csv"):
+        assert (tmp_path / name).stat().st_size > 1000 and f"wrote {tmp_path / name}" in out
+    header = (tmp_path / "six_bar_connected.csv").read_text().splitlines()[0]
+    assert header == "t," + ",".join(f"theta_{i}" for i in range(6))
 
 
-def test_demo_rejects_a_bad_step(capsys):
-    assert main(["demo", "--max-step", "7"]) == 2
+def test_demo_rejects_a_bad_step(capsys, tmp_path):
+    assert main(["demo", "--max-step", "7", "--out", str(tmp_path)]) == 2
     assert "`max_step` must be in [0.0001, 1] radians, got 7.0" in capsys.readouterr().err
 
 
-def test_console_script_runs():
-    out = subprocess.run([sys.executable, "-m", "service.cli", "demo"], capture_output=True, text=True, check=True)
+def _problem(tmp_path, six_bars) -> str:
+    p = six_bars["connected"]
+    f = tmp_path / "problem.json"
+    f.write_text(json.dumps({"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 30}))
+    return str(f)
+
+
+def test_plan_and_refine_files(tmp_path, six_bars, capsys):
+    problem = _problem(tmp_path, six_bars)
+    p = six_bars["connected"]
+    assert main(["plan", problem]) == 0
+    planned = json.loads(capsys.readouterr().out)
+    check_path(p.lengths, p.start, p.goal, np.array(planned["path"]), 0.05)
+    assert main(["refine", problem, "--format", "csv", "-o", str(tmp_path / "out.csv")]) == 0
+    rows = list(csv.reader(io.StringIO((tmp_path / "out.csv").read_text())))
+    assert rows[0][0] == "t" and len(rows) > 10
+    check_path(p.lengths, p.start, p.goal, np.array(rows[1:], dtype=float)[:, 1:], 0.05)
+
+
+def test_bad_files_give_clear_errors(tmp_path, six_bars, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    try:
+        main(["plan", str(bad)])
+    except SystemExit as exc:
+        assert "cannot read" in str(exc)
+    problem = json.loads(open(_problem(tmp_path, six_bars)).read())
+    problem["start"] = problem["start"][:4]
+    (tmp_path / "short.json").write_text(json.dumps(problem))
+    assert main(["plan", str(tmp_path / "short.json")]) == 2
+    assert "expected `start` of shape (6,), got (4,)" in capsys.readouterr().err
+
+
+def test_console_script_runs(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "service.cli", "demo", "--out", str(tmp_path)],
+                         capture_output=True, text=True, check=True)
     assert "NO PATH" in out.stdout

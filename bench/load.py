@@ -1,0 +1,84 @@
+"""Load benchmark: `nbar serve` on a loopback port, bounded concurrent clients for a fixed time
+per scenario (it stops by itself): requests per second and p50/p99 latency for six-bar plans,
+100-link plans and six-bar refinements; then a 10,000-link plan over HTTP, serialisation included.
+Run: `python -m bench.load` (`--quick` for a short run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import statistics
+import time
+
+import httpx
+import numpy as np
+
+from planner.examples import fig1_six_bars
+from planner.random import random_problem
+from tests.test_live import _free_port, _nbar, _start, _stop
+
+
+def _body(problem, **extra) -> dict:
+    return {"lengths": problem.lengths.tolist(), "start": problem.start.tolist(), "goal": problem.goal.tolist(), **extra}
+
+
+async def _scenario(url: str, route: str, body: dict, clients: int, seconds: float) -> dict:
+    latencies, codes = [], []
+    stop = time.perf_counter() + seconds
+
+    async def client(c: httpx.AsyncClient) -> None:
+        while time.perf_counter() < stop:
+            began = time.perf_counter()
+            r = await c.post(route, json=body)
+            latencies.append(time.perf_counter() - began)
+            codes.append(r.status_code)
+
+    began = time.perf_counter()
+    async with httpx.AsyncClient(base_url=url, timeout=60) as c:
+        await asyncio.gather(*(client(c) for _ in range(clients)))
+    elapsed = time.perf_counter() - began
+    lat = np.array(latencies) * 1e3
+    return {"requests": len(codes), "rps": len(codes) / elapsed, "p50": float(np.percentile(lat, 50)),
+            "p99": float(np.percentile(lat, 99)), "non_200": sum(c != 200 for c in codes)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="1 s per scenario, 2,000 links for the big plan")
+    parser.add_argument("--clients", type=int, default=8)
+    args = parser.parse_args()
+    seconds = 1.0 if args.quick else 5.0
+    big_n = 2000 if args.quick else 10_000
+    port = _free_port()
+    proc = _start([_nbar(), "serve", "--port", str(port)], port,
+                  env={"NBAR_WORKERS": os.environ.get("NBAR_WORKERS", "2"), "NBAR_QUEUE": "64", "NBAR_LOG_LEVEL": "WARNING"})
+    url = f"http://127.0.0.1:{port}"
+    six = fig1_six_bars()["connected"]
+    hundred = random_problem(100, "connected", np.random.default_rng(100))
+    scenarios = [("six-bar plan", "/v1/plan", _body(six), 1),
+                 ("six-bar plan", "/v1/plan", _body(six), args.clients),
+                 ("100-link plan", "/v1/plan", _body(hundred), args.clients),
+                 ("six-bar refine", "/v1/refine", _body(six, knots=64), args.clients)]
+    try:
+        print(f"| scenario | clients | requests | requests/s | p50 ms | p99 ms | non-200 |")
+        print("|---|---|---|---|---|---|---|")
+        for name, route, body, clients in scenarios:
+            r = asyncio.run(_scenario(url, route, body, clients, seconds))
+            print(f"| {name} | {clients} | {r['requests']} | {r['rps']:.0f} | {r['p50']:.2f} | {r['p99']:.2f} | {r['non_200']} |")
+        big = random_problem(big_n, "connected", np.random.default_rng(big_n))
+        times = []
+        for _ in range(3):
+            began = time.perf_counter()
+            r = httpx.post(f"{url}/v1/plan", json=_body(big), timeout=120)
+            times.append(time.perf_counter() - began)
+            assert r.status_code == 200, r.text[:200]
+        print(f"\n{big_n}-link plan over HTTP (request, plan, JSON of {len(r.content) / 1e6:.0f} MB, transfer, parse skipped): "
+              f"median {statistics.median(times):.2f} s")
+    finally:
+        _stop(proc)
+
+
+if __name__ == "__main__":
+    main()

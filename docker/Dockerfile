@@ -1,0 +1,24 @@
+# nbar service: slim Python 3.11, the package installed, a non-root user, uvicorn on 0.0.0.0.
+# Build from the repository root: docker build -f docker/Dockerfile -t nbar .
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    MPLBACKEND=Agg \
+    NBAR_WORKERS=2
+
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY planner ./planner
+COPY refine ./refine
+COPY service ./service
+# hadolint ignore=DL3013
+RUN pip install --no-cache-dir . \
+    && useradd --create-home --uid 10001 nbar
+
+USER 10001
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
+    CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4)"]
+CMD ["nbar", "serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -1,0 +1,138 @@
+"""Request and response models of the HTTP API (pydantic v2), with the paper's six-bar as example."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from planner.examples import fig1_six_bars
+
+_SIX = fig1_six_bars()["connected"]
+EXAMPLE_LENGTHS = _SIX.lengths.tolist()
+EXAMPLE_START = _SIX.start.tolist()
+EXAMPLE_GOAL = _SIX.goal.tolist()
+
+Lengths = list[float]
+Config = list[float]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class TopologyRequest(Strict):
+    lengths: Lengths = Field(min_length=3, description="n positive link lengths, loop order, link 0 the base")
+    configurations: list[Config] | None = Field(default=None, description="configurations to check (n angles each)")
+    model_config = ConfigDict(json_schema_extra={"examples": [{"lengths": EXAMPLE_LENGTHS, "configurations": [EXAMPLE_START]}]})
+
+
+class ConfigurationReport(BaseModel):
+    valid: bool
+    residual: float
+    component: int
+
+
+class TopologyResponse(BaseModel):
+    kind: Literal["empty", "degenerate", "connected", "two_components", "non_manifold"]
+    long_links: list[int]
+    components: int
+    dimension: int | None
+    note: str
+    configurations: list[ConfigurationReport]
+
+
+class PlanRequest(Strict):
+    lengths: Lengths = Field(min_length=3)
+    start: Config = Field(min_length=3, description="n absolute link angles (radians), closing to 1e-6")
+    goal: Config = Field(min_length=3, description="n absolute link angles sharing start's base angle")
+    max_step: float = Field(default=0.05, ge=1e-4, le=1.0, description="largest angle change between samples")
+    strategy: Literal["fast", "paper"] = "fast"
+    model_config = ConfigDict(json_schema_extra={"examples": [{"lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL}]})
+
+
+class MoveModel(BaseModel):
+    kind: str
+    start: int
+    end: int
+    links: list[int]
+
+
+class TopologySummary(BaseModel):
+    kind: str
+    long_links: list[int]
+
+
+class PlanResponse(BaseModel):
+    exists: bool
+    topology: TopologySummary
+    path: list[list[float]] | None
+    moves: list[MoveModel]
+    reason: str | None
+    stats: dict[str, float | int | str]
+
+
+class LimitsModel(Strict):
+    velocity: float | list[float] = Field(description="joint velocity limit (rad/s), scalar or per joint")
+    acceleration: float | list[float] = Field(description="joint acceleration limit (rad/s^2), scalar or per joint")
+
+
+class RefineRequest(Strict):
+    lengths: Lengths = Field(min_length=3)
+    path: list[Config] | None = Field(default=None, description="a valid path (K x n); or give start and goal")
+    start: Config | None = None
+    goal: Config | None = None
+    knots: int = Field(default=64, ge=3, le=2000)
+    max_step: float = Field(default=0.05, ge=1e-4, le=1.0)
+    strategy: Literal["fast", "paper"] = "fast"
+    limits: LimitsModel | None = None
+    time_limit_s: float = Field(default=30.0, gt=0, le=3600)
+    model_config = ConfigDict(json_schema_extra={"examples": [{
+        "lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL, "knots": 64,
+        "limits": {"velocity": 1.0, "acceleration": 2.0}}]})
+
+
+class RefineResponse(BaseModel):
+    status: Literal["optimal", "acceptable", "fallback", "no_path"]
+    path: list[list[float]] | None
+    times: list[float] | None
+    velocities: list[list[float]] | None
+    accelerations: list[list[float]] | None
+    metrics: dict[str, float | int | str | bool]
+    message: str
+
+
+class PlotRequest(PlanRequest):
+    refine: bool = Field(default=False, description="also refine and draw the refined trajectories")
+
+
+class ErrorMessage(BaseModel):
+    detail: str
+
+
+ERRORS = {
+    400: {"model": ErrorMessage, "description": "the body is not JSON"},
+    401: {"model": ErrorMessage, "description": "missing or wrong API key (when NBAR_API_KEY is set)"},
+    413: {"model": ErrorMessage, "description": "request body or number of links too large"},
+    503: {"model": ErrorMessage, "description": "overloaded: every worker busy and the queue full (see Retry-After)"},
+    504: {"model": ErrorMessage, "description": "the request exceeded its time limit"},
+}
+
+
+class Duration(BaseModel):
+    sec: int
+    nanosec: int
+
+
+class TrajectoryPoint(BaseModel):
+    positions: list[float]
+    velocities: list[float]
+    accelerations: list[float]
+    time_from_start: Duration
+
+
+class JointTrajectory(BaseModel):
+    """ROS trajectory_msgs/JointTrajectory shape (?format=joint_trajectory); positions are joint angles."""
+
+    joint_names: list[str]
+    points: list[TrajectoryPoint]

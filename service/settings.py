@@ -1,0 +1,32 @@
+"""Service settings from environment variables with the `NBAR_` prefix (pydantic-settings)."""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S,
+    NBAR_REFINE_TIME_LIMIT_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL."""
+
+    model_config = SettingsConfigDict(env_prefix="NBAR_", extra="ignore")
+
+    workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=1, le=256,
+                         description="worker processes for planning and refinement")
+    queue: int = Field(default=8, ge=0, le=10_000, description="requests that may wait for a worker")
+    max_links: int = Field(default=20_000, ge=3, description="largest n accepted (413 past it)")
+    max_body_bytes: int = Field(default=256 * 2**20, ge=1024, description="largest request body (413 past it)")
+    request_timeout_s: float = Field(default=120.0, gt=0, description="time limit of one request (504 past it)")
+    refine_time_limit_s: float = Field(default=30.0, gt=0, description="largest Ipopt time limit")
+    api_key: str | None = Field(default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'")
+    cors_origins: list[str] = Field(default_factory=list, description="origins allowed by CORS")
+    log_level: str = Field(default="INFO")
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

@@ -1,0 +1,194 @@
+"""The HTTP API in-process (TestClient): every endpoint, every error path, the exports."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+import planner
+from service.app import create_app
+from service.settings import Settings
+from tests.truth import check_path
+
+
+@pytest.fixture(scope="module")
+def client():
+    with TestClient(create_app(Settings(workers=1, queue=16, max_links=500, max_body_bytes=2_000_000))) as c:
+        yield c
+
+
+@pytest.fixture
+def body(six_bars):
+    p = six_bars["connected"]
+    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
+
+
+def test_health_ready_docs(client):
+    assert client.get("/healthz").json() == {"status": "ok"}
+    assert client.get("/readyz").json() == {"status": "ready"}
+    schema = client.get("/openapi.json").json()
+    assert {"/v1/plan", "/v1/refine", "/v1/topology", "/v1/plot"} <= set(schema["paths"])
+    example = schema["components"]["schemas"]["PlanRequest"]["examples"][0]
+    assert len(example["lengths"]) == 6
+    assert client.get("/docs").status_code == 200
+
+
+def test_plan(client, body):
+    r = client.post("/v1/plan", json=body)
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json"
+    out = r.json()
+    assert out["exists"] and out["topology"] == {"kind": "connected", "long_links": [0, 2]}
+    check_path(body["lengths"], body["start"], body["goal"], np.array(out["path"]), 0.05)
+    assert out["moves"][0]["start"] == 0 and out["moves"][-1]["end"] == len(out["path"]) - 1
+    assert out["reason"] is None and out["stats"]["samples"] == len(out["path"])
+    assert r.headers["x-request-id"]
+
+
+def test_no_path_is_an_answer(client, six_bars):
+    p = six_bars["two_components"]
+    r = client.post("/v1/plan", json={"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()})
+    assert r.status_code == 200
+    out = r.json()
+    assert out["exists"] is False and out["path"] is None and "different components" in out["reason"]
+
+
+def test_topology(client, six_bars):
+    p = six_bars["two_components"]
+    bent = p.start.copy()
+    bent[2] += 0.3
+    r = client.post("/v1/topology", json={"lengths": p.lengths.tolist(), "configurations": [p.start.tolist(), p.goal.tolist(), bent.tolist()]})
+    out = r.json()
+    assert r.status_code == 200
+    assert (out["kind"], out["long_links"], out["components"], out["dimension"]) == ("two_components", [0, 1, 2], 2, 3)
+    assert [c["valid"] for c in out["configurations"]] == [True, True, False]
+    assert out["configurations"][0]["component"] == -out["configurations"][1]["component"]
+    assert out["configurations"][2]["residual"] > 1e-3
+
+
+def test_refine_plans_first_and_times(client, body):
+    r = client.post("/v1/refine", json={**body, "limits": {"velocity": 1.0, "acceleration": 2.0}, "knots": 40})
+    out = r.json()
+    assert r.status_code == 200 and out["status"] in ("optimal", "acceptable")
+    path = np.array(out["path"])
+    check_path(body["lengths"], body["start"], body["goal"], path, 0.05)
+    assert len(out["times"]) == path.shape[0] and np.abs(out["velocities"]).max() <= 1.0 + 1e-6
+    assert out["metrics"]["smoothness_after"] < out["metrics"]["smoothness_before"]
+
+
+def test_refine_a_given_path_and_the_fallback(client, body):
+    path = planner.plan(body["lengths"], body["start"], body["goal"]).path.tolist()
+    r = client.post("/v1/refine", json={"lengths": body["lengths"], "path": path, "time_limit_s": 1e-6})
+    out = r.json()
+    assert r.status_code == 200 and out["status"] == "fallback" and "did not converge" in out["message"]
+    assert np.array_equal(np.array(out["path"]), np.array(path))
+
+
+def test_refine_without_a_path(client, six_bars):
+    p = six_bars["two_components"]
+    r = client.post("/v1/refine", json={"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()})
+    assert r.status_code == 200 and r.json()["status"] == "no_path"
+
+
+def test_csv_export_matches_json(client, body):
+    as_json = client.post("/v1/plan", json=body).json()
+    r = client.post("/v1/plan?format=csv", json=body)
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert rows[0] == ["s"] + [f"theta_{i}" for i in range(6)]
+    table = np.array(rows[1:], dtype=float)
+    assert np.array_equal(table[:, 1:], np.array(as_json["path"]))
+    assert table[0, 0] == 0.0 and table[-1, 0] == 1.0
+    timed = client.post("/v1/refine?format=csv", json={**body, "knots": 30})
+    assert timed.text.splitlines()[0].startswith("t,theta_0,")
+
+
+def test_joint_trajectory_export(client, body):
+    r = client.post("/v1/refine?format=joint_trajectory", json={**body, "knots": 30, "limits": {"velocity": 1.0, "acceleration": 1.0}})
+    out = r.json()
+    assert out["joint_names"] == [f"joint_{i}" for i in range(6)]
+    point = out["points"][-1]
+    assert set(point) == {"positions", "velocities", "accelerations", "time_from_start"}
+    assert set(point["time_from_start"]) == {"sec", "nanosec"} and point["time_from_start"]["sec"] >= 1
+    theta = np.array(body["goal"])
+    assert np.allclose(np.array(point["positions"]) % (2 * np.pi), (theta - np.roll(theta, 1)) % (2 * np.pi), atol=1e-9)
+    plan = client.post("/v1/plan?format=joint_trajectory", json=body).json()
+    assert len(plan["points"]) > 10
+
+
+@pytest.mark.parametrize("image, media, magic", [("png", "image/png", b"\x89PNG"), ("svg", "image/svg+xml", b"<?xml")])
+def test_plot(client, body, image, media, magic):
+    r = client.post(f"/v1/plot?format={image}", json={**body, "refine": True})
+    assert r.status_code == 200 and r.headers["content-type"] == media and r.content.startswith(magic)
+
+
+@pytest.mark.parametrize("change, field, message", [
+    (lambda b: b.update(start=b["start"][:5]), "start", r"expected `start` of shape \(6,\), got \(5,\)"),
+    (lambda b: b["start"].__setitem__(2, b["start"][2] + 0.1), "start", r"`start` does not close: relative closure residual"),
+    (lambda b: b["lengths"].__setitem__(3, -1.0), "lengths", r"`lengths\[3\]` is -1.0: lengths must be positive"),
+    (lambda b: b.update(lengths=[6.0, 1, 1, 1, 1, 1]), "lengths", r"admit no configuration"),
+    (lambda b: b.update(goal=[g + 0.5 for g in b["goal"]]), "start", r"differ by 5.000e-01 rad"),
+])
+def test_domain_errors_are_422_naming_the_field(client, body, change, field, message):
+    import re
+
+    change(body)
+    r = client.post("/v1/plan", json=body)
+    assert r.status_code == 422
+    detail = r.json()["detail"][0]
+    assert detail["loc"] == ["body", field] and re.search(message, detail["msg"])
+
+
+def test_schema_errors_are_422(client, body):
+    r = client.post("/v1/plan", content=b'{"lengths": [1, NaN, 1], "start": [0,0,0], "goal": [0,0,0]}',
+                    headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    r = client.post("/v1/plan", json={**body, "max_step": 5})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "max_step"]
+    r = client.post("/v1/plan", json={**body, "strategy": "magic"})
+    assert r.status_code == 422
+    r = client.post("/v1/plan?format=xml", json=body)
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "format"]
+    r = client.post("/v1/refine", json={"lengths": body["lengths"]})
+    assert r.status_code == 422 and "give `path`, or both `start` and `goal`" in r.json()["detail"][0]["msg"]
+
+
+def test_too_large_requests_are_413(client):
+    r = client.post("/v1/plan", json={"lengths": [1.0] * 600, "start": [0.0] * 600, "goal": [0.0] * 600})
+    assert r.status_code == 413 and "more than the 500 allowed" in r.json()["detail"]
+    big = b'{"lengths": [' + b"1.0," * 600_000 + b"1.0]}"
+    r = client.post("/v1/topology", content=big, headers={"content-type": "application/json"})
+    assert r.status_code == 413 and "larger than 2000000 bytes" in r.json()["detail"]
+
+
+def test_metrics(client, body):
+    client.post("/v1/plan", json=body)
+    text = client.get("/metrics").text
+    assert 'nbar_requests_total{method="POST",route="/v1/plan",status="200"}' in text
+    assert 'nbar_request_seconds_bucket{method="POST",route="/v1/plan",le="+Inf"}' in text
+
+
+def test_api_key(body):
+    settings = Settings(workers=1, api_key="sesame", cors_origins=["https://design.example.org"])
+    with TestClient(create_app(settings)) as c:
+        r = c.post("/v1/plan", json=body)
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+        assert c.post("/v1/plan", json=body, headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert c.post("/v1/plan", json=body, headers={"Authorization": "Bearer sesame"}).status_code == 200
+        assert c.get("/healthz").status_code == 200  # health is open
+        pre = c.options("/v1/plan", headers={"Origin": "https://design.example.org", "Access-Control-Request-Method": "POST"})
+        assert pre.headers["access-control-allow-origin"] == "https://design.example.org"
+
+
+def test_settings_from_environment(monkeypatch):
+    monkeypatch.setenv("NBAR_WORKERS", "3")
+    monkeypatch.setenv("NBAR_MAX_LINKS", "1000")
+    monkeypatch.setenv("NBAR_CORS_ORIGINS", '["http://a"]')
+    s = Settings()
+    assert (s.workers, s.max_links, s.cors_origins) == (3, 1000, ["http://a"])
+    monkeypatch.setenv("NBAR_WORKERS", "0")
+    with pytest.raises(ValueError, match="workers"):
+        Settings()
