@@ -62,7 +62,7 @@ def main() -> None:
                  ("100-link plan", "/v1/plan", _body(hundred), args.clients),
                  ("six-bar refine", "/v1/refine", _body(six, knots=64), args.clients)]
     try:
-        print(f"| scenario | clients | requests | requests/s | p50 ms | p99 ms | non-200 |")
+        print("| scenario | clients | requests | requests/s | p50 ms | p99 ms | non-200 |")
         print("|---|---|---|---|---|---|---|")
         for name, route, body, clients in scenarios:
             r = asyncio.run(_scenario(url, route, body, clients, seconds))

@@ -7,13 +7,13 @@ Run: `python -m bench.plan` (add `--quick` for the reduced table CI runs).
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 
 import numpy as np
 
 import planner
+from bench._cli import run_bench
 from planner.random import random_problem
 
 # (n, class, strategy, repetitions, target seconds or None)
@@ -80,10 +80,7 @@ def table(rows: list[dict]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="reduced table (n <= 1000, fewer repetitions)")
-    args = parser.parse_args()
-    print(table(run(QUICK if args.quick else CASES)))
+    run_bench(__doc__, run, table, CASES, QUICK, "reduced table (n <= 1000, fewer repetitions)")
 
 
 if __name__ == "__main__":

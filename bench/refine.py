@@ -6,12 +6,11 @@ Run: `python -m bench.refine` (`--quick` for the reduced table CI runs).
 
 from __future__ import annotations
 
-import argparse
-import time
 
 import numpy as np
 
 import planner
+from bench._cli import run_bench
 import refine
 from planner.random import random_problem
 
@@ -55,10 +54,7 @@ def table(rows: list[dict]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="reduced table (small n)")
-    args = parser.parse_args()
-    print(table(run(QUICK if args.quick else CASES)))
+    run_bench(__doc__, run, table, CASES, QUICK, "reduced table (small n)")
 
 
 if __name__ == "__main__":

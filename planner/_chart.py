@@ -22,6 +22,8 @@ from .errors import ConstructionError
 DEGENERATE_ANGLE = 1e-9
 #: Relative slack of interval tests (lengths normalised by their sum).
 INTERVAL_TOL = 1e-12
+#: A chart is used only where every diagonal at its ends exceeds this fraction of the total.
+MIN_DIAGONAL = 1e-6
 
 Pick = Callable[..., float]
 """pick(i, lo, hi, tri_lo, tri_hi, fut_lo, fut_hi, anchor) -> d[i]: choose in the feasible
@@ -105,6 +107,15 @@ class Chart:
         theta = phi[:, self.unit_of_link] + self.offsets
         theta += self.base_angle - theta[:, :1]
         return theta
+
+    def usable_coordinates(self, x: np.ndarray, g: np.ndarray):
+        """`(d_x, s_x, d_g, s_g)` of two configurations, or None where a diagonal at either
+        nearly vanishes (there the split into triangles loses an angle: use another order)."""
+        d_x, s_x = self.coordinates(x)
+        d_g, s_g = self.coordinates(g)
+        if min(d_x.min(), d_g.min()) < MIN_DIAGONAL * self.total:
+            return None
+        return d_x, s_x, d_g, s_g
 
     def degenerate(self, d: np.ndarray) -> np.ndarray:
         """Boolean `(m-2,)`: which triangles are degenerate at diagonals `d (m-1,)`."""

@@ -21,8 +21,6 @@ from ._pieces import Piece
 from ._sampling import sample_segment
 from .errors import ConstructionError
 
-#: A chart is used only where every diagonal at its ends exceeds this fraction of the total.
-MIN_DIAGONAL = 1e-6
 ORDER_TRIES = 12
 
 
@@ -39,14 +37,6 @@ def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
         yield rng.permutation(n)
 
 
-def _usable_coordinates(chart: Chart, x: np.ndarray, g: np.ndarray):
-    d_x, s_x = chart.coordinates(x)
-    d_g, s_g = chart.coordinates(g)
-    if min(d_x.min(), d_g.min()) < MIN_DIAGONAL * chart.total:
-        return None
-    return d_x, s_x, d_g, s_g
-
-
 def _pieces(chart: Chart, order: np.ndarray, legs: list[Leg], max_step: float) -> list[Piece]:
     out = []
     for leg in legs:
@@ -60,7 +50,7 @@ def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_st
     failures = []
     for order in candidate_orders(lengths):
         chart = Chart.of_links(lengths, order, float(start[0]))
-        coords = _usable_coordinates(chart, start, goal)
+        coords = chart.usable_coordinates(start, goal)
         if coords is None:
             failures.append("a partial sum vanishes at start or goal")
             continue

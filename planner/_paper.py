@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import Chart, build_point, faces, reach
-from ._fast import MIN_DIAGONAL
+from ._chart import MIN_DIAGONAL, Chart, build_point, faces, reach
 from ._flips import FOLD_FLOOR, Leg, flip_legs, leg_segment, resolve_signs
 from ._pieces import Piece
 from ._sampling import sample_segment
@@ -97,20 +96,12 @@ def _sample_legs(chart: Chart, legs: list[Leg], max_step: float) -> np.ndarray:
     return np.concatenate([parts[0]] + [p[1:] for p in parts[1:]], axis=0)
 
 
-def _usable(chart: Chart, x: np.ndarray, goal: np.ndarray):
-    d_x, s_x = chart.coordinates(x)
-    d_g, s_g = chart.coordinates(goal)
-    if min(d_x.min(), d_g.min()) < MIN_DIAGONAL * chart.total:
-        return None
-    return d_x, s_x, d_g, s_g
-
-
 def _four_bar(units: _Units, lengths, x, goal, base, max_step) -> Piece:
     b = int(np.argmax(units.lengths))
     rng = np.random.default_rng(4)
     for order in [np.roll(np.arange(4), -b)] + [rng.permutation(4) for _ in range(8)]:
         chart = units.chart(lengths, order, base)
-        coords = _usable(chart, x, goal)
+        coords = chart.usable_coordinates(x, goal)
         if coords is not None:
             legs = flip_legs(chart, *coords)
             return Piece(_sample_legs(chart, legs, max_step), "four_bar", tuple(range(lengths.size)))
@@ -143,7 +134,7 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
         for a in ((b + 1) % m, (b - 1) % m):
             for order in _orders(m, b, a, rng):
                 chart = units.chart(lengths, order, base)
-                coords = _usable(chart, x, goal)
+                coords = chart.usable_coordinates(x, goal)
                 if coords is not None and coords[2][1] >= MIN_DIAGONAL * chart.total:
                     s_x, s_g = coords[1], coords[3]
                     folds = _fold_values(chart.unit_lengths)
