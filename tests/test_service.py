@@ -192,3 +192,19 @@ def test_settings_from_environment(monkeypatch):
     monkeypatch.setenv("NBAR_WORKERS", "0")
     with pytest.raises(ValueError, match="workers"):
         Settings()
+
+
+def test_request_time_limit_is_504(body):
+    with TestClient(create_app(Settings(workers=1, request_timeout_s=1e-4))) as c:
+        r = c.post("/v1/refine", json={**body, "knots": 200})
+        assert r.status_code == 504 and "longer than 0.0001 s" in r.json()["detail"]
+        assert c.get("/healthz").status_code == 200
+
+
+def test_ready_only_after_warm_up(body):
+    app = create_app(Settings(workers=1))
+    with TestClient(app) as c:
+        app.state.pool.ready = False
+        assert c.get("/readyz").status_code == 503
+        app.state.pool.ready = True
+        assert c.get("/readyz").json() == {"status": "ready"}
