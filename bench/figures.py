@@ -28,6 +28,13 @@ from planner.random import Problem, random_configuration, random_problem  # noqa
 from service.plots import draw_linkage  # noqa: E402
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def fig1(out: Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, (name, p) in zip(axes, fig1_six_bars().items()):
@@ -40,11 +47,7 @@ def fig1(out: Path) -> Path:
         ax.set_aspect("equal")
         ax.legend(loc="lower right", fontsize=8)
     fig.suptitle("Fig. 1 analogue: two similar six-bars, same base; only one problem has a solution", fontsize=10)
-    path = out / "fig1_six_bars.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig1_six_bars.png")
 
 
 def fig5(out: Path) -> Path:
@@ -66,11 +69,7 @@ def fig5(out: Path) -> Path:
         ax.set_title(f"{label}: component {planner.component(p.lengths, theta):+d} (long links {list(topo.long_links)} in red)", fontsize=9)
         ax.set_aspect("equal")
     fig.suptitle("Fig. 5 analogue: three long links, two components; the long links cannot pass from one orientation to the other", fontsize=10)
-    path = out / "fig5_components.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig5_components.png")
 
 
 def fig8_10(out: Path) -> Path:
@@ -103,11 +102,7 @@ def fig8_10(out: Path) -> Path:
         ax.set_xlabel("step" if ax is axes[0] else "sample")
     axes[0].set_ylabel("joint angle (rad); circles: goal")
     fig.suptitle("Figs. 8-10 analogue: the local method misses the goal; the complete planner reaches it (move ends dotted); refinement removes the kinks", fontsize=10)
-    path = out / "fig8_10_local_vs_complete.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "fig8_10_local_vs_complete.png")
 
 
 def main() -> None:
