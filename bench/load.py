@@ -17,7 +17,7 @@ import numpy as np
 
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
-from tests.test_live import _free_port, _nbar, _start, _stop
+from tests.live_server import free_port, nbar, start, stop
 
 
 def _body(problem, **extra) -> dict:
@@ -26,10 +26,10 @@ def _body(problem, **extra) -> dict:
 
 async def _scenario(url: str, route: str, body: dict, clients: int, seconds: float) -> dict:
     latencies, codes = [], []
-    stop = time.perf_counter() + seconds
+    deadline = time.perf_counter() + seconds
 
     async def client(c: httpx.AsyncClient) -> None:
-        while time.perf_counter() < stop:
+        while time.perf_counter() < deadline:
             began = time.perf_counter()
             r = await c.post(route, json=body)
             latencies.append(time.perf_counter() - began)
@@ -51,8 +51,8 @@ def main() -> None:
     args = parser.parse_args()
     seconds = 1.0 if args.quick else 5.0
     big_n = 2000 if args.quick else 10_000
-    port = _free_port()
-    proc = _start([_nbar(), "serve", "--port", str(port)], port,
+    port = free_port()
+    proc = start([nbar(), "serve", "--port", str(port)], port,
                   env={"NBAR_WORKERS": os.environ.get("NBAR_WORKERS", "2"), "NBAR_QUEUE": "64", "NBAR_LOG_LEVEL": "WARNING"})
     url = f"http://127.0.0.1:{port}"
     six = fig1_six_bars()["connected"]
@@ -77,7 +77,7 @@ def main() -> None:
         print(f"\n{big_n}-link plan over HTTP (request, plan, JSON of {len(r.content) / 1e6:.0f} MB, transfer, parse skipped): "
               f"median {statistics.median(times):.2f} s")
     finally:
-        _stop(proc)
+        stop(proc)
 
 
 if __name__ == "__main__":

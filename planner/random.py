@@ -70,7 +70,7 @@ def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
         raise LengthsError(f"`family` must be one of {tuple(FAMILIES)}, got {family!r}")
     smallest = FAMILIES[family][0]
     if n < smallest or (family in ("grashof", "non_grashof") and n != 4):
-        raise LengthsError(f"family {family!r} needs n >= {smallest} (four-bars: n = 4), got {n}")
+        raise LengthsError(f"`n` = {n} does not fit family {family!r}: it needs n >= {smallest} (four-bars: n = 4)")
     for _ in range(10_000):
         if family == "three_long":
             shorts_total = rng.uniform(0.02, 0.2) if n > 3 else 0.0

@@ -5,17 +5,16 @@ from __future__ import annotations
 from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
+from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 
 import planner
 import refine
 
 from .deps import require_key
-from fastapi.exceptions import RequestValidationError
-
 from .errors import domain_error, validation_error
 from .observability import BodyLimit, Metrics, RequestLog, configure_logging
-from .routers import health, plan, plot, topology
+from .routers import examples, health, plan, plot, topology, viewer
 from .routers import refine as refine_router
 from .settings import Settings, get_settings
 from .workers import WorkerPool
@@ -40,7 +39,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.pool = None
     app.state.metrics = Metrics()
     app.include_router(health.router)
-    for router in (topology.router, plan.router, refine_router.router, plot.router):
+    app.include_router(viewer.router)
+    app.mount("/static", viewer.static_files(), name="static")
+    for router in (topology.router, plan.router, refine_router.router, plot.router, examples.router):
         app.include_router(router, dependencies=[Depends(require_key)])
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(planner.PlannerError, domain_error)

@@ -13,7 +13,8 @@ _FIELD = re.compile(r"`([A-Za-z_]+)")
 def domain_error(request: Request, exc: ValueError) -> JSONResponse:
     message = str(exc)
     match = _FIELD.search(message)
-    loc = ["body", match.group(1)] if match else ["body"]
+    where = "query" if request.method == "GET" else "body"
+    loc = [where, match.group(1)] if match else [where]
     return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": message, "type": "value_error"}]})
 
 

@@ -106,6 +106,26 @@ class PlotRequest(PlanRequest):
     refine: bool = Field(default=False, description="also refine and draw the refined trajectories")
 
 
+class ExampleProblem(BaseModel):
+    name: str
+    description: str
+    lengths: Lengths
+    start: Config
+    goal: Config
+
+
+class ExamplesResponse(BaseModel):
+    presets: list[ExampleProblem]
+
+
+class RandomProblem(BaseModel):
+    family: str
+    seed: int = Field(description="the seed used: the same query with it gives the same problem")
+    lengths: Lengths
+    start: Config
+    goal: Config
+
+
 class ErrorMessage(BaseModel):
     detail: str
 

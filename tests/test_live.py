@@ -5,54 +5,15 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _start(cmd: list[str], port: int, env: dict | None = None, ready: str = "/readyz") -> subprocess.Popen:
-    proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, **(env or {})},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"{cmd} exited with {proc.returncode}")
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}{ready}", timeout=1).status_code == 200:
-                return proc
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.3)
-    _stop(proc)
-    raise RuntimeError(f"{cmd} did not become ready on port {port}")
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    os.killpg(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-
-
-def _nbar() -> str:
-    return shutil.which("nbar", path=str(Path(sys.executable).parent)) or "nbar"
+from tests.live_server import ROOT, free_port, nbar, start, stop
 
 
 @pytest.fixture
@@ -62,8 +23,8 @@ def body(six_bars):
 
 
 def test_nbar_serve_answers_over_http(body):
-    port = _free_port()
-    proc = _start([_nbar(), "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"], port)
+    port = free_port()
+    proc = start([nbar(), "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"], port)
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
             assert c.get("/healthz").json() == {"status": "ok"}
@@ -72,12 +33,12 @@ def test_nbar_serve_answers_over_http(body):
             r = c.post("/v1/refine", json={**body, "knots": 30})
             assert r.status_code == 200 and r.json()["status"] in ("optimal", "acceptable")
     finally:
-        _stop(proc)
+        stop(proc)
 
 
 def test_burst_gets_503_never_500_and_recovers(body, six_bars):
-    port = _free_port()
-    proc = _start([_nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_QUEUE": "1"})
+    port = free_port()
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_QUEUE": "1"})
     slow = {**body, "knots": 200}  # a refinement of some tens of milliseconds
 
     async def burst():
@@ -91,7 +52,7 @@ def test_burst_gets_503_never_500_and_recovers(body, six_bars):
         assert all(r.headers.get("retry-after") == "1" for r in answers if r.status_code == 503)
         assert httpx.post(f"http://127.0.0.1:{port}/v1/plan", json=body, timeout=30).status_code == 200
     finally:
-        _stop(proc)
+        stop(proc)
 
 
 def test_dockerfile_lints_clean_and_its_cmd_serves_healthz():
@@ -104,12 +65,12 @@ def test_dockerfile_lints_clean_and_its_cmd_serves_healthz():
     assert "FROM python:3.11-slim" in text and "HEALTHCHECK" in text and "\nUSER " in text
     cmd = json.loads(next(line for line in text.splitlines() if line.startswith("CMD ")).removeprefix("CMD "))
     assert cmd[:2] == ["nbar", "serve"] and cmd[cmd.index("--host") + 1] == "0.0.0.0"
-    port = _free_port()
+    port = free_port()
     cmd[cmd.index("--host") + 1] = "127.0.0.1"  # run it here on loopback only
     cmd[cmd.index("--port") + 1] = str(port)
-    cmd[0] = _nbar()
-    proc = _start(cmd, port, env={"NBAR_WORKERS": "1"}, ready="/healthz")
-    _stop(proc)
+    cmd[0] = nbar()
+    proc = start(cmd, port, env={"NBAR_WORKERS": "1"}, ready="/healthz")
+    stop(proc)
 
 
 def test_compose_file_names_the_service_and_its_healthcheck():

@@ -46,7 +46,7 @@ def test_bad_family_and_size():
     rng = np.random.default_rng(0)
     with pytest.raises(LengthsError, match=r"`family` must be one of"):
         random_lengths(5, "spiral", rng)
-    with pytest.raises(LengthsError, match=r"family 'grashof' needs n >= 4 \(four-bars: n = 4\), got 6"):
+    with pytest.raises(LengthsError, match=r"`n` = 6 does not fit family 'grashof': it needs n >= 4 \(four-bars: n = 4\)"):
         random_lengths(6, "grashof", rng)
     with pytest.raises(LengthsError, match=r"admit no configuration"):
         random_configuration([5.0, 1.0, 1.0], rng)

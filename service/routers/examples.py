@@ -1,0 +1,41 @@
+"""GET /v1/examples (the canonical presets) and GET /v1/random (a seeded random problem)."""
+
+from __future__ import annotations
+
+import secrets
+from typing import Annotated, Literal
+
+import numpy as np
+from fastapi import APIRouter, Query
+
+from planner.examples import PRESETS, preset
+from planner.random import FAMILIES, random_problem
+
+from ..deps import SettingsDep
+from ..models import ERRORS, ExampleProblem, ExamplesResponse, RandomProblem
+from ._run import check_size
+
+router = APIRouter(prefix="/v1", tags=["examples"])
+
+Family = Literal[tuple(FAMILIES)]  # type: ignore[valid-type]
+
+
+@router.get("/examples", response_model=ExamplesResponse, responses={401: ERRORS[401]})
+def examples() -> dict:
+    out = []
+    for name, description in PRESETS.items():
+        p = preset(name)
+        out.append(ExampleProblem(name=name, description=description, lengths=p.lengths.tolist(),
+                                  start=p.start.tolist(), goal=p.goal.tolist()))
+    return {"presets": out}
+
+
+@router.get("/random", response_model=RandomProblem, responses={k: ERRORS[k] for k in (401, 413)})
+def random(settings: SettingsDep,
+           n: Annotated[int, Query(ge=3, description="number of links")] = 8,
+           family: Annotated[Family, Query(description="length family (planner.random.FAMILIES)")] = "uniform",
+           seed: Annotated[int | None, Query(ge=0, lt=2**63, description="seed; drawn and returned when absent")] = None) -> dict:
+    check_size(n, settings)
+    seed = secrets.randbits(32) if seed is None else seed
+    p = random_problem(n, family, np.random.default_rng(seed))
+    return {"family": family, "seed": seed, "lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}

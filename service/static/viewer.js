@@ -1,0 +1,634 @@
+// nbar viewer: calls this service's own API (relative URLs) and draws on canvases.
+// No build step and no external resources. State lives in `viewer`, exposed as
+// window.nbarViewer for the browser tests and the console.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const COLOURS = ["#1f6feb", "#d1242f", "#2da44e", "#8250df", "#bf8700", "#0a7d8c", "#cf222e", "#57606a",
+  "#e16f24", "#6639ba", "#1a7f37", "#953800"];
+const COMPONENT_COLOUR = { 1: "#1f6feb", "-1": "#d1242f", 0: "#1d2433" };
+const LONG_COLOUR = "#e16f24";
+const MAX_PLOTTED_JOINTS = 12;
+
+const viewer = {
+  presets: [],
+  problem: null,      // {lengths, start, goal} as last sent
+  topology: null,     // /v1/topology answer
+  plan: null,         // {path (K, n), moves, s (K,) progress in [0, 1]}
+  refined: null,      // {path (K', n), times, s (K',), status, metrics}
+  noPath: null,       // {reason} when the planner proved there is none
+  progress: 0,
+  playing: false,
+  framesDrawn: 0,
+  busy: false,
+};
+window.nbarViewer = viewer;
+
+// ---------------------------------------------------------------- API
+
+class ApiError extends Error {
+  constructor(status, message) { super(message); this.status = status; }
+}
+
+function describeDetail(detail) {
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {
+    return detail.map((d) => {
+      const loc = (d.loc || []).filter((x) => x !== "body" && x !== "query").join(".");
+      return loc ? `${loc}: ${d.msg}` : d.msg;
+    }).join("\n");
+  }
+  return JSON.stringify(detail);
+}
+
+async function api(path, { body, format, method } = {}) {
+  const headers = { Accept: "application/json" };
+  const key = $("api-key").value.trim();
+  if (key) headers.Authorization = `Bearer ${key}`;
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  const url = format && format !== "json" ? `${path}?format=${format}` : path;
+  const response = await fetch(url, {
+    method: method || (body === undefined ? "GET" : "POST"),
+    headers,
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  if (!response.ok) {
+    let message = `${response.status} ${response.statusText}`;
+    const text = await response.text();
+    try { message = describeDetail(JSON.parse(text).detail); } catch (_) { if (text) message = text; }
+    if (response.status === 401) message += "\n(enter the service's API key above)";
+    throw new ApiError(response.status, `${response.status}: ${message}`);
+  }
+  return format && format !== "json" && format !== "joint_trajectory" ? response.text() : response.json();
+}
+
+// ---------------------------------------------------------------- messages
+
+function showError(message) {
+  const box = $("error");
+  box.textContent = message;
+  box.hidden = false;
+}
+
+function clearError() { $("error").hidden = true; $("error").textContent = ""; }
+
+function setStatus(text, cls = "") {
+  const el = $("status");
+  el.textContent = text;
+  el.className = cls;
+}
+
+async function busy(label, work) {
+  if (viewer.busy) return;
+  viewer.busy = true;
+  clearError();
+  for (const id of ["topology-btn", "plan-btn", "refine-btn", "random-btn"]) $(id).disabled = true;
+  const t0 = performance.now();
+  setStatus(`${label}…`);
+  try {
+    const done = await work();
+    setStatus(`${done} (${Math.round(performance.now() - t0)} ms)`, viewer.noPath ? "no-path" : "");
+  } catch (err) {
+    setStatus("");
+    showError(err instanceof ApiError ? err.message : `${label} failed: ${err.message}`);
+  } finally {
+    viewer.busy = false;
+    for (const id of ["topology-btn", "plan-btn", "refine-btn", "random-btn"]) $(id).disabled = false;
+  }
+}
+
+// ---------------------------------------------------------------- the problem box
+
+function readProblem() {
+  let value;
+  try {
+    value = JSON.parse($("problem").value);
+  } catch (err) {
+    throw new Error(`the problem box is not valid JSON: ${err.message}`);
+  }
+  if (value === null || typeof value !== "object" || Array.isArray(value)) {
+    throw new Error("the problem box must hold an object with `lengths`, `start` and `goal`");
+  }
+  return value;
+}
+
+function writeProblem(p) {
+  const fmt = (a) => `[${a.map((x) => +x.toPrecision(17)).join(", ")}]`;
+  $("problem").value = `{\n "lengths": ${fmt(p.lengths)},\n "start": ${fmt(p.start)},\n "goal": ${fmt(p.goal)}\n}`;
+  resetMotion();
+  drawIdle(p);
+}
+
+function options() {
+  const num = (id) => ($(id).value.trim() === "" ? undefined : Number($(id).value));
+  const out = { max_step: num("max-step"), strategy: $("strategy").value };
+  const knots = num("knots");
+  const velocity = num("velocity");
+  const acceleration = num("acceleration");
+  return { out, knots, limits: velocity !== undefined && acceleration !== undefined ? { velocity, acceleration } : undefined };
+}
+
+function planBody(p) {
+  const { out } = options();
+  return { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
+}
+
+function refineBody(p) {
+  const { out, knots, limits } = options();
+  const body = { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
+  if (knots !== undefined) body.knots = knots;
+  if (limits) body.limits = limits;
+  return body;
+}
+
+// ---------------------------------------------------------------- geometry
+
+// Joint positions (n+1, 2) of the configuration `theta` (n,) with lengths `L` (n,).
+function joints(L, theta) {
+  const n = L.length;
+  const pts = new Float64Array(2 * (n + 1));
+  let x = 0, y = 0;
+  for (let i = 0; i < n; i++) {
+    x += L[i] * Math.cos(theta[i]);
+    y += L[i] * Math.sin(theta[i]);
+    pts[2 * i + 2] = x;
+    pts[2 * i + 3] = y;
+  }
+  return pts;
+}
+
+// Progress parameter (K,) in [0, 1]: normalised arc length of the path in angle space.
+function progressOf(path) {
+  const K = path.length;
+  const s = new Float64Array(K);
+  for (let k = 1; k < K; k++) {
+    let d = 0;
+    const a = path[k - 1], b = path[k];
+    for (let i = 0; i < a.length; i++) d += (b[i] - a[i]) ** 2;
+    s[k] = s[k - 1] + Math.sqrt(d);
+  }
+  const total = s[K - 1];
+  for (let k = 0; k < K; k++) s[k] = total > 0 ? s[k] / total : k / Math.max(K - 1, 1);
+  return s;
+}
+
+// The sample of `s` (sorted) nearest below `p`: every drawn frame is an exactly closed sample.
+function sampleAt(s, p) {
+  let lo = 0, hi = s.length - 1;
+  while (lo < hi) {
+    const mid = (lo + hi + 1) >> 1;
+    if (s[mid] <= p) lo = mid; else hi = mid - 1;
+  }
+  return lo;
+}
+
+// A view box holding every joint of up to 64 frames of each configuration list.
+function viewBox(L, configs) {
+  let xmin = 0, xmax = 0, ymin = 0, ymax = 0;
+  for (const list of configs) {
+    const stride = Math.max(1, Math.floor(list.length / 64));
+    for (let k = 0; k < list.length; k += stride) {
+      const pts = joints(L, list[k]);
+      for (let i = 0; i < pts.length; i += 2) {
+        xmin = Math.min(xmin, pts[i]); xmax = Math.max(xmax, pts[i]);
+        ymin = Math.min(ymin, pts[i + 1]); ymax = Math.max(ymax, pts[i + 1]);
+      }
+    }
+    const last = joints(L, list[list.length - 1]);
+    for (let i = 0; i < last.length; i += 2) {
+      xmin = Math.min(xmin, last[i]); xmax = Math.max(xmax, last[i]);
+      ymin = Math.min(ymin, last[i + 1]); ymax = Math.max(ymax, last[i + 1]);
+    }
+  }
+  const pad = 0.06 * Math.max(xmax - xmin, ymax - ymin, 1e-9);
+  return { xmin: xmin - pad, xmax: xmax + pad, ymin: ymin - pad, ymax: ymax + pad };
+}
+
+// ---------------------------------------------------------------- drawing
+
+function clear(canvas) {
+  const ctx = canvas.getContext("2d");
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  return ctx;
+}
+
+function toCanvas(canvas, box) {
+  const scale = Math.min(canvas.width / (box.xmax - box.xmin), canvas.height / (box.ymax - box.ymin));
+  const ox = (canvas.width - scale * (box.xmax - box.xmin)) / 2 - scale * box.xmin;
+  const oy = (canvas.height + scale * (box.ymax - box.ymin)) / 2 + scale * box.ymin;
+  return (x, y) => [ox + scale * x, oy - scale * y];
+}
+
+// Draw one configuration: base link as ground, long links highlighted, joints as dots when few.
+function drawLinkage(ctx, map, L, theta, { colour = "#1d2433", width = 2.5, alpha = 1, longLinks = [], longColour = LONG_COLOUR } = {}) {
+  const pts = joints(L, theta);
+  const n = L.length;
+  ctx.globalAlpha = alpha;
+  ctx.lineCap = "round";
+  ctx.lineJoin = "round";
+  const long = new Set(longLinks);
+  ctx.strokeStyle = colour;
+  ctx.lineWidth = width;
+  ctx.beginPath();
+  for (let i = 1; i < n; i++) {
+    if (long.has(i)) continue;
+    const [x0, y0] = map(pts[2 * i], pts[2 * i + 1]);
+    const [x1, y1] = map(pts[2 * i + 2], pts[2 * i + 3]);
+    ctx.moveTo(x0, y0); ctx.lineTo(x1, y1);
+  }
+  ctx.stroke();
+  if (long.size) {
+    ctx.strokeStyle = longColour;
+    ctx.lineWidth = width * 1.8;
+    ctx.beginPath();
+    for (const i of long) {
+      if (i === 0) continue;
+      const [x0, y0] = map(pts[2 * i], pts[2 * i + 1]);
+      const [x1, y1] = map(pts[2 * i + 2], pts[2 * i + 3]);
+      ctx.moveTo(x0, y0); ctx.lineTo(x1, y1);
+    }
+    ctx.stroke();
+  }
+  // the base (link 0): ground, drawn dark and wide; orange outline when it is a long link
+  const [bx0, by0] = map(pts[0], pts[1]);
+  const [bx1, by1] = map(pts[2], pts[3]);
+  ctx.strokeStyle = long.has(0) ? longColour : "#57606a";
+  ctx.lineWidth = width * 2.4;
+  ctx.beginPath(); ctx.moveTo(bx0, by0); ctx.lineTo(bx1, by1); ctx.stroke();
+  if (n <= 60) {
+    ctx.fillStyle = "#fff";
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 1.2;
+    for (let i = 0; i < n; i++) {
+      const [x, y] = map(pts[2 * i], pts[2 * i + 1]);
+      ctx.beginPath(); ctx.arc(x, y, 3, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+    }
+  }
+  ctx.globalAlpha = 1;
+}
+
+function longLinks() { return viewer.topology ? viewer.topology.long_links : []; }
+
+function componentOf(index) {
+  const reports = viewer.topology ? viewer.topology.configurations : [];
+  return reports[index] ? reports[index].component : 0;
+}
+
+// Start bold, goal thin (as in the paper's Fig. 1), coloured by component when there are two.
+function drawIdle(p, canvas = $("planned-canvas"), note = "") {
+  const ctx = clear(canvas);
+  if (!p || !Array.isArray(p.lengths) || !Array.isArray(p.start) || !Array.isArray(p.goal)) return;
+  if (p.start.length !== p.lengths.length || p.goal.length !== p.lengths.length) return;
+  const map = toCanvas(canvas, viewBox(p.lengths, [[p.start], [p.goal]]));
+  const two = viewer.topology && viewer.topology.components === 2;
+  const goalColour = two ? COMPONENT_COLOUR[componentOf(1)] : "#57606a";
+  const startColour = two ? COMPONENT_COLOUR[componentOf(0)] : "#1d2433";
+  drawLinkage(ctx, map, p.lengths, p.goal, { colour: goalColour, width: 1.5, alpha: 0.8, longLinks: longLinks(),
+    longColour: two ? goalColour : LONG_COLOUR });
+  drawLinkage(ctx, map, p.lengths, p.start, { colour: startColour, width: 3, longLinks: longLinks(),
+    longColour: two ? startColour : LONG_COLOUR });
+  ctx.font = "13px system-ui, sans-serif";
+  const lines = note ? [[note, "#b42318"]] : [];
+  if (two) {
+    const name = (c) => (c > 0 ? "+1" : c < 0 ? "−1" : "?");
+    lines.push([`start (bold): component ${name(componentOf(0))}`, startColour]);
+    lines.push([`goal (thin): component ${name(componentOf(1))}`, goalColour]);
+  } else {
+    lines.push(["start bold, goal thin", "#57606a"]);
+  }
+  lines.forEach(([text, colour], k) => { ctx.fillStyle = colour; ctx.fillText(text, 10, 20 + 17 * k); });
+}
+
+function drawFrame() {
+  const p = viewer.problem;
+  if (!p) return;
+  const views = [["planned-canvas", viewer.plan], ["refined-canvas", viewer.refined]];
+  const labels = [];
+  for (const [id, motion] of views) {
+    const canvas = $(id);
+    if (!motion) continue;
+    const ctx = clear(canvas);
+    const k = sampleAt(motion.s, viewer.progress);
+    drawLinkage(ctx, motion.map, p.lengths, motion.path[motion.path.length - 1], { colour: "#8c959f", width: 1.2, alpha: 0.6 });
+    drawLinkage(ctx, motion.map, p.lengths, motion.path[k], { colour: "#1d2433", width: p.lengths.length > 100 ? 1.2 : 2.5, longLinks: longLinks() });
+    const time = motion.times ? ` t = ${motion.times[k].toFixed(2)} s` : "";
+    labels.push(`${id === "planned-canvas" ? "planned" : "refined"} ${k + 1}/${motion.path.length}${time}`);
+  }
+  viewer.framesDrawn += 1;
+  $("planned-canvas").dataset.frames = String(viewer.framesDrawn);
+  $("frame-label").textContent = labels.join(" · ");
+  $("scrubber").value = String(Math.round(viewer.progress * 1000));
+  drawCursor();
+}
+
+// ---------------------------------------------------------------- joint-angle plot
+
+function plottedJoints(n) {
+  const spec = $("joints").value.trim();
+  const out = new Set();
+  for (const part of spec.split(",")) {
+    const m = part.trim().match(/^(\d+)(?:\s*-\s*(\d+))?$/);
+    if (!m) continue;
+    const a = Number(m[1]), b = m[2] === undefined ? a : Number(m[2]);
+    for (let i = Math.min(a, b); i <= Math.max(a, b) && out.size < MAX_PLOTTED_JOINTS; i++) if (i < n) out.add(i);
+  }
+  if (!out.size) for (let i = 1; i < Math.min(n, 7); i++) out.add(i);
+  return [...out].sort((a, b) => a - b);
+}
+
+const plotBuffer = document.createElement("canvas");  // the plot without its cursor
+let plotImage = null;  // plotBuffer once it holds the current data
+let plotFrame = null;  // {x(s), left, right, top, bottom}
+
+function drawAnglePlot() {
+  const canvas = $("angles-canvas");
+  clear(canvas);
+  plotBuffer.width = canvas.width;
+  plotBuffer.height = canvas.height;
+  const ctx = clear(plotBuffer);
+  const motions = [viewer.plan, viewer.refined].filter(Boolean);
+  plotImage = null;
+  if (!motions.length || !viewer.problem) return;
+  const n = viewer.problem.lengths.length;
+  const chosen = plottedJoints(n);
+  let lo = Infinity, hi = -Infinity;
+  for (const m of motions) for (const row of m.path) for (const i of chosen) { lo = Math.min(lo, row[i]); hi = Math.max(hi, row[i]); }
+  if (!(hi > lo)) { lo -= 1; hi += 1; }
+  const left = 48, right = canvas.width - 10, top = 10, bottom = canvas.height - 28;
+  const x = (s) => left + s * (right - left);
+  const y = (v) => bottom - (v - lo) / (hi - lo) * (bottom - top);
+  ctx.strokeStyle = "#d5dae3"; ctx.lineWidth = 1;
+  ctx.strokeRect(left, top, right - left, bottom - top);
+  ctx.fillStyle = "#5b6478"; ctx.font = "11px system-ui, sans-serif";
+  for (let t = 0; t <= 4; t++) {
+    const v = lo + (hi - lo) * t / 4;
+    ctx.fillText(v.toFixed(2), 4, y(v) + 4);
+    ctx.fillText((t / 4).toFixed(2), x(t / 4) - 10, bottom + 16);
+  }
+  if (viewer.plan) {  // ends of the planner's moves
+    ctx.strokeStyle = "#8c959f"; ctx.setLineDash([2, 3]);
+    for (const move of viewer.plan.moves) {
+      const sx = x(viewer.plan.s[Math.min(move.end, viewer.plan.s.length - 1)]);
+      ctx.beginPath(); ctx.moveTo(sx, top); ctx.lineTo(sx, bottom); ctx.stroke();
+      ctx.fillText(move.kind, sx + 2, top + 12);
+    }
+    ctx.setLineDash([]);
+  }
+  const width = right - left;
+  for (const m of motions) {
+    const stride = Math.max(1, Math.floor(m.path.length / (2 * width)));
+    ctx.setLineDash(m === viewer.plan ? [6, 4] : []);
+    chosen.forEach((i, c) => {
+      ctx.strokeStyle = COLOURS[c % COLOURS.length];
+      ctx.lineWidth = m === viewer.plan ? 1.2 : 2;
+      ctx.beginPath();
+      for (let k = 0; k < m.path.length; k += stride) {
+        const px = x(m.s[k]), py = y(m.path[k][i]);
+        if (k === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
+      }
+      const last = m.path.length - 1;
+      ctx.lineTo(x(m.s[last]), y(m.path[last][i]));
+      ctx.stroke();
+      if (m === motions[0]) { ctx.fillStyle = ctx.strokeStyle; ctx.fillText(`θ${i}`, left + 4, y(m.path[0][i]) - 3); }
+    });
+  }
+  ctx.setLineDash([]);
+  const legend = $("legend");
+  legend.replaceChildren(document.createTextNode(`joints plotted (of ${n}): `), ...chosen.map((i, c) => {
+    const span = document.createElement("span");
+    span.style.color = COLOURS[c % COLOURS.length];
+    span.textContent = `θ${i} `;
+    return span;
+  }));
+  plotImage = plotBuffer;
+  plotFrame = { x, top, bottom };
+  drawCursor();
+}
+
+function drawCursor() {
+  if (!plotImage || !plotFrame) return;
+  const ctx = clear($("angles-canvas"));
+  ctx.drawImage(plotImage, 0, 0);
+  const sx = plotFrame.x(viewer.progress);
+  ctx.strokeStyle = "#d1242f"; ctx.lineWidth = 1.5;
+  ctx.beginPath(); ctx.moveTo(sx, plotFrame.top); ctx.lineTo(sx, plotFrame.bottom); ctx.stroke();
+}
+
+// ---------------------------------------------------------------- motion state
+
+function motionFrom(path, extra = {}) {
+  return { path, s: progressOf(path), ...extra };
+}
+
+function fitMaps() {
+  const p = viewer.problem;
+  const lists = [viewer.plan, viewer.refined].filter(Boolean).map((m) => m.path);
+  if (!lists.length) return;
+  const box = viewBox(p.lengths, lists);
+  if (viewer.plan) viewer.plan.map = toCanvas($("planned-canvas"), box);
+  if (viewer.refined) viewer.refined.map = toCanvas($("refined-canvas"), box);
+}
+
+function resetMotion() {
+  stop();
+  viewer.plan = viewer.refined = viewer.noPath = viewer.topology = null;
+  viewer.progress = 0;
+  plotImage = null;
+  clear($("planned-canvas")); clear($("refined-canvas")); clear($("angles-canvas"));
+  for (const id of ["plan-csv", "plan-jt", "refine-csv", "refine-jt", "play-btn", "scrubber"]) $(id).disabled = true;
+  $("frame-label").textContent = "";
+  $("planned-caption").textContent = "";
+  $("refined-caption").textContent = "";
+  $("legend").textContent = "";
+  $("topology").textContent = "Press Topology or Plan.";
+  $("topology").className = "hint";
+}
+
+function motionsChanged() {
+  fitMaps();
+  const any = viewer.plan || viewer.refined;
+  $("play-btn").disabled = !any;
+  $("scrubber").disabled = !any;
+  $("plan-csv").disabled = $("plan-jt").disabled = !viewer.plan;
+  $("refine-csv").disabled = $("refine-jt").disabled = !viewer.refined;
+  drawAnglePlot();
+  drawFrame();
+}
+
+// ---------------------------------------------------------------- animation
+
+let lastTick = null;
+
+function duration() {
+  const r = viewer.refined;
+  return r && r.times && r.times[r.times.length - 1] > 0 ? r.times[r.times.length - 1] * 1000 : 4000;
+}
+
+function tick(now) {
+  if (!viewer.playing) return;
+  if (lastTick !== null) viewer.progress = Math.min(1, viewer.progress + (now - lastTick) / duration());
+  lastTick = now;
+  drawFrame();
+  if (viewer.progress >= 1) { stop(); return; }
+  requestAnimationFrame(tick);
+}
+
+function play() {
+  if (viewer.progress >= 1) viewer.progress = 0;
+  viewer.playing = true;
+  lastTick = null;
+  $("play-btn").textContent = "Pause";
+  requestAnimationFrame(tick);
+}
+
+function stop() {
+  viewer.playing = false;
+  $("play-btn").textContent = "Play";
+}
+
+// ---------------------------------------------------------------- actions
+
+function showTopology(t) {
+  const el = $("topology");
+  el.className = "";
+  el.replaceChildren();
+  const head = document.createElement("div");
+  head.className = "kind";
+  head.textContent = `${t.kind}: ${t.components} component${t.components === 1 ? "" : "s"}`
+    + (t.dimension === null ? "" : `, dimension ${t.dimension}`);
+  const long = document.createElement("div");
+  long.textContent = t.long_links.length
+    ? `long links: ${t.long_links.join(", ")} (drawn orange)` : "no three long links";
+  const note = document.createElement("div");
+  note.className = "hint";
+  note.textContent = t.note;
+  el.append(head, long, note);
+  if (t.configurations.length === 2) {
+    const comp = (r) => (r.valid ? (r.component ? `component ${r.component > 0 ? "+1" : "−1"}` : "valid") : `does not close (residual ${r.residual.toExponential(1)})`);
+    const cfg = document.createElement("div");
+    cfg.textContent = `start: ${comp(t.configurations[0])}; goal: ${comp(t.configurations[1])}`;
+    el.append(cfg);
+  }
+}
+
+async function fetchTopology(p) {
+  const t = await api("v1/topology", { body: { lengths: p.lengths, configurations: [p.start, p.goal] } });
+  viewer.topology = t;
+  showTopology(t);
+  return t;
+}
+
+async function doTopology() {
+  const p = readProblem();
+  resetMotion();
+  viewer.problem = p;
+  const t = await fetchTopology(p);
+  drawIdle(p);
+  return `topology: ${t.kind}`;
+}
+
+async function doPlan() {
+  const p = readProblem();
+  resetMotion();
+  viewer.problem = p;
+  await fetchTopology(p);
+  const res = await api("v1/plan", { body: planBody(p) });
+  if (!res.exists) {
+    viewer.noPath = { reason: res.reason };
+    drawIdle(p, $("planned-canvas"), "no path");
+    $("planned-caption").textContent = "start bold, goal thin, coloured by component";
+    return `no path: ${res.reason}`;
+  }
+  viewer.plan = motionFrom(res.path, { moves: res.moves });
+  $("planned-caption").textContent = `${res.path.length} samples, ${res.moves.length} moves (${[...new Set(res.moves.map((m) => m.kind))].join(", ")})`;
+  motionsChanged();
+  return `planned: ${res.path.length} samples`;
+}
+
+async function doRefine() {
+  if (!viewer.plan || viewer.problem === null) {
+    await doPlan();
+    if (!viewer.plan) return `no path: ${viewer.noPath ? viewer.noPath.reason : ""}`;
+  }
+  const p = viewer.problem;
+  setStatus("refining…");
+  const res = await api("v1/refine", { body: refineBody(p) });
+  if (res.status === "no_path") return `no path: ${res.message}`;
+  viewer.refined = motionFrom(res.path, { times: res.times, status: res.status, metrics: res.metrics });
+  const m = res.metrics;
+  const fmt = (v) => (typeof v === "number" ? v.toPrecision(3) : v);
+  $("refined-caption").textContent = `${res.status}, ${res.path.length} samples`
+    + (res.times ? `, ${res.times[res.times.length - 1].toFixed(2)} s` : "")
+    + (m.smoothness_before !== undefined ? `, smoothness ${fmt(m.smoothness_before)} → ${fmt(m.smoothness_after)}` : "");
+  motionsChanged();
+  return `refined: ${res.status}${res.message ? ` (${res.message})` : ""}`;
+}
+
+async function download(kind, format) {
+  const p = viewer.problem;
+  const body = kind === "plan" ? planBody(p) : refineBody(p);
+  const data = await api(`v1/${kind}`, { body, format });
+  const text = typeof data === "string" ? data : JSON.stringify(data);
+  const blob = new Blob([text], { type: format === "csv" ? "text/csv" : "application/json" });
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(blob);
+  a.download = `nbar-${kind === "plan" ? "planned" : "refined"}.${format === "csv" ? "csv" : "joint_trajectory.json"}`;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+  return `downloaded ${a.download}`;
+}
+
+async function loadPresets() {
+  const res = await api("v1/examples");
+  viewer.presets = res.presets;
+  const select = $("preset");
+  select.replaceChildren(...res.presets.map((pr) => {
+    const o = document.createElement("option");
+    o.value = pr.name;
+    o.textContent = `${pr.name} (${pr.lengths.length} links)`;
+    return o;
+  }), new Option("(random or edited)", "custom"));
+  choosePreset(res.presets[0].name);
+}
+
+function choosePreset(name) {
+  const pr = viewer.presets.find((x) => x.name === name);
+  if (!pr) return;
+  $("preset").value = name;
+  $("preset-description").textContent = pr.description;
+  writeProblem(pr);
+  viewer.problem = { lengths: pr.lengths, start: pr.start, goal: pr.goal };
+}
+
+async function doRandom() {
+  const n = $("random-n").value;
+  const family = $("random-family").value;
+  const r = await api(`v1/random?n=${encodeURIComponent(n)}&family=${encodeURIComponent(family)}`);
+  $("preset").value = "custom";
+  $("preset-description").textContent = `random ${r.family} ${r.lengths.length}-bar, seed ${r.seed}`;
+  writeProblem(r);
+  viewer.problem = { lengths: r.lengths, start: r.start, goal: r.goal };
+  return `drew a random ${r.family} problem (seed ${r.seed})`;
+}
+
+function wire() {
+  $("preset").addEventListener("change", (e) => { clearError(); choosePreset(e.target.value); });
+  $("random-btn").addEventListener("click", () => busy("drawing", doRandom));
+  $("topology-btn").addEventListener("click", () => busy("topology", doTopology));
+  $("plan-btn").addEventListener("click", () => busy("planning", doPlan));
+  $("refine-btn").addEventListener("click", () => busy("refining", doRefine));
+  $("play-btn").addEventListener("click", () => (viewer.playing ? stop() : play()));
+  $("scrubber").addEventListener("input", (e) => { stop(); viewer.progress = Number(e.target.value) / 1000; drawFrame(); });
+  $("joints").addEventListener("change", drawAnglePlot);
+  $("problem").addEventListener("change", () => { resetMotion(); $("preset").value = "custom"; });
+  for (const [id, kind, format] of [["plan-csv", "plan", "csv"], ["plan-jt", "plan", "joint_trajectory"],
+    ["refine-csv", "refine", "csv"], ["refine-jt", "refine", "joint_trajectory"]]) {
+    $(id).addEventListener("click", () => busy("exporting", () => download(kind, format)));
+  }
+  busy("loading presets", async () => { await loadPresets(); return "ready"; });
+}
+
+document.addEventListener("DOMContentLoaded", wire);

@@ -1,0 +1,242 @@
+"""The viewer page in a real headless Chromium (Debian's `chromium`, driven by Playwright for
+Python): `nbar serve` on loopback, a preset through plan and refine, the animation and the
+topology text, bad input and its message, the no-path view, the downloads, a 1,000-link path,
+and the screenshot the README shows (docs/figures/viewer.png).
+
+Without a Chromium binary (NBAR_CHROMIUM, default /usr/bin/chromium) or the playwright package
+these tests skip, unless NBAR_REQUIRE_BROWSER=1 (as `.ci/run` sets), where they fail instead.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.live_server import ROOT, free_port, nbar, start, stop
+from tests.truth import check_path
+
+CHROMIUM = os.environ.get("NBAR_CHROMIUM", "/usr/bin/chromium")
+SCREENSHOT = ROOT / "docs" / "figures" / "viewer.png"
+# The flags this machine's closed network needs (see the env tool's machines/python.md).
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync"]
+
+
+def _browser_missing() -> str | None:
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "the playwright package is not installed (pip install -e '.[test]')"
+    if not Path(CHROMIUM).exists():
+        return f"no Chromium at {CHROMIUM} (apt-get install chromium, or set NBAR_CHROMIUM)"
+    return None
+
+
+_MISSING = _browser_missing()
+if _MISSING and os.environ.get("NBAR_REQUIRE_BROWSER") == "1":
+    raise RuntimeError(f"NBAR_REQUIRE_BROWSER=1 but {_MISSING}")
+pytestmark = pytest.mark.skipif(_MISSING is not None, reason=_MISSING or "")
+
+
+@pytest.fixture(scope="module")
+def url():
+    port = free_port()
+    proc = start([nbar(), "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"], port)
+    try:
+        yield f"http://127.0.0.1:{port}/"
+    finally:
+        stop(proc)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser, url):
+    """A fresh page on the viewer, presets loaded; fails the test on any script error."""
+    context = browser.new_context(viewport={"width": 1500, "height": 1000}, accept_downloads=True)
+    pg = context.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.on("console", lambda m: errors.append(m.text) if m.type == "error" and "status of 4" not in m.text else None)
+    pg.goto(url)
+    wait_status(pg, "ready")
+    yield pg
+    context.close()
+    assert not errors, errors
+
+
+def wait_status(pg, prefix: str, timeout: float = 60_000) -> str:
+    pg.wait_for_function("p => document.getElementById('status').textContent.startsWith(p)", arg=prefix,
+                         timeout=timeout)
+    return pg.inner_text("#status")
+
+
+def wait_error(pg) -> str:
+    pg.wait_for_selector("#error:not([hidden])", timeout=30_000)
+    return pg.inner_text("#error")
+
+
+def problem(pg) -> dict:
+    return json.loads(pg.input_value("#problem"))
+
+
+def inked(pg, canvas: str) -> int:
+    """Pixels of `canvas` that are not blank."""
+    return pg.evaluate("""id => { const c = document.getElementById(id);
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let k = 0; for (let i = 3; i < d.length; i += 4) if (d[i] > 0) k++; return k; }""", canvas)
+
+
+def coloured(pg, canvas: str, rgb: tuple[int, int, int]) -> int:
+    """Pixels of `canvas` within 40 of colour `rgb`."""
+    return pg.evaluate("""([id, r, g, b]) => { const c = document.getElementById(id);
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let k = 0;
+        for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 200 && Math.abs(d[i] - r) + Math.abs(d[i + 1] - g)
+            + Math.abs(d[i + 2] - b) < 40) k++; return k; }""", [canvas, *rgb])
+
+
+def scrub(pg, value: int) -> None:
+    pg.eval_on_selector("#scrubber", "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input')); }", value)
+
+
+def frames(pg) -> int:
+    return pg.evaluate("window.nbarViewer.framesDrawn")
+
+
+def test_preset_plans_refines_animates_and_makes_the_screenshot(page):
+    names = page.eval_on_selector_all("#preset option", "os => os.map(o => o.value)")
+    assert names == ["fig1_connected", "fig1_two_components", "grashof", "non_grashof", "twenty_bar",
+                     "fifty_bar_three_long", "custom"]
+    p = problem(page)
+    assert len(p["lengths"]) == 6
+
+    page.click("#plan-btn")
+    assert "planned:" in wait_status(page, "planned")
+    topo = page.inner_text("#topology")
+    assert "connected: 1 component, dimension 3" in topo and "start: valid; goal: valid" in topo
+    planned = np.array(page.evaluate("window.nbarViewer.plan.path"))
+    check_path(p["lengths"], p["start"], p["goal"], planned, 0.05)  # what the page animates is a real path
+    assert inked(page, "planned-canvas") > 500 and inked(page, "angles-canvas") > 500
+
+    page.click("#refine-btn")
+    assert wait_status(page, "refined: ").split()[1] in ("optimal", "acceptable")
+    assert page.inner_text("#refined-caption").split(",")[0] in ("optimal", "acceptable")
+    refined = np.array(page.evaluate("window.nbarViewer.refined.path"))
+    check_path(p["lengths"], p["start"], p["goal"], refined, 0.05)
+    assert inked(page, "refined-canvas") > 500
+
+    # the scrubber moves both linkages through their samples, and the frames are different pictures
+    scrub(page, 0)
+    label0, picture0 = page.inner_text("#frame-label"), page.eval_on_selector("#planned-canvas", "c => c.toDataURL()")
+    assert label0.startswith(f"planned 1/{len(planned)}") and f"refined 1/{len(refined)}" in label0
+    scrub(page, 1000)
+    assert page.inner_text("#frame-label").startswith(f"planned {len(planned)}/{len(planned)}")
+    assert page.eval_on_selector("#planned-canvas", "c => c.toDataURL()") != picture0
+
+    # play: frames are drawn by requestAnimationFrame until the end, then the button says Play again
+    scrub(page, 0)
+    before = frames(page)
+    page.click("#play-btn")
+    page.wait_for_function("n => window.nbarViewer.framesDrawn > n + 20", arg=before, timeout=30_000)
+    page.wait_for_function("!window.nbarViewer.playing", timeout=30_000)
+    assert page.inner_text("#play-btn") == "Play" and page.input_value("#scrubber") == "1000"
+
+    scrub(page, 300)
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SCREENSHOT), full_page=True)
+    assert SCREENSHOT.stat().st_size > 20_000
+
+
+def test_bad_input_shows_the_api_message(page):
+    p = problem(page)
+    page.fill("#problem", json.dumps({**p, "start": [p["start"][0] + 0.0, *[a + 0.3 for a in p["start"][1:]]]}))
+    page.click("#plan-btn")
+    message = wait_error(page)
+    assert "422:" in message and "start: `start` does not close: relative closure residual" in message
+
+    page.fill("#problem", json.dumps({**p, "lengths": [-1.0, *p["lengths"][1:]]}))
+    page.click("#plan-btn")
+    assert "422: lengths: `lengths[0]` is -1.0: lengths must be positive" in wait_error(page)
+
+    page.fill("#problem", '{"lengths": [1, 2')
+    page.click("#plan-btn")
+    assert "the problem box is not valid JSON" in wait_error(page)
+
+    page.fill("#random-n", "6")
+    page.select_option("#random-family", "grashof")
+    page.click("#random-btn")
+    assert "n: `n` = 6 does not fit family 'grashof'" in wait_error(page)
+
+    page.select_option("#preset", "fig1_connected")  # a good problem clears the message on the next call
+    page.click("#plan-btn")
+    wait_status(page, "planned")
+    assert page.is_hidden("#error")
+
+
+def test_no_path_is_shown_with_its_reason_and_the_components_in_two_colours(page):
+    page.select_option("#preset", "fig1_two_components")
+    page.click("#plan-btn")
+    status = wait_status(page, "no path")
+    assert "different components" in status and "Kapovich-Millson" in status
+    topo = page.inner_text("#topology")
+    assert "two_components: 2 components, dimension 3" in topo and "long links: 0, 1, 2" in topo
+    assert "start: component +1; goal: component −1" in topo
+    assert coloured(page, "planned-canvas", (31, 111, 235)) > 200  # start: component +1, blue
+    assert coloured(page, "planned-canvas", (209, 36, 47)) > 100  # goal: component -1, red
+    assert page.is_disabled("#play-btn") and page.is_disabled("#plan-csv")
+
+
+def test_downloads_are_the_api_exports(page):
+    p = problem(page)
+    page.click("#refine-btn")  # plans first, then refines
+    wait_status(page, "refined")
+    with page.expect_download() as d:
+        page.click("#plan-csv")
+    rows = list(csv.reader(io.StringIO(Path(d.value.path()).read_text())))
+    assert rows[0] == ["s"] + [f"theta_{i}" for i in range(6)] and float(rows[-1][0]) == 1.0
+    check_path(p["lengths"], p["start"], p["goal"], np.array(rows[1:], float)[:, 1:], 0.05)
+    with page.expect_download() as d:
+        page.click("#refine-jt")
+    assert d.value.suggested_filename == "nbar-refined.joint_trajectory.json"
+    traj = json.loads(Path(d.value.path()).read_text())
+    assert traj["joint_names"] == [f"joint_{i}" for i in range(6)]
+    assert len(traj["points"]) == page.evaluate("window.nbarViewer.refined.path.length")
+    with page.expect_download() as d:
+        page.click("#refine-csv")
+    assert Path(d.value.path()).read_text().startswith("t,theta_0,")
+
+
+def test_a_thousand_link_path_animates_without_freezing_the_page(page, record_property):
+    page.evaluate("""() => { window.longTasks = []; new PerformanceObserver(l => { for (const e of l.getEntries())
+        window.longTasks.push(e.duration); }).observe({ entryTypes: ['longtask'] }); }""")
+    page.fill("#random-n", "1000")
+    page.select_option("#random-family", "connected")
+    page.click("#random-btn")
+    wait_status(page, "drew a random connected problem")
+    page.click("#plan-btn")
+    wait_status(page, "planned", timeout=120_000)
+    samples = page.evaluate("window.nbarViewer.plan.path.length")
+    assert page.evaluate("window.nbarViewer.plan.path[0].length") == 1000 and samples > 100
+    before = frames(page)
+    page.click("#play-btn")
+    page.wait_for_function("n => window.nbarViewer.framesDrawn > n + 30", arg=before, timeout=30_000)
+    page.click("#play-btn")  # the page still takes a click while it animates: pause
+    assert not page.evaluate("window.nbarViewer.playing")
+    scrub(page, 250)
+    assert page.inner_text("#frame-label").startswith("planned ")
+    assert inked(page, "planned-canvas") > 1000
+    record_property("longest_task_ms", max(page.evaluate("window.longTasks") or [0]))
