@@ -7,7 +7,9 @@ Problems for each n: the first `--with-path` problems of the paper table's distr
 of the "three_long" family whose start and goal lie in different components (ground truth:
 `tests/truth.py`). OMPL gets `--limit` seconds per problem; its time counts `solve` only.
 "time / ours" is the median over the problems a peer solved of its time divided by the
-complete planner's time on the same problem.
+complete planner's time on the same problem. OMPL checks its time limit between tree
+extensions, so one long extension can overrun it; such paths count as solved and the table says
+how many came back past the limit.
 
 Run: `python -m bench.peers` (needs the `bench` extra: `pip install -e '.[bench]'`);
 `--quick` runs n in {4, 6, 10} with 3 + 1 problems and a 0.5 s limit, as CI does.
@@ -99,6 +101,9 @@ def rows(n: int, count: int, nopath: int, limit: float) -> Iterator[str]:
     for name, (good, bad) in results.items():
         solved = [k for k, a in enumerate(good) if a.solved]
         med = f"{1e3 * np.median([good[k].seconds for k in solved]):.3g}" if solved else "-"
+        over = sum(good[k].seconds > limit for k in solved) if name.startswith("OMPL") else 0
+        if over:
+            med += f" ({over} past the limit)"
         closure = f"{max(good[k].closure_max for k in solved):.1e}" if solved else "-"
         false_paths = sum(a.solved for a in bad)
         spent = np.median([a.seconds for a in bad]) if bad else float("nan")

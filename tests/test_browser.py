@@ -240,3 +240,34 @@ def test_a_thousand_link_path_animates_without_freezing_the_page(page, record_pr
     assert page.inner_text("#frame-label").startswith("planned ")
     assert inked(page, "planned-canvas") > 1000
     record_property("longest_task_ms", max(page.evaluate("window.longTasks") or [0]))
+
+
+def test_a_service_with_an_api_key_asks_for_it_and_works_once_given(browser):
+    port = free_port()
+    proc = start([nbar(), "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"], port,
+                 env={"NBAR_API_KEY": "s3cret"})
+    try:
+        pg = browser.new_page()
+        pg.goto(f"http://127.0.0.1:{port}/")
+        message = wait_error(pg)
+        assert message.startswith("401: missing or wrong API key") and "enter the service's API key above" in message
+        pg.fill("#api-key", "s3cret")
+        pg.dispatch_event("#api-key", "change")
+        wait_status(pg, "ready")
+        assert pg.is_hidden("#error")
+        pg.click("#plan-btn")
+        wait_status(pg, "planned")
+        pg.close()
+    finally:
+        stop(proc)
+
+
+def test_refine_after_changing_an_option_plans_again_with_it(page):
+    page.click("#plan-btn")
+    wait_status(page, "planned")
+    fast = page.evaluate("window.nbarViewer.plan.moves.map(m => m.kind)")
+    page.select_option("#strategy", "paper")
+    page.click("#refine-btn")
+    wait_status(page, "refined")
+    paper = page.evaluate("window.nbarViewer.plan.moves.map(m => m.kind)")
+    assert paper != fast and "accordion" in paper and "accordion" not in fast

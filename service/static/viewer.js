@@ -14,7 +14,7 @@ const viewer = {
   presets: [],
   problem: null,      // {lengths, start, goal} as last sent
   topology: null,     // /v1/topology answer
-  plan: null,         // {path (K, n), moves, s (K,) progress in [0, 1]}
+  plan: null,         // {path (K, n), moves, s (K,) progress in [0, 1], body: the request as JSON}
   refined: null,      // {path (K', n), times, s (K',), status, metrics}
   noPath: null,       // {reason} when the planner proved there is none
   progress: 0,
@@ -540,14 +540,15 @@ async function doPlan() {
     $("planned-caption").textContent = "start bold, goal thin, coloured by component";
     return `no path: ${res.reason}`;
   }
-  viewer.plan = motionFrom(res.path, { moves: res.moves });
+  viewer.plan = motionFrom(res.path, { moves: res.moves, body: JSON.stringify(planBody(p)) });
   $("planned-caption").textContent = `${res.path.length} samples, ${res.moves.length} moves (${[...new Set(res.moves.map((m) => m.kind))].join(", ")})`;
   motionsChanged();
   return `planned: ${res.path.length} samples`;
 }
 
 async function doRefine() {
-  if (!viewer.plan || viewer.problem === null) {
+  const stale = !viewer.plan || viewer.problem === null || viewer.plan.body !== JSON.stringify(planBody(readProblem()));
+  if (stale) {  // plan first, with the options the refinement will use
     await doPlan();
     if (!viewer.plan) return `no path: ${viewer.noPath ? viewer.noPath.reason : ""}`;
   }
@@ -628,7 +629,9 @@ function wire() {
     ["refine-csv", "refine", "csv"], ["refine-jt", "refine", "joint_trajectory"]]) {
     $(id).addEventListener("click", () => busy("exporting", () => download(kind, format)));
   }
-  busy("loading presets", async () => { await loadPresets(); return "ready"; });
+  const presets = () => busy("loading presets", async () => { await loadPresets(); return "ready"; });
+  $("api-key").addEventListener("change", () => { if (!viewer.presets.length) presets(); });
+  presets();
 }
 
 document.addEventListener("DOMContentLoaded", wire);
