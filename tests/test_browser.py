@@ -271,3 +271,15 @@ def test_refine_after_changing_an_option_plans_again_with_it(page):
     wait_status(page, "refined")
     paper = page.evaluate("window.nbarViewer.plan.moves.map(m => m.kind)")
     assert paper != fast and "accordion" in paper and "accordion" not in fast
+
+
+def test_past_the_drawing_cap_the_page_says_so_and_topology_still_works(page):
+    page.fill("#random-n", "2500")
+    page.select_option("#random-family", "connected")
+    page.click("#random-btn")
+    wait_status(page, "drew a random connected problem")
+    page.click("#plan-btn")
+    assert "planning failed: this page draws motions of up to 2000 links and the problem has 2500" in wait_error(page)
+    page.click("#topology-btn")
+    wait_status(page, "topology: connected")
+    assert "dimension 2497" in page.inner_text("#topology")
