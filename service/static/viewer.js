@@ -9,7 +9,7 @@ const COLOURS = ["#1f6feb", "#d1242f", "#2da44e", "#8250df", "#bf8700", "#0a7d8c
 const COMPONENT_COLOUR = { 1: "#1f6feb", "-1": "#d1242f", 0: "#1d2433" };
 const LONG_COLOUR = "#e16f24";
 const MAX_PLOTTED_JOINTS = 12;
-const MAX_DRAWN_LINKS = 2000;  // a 2,000-link path is about 80 MB of JSON; past that use the API or the CLI
+const MAX_DRAWN_LINKS = 2000;  // a 2,000-link path measured 26-37 MB of JSON; past that use the API or the CLI
 
 const viewer = {
   presets: [],
