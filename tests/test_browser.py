@@ -222,7 +222,7 @@ def test_downloads_are_the_api_exports(page):
 
 def test_a_thousand_link_path_animates_without_freezing_the_page(page, record_property):
     page.evaluate("""() => { window.longTasks = []; new PerformanceObserver(l => { for (const e of l.getEntries())
-        window.longTasks.push(e.duration); }).observe({ entryTypes: ['longtask'] }); }""")
+        window.longTasks.push(e.duration); }).observe({ type: 'longtask', buffered: true }); }""")
     page.fill("#random-n", "1000")
     page.select_option("#random-family", "connected")
     page.click("#random-btn")
