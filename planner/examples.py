@@ -9,6 +9,8 @@ start across the base line, lies in the other component (no path).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .errors import OptionError
@@ -70,27 +72,25 @@ def _four_bar_config(lengths: np.ndarray, crank: float, elbow: int) -> np.ndarra
     return np.array([0.0, crank, t2, t3])
 
 
-#: preset name -> what it shows (the viewer's menu; `preset(name)` gives the problem)
-PRESETS: dict[str, str] = {
-    "fig1_connected": "Fig. 1 six-bar with a path: L2 + L3 = 0.49 of the total, C-space connected",
-    "fig1_two_components": "Fig. 1 six-bar without a path: three long links, goal in the other component",
-    "grashof": "Grashof four-bar: two circles of configurations, start and goal on one",
-    "non_grashof": "non-Grashof four-bar: one circle, elbow up to elbow down",
-    "twenty_bar": "20-bar with lengths uniform in [0.1, 1] (connected; seed 20)",
-    "fifty_bar_three_long": "50-bar with three long links, start and goal in one component (torus move; seed 1)",
+_PRESETS: dict[str, tuple[str, Callable[[], Problem]]] = {
+    "fig1_connected": ("Fig. 1 six-bar with a path: L2 + L3 = 0.49 of the total, C-space connected",
+                       lambda: fig1_six_bars()["connected"]),
+    "fig1_two_components": ("Fig. 1 six-bar without a path: three long links, goal in the other component",
+                            lambda: fig1_six_bars()["two_components"]),
+    "grashof": ("Grashof four-bar: two circles of configurations, start and goal on one", grashof_four_bar),
+    "non_grashof": ("non-Grashof four-bar: one circle, elbow up to elbow down", non_grashof_four_bar),
+    "twenty_bar": ("20-bar with lengths uniform in [0.1, 1] (connected; seed 20)",
+                   lambda: random_problem(20, "connected", np.random.default_rng(20))),
+    "fifty_bar_three_long": ("50-bar with three long links, start and goal in one component (torus move; seed 1)",
+                             lambda: random_problem(50, "three_long", np.random.default_rng(1))),
 }
+
+#: preset name -> what it shows (the viewer's menu; `preset(name)` gives the problem)
+PRESETS: dict[str, str] = {name: description for name, (description, _) in _PRESETS.items()}
 
 
 def preset(name: str) -> Problem:
     """The problem of preset `name` (a key of `PRESETS`); the random ones are seeded."""
-    if name not in PRESETS:
+    if name not in _PRESETS:
         raise OptionError(f"`name` must be one of {tuple(PRESETS)}, got {name!r}")
-    if name.startswith("fig1_"):
-        return fig1_six_bars()[name.removeprefix("fig1_")]
-    if name == "grashof":
-        return grashof_four_bar()
-    if name == "non_grashof":
-        return non_grashof_four_bar()
-    if name == "twenty_bar":
-        return random_problem(20, "connected", np.random.default_rng(20))
-    return random_problem(50, "three_long", np.random.default_rng(1))
+    return _PRESETS[name][1]()

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from planner.examples import PRESETS
+from planner import OptionError
+from planner.examples import PRESETS, preset
 from service.app import create_app
 from service.settings import Settings
 from tests.live_server import ROOT
@@ -58,6 +59,11 @@ def test_presets_are_the_issue_list_close_and_have_the_stated_answers(client):
                       "twenty_bar": True, "fifty_bar_three_long": True}
     fifty = next(p for p in presets if p["name"] == "fifty_bar_three_long")
     assert long_three(fifty["lengths"]) is not None
+
+
+def test_an_unknown_preset_is_refused_by_name():
+    with pytest.raises(OptionError, match=r"`name` must be one of \('fig1_connected', .*\), got 'spiral'"):
+        preset("spiral")
 
 
 def test_random_problem_is_reproducible_by_its_seed(client):
