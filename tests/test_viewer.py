@@ -34,10 +34,11 @@ def test_page_and_its_files_are_served_and_need_nothing_from_outside(client):
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
     page = r.text
     assert 'src="static/viewer.js"' in page and 'href="static/viewer.css"' in page
-    for name, kind in (("viewer.js", "javascript"), ("viewer.css", "text/css")):
-        f = client.get(f"/static/{name}")
-        assert f.status_code == 200 and kind in f.headers["content-type"]
+    assert 'type="module"' in page  # viewer.js imports its sibling modules
+    kinds = {".js": "javascript", ".css": "text/css", ".html": "text/html"}
     for path in STATIC.iterdir():
+        f = client.get(f"/static/{path.name}")
+        assert f.status_code == 200 and kinds[path.suffix] in f.headers["content-type"]
         text = path.read_text()
         assert not re.search(r"https?://", text), f"{path.name} refers to an outside URL"
     assert "/" not in client.get("/openapi.json").json()["paths"]
@@ -104,6 +105,6 @@ def test_the_wheel_the_container_installs_carries_the_page_and_the_routers(tmp_p
                    check=True, capture_output=True)
     wheel = next(tmp_path.glob("nbar-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
-    for required in ("service/static/index.html", "service/static/viewer.js", "service/static/viewer.css",
-                     "service/routers/viewer.py", "service/routers/plan.py", "planner/local.py", "refine/_refine.py"):
+    static = [f"service/static/{p.name}" for p in STATIC.iterdir()]
+    for required in (*static, "service/routers/viewer.py", "service/routers/plan.py", "planner/local.py", "refine/_refine.py"):
         assert required in names, f"{required} is missing from {wheel.name}"

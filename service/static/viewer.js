@@ -1,13 +1,13 @@
-// nbar viewer: calls this service's own API (relative URLs) and draws on canvases.
-// No build step and no external resources. State lives in `viewer`, exposed as
-// window.nbarViewer for the browser tests and the console.
-"use strict";
+// nbar viewer: the page's state, its controls and the animation. It calls this service's own
+// API (relative URLs) and draws on canvases; no build step and no external resources. State
+// lives in `viewer`, exposed as window.nbarViewer for the browser tests and the console.
+
+import { ApiError, api as request } from "./api.js";
+import { COLOURS, COMPONENT_COLOUR, LONG_COLOUR, clear, drawLinkage, plotAngles, toCanvas } from "./draw.js";
+import { progressOf, sampleAt, viewBox } from "./geometry.js";
 
 const $ = (id) => document.getElementById(id);
-const COLOURS = ["#1f6feb", "#d1242f", "#2da44e", "#8250df", "#bf8700", "#0a7d8c", "#cf222e", "#57606a",
-  "#e16f24", "#6639ba", "#1a7f37", "#953800"];
-const COMPONENT_COLOUR = { 1: "#1f6feb", "-1": "#d1242f", 0: "#1d2433" };
-const LONG_COLOUR = "#e16f24";
+const api = (path, options = {}) => request(path, { ...options, key: $("api-key").value.trim() });
 const MAX_PLOTTED_JOINTS = 12;
 const MAX_DRAWN_LINKS = 2000;  // a 2,000-link path measured 26-37 MB of JSON; past that use the API or the CLI
 
@@ -24,44 +24,6 @@ const viewer = {
   busy: false,
 };
 window.nbarViewer = viewer;
-
-// ---------------------------------------------------------------- API
-
-class ApiError extends Error {
-  constructor(status, message) { super(message); this.status = status; }
-}
-
-function describeDetail(detail) {
-  if (typeof detail === "string") return detail;
-  if (Array.isArray(detail)) {
-    return detail.map((d) => {
-      const loc = (d.loc || []).filter((x) => x !== "body" && x !== "query").join(".");
-      return loc ? `${loc}: ${d.msg}` : d.msg;
-    }).join("\n");
-  }
-  return JSON.stringify(detail);
-}
-
-async function api(path, { body, format, method } = {}) {
-  const headers = { Accept: "application/json" };
-  const key = $("api-key").value.trim();
-  if (key) headers.Authorization = `Bearer ${key}`;
-  if (body !== undefined) headers["Content-Type"] = "application/json";
-  const url = format && format !== "json" ? `${path}?format=${format}` : path;
-  const response = await fetch(url, {
-    method: method || (body === undefined ? "GET" : "POST"),
-    headers,
-    body: body === undefined ? undefined : JSON.stringify(body),
-  });
-  if (!response.ok) {
-    let message = `${response.status} ${response.statusText}`;
-    const text = await response.text();
-    try { message = describeDetail(JSON.parse(text).detail); } catch (_) { if (text) message = text; }
-    if (response.status === 401) message += "\n(enter the service's API key above)";
-    throw new ApiError(response.status, `${response.status}: ${message}`);
-  }
-  return format && format !== "json" && format !== "joint_trajectory" ? response.text() : response.json();
-}
 
 // ---------------------------------------------------------------- messages
 
@@ -142,132 +104,7 @@ function refineBody(p) {
   return body;
 }
 
-// ---------------------------------------------------------------- geometry
-
-// Joint positions (n+1, 2) of the configuration `theta` (n,) with lengths `L` (n,).
-function joints(L, theta) {
-  const n = L.length;
-  const pts = new Float64Array(2 * (n + 1));
-  let x = 0, y = 0;
-  for (let i = 0; i < n; i++) {
-    x += L[i] * Math.cos(theta[i]);
-    y += L[i] * Math.sin(theta[i]);
-    pts[2 * i + 2] = x;
-    pts[2 * i + 3] = y;
-  }
-  return pts;
-}
-
-// Progress parameter (K,) in [0, 1]: normalised arc length of the path in angle space.
-function progressOf(path) {
-  const K = path.length;
-  const s = new Float64Array(K);
-  for (let k = 1; k < K; k++) {
-    let d = 0;
-    const a = path[k - 1], b = path[k];
-    for (let i = 0; i < a.length; i++) d += (b[i] - a[i]) ** 2;
-    s[k] = s[k - 1] + Math.sqrt(d);
-  }
-  const total = s[K - 1];
-  for (let k = 0; k < K; k++) s[k] = total > 0 ? s[k] / total : k / Math.max(K - 1, 1);
-  return s;
-}
-
-// The sample of `s` (sorted) nearest below `p`: every drawn frame is an exactly closed sample.
-function sampleAt(s, p) {
-  let lo = 0, hi = s.length - 1;
-  while (lo < hi) {
-    const mid = (lo + hi + 1) >> 1;
-    if (s[mid] <= p) lo = mid; else hi = mid - 1;
-  }
-  return lo;
-}
-
-// A view box holding every joint of up to 64 frames of each configuration list.
-function viewBox(L, configs) {
-  let xmin = 0, xmax = 0, ymin = 0, ymax = 0;
-  for (const list of configs) {
-    const stride = Math.max(1, Math.floor(list.length / 64));
-    for (let k = 0; k < list.length; k += stride) {
-      const pts = joints(L, list[k]);
-      for (let i = 0; i < pts.length; i += 2) {
-        xmin = Math.min(xmin, pts[i]); xmax = Math.max(xmax, pts[i]);
-        ymin = Math.min(ymin, pts[i + 1]); ymax = Math.max(ymax, pts[i + 1]);
-      }
-    }
-    const last = joints(L, list[list.length - 1]);
-    for (let i = 0; i < last.length; i += 2) {
-      xmin = Math.min(xmin, last[i]); xmax = Math.max(xmax, last[i]);
-      ymin = Math.min(ymin, last[i + 1]); ymax = Math.max(ymax, last[i + 1]);
-    }
-  }
-  const pad = 0.06 * Math.max(xmax - xmin, ymax - ymin, 1e-9);
-  return { xmin: xmin - pad, xmax: xmax + pad, ymin: ymin - pad, ymax: ymax + pad };
-}
-
 // ---------------------------------------------------------------- drawing
-
-function clear(canvas) {
-  const ctx = canvas.getContext("2d");
-  ctx.setTransform(1, 0, 0, 1, 0, 0);
-  ctx.clearRect(0, 0, canvas.width, canvas.height);
-  return ctx;
-}
-
-function toCanvas(canvas, box) {
-  const scale = Math.min(canvas.width / (box.xmax - box.xmin), canvas.height / (box.ymax - box.ymin));
-  const ox = (canvas.width - scale * (box.xmax - box.xmin)) / 2 - scale * box.xmin;
-  const oy = (canvas.height + scale * (box.ymax - box.ymin)) / 2 + scale * box.ymin;
-  return (x, y) => [ox + scale * x, oy - scale * y];
-}
-
-// Draw one configuration: base link as ground, long links highlighted, joints as dots when few.
-function drawLinkage(ctx, map, L, theta, { colour = "#1d2433", width = 2.5, alpha = 1, longLinks = [], longColour = LONG_COLOUR } = {}) {
-  const pts = joints(L, theta);
-  const n = L.length;
-  ctx.globalAlpha = alpha;
-  ctx.lineCap = "round";
-  ctx.lineJoin = "round";
-  const long = new Set(longLinks);
-  ctx.strokeStyle = colour;
-  ctx.lineWidth = width;
-  ctx.beginPath();
-  for (let i = 1; i < n; i++) {
-    if (long.has(i)) continue;
-    const [x0, y0] = map(pts[2 * i], pts[2 * i + 1]);
-    const [x1, y1] = map(pts[2 * i + 2], pts[2 * i + 3]);
-    ctx.moveTo(x0, y0); ctx.lineTo(x1, y1);
-  }
-  ctx.stroke();
-  if (long.size) {
-    ctx.strokeStyle = longColour;
-    ctx.lineWidth = width * 1.8;
-    ctx.beginPath();
-    for (const i of long) {
-      if (i === 0) continue;
-      const [x0, y0] = map(pts[2 * i], pts[2 * i + 1]);
-      const [x1, y1] = map(pts[2 * i + 2], pts[2 * i + 3]);
-      ctx.moveTo(x0, y0); ctx.lineTo(x1, y1);
-    }
-    ctx.stroke();
-  }
-  // the base (link 0): ground, drawn dark and wide; orange outline when it is a long link
-  const [bx0, by0] = map(pts[0], pts[1]);
-  const [bx1, by1] = map(pts[2], pts[3]);
-  ctx.strokeStyle = long.has(0) ? longColour : "#57606a";
-  ctx.lineWidth = width * 2.4;
-  ctx.beginPath(); ctx.moveTo(bx0, by0); ctx.lineTo(bx1, by1); ctx.stroke();
-  if (n <= 60) {
-    ctx.fillStyle = "#fff";
-    ctx.strokeStyle = colour;
-    ctx.lineWidth = 1.2;
-    for (let i = 0; i < n; i++) {
-      const [x, y] = map(pts[2 * i], pts[2 * i + 1]);
-      ctx.beginPath(); ctx.arc(x, y, 3, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
-    }
-  }
-  ctx.globalAlpha = 1;
-}
 
 function longLinks() { return viewer.topology ? viewer.topology.long_links : []; }
 
@@ -340,70 +177,26 @@ function plottedJoints(n) {
 
 const plotBuffer = document.createElement("canvas");  // the plot without its cursor
 let plotImage = null;  // plotBuffer once it holds the current data
-let plotFrame = null;  // {x(s), left, right, top, bottom}
+let plotFrame = null;  // {x(s), top, bottom}
 
 function drawAnglePlot() {
   const canvas = $("angles-canvas");
   clear(canvas);
   plotBuffer.width = canvas.width;
   plotBuffer.height = canvas.height;
-  const ctx = clear(plotBuffer);
   const motions = [viewer.plan, viewer.refined].filter(Boolean);
   plotImage = null;
   if (!motions.length || !viewer.problem) return;
   const n = viewer.problem.lengths.length;
   const chosen = plottedJoints(n);
-  let lo = Infinity, hi = -Infinity;
-  for (const m of motions) for (const row of m.path) for (const i of chosen) { lo = Math.min(lo, row[i]); hi = Math.max(hi, row[i]); }
-  if (!(hi > lo)) { lo -= 1; hi += 1; }
-  const left = 48, right = canvas.width - 10, top = 10, bottom = canvas.height - 28;
-  const x = (s) => left + s * (right - left);
-  const y = (v) => bottom - (v - lo) / (hi - lo) * (bottom - top);
-  ctx.strokeStyle = "#d5dae3"; ctx.lineWidth = 1;
-  ctx.strokeRect(left, top, right - left, bottom - top);
-  ctx.fillStyle = "#5b6478"; ctx.font = "11px system-ui, sans-serif";
-  for (let t = 0; t <= 4; t++) {
-    const v = lo + (hi - lo) * t / 4;
-    ctx.fillText(v.toFixed(2), 4, y(v) + 4);
-    ctx.fillText((t / 4).toFixed(2), x(t / 4) - 10, bottom + 16);
-  }
-  if (viewer.plan) {  // ends of the planner's moves
-    ctx.strokeStyle = "#8c959f"; ctx.setLineDash([2, 3]);
-    for (const move of viewer.plan.moves) {
-      const sx = x(viewer.plan.s[Math.min(move.end, viewer.plan.s.length - 1)]);
-      ctx.beginPath(); ctx.moveTo(sx, top); ctx.lineTo(sx, bottom); ctx.stroke();
-      ctx.fillText(move.kind, sx + 2, top + 12);
-    }
-    ctx.setLineDash([]);
-  }
-  const width = right - left;
-  for (const m of motions) {
-    const stride = Math.max(1, Math.floor(m.path.length / (2 * width)));
-    ctx.setLineDash(m === viewer.plan ? [6, 4] : []);
-    chosen.forEach((i, c) => {
-      ctx.strokeStyle = COLOURS[c % COLOURS.length];
-      ctx.lineWidth = m === viewer.plan ? 1.2 : 2;
-      ctx.beginPath();
-      for (let k = 0; k < m.path.length; k += stride) {
-        const px = x(m.s[k]), py = y(m.path[k][i]);
-        if (k === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
-      }
-      const last = m.path.length - 1;
-      ctx.lineTo(x(m.s[last]), y(m.path[last][i]));
-      ctx.stroke();
-      if (m === motions[0]) { ctx.fillStyle = ctx.strokeStyle; ctx.fillText(`θ${i}`, left + 4, y(m.path[0][i]) - 3); }
-    });
-  }
-  ctx.setLineDash([]);
-  const legend = $("legend");
-  legend.replaceChildren(document.createTextNode(`joints plotted (of ${n}): `), ...chosen.map((i, c) => {
+  plotFrame = plotAngles(clear(plotBuffer), canvas.width, canvas.height, motions, viewer.plan, chosen);
+  $("legend").replaceChildren(document.createTextNode(`joints plotted (of ${n}): `), ...chosen.map((i, c) => {
     const span = document.createElement("span");
     span.style.color = COLOURS[c % COLOURS.length];
     span.textContent = `θ${i} `;
     return span;
   }));
   plotImage = plotBuffer;
-  plotFrame = { x, top, bottom };
   drawCursor();
 }
 
