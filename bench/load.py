@@ -1,6 +1,7 @@
 """Load benchmark: `nbar serve` on a loopback port, bounded concurrent clients for a fixed time
 per scenario (it stops by itself): requests per second and p50/p99 latency for six-bar plans,
-100-link plans and six-bar refinements; then a 10,000-link plan over HTTP, serialisation included.
+100-link plans and six-bar refinements; then a 10,000-link plan over HTTP as JSON and as .npy,
+from request to parsed array, against the plan alone in process.
 Run: `python -m bench.load` (`--quick` for a short run).
 """
 
@@ -8,13 +9,16 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import io
 import os
 import statistics
 import time
 
 import httpx
 import numpy as np
+import orjson
 
+import planner
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
 from tests.live_server import free_port, nbar, start, stop
@@ -68,14 +72,27 @@ def main() -> None:
             r = asyncio.run(_scenario(url, route, body, clients, seconds))
             print(f"| {name} | {clients} | {r['requests']} | {r['rps']:.0f} | {r['p50']:.2f} | {r['p99']:.2f} | {r['non_200']} |")
         big = random_problem(big_n, "connected", np.random.default_rng(big_n))
-        times = []
+        alone = []
         for _ in range(3):
             began = time.perf_counter()
-            r = httpx.post(f"{url}/v1/plan", json=_body(big), timeout=120)
-            times.append(time.perf_counter() - began)
-            assert r.status_code == 200, r.text[:200]
-        print(f"\n{big_n}-link plan over HTTP (request, plan, JSON of {len(r.content) / 1e6:.0f} MB, transfer, parse skipped): "
-              f"median {statistics.median(times):.2f} s")
+            planner.plan(big.lengths, big.start, big.goal)
+            alone.append(time.perf_counter() - began)
+        alone = statistics.median(alone)
+        print(f"\n{big_n}-link plan over HTTP, request to parsed array (plan alone, in process, median of 3: {alone:.2f} s)\n")
+        print("| format | size MB | median s | / plan alone |")
+        print("|---|---|---|---|")
+        for fmt, parse in (("json", lambda r: np.asarray(orjson.loads(r.content)["path"])),
+                           ("npy", lambda r: np.load(io.BytesIO(r.content), allow_pickle=False))):
+            times = []
+            for _ in range(3):
+                began = time.perf_counter()
+                r = httpx.post(f"{url}/v1/plan", params={"format": fmt}, json=_body(big), timeout=300)
+                if r.status_code != 200:
+                    raise SystemExit(f"{fmt}: {r.status_code} {r.text[:200]}")
+                parse(r)
+                times.append(time.perf_counter() - began)
+            med = statistics.median(times)
+            print(f"| {fmt} | {len(r.content) / 1e6:.0f} | {med:.2f} | {med / alone:.1f} |")
     finally:
         stop(proc)
 

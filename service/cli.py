@@ -1,5 +1,5 @@
 """The `nbar` command line: `serve` (the HTTP service), `plan FILE` and `refine FILE` (a JSON
-problem in the request format; JSON or CSV out), and `demo` (plans and refines the paper's
+problem in the request format; JSON, CSV, JointTrajectory or .npy out), and `demo` (plans and refines the paper's
 Fig. 1 six-bars, writes figures and a CSV, and says where)."""
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import numpy as np
 
 import planner
 import refine
+from service.export import FORMATS
 
 
 class Progress:
@@ -149,14 +150,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--workers", type=int, default=None, help="worker processes (default NBAR_WORKERS or the cores)")
     serve.set_defaults(run=_serve)
-    for name, fn, formats in (("plan", _plan, ("json", "csv", "joint_trajectory")),
-                              ("refine", _refine, ("json", "csv", "joint_trajectory"))):
+    for name, fn in (("plan", _plan), ("refine", _refine)):
         cmd = sub.add_parser(name, help=f"{name} the JSON problem in FILE (the /v1/{name} request format)")
         cmd.add_argument("file")
-        cmd.add_argument("--format", choices=formats, default="json")
+        cmd.add_argument("--format", choices=FORMATS, default="json", help="npy needs --output")
         cmd.add_argument("--output", "-o", default=None, help="write here instead of standard output")
         cmd.set_defaults(run=fn)
     args = parser.parse_args(argv)
+    if getattr(args, "format", None) == "npy" and not args.output:
+        parser.error("--format npy writes a binary file: give --output FILE")
     try:
         return args.run(args)
     except (planner.PlannerError, refine.RefineError) as exc:

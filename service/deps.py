@@ -31,4 +31,5 @@ def require_key(request: Request, authorization: Annotated[str | None, Header()]
 
 SettingsDep = Annotated[Settings, Depends(settings)]
 PoolDep = Annotated[WorkerPool, Depends(pool)]
-Format = Annotated[Literal["json", "csv", "joint_trajectory"], Query(description="json, csv or joint_trajectory")]
+Format = Annotated[Literal["json", "csv", "joint_trajectory", "npy"],
+                   Query(description="json, csv, joint_trajectory or npy (the CSV's table as a float64 .npy file)")]

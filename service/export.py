@@ -1,5 +1,6 @@
-"""Serialisation of answers: fast JSON (orjson, numpy arrays natively), CSV, and the ROS
-`trajectory_msgs/JointTrajectory` shape."""
+"""Serialisation of answers: fast JSON (orjson, numpy arrays natively), CSV, NumPy .npy (the
+CSV's table in binary, for paths too big for text), and the ROS `trajectory_msgs/JointTrajectory`
+shape."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from refine import joint_angles
 
 JSON = "application/json"
 CSV = "text/csv"
-FORMATS = ("json", "csv", "joint_trajectory")
+NPY = "application/x-npy"
+FORMATS = ("json", "csv", "joint_trajectory", "npy")
 
 
 def json_bytes(obj) -> bytes:
@@ -26,6 +28,14 @@ def csv_bytes(first: str, param: np.ndarray, path: np.ndarray) -> bytes:
     buf.write(",".join([first] + [f"theta_{i}" for i in range(n)]) + "\n")
     np.savetxt(buf, np.column_stack([param, path]), delimiter=",", fmt="%.17g")
     return buf.getvalue().encode()
+
+
+def npy_bytes(param: np.ndarray, path: np.ndarray) -> bytes:
+    """The CSV's table as a NumPy .npy file: float64 `(K, n+1)`, column 0 the parameter (`s` or
+    `t`), then `theta_0 .. theta_{n-1}`; `numpy.load` reads it (no pickle)."""
+    buf = io.BytesIO()
+    np.save(buf, np.column_stack([param, path]), allow_pickle=False)
+    return buf.getvalue()
 
 
 def joint_trajectory(times: np.ndarray, path: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray) -> dict:

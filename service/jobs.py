@@ -34,6 +34,8 @@ def plan_job(body: dict, fmt: str) -> tuple[bytes, str]:
     if fmt != "json" and res.exists:
         if fmt == "csv":
             return export.csv_bytes("s", _arc_parameter(res.path), res.path), export.CSV
+        if fmt == "npy":
+            return export.npy_bytes(_arc_parameter(res.path), res.path), export.NPY
         times, vel, acc = unit_duration(res.path)
         return export.json_bytes(export.joint_trajectory(times, res.path, vel, acc)), export.JSON
     stats = {k: v for k, v in res.stats.items()}
@@ -64,6 +66,8 @@ def refine_job(body: dict, fmt: str, time_limit_s: float) -> tuple[bytes, str]:
                                       "accelerations": None, "metrics": {}, "message": planned.reason}), export.JSON
     if fmt == "csv":
         return export.csv_bytes("t", out.times, out.path), export.CSV
+    if fmt == "npy":
+        return export.npy_bytes(out.times, out.path), export.NPY
     if fmt == "joint_trajectory":
         return export.json_bytes(export.joint_trajectory(out.times, out.path, out.velocities, out.accelerations)), export.JSON
     return export.json_bytes({"status": out.status, "path": out.path, "times": out.times,

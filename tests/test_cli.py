@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from service.cli import main
 from tests.truth import check_path
@@ -48,6 +49,17 @@ def test_plan_and_refine_files(tmp_path, six_bars, capsys):
     rows = list(csv.reader(io.StringIO((tmp_path / "out.csv").read_text())))
     assert rows[0][0] == "t" and len(rows) > 10
     check_path(p.lengths, p.start, p.goal, np.array(rows[1:], dtype=float)[:, 1:], 0.05)
+
+
+def test_npy_output_goes_to_a_file_only(tmp_path, six_bars, capsys):
+    problem = _problem(tmp_path, six_bars)
+    p = six_bars["connected"]
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", problem, "--format", "npy"])
+    assert exc.value.code == 2 and "--format npy writes a binary file: give --output FILE" in capsys.readouterr().err
+    assert main(["plan", problem, "--format", "npy", "-o", str(tmp_path / "path.npy")]) == 0
+    table = np.load(tmp_path / "path.npy", allow_pickle=False)
+    check_path(p.lengths, p.start, p.goal, table[:, 1:], 0.05)
 
 
 def test_bad_files_give_clear_errors(tmp_path, six_bars, capsys):

@@ -106,6 +106,26 @@ def test_csv_export_matches_json(client, body):
     assert timed.text.splitlines()[0].startswith("t,theta_0,")
 
 
+def test_npy_export_is_the_csv_table_in_binary(client, body):
+    csv_table = np.array(list(csv.reader(io.StringIO(client.post("/v1/plan?format=csv", json=body).text)))[1:], dtype=float)
+    r = client.post("/v1/plan?format=npy", json=body)
+    assert r.status_code == 200 and r.headers["content-type"] == "application/x-npy"
+    table = np.load(io.BytesIO(r.content), allow_pickle=False)
+    assert table.dtype == np.float64 and table.shape == csv_table.shape and table.shape[1] == 7
+    assert np.array_equal(table, csv_table)  # 17 significant digits in the CSV round-trip exactly
+    check_path(body["lengths"], body["start"], body["goal"], table[:, 1:], 0.05)
+    timed = client.post("/v1/refine?format=npy", json={**body, "knots": 30, "limits": {"velocity": 1.0, "acceleration": 1.0}})
+    t = np.load(io.BytesIO(timed.content), allow_pickle=False)
+    assert t[0, 0] == 0.0 and np.all(np.diff(t[:, 0]) > 0)
+    check_path(body["lengths"], body["start"], body["goal"], t[:, 1:], 0.05)
+
+
+def test_npy_export_without_a_path_is_the_json_answer(client, six_bars):
+    p = six_bars["two_components"]
+    r = client.post("/v1/plan?format=npy", json={"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()})
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json" and r.json()["exists"] is False
+
+
 def test_joint_trajectory_export(client, body):
     r = client.post("/v1/refine?format=joint_trajectory", json={**body, "knots": 30, "limits": {"velocity": 1.0, "acceleration": 1.0}})
     out = r.json()

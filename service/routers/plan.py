@@ -1,4 +1,4 @@
-"""POST /v1/plan: existence and an exact path (json, csv or joint_trajectory)."""
+"""POST /v1/plan: existence and an exact path (json, csv, joint_trajectory or npy)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ router = APIRouter(prefix="/v1", tags=["plan"])
 
 
 @router.post("/plan", response_model=PlanResponse | JointTrajectory,
-             responses={**ERRORS, 200: {"content": {"text/csv": {}}, "description": "the answer; CSV with ?format=csv"}})
+             responses={**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
+                                    "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
 async def plan(req: PlanRequest, pool: PoolDep, settings: SettingsDep, format: Format = "json"):
     check_size(len(req.lengths), settings)
     return await run(pool, settings, jobs.plan_job, req.model_dump(), format)

@@ -13,7 +13,8 @@ router = APIRouter(prefix="/v1", tags=["refine"])
 
 
 @router.post("/refine", response_model=RefineResponse | JointTrajectory,
-             responses={**ERRORS, 200: {"content": {"text/csv": {}}, "description": "the answer; CSV with ?format=csv"}})
+             responses={**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
+                                    "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
 async def refine(req: RefineRequest, pool: PoolDep, settings: SettingsDep, format: Format = "json"):
     check_size(len(req.lengths), settings)
     body = req.model_dump()
