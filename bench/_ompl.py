@@ -30,6 +30,7 @@ except ImportError as exc:  # pragma: no cover - the bench extra is optional
     raise ImportError("bench.peers needs OMPL: pip install -e '.[bench]'") from exc
 
 ou.setLogLevel(ou.LOG_ERROR)
+ou.RNG.setSeed(1)  # before any sampler exists: the same problems in the same order sample the same way
 
 SPACES = ("projected", "atlas")
 
