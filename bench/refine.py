@@ -6,12 +6,11 @@ Run: `python -m bench.refine` (`--quick` for the reduced table CI runs).
 
 from __future__ import annotations
 
-
 import numpy as np
 
 import planner
-from bench._cli import run_bench
 import refine
+from bench._cli import run_bench
 from planner.random import random_problem
 
 # (n, knots, target solve seconds or None)

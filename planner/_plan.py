@@ -11,7 +11,7 @@ from ._fast import fast_pieces
 from ._geometry import closure_residual, project_closure, wrap
 from ._paper import paper_pieces
 from ._pieces import Piece
-from ._sampling import assemble
+from ._sampling import assemble, sample_segment
 from ._topology import Topology, classify, component_sign
 from ._torus import torus_segment
 from ._validate import (
@@ -23,7 +23,6 @@ from ._validate import (
     check_same_base,
     check_strategy,
 )
-from ._sampling import sample_segment
 from .errors import ConstructionError, LengthsError
 
 #: Every sample between the given endpoints closes to this relative residual (the contract).
