@@ -19,6 +19,7 @@ import numpy as np
 import orjson
 
 import planner
+from bench._table import header, row
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
 from tests.live_server import free_port, nbar, start, stop
@@ -66,11 +67,10 @@ def main() -> None:
                  ("100-link plan", "/v1/plan", _body(hundred), args.clients),
                  ("six-bar refine", "/v1/refine", _body(six, knots=64), args.clients)]
     try:
-        print("| scenario | clients | requests | requests/s | p50 ms | p99 ms | non-200 |")
-        print("|---|---|---|---|---|---|---|")
+        print(header("scenario", "clients", "requests", "requests/s", "p50 ms", "p99 ms", "non-200"))
         for name, route, body, clients in scenarios:
             r = asyncio.run(_scenario(url, route, body, clients, seconds))
-            print(f"| {name} | {clients} | {r['requests']} | {r['rps']:.0f} | {r['p50']:.2f} | {r['p99']:.2f} | {r['non_200']} |")
+            print(row(name, clients, r["requests"], f"{r['rps']:.0f}", f"{r['p50']:.2f}", f"{r['p99']:.2f}", r["non_200"]))
         big = random_problem(big_n, "connected", np.random.default_rng(big_n))
         alone = []
         for _ in range(3):
@@ -79,8 +79,7 @@ def main() -> None:
             alone.append(time.perf_counter() - began)
         alone = statistics.median(alone)
         print(f"\n{big_n}-link plan over HTTP, request to parsed array (plan alone, in process, median of 3: {alone:.2f} s)\n")
-        print("| format | size MB | median s | / plan alone |")
-        print("|---|---|---|---|")
+        print(header("format", "size MB", "median s", "/ plan alone"))
         for fmt, parse in (("json", lambda r: np.asarray(orjson.loads(r.content)["path"])),
                            ("npy", lambda r: np.load(io.BytesIO(r.content), allow_pickle=False))):
             times = []
@@ -92,7 +91,7 @@ def main() -> None:
                 parse(r)
                 times.append(time.perf_counter() - began)
             med = statistics.median(times)
-            print(f"| {fmt} | {len(r.content) / 1e6:.0f} | {med:.2f} | {med / alone:.1f} |")
+            print(row(fmt, f"{len(r.content) / 1e6:.0f}", f"{med:.2f}", f"{med / alone:.1f}"))
     finally:
         stop(proc)
 

@@ -17,6 +17,8 @@ import argparse
 import numpy as np
 
 import planner
+from bench._table import header
+from bench._table import row as table_row
 from planner.local import local_plan
 from planner.random import random_configuration
 from tests.truth import check_path, truth_exists
@@ -62,8 +64,8 @@ def main() -> None:
     args = parser.parse_args()
     count = 20 if args.quick else 200
     print(f"{count} problems per n; local method: planner.local.LocalOptions() defaults\n")
-    print("| links | with a path (uniform) | complete planner | local method | paper: with a path | paper: local | with a path (wide) | with a path (log) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(header("links", "with a path (uniform)", "complete planner", "local method", "paper: with a path",
+                 "paper: local", "with a path (wide)", "with a path (log)"))
     for n, (paper_exist, paper_local) in PAPER.items():
         main_row = row(n, count, "uniform", with_local=True)
         wide = row(n, count, "wide", with_local=False)
@@ -71,8 +73,8 @@ def main() -> None:
         for r in (main_row, wide, log):
             if r["complete"] != r["exist"]:
                 raise SystemExit(f"complete planner disagrees with the ground truth at n = {n}")
-        print(f"| {n} | {main_row['exist']} | {main_row['complete']} | {main_row['local']} | {paper_exist} | {paper_local} | "
-              f"{wide['exist']} | {log['exist']} |")
+        print(table_row(n, main_row["exist"], main_row["complete"], main_row["local"], paper_exist, paper_local,
+                        wide["exist"], log["exist"]))
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import numpy as np
 
 import planner
 from bench._ompl import SPACES, ompl_plan
+from bench._table import header, row
 from bench.paper_table import problems
 from planner.local import local_plan
 from planner.random import random_problem
@@ -116,7 +117,7 @@ def rows(n: int, count: int, nopath: int, limit: float) -> Iterator[str]:
         if false_paths and name != "complete (ours)":
             verdict += f"; {false_paths} path(s) that cannot exist"
         ratio = f"{np.median([good[k].seconds / base[k] for k in solved]):.3g}" if solved else "-"
-        yield f"| {n} | {name} | {len(solved)}/{len(good)} | {med} | {closure} | {verdict} | {ratio} |"
+        yield row(n, name, f"{len(solved)}/{len(good)}", med, closure, verdict, ratio)
 
 
 def main() -> None:
@@ -136,8 +137,8 @@ def main() -> None:
     for run in PLANNERS.values():  # first calls pay for imports and caches: not measured
         run(*warm, limit)
     print(f"{count} problems with a path and {nopath} without per n; OMPL time limit {limit:g} s\n")
-    print("| links | planner | solved / with a path | median ms to a path | closure max | on problems without a path | time / ours |")
-    print("|---|---|---|---|---|---|---|")
+    print(header("links", "planner", "solved / with a path", "median ms to a path", "closure max",
+                 "on problems without a path", "time / ours"))
     for n in sizes:
         print(f"peers: n = {n} ...", file=sys.stderr, flush=True)
         for line in rows(n, count, nopath, limit):

@@ -14,6 +14,7 @@ import numpy as np
 
 import planner
 from bench._cli import run_bench
+from bench._table import header, row
 from planner.random import random_problem
 
 # (n, class, strategy, repetitions, target seconds or None)
@@ -70,12 +71,10 @@ def run(cases) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    head = f"| {'n':>6} | {'class':<10} | {'strategy':<8} | {'median ms':>10} | {'samples':>7} | {'segments':>8} | {'time/floor':>10} | target |"
-    sep = "|" + "|".join("-" * (len(c)) for c in head.split("|")[1:-1]) + "|"
-    lines = [head, sep]
+    lines = [header("n", "class", "strategy", "median ms", "samples", "segments", "time/floor", "target")]
     for r in rows:
-        lines.append(f"| {r['n']:>6} | {r['class']:<10} | {r['strategy']:<8} | {r['ms']:>10.2f} | "
-                     f"{r['samples']:>7} | {r['segments']:>8} | {r['ratio']:>10.1f} | {r['target']} |")
+        lines.append(row(r["n"], r["class"], r["strategy"], f"{r['ms']:.2f}", r["samples"], r["segments"],
+                         f"{r['ratio']:.1f}", r["target"]))
     return "\n".join(lines)
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import planner
 import refine
 from bench._cli import run_bench
+from bench._table import header, row
 from planner.random import random_problem
 
 # (n, knots, target solve seconds or None)
@@ -43,12 +44,11 @@ def run(cases) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| links x knots | status | build s | solve s | iterations | smoothness after/before "
-            "| closure max | cached build / first build | target |")
-    lines = [head, "|" + "---|" * 9]
+    lines = [header("links x knots", "status", "build s", "solve s", "iterations", "smoothness after/before",
+                    "closure max", "cached build / first build", "target")]
     for r in rows:
-        lines.append(f"| {r['n']} x {r['knots']} | {r['status']} | {r['build']:.3f} | {r['solve']:.3f} | "
-                     f"{r['iterations']} | {r['smooth']:.2e} | {r['closure']:.1e} | {r['cached']:.2%} | {r['target']} |")
+        lines.append(row(f"{r['n']} x {r['knots']}", r["status"], f"{r['build']:.3f}", f"{r['solve']:.3f}",
+                         r["iterations"], f"{r['smooth']:.2e}", f"{r['closure']:.1e}", f"{r['cached']:.2%}", r["target"]))
     return "\n".join(lines)
 
 
