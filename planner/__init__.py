@@ -1,33 +1,63 @@
 """nbar planner: complete motion planning for planar closed chains of revolute joints.
 
-`topology(lengths)` and `component(lengths, theta)` give the Kapovich-Millson structure of the
-configuration space; `plan(lengths, start, goal)` decides whether start and goal are connected
-and returns an exact path made of accordion-moves, a four-bar move or the torus move.
-`planner.random` draws seeded random problems; `closure_residual`, `project_closure` and
-`wrap` are the small geometric helpers the refiner shares.
+`Linkage(lengths)` is the validated linkage (topology, closure residuals, components,
+projection, joint positions, the path check); `topology(lengths)` and
+`component(lengths, theta)` give the Kapovich-Millson structure of the configuration space;
+`plan(lengths, start, goal)` decides whether start and goal are connected and returns an exact
+path made of accordion-moves, a four-bar move or the torus move. `check_path` is the path
+contract (its numbers are in `planner.contract`), which the planner, the refiner and the
+service all apply. `planner.random` draws seeded random problems; `closure_residual`,
+`project_closure` and `wrap` are the small geometric helpers.
 """
 
 from ._geometry import closure_residual, project_closure, wrap
+from ._pieces import MoveKind
 from ._plan import Move, PlanResult, plan
-from ._topology import KINDS, Topology, component, topology
+from ._topology import KINDS, Topology, topology
+from .contract import (
+    ANGLE_TOL,
+    DEFAULT_MAX_STEP,
+    DEFAULT_STRATEGY,
+    INPUT_CLOSURE_TOL,
+    MAX_STEP_RANGE,
+    PATH_CLOSURE_TOL,
+    STEP_RTOL,
+    STRATEGIES,
+)
 from .errors import (
     ConfigurationError,
     ConstructionError,
+    FieldError,
     LengthsError,
     OptionError,
+    PathError,
     PlannerError,
 )
+from .linkage import Linkage, check_path, component
 
 __all__ = [
+    "ANGLE_TOL",
+    "DEFAULT_MAX_STEP",
+    "DEFAULT_STRATEGY",
+    "INPUT_CLOSURE_TOL",
     "KINDS",
+    "MAX_STEP_RANGE",
+    "PATH_CLOSURE_TOL",
+    "STEP_RTOL",
+    "STRATEGIES",
     "ConfigurationError",
     "ConstructionError",
+    "FieldError",
     "LengthsError",
+    "Linkage",
     "Move",
+    "MoveKind",
     "OptionError",
+    "PathError",
     "PlanResult",
     "PlannerError",
     "Topology",
+    "check_path",
     "closure_residual",
     "component",
     "plan",

@@ -10,8 +10,9 @@ polytope, so straight lines in D with the signs held are exact closed motions.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -25,11 +26,40 @@ INTERVAL_TOL = 1e-12
 #: A chart is used only where every diagonal at its ends exceeds this fraction of the total.
 MIN_DIAGONAL = 1e-6
 
-Pick = Callable[..., float]
-"""pick(i, lo, hi, tri_lo, tri_hi, fut_lo, fut_hi, anchor) -> d[i]: choose in the feasible
-interval [lo, hi]. [tri_lo, tri_hi] is the interval of triangle i (its ends make it
-degenerate); [fut_lo, fut_hi] the distances from which the links up to index `anchor` reach
-the anchor's value (its ends, where positive, make every triangle up to the anchor degenerate)."""
+class Pick(Protocol):
+    """Chooses diagonal `d[i]` in its feasible interval `[lo, hi]` (`build_point` calls it once
+    per free index, in order).
+
+    `[tri_lo, tri_hi]` is the interval of triangle i (its ends make that triangle degenerate);
+    `[fut_lo, fut_hi]` the distances from which the links up to index `anchor` can still reach
+    the anchor's value (its ends, where positive, make every triangle up to the anchor
+    degenerate). Plain positional floats, not an object: this runs O(m) times per point.
+    """
+
+    def __call__(self, i: int, lo: float, hi: float, tri_lo: float, tri_hi: float,
+                 fut_lo: float, fut_hi: float, anchor: int) -> float: ...
+
+
+def nearest_pick(target: np.ndarray) -> Pick:
+    """pick(): every free diagonal as close as possible to `target (m-1,)` (the rest comply)."""
+    target_l = target.tolist()
+
+    def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float,
+             fut_lo: float, fut_hi: float, anchor: int) -> float:
+        return min(max(target_l[i], lo), hi)
+
+    return pick
+
+
+@dataclass(frozen=True)
+class Coordinates:
+    """Reachable-distance coordinates of two configurations in one chart: diagonals `(m-1,)`
+    and triangle signs `(m-2,)` of `x` (where the move starts) and of `g` (its goal)."""
+
+    d_x: np.ndarray
+    s_x: np.ndarray
+    d_g: np.ndarray
+    s_g: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -108,14 +138,14 @@ class Chart:
         theta += self.base_angle - theta[:, :1]
         return theta
 
-    def usable_coordinates(self, x: np.ndarray, g: np.ndarray):
-        """`(d_x, s_x, d_g, s_g)` of two configurations, or None where a diagonal at either
+    def usable_coordinates(self, x: np.ndarray, g: np.ndarray) -> Coordinates | None:
+        """Coordinates of configurations `x` and `g` `(n,)`, or None where a diagonal at either
         nearly vanishes (there the split into triangles loses an angle: use another order)."""
         d_x, s_x = self.coordinates(x)
         d_g, s_g = self.coordinates(g)
         if min(d_x.min(), d_g.min()) < MIN_DIAGONAL * self.total:
             return None
-        return d_x, s_x, d_g, s_g
+        return Coordinates(d_x, s_x, d_g, s_g)
 
     def degenerate(self, d: np.ndarray) -> np.ndarray:
         """Boolean `(m-2,)`: which triangles are degenerate at diagonals `d (m-1,)`."""

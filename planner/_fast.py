@@ -17,7 +17,7 @@ import numpy as np
 
 from ._chart import Chart
 from ._flips import EmptyFace, Leg, flip_legs, leg_segment
-from ._pieces import Piece
+from ._pieces import MoveKind, Piece
 from ._sampling import sample_segment
 from .errors import ConstructionError
 
@@ -41,7 +41,7 @@ def _pieces(chart: Chart, order: np.ndarray, legs: list[Leg], max_step: float) -
     out = []
     for leg in legs:
         samples = sample_segment(leg_segment(chart, leg), max_step)
-        out.append(Piece(samples, "multi_accordion", tuple(sorted(int(order[t + 1]) for t in leg.flips))))
+        out.append(Piece(samples, MoveKind.MULTI_ACCORDION, tuple(sorted(int(order[t + 1]) for t in leg.flips))))
     return out
 
 
@@ -55,7 +55,7 @@ def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_st
             failures.append("a partial sum vanishes at start or goal")
             continue
         try:
-            return _pieces(chart, order, flip_legs(chart, *coords), max_step)
+            return _pieces(chart, order, flip_legs(chart, coords), max_step)
         except EmptyFace as exc:
             raise ConstructionError(
                 f"triangle of link {int(order[exc.index + 1])} cannot flip although the C-space "

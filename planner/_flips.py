@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import INTERVAL_TOL, Chart, build_point, faces
+from ._chart import INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, nearest_pick
+from ._sampling import Segment
 from .errors import ConstructionError
 
 #: Folded diagonals are kept at least this fraction of the total length away from zero.
 FOLD_FLOOR = 1e-6
-
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ def resolve_signs(s_from: np.ndarray, s_to: np.ndarray) -> np.ndarray:
     return np.where(out != 0, out, 1).astype(np.int8)
 
 
-def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: float):
+def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: float) -> Pick:
     """pick() that folds every triangle in `need` where the rest allows, choosing the fold
     nearer the target diagonal; otherwise the target clamped. The tail fold (every later
     triangle straight) is taken when it flips more than folding this triangle would."""
@@ -76,17 +76,10 @@ def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: f
     return pick
 
 
-def _neutral_pick(target: np.ndarray):
-    target_l = target.tolist()
-
-    def pick(i: int, lo: float, hi: float, *_: float) -> float:
-        return min(max(target_l[i], lo), hi)
-
-    return pick
-
-
-def flip_legs(chart: Chart, d_x: np.ndarray, s_x: np.ndarray, d_g: np.ndarray, s_g: np.ndarray) -> list[Leg]:
-    """Legs from `(d_x, s_x)` to `(d_g, s_g)`; raises `EmptyFace` when no path exists."""
+def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
+    """Legs from `(coords.d_x, coords.s_x)` to `(coords.d_g, coords.s_g)`; raises `EmptyFace`
+    when no path exists."""
+    d_x, s_x, d_g, s_g = coords.d_x, coords.s_x, coords.d_g, coords.s_g
     L = chart.unit_lengths
     total = chart.total
     tol = INTERVAL_TOL * total * 10
@@ -110,7 +103,7 @@ def flip_legs(chart: Chart, d_x: np.ndarray, s_x: np.ndarray, d_g: np.ndarray, s
                     "a triangle must flip but its face has only points with vanishing diagonals"
                 )
             t = int(ok[0])
-            point = build_point(L, _neutral_pick(d_g), anchors={t: float(x[t]), t + 1: float(y[t])}, floor=floor)
+            point = build_point(L, nearest_pick(d_g), anchors={t: float(x[t]), t + 1: float(y[t])}, floor=floor)
             flipped = need & chart.degenerate(point)
             if not flipped[t]:
                 raise ConstructionError(f"face point of triangle {t} is not degenerate")
@@ -122,7 +115,7 @@ def flip_legs(chart: Chart, d_x: np.ndarray, s_x: np.ndarray, d_g: np.ndarray, s
     return legs
 
 
-def leg_segment(chart: Chart, leg: Leg):
+def leg_segment(chart: Chart, leg: Leg) -> Segment:
     """evaluate(u) for a leg: link angles `(K, n)` along the straight line in D.
 
     The line parameter is `t = 3u^2 - 2u^3`: ends of legs are often degenerate triangles,

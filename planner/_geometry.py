@@ -8,7 +8,7 @@ import numpy as np
 TWO_PI = 2.0 * np.pi
 
 
-def wrap(angle: np.ndarray | float) -> np.ndarray:
+def wrap(angle: object) -> np.ndarray:
     """Wrap angles to [-pi, pi] (nearest multiple of 2 pi removed; cheaper than a modulo)."""
     angle = np.asarray(angle, dtype=float)
     return angle - TWO_PI * np.rint(angle / TWO_PI)
@@ -30,26 +30,27 @@ def triangle_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return 2.0 * np.arctan(np.sqrt(ratio))
 
 
-def closure_residual(lengths: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Relative closure residual `|sum_i l_i u_i| / sum_i l_i`.
+def closure_residual(lengths: object, theta: object) -> np.ndarray:
+    """Relative closure residual `|sum_i l_i u_i| / sum_i l_i` (no input checks).
 
-    `theta` is `(n,)` or `(K, n)`; returns a scalar array or `(K,)`.
+    `lengths` is `(n,)`, `theta` is `(n,)` or `(K, n)` (arrays or lists); returns a scalar
+    array or `(K,)`.
     """
+    lengths = np.asarray(lengths, dtype=float)
     theta = np.asarray(theta, dtype=float)
     x = np.cos(theta) @ lengths
     y = np.sin(theta) @ lengths
     return np.hypot(x, y) / lengths.sum()
 
 
-def project_closure(
-    lengths: np.ndarray, theta: np.ndarray, iterations: int = 4, tol: float = 1e-15
-) -> np.ndarray:
+def project_closure(lengths: object, theta: object, iterations: int = 4, tol: float = 1e-15) -> np.ndarray:
     """Move the non-base angles of `theta` onto exact closure by minimum-norm Newton steps.
 
     Vectorised over samples: `theta` is `(n,)` or `(K, n)`, the result has the same shape.
     Link 0 (the base) is never moved. Used only to clean up inputs and interpolated samples
     that are already close to closure; it is not how the planner's moves comply.
     """
+    lengths = np.asarray(lengths, dtype=float)
     theta = np.array(theta, dtype=float, copy=True)
     single = theta.ndim == 1
     th = theta[None, :] if single else theta

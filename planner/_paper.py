@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import MIN_DIAGONAL, Chart, build_point, faces, reach
+from ._chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
 from ._flips import FOLD_FLOOR, Leg, flip_legs, leg_segment, resolve_signs
-from ._pieces import Piece
+from ._pieces import MoveKind, Piece
 from ._sampling import sample_segment
 from ._topology import classify
 from ._torus import torus_segment
@@ -74,16 +74,6 @@ def _orders(m: int, b: int, a: int, rng: np.random.Generator) -> Iterator[np.nda
         yield np.concatenate([[b, a], rng.permutation(rest)])
 
 
-def _comply(target: np.ndarray):
-    """pick(): every free diagonal as close as possible to `target` (the rest comply)."""
-    target_l = target.tolist()
-
-    def pick(i: int, lo: float, hi: float, *_: float) -> float:
-        return min(max(target_l[i], lo), hi)
-
-    return pick
-
-
 def _fold_values(L: np.ndarray) -> list[float]:
     """Diagonals at which the base pair is straight (sign flip) that the rest can close."""
     lo, hi = reach(L[2:])
@@ -103,8 +93,8 @@ def _four_bar(units: _Units, lengths, x, goal, base, max_step) -> Piece:
         chart = units.chart(lengths, order, base)
         coords = chart.usable_coordinates(x, goal)
         if coords is not None:
-            legs = flip_legs(chart, *coords)
-            return Piece(_sample_legs(chart, legs, max_step), "four_bar", tuple(range(lengths.size)))
+            legs = flip_legs(chart, coords)
+            return Piece(_sample_legs(chart, legs, max_step), MoveKind.FOUR_BAR, tuple(range(lengths.size)))
     raise ConstructionError("four-bar move: every order has a vanishing diagonal at start or goal")
 
 
@@ -120,9 +110,8 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
         m = units.m
         topo = classify(units.lengths)
         if topo.kind == "two_components":
-            seg = torus_segment(lengths, units.lengths, units.unit_of_link(n), units.offsets,
-                                topo.long_links, x, goal, base)  # type: ignore[arg-type]
-            pieces.append(Piece(sample_segment(seg, max_step), "torus", tuple(range(n))))
+            seg = torus_segment(units.chart(lengths, np.arange(m), base), topo.long_links, x, goal)
+            pieces.append(Piece(sample_segment(seg, max_step), MoveKind.TORUS, tuple(range(n))))
             return pieces
         if topo.kind in ("empty", "degenerate") or m < 4:
             raise ConstructionError(f"reduced linkage of {m} units is {topo.kind}")
@@ -130,15 +119,14 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
             pieces.append(_four_bar(units, lengths, x, goal, base, max_step))
             return pieces
         b = int(np.argmax(units.lengths))
-        found = None
+        found: tuple[np.ndarray, Chart, Coordinates, list[float]] | None = None
         for a in ((b + 1) % m, (b - 1) % m):
             for order in _orders(m, b, a, rng):
                 chart = units.chart(lengths, order, base)
                 coords = chart.usable_coordinates(x, goal)
-                if coords is not None and coords[2][1] >= MIN_DIAGONAL * chart.total:
-                    s_x, s_g = coords[1], coords[3]
+                if coords is not None and coords.d_g[1] >= MIN_DIAGONAL * chart.total:
                     folds = _fold_values(chart.unit_lengths)
-                    if s_x[0] * s_g[0] >= 0 or folds:
+                    if coords.s_x[0] * coords.s_g[0] >= 0 or folds:
                         found = order, chart, coords, folds
                         break
             if found:
@@ -148,7 +136,8 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
                 "accordion-move: in every order tried a diagonal vanishes at the current or goal "
                 "configuration, or the pair can pass its straight position only through one"
             )
-        order, chart, (d_x, s_x, d_g, s_g), folds = found
+        order, chart, coords, folds = found
+        d_x, s_x, d_g, s_g = coords.d_x, coords.s_x, coords.d_g, coords.s_g
         L = chart.unit_lengths
         floor = FOLD_FLOOR * chart.total
         sigma = resolve_signs(s_x, s_g)
@@ -164,23 +153,23 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
                 width, fx, fy = faces(L, floor)
                 if width[t] < 0:
                     raise ConstructionError(f"special accordion-move: face of triangle {t} is empty")
-                point = build_point(L, _comply(here), anchors={t: float(fx[t]), t + 1: float(fy[t])}, floor=floor)
+                point = build_point(L, nearest_pick(here), anchors={t: float(fx[t]), t + 1: float(fy[t])}, floor=floor)
                 leg = Leg(here, point, sigma.copy(), (t,))
-                pieces.append(Piece(_sample_legs(chart, [leg], max_step), "special_accordion",
+                pieces.append(Piece(_sample_legs(chart, [leg], max_step), MoveKind.SPECIAL_ACCORDION,
                                     tuple(sorted(units.members[int(order[t + 1])].tolist()))))
                 sigma[t] = s_g[t]
                 here = point
         legs: list[Leg] = []
         if s_g[0] != 0 and sigma[0] != s_g[0]:
-            point = build_point(L, _comply(here), anchors={1: float(folds[0])}, floor=floor)
+            point = build_point(L, nearest_pick(here), anchors={1: float(folds[0])}, floor=floor)
             legs.append(Leg(here, point, sigma.copy(), (0,)))
             sigma[0] = s_g[0]
             here = point
-        end = build_point(L, _comply(here), anchors={1: float(d_g[1])}, floor=floor)
+        end = build_point(L, nearest_pick(here), anchors={1: float(d_g[1])}, floor=floor)
         legs.append(Leg(here, end, sigma.copy(), ()))
         samples = _sample_legs(chart, legs, max_step)
         ub, ua = int(order[0]), int(order[1])
-        pieces.append(Piece(samples, "accordion",
+        pieces.append(Piece(samples, MoveKind.ACCORDION,
                             tuple(sorted(np.concatenate([units.members[ub], units.members[ua]]).tolist()))))
         x = samples[-1]
         units = units.fuse(ub, ua, lengths, goal)

@@ -12,8 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_configuration, as_lengths, check_closes
-from .errors import LengthsError
+from ._validate import as_lengths
 
 #: Relative tolerance of the boundaries L1 = 1/2 and L2 + L3 = 1/2.
 TOPOLOGY_RTOL = 1e-9
@@ -78,11 +77,12 @@ def topology(lengths: object) -> Topology:
     return classify(as_lengths(lengths))
 
 
-def component_sign(lengths: np.ndarray, long_links: tuple[int, ...], theta: np.ndarray) -> np.ndarray:
+def component_sign(long_links: tuple[int, ...], theta: np.ndarray) -> np.ndarray:
     """Component label (+1/-1) of configurations `theta` `(n,)` or `(K, n)` with three long links.
 
     `sign(cross(u_A, u_B))` for long links A < B < C; the cyclic pairs (B, C) and (C, A) carry
-    the same sign, so the pair with the largest |cross| is used for robustness.
+    the same sign, so the pair with the largest |cross| is used for robustness. Returns an int
+    array of shape `()` or `(K,)`.
     """
     a, b, c = long_links
     th = np.asarray(theta, dtype=float)
@@ -91,16 +91,3 @@ def component_sign(lengths: np.ndarray, long_links: tuple[int, ...], theta: np.n
     pick = np.argmax(np.abs(crosses), axis=0)
     best = np.take_along_axis(crosses, pick[None, ...], axis=0)[0]
     return np.where(best >= 0, 1, -1)
-
-
-def component(lengths: object, theta: object) -> int:
-    """Component of the closed configuration `theta` `(n,)`: +1/-1 with three long links, else 0."""
-    lengths_arr = as_lengths(lengths)
-    topo = classify(lengths_arr)
-    if topo.kind == "empty":
-        raise LengthsError(f"`lengths` admit no configuration: {topo.note}")
-    th = as_configuration(theta, lengths_arr.size, "theta")
-    check_closes(lengths_arr, th, "theta")
-    if topo.kind != "two_components":
-        return 0
-    return int(component_sign(lengths_arr, topo.long_links, th))

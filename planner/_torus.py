@@ -9,32 +9,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._chart import Chart
 from ._geometry import triangle_angle, wrap
 from ._sampling import Segment
 from .errors import ConstructionError
 
 
-def torus_segment(
-    link_lengths: np.ndarray,
-    unit_lengths: np.ndarray,
-    unit_of_link: np.ndarray,
-    offsets: np.ndarray,
-    long_units: tuple[int, int, int],
-    x: np.ndarray,
-    g: np.ndarray,
-    base_angle: float,
-) -> Segment:
-    """evaluate(t) from configuration `x (n,)` to `g (n,)` over units (see `Chart` for the arrays).
+def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: np.ndarray) -> Segment:
+    """evaluate(t) from configuration `x (n,)` to `g (n,)` over the units of `chart`.
 
-    `long_units` are the three long units; x and g must lie in the same component.
+    `long_units` are the chart positions of the three long units; x and g must lie in the
+    same component.
     """
-    m = unit_lengths.size
+    m = chart.m
 
     def directions(theta: np.ndarray) -> np.ndarray:
-        vx = np.bincount(unit_of_link, weights=link_lengths * np.cos(theta), minlength=m)
-        vy = np.bincount(unit_of_link, weights=link_lengths * np.sin(theta), minlength=m)
-        return np.arctan2(vy, vx)
+        v = chart.unit_vectors(theta)
+        return np.arctan2(v[:, 1], v[:, 0])
 
+    unit_of_link, offsets, base_angle = chart.unit_of_link, chart.offsets, chart.base_angle
     base_unit = int(unit_of_link[0])
     a = base_unit if base_unit in long_units else min(long_units)
     b, c = (u for u in long_units if u != a)
@@ -47,6 +40,7 @@ def torus_segment(
     psi_x = wrap(phi_x[shorts] - phi_x[a])
     psi_g = wrap(phi_g[shorts] - phi_g[a])
     delta = wrap(psi_g - psi_x)
+    unit_lengths = chart.unit_lengths
     la, lb, lc = unit_lengths[a], unit_lengths[b], unit_lengths[c]
     ls = unit_lengths[shorts]
 

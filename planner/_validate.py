@@ -1,7 +1,8 @@
 """Input checks shared by the public functions: shapes, finiteness, closure, options.
 
 Each check converts once with `np.asarray(x, dtype=float)` and raises a narrow
-`PlannerError` subclass whose message names the argument and echoes what it got.
+`PlannerError` subclass whose message names the argument and echoes what it got; the error's
+`field` is that argument. The numbers come from `planner.contract`.
 """
 
 from __future__ import annotations
@@ -9,14 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._geometry import closure_residual, wrap
+from .contract import ANGLE_TOL, INPUT_CLOSURE_TOL, MAX_STEP_RANGE, STRATEGIES
 from .errors import ConfigurationError, LengthsError, OptionError
-
-#: A configuration is accepted when `|sum l_i u_i| / sum l_i` is at most this (the contract).
-CLOSURE_TOL = 1e-6
-#: Start and goal must share the base angle to this (radians, modulo 2 pi).
-BASE_ANGLE_TOL = 1e-9
-MAX_STEP_RANGE = (1e-4, 1.0)
-STRATEGIES = ("fast", "paper")
 
 
 def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
@@ -24,19 +19,19 @@ def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
     try:
         arr = np.asarray(lengths, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise LengthsError(f"`{name}` must be a list of numbers: {exc}") from None
+        raise LengthsError(f"`{name}` must be a list of numbers: {exc}", name) from None
     if arr.ndim != 1:
-        raise LengthsError(f"expected `{name}` of shape (n,), got {arr.shape}")
+        raise LengthsError(f"expected `{name}` of shape (n,), got {arr.shape}", name)
     if arr.size < 3:
-        raise LengthsError(f"`{name}` needs at least 3 links, got {arr.size}")
+        raise LengthsError(f"`{name}` needs at least 3 links, got {arr.size}", name)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be finite")
+        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be finite", name)
     bad = np.flatnonzero(arr <= 0)
     if bad.size:
-        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive")
+        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive", name)
     if not np.isfinite(arr.sum()) or arr.max() / arr.sum() == 0.0:
-        raise LengthsError(f"`{name}` span too many orders of magnitude: their sum is {arr.sum()!r}")
+        raise LengthsError(f"`{name}` span too many orders of magnitude: their sum is {arr.sum()!r}", name)
     return arr
 
 
@@ -45,33 +40,35 @@ def as_configuration(theta: object, n: int, name: str) -> np.ndarray:
     try:
         arr = np.asarray(theta, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"`{name}` must be a list of numbers: {exc}") from None
+        raise ConfigurationError(f"`{name}` must be a list of numbers: {exc}", name) from None
     if arr.shape != (n,):
-        raise ConfigurationError(f"expected `{name}` of shape ({n},), got {arr.shape}")
+        raise ConfigurationError(f"expected `{name}` of shape ({n},), got {arr.shape}", name)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ConfigurationError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: angles must be finite")
+        raise ConfigurationError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: angles must be finite", name)
     return arr
 
 
 def check_closes(lengths: np.ndarray, theta: np.ndarray, name: str) -> float:
-    """Raise unless `theta` closes to `CLOSURE_TOL`; return its relative residual."""
+    """Raise unless `theta` closes to `INPUT_CLOSURE_TOL`; return its relative residual."""
     res = float(closure_residual(lengths, theta))
-    if not res <= CLOSURE_TOL:
+    if not res <= INPUT_CLOSURE_TOL:
         raise ConfigurationError(
-            f"`{name}` does not close: relative closure residual {res:.3e} > {CLOSURE_TOL:.0e} "
-            "(|sum_i l_i (cos theta_i, sin theta_i)| / sum_i l_i)"
+            f"`{name}` does not close: relative closure residual {res:.3e} > {INPUT_CLOSURE_TOL:.0e} "
+            "(|sum_i l_i (cos theta_i, sin theta_i)| / sum_i l_i)",
+            name,
         )
     return res
 
 
 def check_same_base(start: np.ndarray, goal: np.ndarray) -> None:
-    """Raise unless start and goal share the base angle (link 0) modulo 2 pi."""
+    """Raise unless start and goal share the base angle (link 0) modulo 2 pi (the goal is at fault)."""
     diff = float(abs(wrap(goal[0] - start[0])))
-    if diff > BASE_ANGLE_TOL:
+    if diff > ANGLE_TOL:
         raise ConfigurationError(
             f"`start[0]` = {float(start[0])!r} and `goal[0]` = {float(goal[0])!r} differ by {diff:.3e} rad: "
-            "the base (link 0) is fixed, so start and goal must share its angle"
+            "the base (link 0) is fixed, so start and goal must share its angle",
+            "goal",
         )
 
 
@@ -80,15 +77,15 @@ def check_max_step(max_step: object) -> float:
     try:
         value = float(max_step)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise OptionError(f"`max_step` must be a number, got {max_step!r}") from None
+        raise OptionError(f"`max_step` must be a number, got {max_step!r}", "max_step") from None
     lo, hi = MAX_STEP_RANGE
     if not lo <= value <= hi:
-        raise OptionError(f"`max_step` must be in [{lo:g}, {hi:g}] radians, got {max_step!r}")
+        raise OptionError(f"`max_step` must be in [{lo:g}, {hi:g}] radians, got {max_step!r}", "max_step")
     return value
 
 
 def check_strategy(strategy: object) -> str:
     """Return `strategy` if it is one of `STRATEGIES`."""
     if strategy not in STRATEGIES:
-        raise OptionError(f"`strategy` must be one of {STRATEGIES}, got {strategy!r}")
+        raise OptionError(f"`strategy` must be one of {STRATEGIES}, got {strategy!r}", "strategy")
     return str(strategy)

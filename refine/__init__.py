@@ -2,15 +2,19 @@
 sampling, timing (TOPP-RA) and quality metrics.
 
 `refine(lengths, path)` returns a `RefineResult` whose path keeps every guarantee of a planner
-path; `plan_and_refine(lengths, start, goal)` plans first.
+path (`planner.check_path`); `plan_and_refine(lengths, start, goal)` plans first.
+`RefineOptions` holds every default and range (`RANGES`); `joint_angles`, `arc_parameter` and
+`unit_duration` are the path helpers the exports share.
 """
 
-from ._options import Limits, RefineOptions
-from ._paths import joint_angles
+from ._options import RANGES, Limits, RefineOptions
+from ._paths import arc_parameter, joint_angles
 from ._refine import RefineResult, Status, plan_and_refine, refine
+from ._timing import unit_duration
 from .errors import PathError, RefineError, RefineOptionError
 
 __all__ = [
+    "RANGES",
     "Limits",
     "PathError",
     "RefineError",
@@ -18,7 +22,9 @@ __all__ = [
     "RefineOptions",
     "RefineResult",
     "Status",
+    "arc_parameter",
     "joint_angles",
     "plan_and_refine",
     "refine",
+    "unit_duration",
 ]

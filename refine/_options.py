@@ -1,46 +1,71 @@
-"""Validated options and limits of the refiner; scalar or per-joint limits broadcast here."""
+"""Validated options and limits of the refiner; scalar or per-joint limits broadcast here.
+
+`RefineOptions` is the one statement of the refiner's defaults and ranges: the service's
+request models and the command line read them from here (`RANGES` and the dataclass defaults).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+import planner
+
 from .errors import RefineOptionError
 
+#: option -> (low, high, integer, low end open): the allowed values of each RefineOptions field.
+RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "knots": (3, 2000, True, False),
+    "max_step": (*planner.MAX_STEP_RANGE, False, False),
+    "velocity_weight": (0.0, 1e3, False, False),
+    "knot_step": (0.0, np.pi / 2, False, True),
+    "singular_margin": (0.0, 0.999, False, False),
+    "component_margin": (0.0, 0.999, False, False),
+    "time_limit_s": (0.0, 3600.0, False, True),
+    "max_iter": (1, 10000, True, False),
+    "tol": (1e-14, 1e-2, False, False),
+}
 
-def _number(name: str, value: object, lo: float, hi: float, integer: bool = False) -> float:
+
+def _number(name: str, value: object) -> float:
+    lo, hi, integer, open_low = RANGES[name]
+    kind = "an integer" if integer else "a number"
+    interval = f"{'(' if open_low else '['}{lo:g}, {hi:g}]"
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise RefineOptionError(f"`{name}` must be a number, got {value!r}") from None
-    if not lo <= x <= hi or (integer and x != int(x)):
-        kind = "an integer" if integer else "a number"
-        raise RefineOptionError(f"`{name}` must be {kind} in [{lo:g}, {hi:g}], got {value!r}")
-    return x
+        raise RefineOptionError(f"`{name}` must be {kind} in {interval}, got {value!r}", name) from None
+    inside = (lo < x if open_low else lo <= x) and x <= hi
+    if not inside or (integer and x != int(x)):
+        raise RefineOptionError(f"`{name}` must be {kind} in {interval}, got {value!r}", name)
+    return float(int(x)) if integer else x
 
 
 @dataclass(frozen=True)
 class RefineOptions:
-    """Options of `refine()`.
+    """Options of `refine()` (ranges in `RANGES`).
 
     knots: knots of the transcription (start and goal included), [3, 2000].
-    max_step: largest angle change between dense output samples (radians), [1e-4, 1].
+    max_step: largest angle change between dense output samples (radians), [1e-4, 1]
+        (`planner.contract`).
     velocity_weight: weight of the squared velocity (path length) against the squared
         acceleration in the objective, [0, 1e3].
     knot_step: bound on any angle's change between consecutive knots (radians); raised to 1.25x
         the initial guess's largest knot step where that is larger. (0, pi/2].
     singular_margin: fraction of the initial guess's smallest closure-Jacobian determinant
-        every knot must keep (away from singular configurations), [0, 1).
+        every knot must keep (away from singular configurations), [0, 0.999].
     component_margin: fraction of the initial guess's smallest component cross product every
-        knot must keep with three long links, [0, 1).
+        knot must keep with three long links, [0, 0.999].
     time_limit_s: wall-clock limit of the solve, (0, 3600].
     max_iter: Ipopt iteration limit, [1, 10000].
     tol: Ipopt convergence tolerance, [1e-14, 1e-2].
     """
 
     knots: int = 64
-    max_step: float = 0.05
+    max_step: float = planner.DEFAULT_MAX_STEP
     velocity_weight: float = 1e-3
     knot_step: float = 0.3
     singular_margin: float = 0.1
@@ -50,17 +75,18 @@ class RefineOptions:
     tol: float = 1e-9
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "knots", int(_number("knots", self.knots, 3, 2000, integer=True)))
-        object.__setattr__(self, "max_step", _number("max_step", self.max_step, 1e-4, 1.0))
-        object.__setattr__(self, "velocity_weight", _number("velocity_weight", self.velocity_weight, 0.0, 1e3))
-        object.__setattr__(self, "knot_step", _number("knot_step", self.knot_step, 1e-6, np.pi / 2))
-        object.__setattr__(self, "singular_margin", _number("singular_margin", self.singular_margin, 0.0, 0.999))
-        object.__setattr__(self, "component_margin", _number("component_margin", self.component_margin, 0.0, 0.999))
-        if not float(self.time_limit_s) > 0:
-            raise RefineOptionError(f"`time_limit_s` must be a number in (0, 3600], got {self.time_limit_s!r}")
-        object.__setattr__(self, "time_limit_s", _number("time_limit_s", self.time_limit_s, 1e-9, 3600))
-        object.__setattr__(self, "max_iter", int(_number("max_iter", self.max_iter, 1, 10000, integer=True)))
-        object.__setattr__(self, "tol", _number("tol", self.tol, 1e-14, 1e-2))
+        for f in dataclasses.fields(self):
+            value = _number(f.name, getattr(self, f.name))
+            object.__setattr__(self, f.name, int(value) if RANGES[f.name][2] else value)
+
+    def replace(self, **changes: object) -> "RefineOptions":
+        """A copy with the given fields changed; None values leave a field as it is."""
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - names)
+        if unknown:
+            raise RefineOptionError(f"unknown refine options {unknown}: the options are {sorted(names)}")
+        given = {k: v for k, v in changes.items() if v is not None}
+        return dataclasses.replace(self, **given) if given else self  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -70,24 +96,39 @@ class Limits:
     velocity: object = None
     acceleration: object = None
 
+    @classmethod
+    def of(cls, limits: object) -> "Limits":
+        """`Limits` from None, a `Limits` or a mapping with "velocity" and "acceleration"."""
+        if limits is None:
+            return cls()
+        if isinstance(limits, Limits):
+            return limits
+        if isinstance(limits, Mapping):
+            unknown = set(limits) - {"velocity", "acceleration"}
+            if unknown:
+                raise RefineOptionError(f"`limits` takes 'velocity' and 'acceleration', got {sorted(unknown)}", "limits")
+            return cls(limits.get("velocity"), limits.get("acceleration"))
+        raise RefineOptionError(f"`limits` must be a dict with 'velocity' and 'acceleration', got {limits!r}", "limits")
+
     def broadcast(self, n: int) -> tuple[np.ndarray, np.ndarray] | None:
         """Per-joint limits `(n,)`, `(n,)`, or None when no limits are given (unit duration)."""
         if self.velocity is None and self.acceleration is None:
             return None
         if self.velocity is None or self.acceleration is None:
-            raise RefineOptionError("give both `limits.velocity` and `limits.acceleration`, or neither")
+            raise RefineOptionError("give both `limits.velocity` and `limits.acceleration`, or neither", "limits")
         out = []
         for name, value in (("velocity", self.velocity), ("acceleration", self.acceleration)):
             try:
                 arr = np.asarray(value, dtype=float)
             except (TypeError, ValueError):
-                raise RefineOptionError(f"`limits.{name}` must be a number or {n} numbers, got {value!r}") from None
+                raise RefineOptionError(f"`limits.{name}` must be a number or {n} numbers, got {value!r}", "limits") from None
             if arr.ndim == 0:
                 arr = np.full(n, float(arr))
             if arr.shape != (n,):
-                raise RefineOptionError(f"expected `limits.{name}` scalar or of shape ({n},), got {arr.shape}")
+                raise RefineOptionError(f"expected `limits.{name}` scalar or of shape ({n},), got {arr.shape}", "limits")
             bad = np.flatnonzero(~(np.isfinite(arr) & (arr > 0)))
             if bad.size:
-                raise RefineOptionError(f"`limits.{name}[{bad[0]}]` is {arr[bad[0]]}: limits must be positive and finite")
+                raise RefineOptionError(f"`limits.{name}[{bad[0]}]` is {arr[bad[0]]}: limits must be positive and finite",
+                                        "limits")
             out.append(arr)
         return out[0], out[1]

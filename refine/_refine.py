@@ -2,7 +2,7 @@
 
 Steps: check the input path; resample it to `knots` by arc length (the initial guess); solve
 the cached transcription with Ipopt; project the knots onto exact closure; sample densely;
-check every sample independently (closure, step, base, component). Any failure, or Ipopt not
+check every sample against the path contract (`planner.check_path`). Any failure, or Ipopt not
 converging within `time_limit_s`, gives `status="fallback"` with the input path: nothing the
 planner found is lost. The final path is then timed.
 """
@@ -11,30 +11,27 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 import planner
-from planner._topology import classify, component_sign
-from planner._validate import as_lengths
 
 from . import _transcription
 from ._dense import densify
 from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
-from ._paths import check_path, resample
+from ._paths import resample
 from ._timing import time_optimal, unit_duration
-from .errors import RefineError
+from .errors import PathError, RefineError
 
-PATH_CLOSURE_TOL = 1e-9
 #: Ipopt endings whose iterate is kept when it passes the checks. "Search direction too
 #: small" is Ipopt at machine precision, typically on a path that is already smooth.
 ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 
 
-class Status(str, Enum):
-    """How a refinement ended."""
+class Status(StrEnum):
+    """How a refinement ended (equal to its string value)."""
 
     OPTIMAL = "optimal"
     ACCEPTABLE = "acceptable"
@@ -45,8 +42,8 @@ class Status(str, Enum):
 class RefineResult:
     """Answer of `refine()`.
 
-    status: "optimal", "acceptable" (Ipopt's acceptable level) or "fallback" (the input
-        path, valid, returned because the solve or a check failed; `message` says which).
+    status: OPTIMAL, ACCEPTABLE (Ipopt's acceptable level) or FALLBACK (the input path,
+        valid, returned because the solve or a check failed; `message` says which).
     path: `(K, n)` link angles, unwrapped, base fixed; same guarantees as a planner path.
     times: `(K,)` seconds from the start (unit duration by arc length without limits).
     velocities, accelerations: `(K, n)` of the joint angles (joint i between links i-1 and i).
@@ -57,7 +54,7 @@ class RefineResult:
     knots: `(knots, n)` last Ipopt iterate (projected), or None if no solve ran.
     """
 
-    status: str
+    status: Status
     path: np.ndarray
     times: np.ndarray
     velocities: np.ndarray
@@ -67,65 +64,56 @@ class RefineResult:
     knots: np.ndarray | None = None
 
 
-def _limits(limits) -> Limits:
-    if limits is None:
-        return Limits()
-    if isinstance(limits, Limits):
-        return limits
-    if isinstance(limits, dict):
-        unknown = set(limits) - {"velocity", "acceleration"}
-        if unknown:
-            raise RefineError(f"`limits` takes 'velocity' and 'acceleration', got {sorted(unknown)}")
-        return Limits(limits.get("velocity"), limits.get("acceleration"))
-    raise RefineError(f"`limits` must be a dict with 'velocity' and 'acceleration', got {limits!r}")
+def _linkage(lengths: object) -> planner.Linkage:
+    try:
+        return planner.Linkage(lengths).require_closable()
+    except planner.PlannerError as exc:
+        raise RefineError.of(exc) from None
 
 
-def _independent_check(lengths, path, max_step, topo) -> str | None:
-    """The reason `path` breaks the contract, or None."""
-    res = closure_max(lengths, path)
-    if not res <= PATH_CLOSURE_TOL:
-        return f"a dense sample has closure residual {res:.3e}"
-    step = float(np.abs(np.diff(path, axis=0)).max())
-    if not step <= max_step * (1 + 1e-9):
-        return f"a dense step of {step:.4g} rad exceeds max_step"
-    if np.abs(path[:, 0] - path[0, 0]).max() > 1e-12:
-        return "the base moved"
-    if topo.kind == "two_components":
-        comp = component_sign(lengths, topo.long_links, path)
-        if np.any(comp != comp[0]):
-            return "the component changed"
+def _input_path(linkage: planner.Linkage, path: object, max_step: float, start: object, goal: object) -> np.ndarray:
+    """The user's path `(K, n)` checked against the contract with the input tolerance."""
+    try:
+        return linkage.check_path(path, max_step, start=start, goal=goal, closure_tol=planner.INPUT_CLOSURE_TOL)
+    except planner.PathError as exc:
+        raise PathError.of(exc) from None
+
+
+def _contract_violation(linkage: planner.Linkage, path: np.ndarray, max_step: float, ends: np.ndarray) -> str | None:
+    """Why the refined `path` breaks the path contract (it must join the input's `ends`), or None."""
+    try:
+        linkage.check_path(path, max_step, start=ends[0], goal=ends[-1])
+    except planner.PathError as exc:
+        return str(exc)
     return None
 
 
-def refine(lengths, path, knots: int = 64, max_step: float = 0.05, *, limits=None,
-           velocity_weight: float = 1e-3, time_limit_s: float = 30.0, max_iter: int = 200,
-           options: RefineOptions | None = None, start=None, goal=None) -> RefineResult:
+def refine(lengths: object, path: object, knots: int | None = None, max_step: float | None = None, *,
+           limits: object = None, velocity_weight: float | None = None, time_limit_s: float | None = None,
+           max_iter: int | None = None, options: RefineOptions | None = None, start: object = None,
+           goal: object = None) -> RefineResult:
     """Smooth `path (K, n)`, a valid motion of the linkage `lengths (n,)`, and time it.
 
-    knots, max_step, velocity_weight, time_limit_s, max_iter: see `RefineOptions` (or pass
-        `options` whole). limits: {"velocity": v, "acceleration": a}, each scalar or `(n,)`,
-        for joint angles; None gives a unit-duration parameterisation by arc length.
+    options: a `RefineOptions` (default: its defaults); knots, max_step, velocity_weight,
+        time_limit_s, max_iter, when given, override its fields.
+    limits: {"velocity": v, "acceleration": a}, each scalar or `(n,)`, for joint angles; None
+        gives a unit-duration parameterisation by arc length.
     start, goal: when given, the path must begin and end there (modulo 2 pi).
-    Raises a `RefineError` (a ValueError) for bad input.
+    Raises a `RefineError` (a ValueError) naming the field for bad input.
     """
-    try:
-        L = as_lengths(lengths)
-    except planner.PlannerError as exc:
-        raise RefineError(str(exc)) from None
-    topo = classify(L)
-    if topo.kind == "empty":
-        raise RefineError(f"`lengths` admit no configuration: {topo.note}")
-    opts = options or RefineOptions(knots=knots, max_step=max_step, velocity_weight=velocity_weight,
-                                    time_limit_s=time_limit_s, max_iter=max_iter)
-    bounds = _limits(limits).broadcast(L.size)
-    original = check_path(L, path, opts.max_step, start, goal)
-    n, N = L.size, opts.knots
+    linkage = _linkage(lengths)
+    L, n = linkage.lengths, linkage.n
+    opts = (options or RefineOptions()).replace(knots=knots, max_step=max_step, velocity_weight=velocity_weight,
+                                                time_limit_s=time_limit_s, max_iter=max_iter)
+    bounds = Limits.of(limits).broadcast(n)
+    original = _input_path(linkage, path, opts.max_step, start, goal)
+    N = opts.knots
     metrics: dict = {"smoothness_before": smoothness(original), "max_kink_before": max_kink(original),
                      "knots": N, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False}
 
     final, status, message, solved = original, Status.FALLBACK, "", None
     init = resample(original, N)
-    init[1:-1] = planner.project_closure(L, init[1:-1])
+    init[1:-1] = linkage.project(init[1:-1])
     if n < 4 or np.allclose(original, original[:1]):
         message = "nothing to smooth: the C-space has dimension 0 here or the path does not move"
     else:
@@ -135,8 +123,8 @@ def refine(lengths, path, knots: int = 64, max_step: float = 0.05, *, limits=Non
         knot_step = max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
         sel_a, sel_b, sign = np.zeros(n), np.zeros(n), 0.0
         cross_min = -1.0
-        if topo.kind == "two_components":
-            a, b, _ = topo.long_links
+        if linkage.topology.kind == "two_components":
+            a, b, _ = linkage.topology.long_links
             sel_a[a], sel_b[b] = 1.0, 1.0
             cross = np.sin(init[:, b] - init[:, a])
             sign = float(np.sign(cross[0]))
@@ -145,9 +133,9 @@ def refine(lengths, path, knots: int = 64, max_step: float = 0.05, *, limits=Non
         w_total = float((L[1:] ** 2).sum())
         det_init = (w_total**2 - _transcription.spread(init[1:-1], L)) / 4.0
         spread_max = w_total**2 - 4.0 * opts.singular_margin * float(det_init.min())
-        lbg, ubg = _transcription.bounds(tr, knot_step, cross_min, spread_max)
-        params = np.concatenate([L, [init[0, 0]], init[0, 1:], init[-1, 1:], sel_a, sel_b, [sign], [opts.velocity_weight]])
-        x0 = _transcription.initial_guess(init[1:-1], L, sel_a, sel_b)
+        lbg, ubg = tr.bounds(knot_step, cross_min, spread_max)
+        params = tr.parameters(L, init[0], init[-1], sel_a, sel_b, sign, opts.velocity_weight)
+        x0 = tr.initial_guess(init[1:-1], L, sel_a, sel_b)
         began = time.perf_counter()
         sol = tr.solver(x0=x0, p=params, lbg=lbg, ubg=ubg)
         metrics["solve_seconds"] = time.perf_counter() - began
@@ -155,15 +143,15 @@ def refine(lengths, path, knots: int = 64, max_step: float = 0.05, *, limits=Non
         metrics["iterations"] = int(stats.get("iter_count", 0))
         metrics["ipopt_status"] = str(stats.get("return_status"))
         solved = init.copy()
-        solved[1:-1, 1:] = np.asarray(sol["x"]).ravel()[: (N - 2) * (n - 1)].reshape(N - 2, n - 1)
-        solved[1:-1] = planner.project_closure(L, solved[1:-1])
+        solved[1:-1, 1:] = tr.angles(sol["x"])
+        solved[1:-1] = linkage.project(solved[1:-1])
         ipopt = metrics["ipopt_status"]
         if ipopt not in ACCEPTED:
             message = f"Ipopt did not converge ({ipopt}) within {opts.max_iter} iterations / {opts.time_limit_s:g} s"
         else:
             try:
                 dense = densify(L, solved, opts.max_step)
-                problem = _independent_check(L, dense, opts.max_step, topo)
+                problem = _contract_violation(linkage, dense, opts.max_step, original[[0, -1]])
             except ValueError as exc:
                 problem = str(exc)
             if problem is None:
@@ -196,13 +184,17 @@ def refine(lengths, path, knots: int = 64, max_step: float = 0.05, *, limits=Non
         timing=timing,
         status=status.value,
     )
-    return RefineResult(status.value, final, times, vel, acc, metrics, message, solved)
+    return RefineResult(status, final, times, vel, acc, metrics, message, solved)
 
 
-def plan_and_refine(lengths, start, goal, max_step: float = 0.05, strategy: str = "fast", **kwargs):
+def plan_and_refine(lengths: object, start: object, goal: object, max_step: float | None = None,
+                    strategy: str = planner.DEFAULT_STRATEGY, *, options: RefineOptions | None = None,
+                    **kwargs) -> tuple[planner.PlanResult, RefineResult | None]:
     """Plan with `planner.plan`, then refine the path: returns `(plan_result, refine_result)`,
-    the latter None when no path exists. `kwargs` go to `refine()`."""
-    planned = planner.plan(lengths, start, goal, max_step=max_step, strategy=strategy)
+    the latter None when no path exists. Both use the same `max_step` (default: the options');
+    `options` and `kwargs` go to `refine()`."""
+    opts = (options or RefineOptions()).replace(max_step=max_step)
+    planned = planner.plan(lengths, start, goal, max_step=opts.max_step, strategy=strategy)
     if not planned.exists:
         return planned, None
-    return planned, refine(lengths, planned.path, max_step=max_step, start=start, goal=goal, **kwargs)
+    return planned, refine(lengths, planned.path, options=opts, start=start, goal=goal, **kwargs)

@@ -7,15 +7,14 @@ import logging
 
 import numpy as np
 
-from ._paths import arc_length, joint_angles
+from ._paths import arc_length, arc_parameter, joint_angles
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 
 
 def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times `(K,)` proportional to arc length over [0, 1], joint velocities and accelerations `(K, n)`."""
-    s = arc_length(path)
-    t = s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, path.shape[0])
+    t = arc_parameter(path)
     q = joint_angles(path)
     if path.shape[0] < 3:
         vel = np.repeat(((q[-1] - q[0]) / max(t[-1] - t[0], 1e-300))[None], path.shape[0], axis=0)
@@ -47,16 +46,19 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[
         constraint.JointVelocityConstraint(np.stack([-vmax, vmax], axis=1)),
         constraint.JointAccelerationConstraint(np.stack([-amax, amax], axis=1)),
     ]
-    instance = algo.TOPPRA(constraints, geometric, gridpoints=s, parametrizer="ParametrizeConstAccel")
+    instance = algo.TOPPRA(constraints, geometric, gridpoints=s)
     sdd, sd, *_ = instance.compute_parameterization(0.0, 0.0)
     if sd is None or sdd is None or not np.all(np.isfinite(sd)):
         raise RuntimeError("TOPP-RA found no feasible time parameterisation")
+    # constant path acceleration sdd[i] between gridpoints i and i+1 (toppra's ParametrizeConstAccel,
+    # which exposes no times at the gridpoints): dt = 2 ds / (sd_i + sd_{i+1})
+    grid = instance.problem_data.gridpoints
     sd = np.maximum(sd, 0.0)
-    dt = 2.0 * np.diff(s) / np.maximum(sd[:-1] + sd[1:], 1e-300)
+    dt = 2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], 1e-300)
     t = np.concatenate([[0.0], np.cumsum(dt)])
     u = np.concatenate([sdd, sdd[-1:]])
-    dq = geometric(s, 1)
-    ddq = geometric(s, 2)
+    dq = geometric(grid, 1)
+    ddq = geometric(grid, 2)
     vel = dq * sd[:, None]
     acc = ddq * (sd * sd)[:, None] + dq * u[:, None]
     if not keep.all():  # repeated samples share the time and derivatives of their first copy

@@ -3,6 +3,8 @@ nothing; rejected bad input; timing within its limits and at rest at both ends."
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -34,9 +36,10 @@ def test_refined_planner_paths_are_valid_smoother_and_keep_the_component(n, stra
         out = refine.refine(p.lengths, planned.path, knots=48)
         check_path(p.lengths, p.start, p.goal, out.path, 0.05)
         m = out.metrics
+        assert out.status in ("optimal", "acceptable"), out.message  # a fallback would skip the rest
         assert m["closure_residual_max"] <= 1e-9 and m["max_step"] <= 0.05
-        if out.status != "fallback":  # a four-bar's C-space is a curve: only the discretisation differs
-            assert m["smoothness_after"] <= m["smoothness_before"] * 1.01 + 1e-9
+        # a four-bar's C-space is a curve: there only the discretisation differs, hence the 1 %
+        assert m["smoothness_after"] <= m["smoothness_before"] * 1.01 + 1e-9
         if long_three(p.lengths) is not None:
             comps = {truth_component(p.lengths, row) for row in out.path}
             assert comps == {truth_component(p.lengths, p.start)}
@@ -159,7 +162,8 @@ def test_component_switch_is_rejected():
     ({"knots": 2}, r"`knots` must be an integer in \[3, 2000\], got 2"),
     ({"knots": 10.5}, r"`knots` must be an integer"),
     ({"max_step": 0.0}, r"`max_step` must be a number in \[0.0001, 1\]"),
-    ({"time_limit_s": 0}, r"`time_limit_s` must be a number in \(0, 3600\]"),
+    ({"time_limit_s": 0}, r"`time_limit_s` must be a number in \(0, 3600\], got 0"),
+    ({"options": refine.RefineOptions(), "knots": 2}, r"`knots` must be an integer in \[3, 2000\], got 2"),
     ({"max_iter": 0}, r"`max_iter` must be an integer in \[1, 10000\]"),
     ({"limits": {"velocity": 1.0}}, r"give both `limits.velocity` and `limits.acceleration`"),
     ({"limits": {"velocity": [1.0, 2.0], "acceleration": 1.0}}, r"expected `limits.velocity` scalar or of shape \(6,\), got \(2,\)"),
@@ -169,10 +173,71 @@ def test_component_switch_is_rejected():
 def test_bad_options_are_rejected(kwargs, message, six_bars):
     p = six_bars["connected"]
     path = planner.plan(p.lengths, p.start, p.goal).path
-    with pytest.raises(RefineOptionError if "limits" not in kwargs or "speed" not in str(kwargs) else RefineError, match=message):
+    with pytest.raises(RefineOptionError, match=message):
         refine.refine(p.lengths, path, **kwargs)
 
 
 def test_bad_lengths_are_a_refine_error():
     with pytest.raises(RefineError, match=r"`lengths\[1\]` is -1.0"):
         refine.refine([1.0, -1.0, 1.0], np.zeros((2, 3)))
+
+
+def test_keyword_options_override_the_options_object(six_bars):
+    # refine(options=..., knots=...) used to ignore `knots` silently
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    out = refine.refine(p.lengths, path, knots=23, options=refine.RefineOptions(knots=40, max_iter=300))
+    assert out.metrics["knots"] == 23 and out.knots.shape == (23, 6)
+    assert refine.RefineOptions(knots=40).replace(knots=None, max_iter=7) == refine.RefineOptions(knots=40, max_iter=7)
+    with pytest.raises(RefineOptionError, match=r"unknown refine options \['speed'\]"):
+        refine.RefineOptions().replace(speed=1)
+
+
+@pytest.mark.parametrize("name, value", [("time_limit_s", None), ("knots", "many"), ("tol", [1e-9])])
+def test_options_of_the_wrong_type_are_option_errors(name, value):
+    # RefineOptions(time_limit_s=None) used to escape as a raw TypeError
+    with pytest.raises(RefineOptionError, match=rf"`{name}` must be (a number|an integer) in .*, got {re.escape(repr(value))}") as exc:
+        refine.RefineOptions(**{name: value})
+    assert exc.value.field == name
+
+
+def test_status_is_the_enum_and_equals_its_value(six_bars):
+    p = six_bars["connected"]
+    _, out = refine.plan_and_refine(p.lengths, p.start, p.goal, knots=30)
+    assert isinstance(out.status, refine.Status) and out.status in (refine.Status.OPTIMAL, refine.Status.ACCEPTABLE)
+    assert out.status == out.status.value and out.metrics["status"] == out.status.value
+
+
+def test_errors_name_their_field_and_survive_pickling(six_bars):
+    import pickle
+
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    for call, field in [(lambda: refine.refine(p.lengths, path[::5]), "path"),
+                        (lambda: refine.refine(p.lengths, path, limits={"speed": 1}), "limits"),
+                        (lambda: refine.refine(p.lengths, path, max_iter=0), "max_iter"),
+                        (lambda: refine.refine([1.0, -1.0, 1.0], path), "lengths")]:
+        with pytest.raises(RefineError) as exc:
+            call()
+        again = pickle.loads(pickle.dumps(exc.value))
+        assert (exc.value.field, again.field, str(again), type(again)) == (field, field, str(exc.value), type(exc.value))
+
+
+def test_the_transcription_packs_by_name():
+    from refine import _transcription
+
+    tr, _ = _transcription.get(5, 6, 10, 1e-9, 1.0)
+    lengths = np.arange(1.0, 6.0)
+    start, goal = np.arange(5.0), -np.arange(5.0)
+    params = tr.parameters(lengths, start, goal, np.eye(5)[1], np.eye(5)[3], -1.0, 0.5)
+    assert params.size == tr.solver.size_in("p")[0]
+    assert np.array_equal(tr.params.unpack(params, "start"), start[1:])
+    assert np.array_equal(tr.params.unpack(params, "goal"), goal[1:]) and tr.params.unpack(params, "weight")[0] == 0.5
+    inner = np.arange(20.0).reshape(4, 5)
+    x0 = tr.initial_guess(inner, lengths, np.eye(5)[1], np.eye(5)[3])
+    assert x0.size == tr.solver.size_in("x0")[0] and np.array_equal(tr.angles(x0), inner[:, 1:])
+    assert np.array_equal(tr.variables.unpack(x0, "v"), inner[:, 3])
+    lbg, ubg = tr.bounds(0.3, -0.2, 7.0)
+    assert lbg.size == ubg.size == tr.solver.size_in("lbg")[0]
+    assert np.all(tr.rows.unpack(ubg, "step") == 0.3) and np.all(tr.rows.unpack(lbg, "cross") == -0.2)
+    assert np.all(tr.rows.unpack(ubg, "spread") == 7.0) and np.all(tr.rows.unpack(lbg, "closure") == 0.0)

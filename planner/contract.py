@@ -1,0 +1,34 @@
+"""The contract's numbers, stated once (`../shared/design/api.md`, "Conventions"): tolerances,
+the allowed range and default of `max_step`, the strategies. The planner, the refiner and the
+service all read them from here; `planner.check_path` applies them to a whole path.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ANGLE_TOL",
+    "DEFAULT_MAX_STEP",
+    "DEFAULT_STRATEGY",
+    "INPUT_CLOSURE_TOL",
+    "MAX_STEP_RANGE",
+    "PATH_CLOSURE_TOL",
+    "STEP_RTOL",
+    "STRATEGIES",
+]
+
+#: A configuration given as input (start, goal, a user's path) is accepted when its relative
+#: closure residual `|sum_i l_i u_i| / sum_i l_i` is at most this.
+INPUT_CLOSURE_TOL = 1e-6
+#: Every sample strictly between a returned path's ends closes to this relative residual.
+PATH_CLOSURE_TOL = 1e-9
+#: Radians: start and goal share the base angle, the base stays put along a path, and a path's
+#: ends equal start and goal (modulo 2 pi), each to this.
+ANGLE_TOL = 1e-9
+#: Relative slack on `max_step` when a path's steps are checked (rounding of the samples).
+STEP_RTOL = 1e-9
+#: Largest change of any angle between consecutive samples (radians): default and range.
+DEFAULT_MAX_STEP = 0.05
+MAX_STEP_RANGE = (1e-4, 1.0)
+#: The planner's strategies; both are complete.
+STRATEGIES = ("fast", "paper")
+DEFAULT_STRATEGY = "fast"
