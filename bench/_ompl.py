@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import closure_residual
+from planner import Linkage, closure_residual
 
 try:
     from ompl import base as ob
@@ -35,10 +35,9 @@ ou.RNG.setSeed(1)  # before any sampler exists: the same problems in the same or
 SPACES = ("projected", "atlas")
 
 
-def joint_positions(lengths: np.ndarray, theta: np.ndarray) -> np.ndarray:
+def free_joints(linkage: Linkage, theta: np.ndarray) -> np.ndarray:
     """`(n,)` link angles -> `(n-2, 2)` positions of the free joints `p_2 .. p_{n-1}`."""
-    pts = np.cumsum(lengths[:, None] * np.column_stack([np.cos(theta), np.sin(theta)]), axis=0)
-    return pts[1:-1]
+    return linkage.joint_positions(theta)[2:-1]
 
 
 class LinkLengths(ob.Constraint):
@@ -99,8 +98,9 @@ def ompl_plan(lengths, start, goal, space: str, time_limit: float) -> OmplRun:
     setup = og.SimpleSetup(csi)
     setup.setStateValidityChecker(lambda state: True)  # no obstacles: only the loop closure
     first, last = css.allocState(), css.allocState()
-    first.copy([float(v) for v in joint_positions(L, np.asarray(start, float)).ravel()])
-    last.copy([float(v) for v in joint_positions(L, np.asarray(goal, float)).ravel()])
+    linkage = Linkage(L)
+    first.copy([float(v) for v in free_joints(linkage, np.asarray(start, float)).ravel()])
+    last.copy([float(v) for v in free_joints(linkage, np.asarray(goal, float)).ravel()])
     if space == "atlas":
         css.anchorChart(first)
         css.anchorChart(last)

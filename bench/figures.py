@@ -14,40 +14,32 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-import planner  # noqa: E402
-import refine  # noqa: E402
-from planner.examples import fig1_six_bars  # noqa: E402
-from planner.local import local_plan  # noqa: E402
-from planner.random import Problem, random_configuration, random_problem  # noqa: E402
-from service.plots import draw_linkage  # noqa: E402
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+import planner
+import refine
+from planner.drawing import draw_joint_angles, draw_linkage, save
+from planner.examples import fig1_six_bars
+from planner.local import local_plan
+from planner.random import Problem, random_configuration, random_problem
 
 
 def fig1(out: Path) -> Path:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    for ax, (name, p) in zip(axes, fig1_six_bars().items()):
+    fig = Figure(figsize=(11, 4.5))
+    axes = fig.subplots(1, 2)
+    for ax, (_name, p) in zip(axes, fig1_six_bars().items(), strict=False):
         res = planner.plan(p.lengths, p.start, p.goal)
-        draw_linkage(ax, p.lengths, p.start, color="C0", linewidth=2.5, label="start")
-        draw_linkage(ax, p.lengths, p.goal, color="C1", linewidth=1.0, label="goal")
+        linkage = planner.Linkage(p.lengths)
+        draw_linkage(ax, linkage, p.start, color="C0", linewidth=2.5, label="start")
+        draw_linkage(ax, linkage, p.goal, color="C1", linewidth=1.0, label="goal")
         lengths = ", ".join(f"{x:.2f}" for x in p.lengths)
         verdict = "a path exists" if res.exists else "NO PATH: start and goal in different components"
         ax.set_title(f"lengths ({lengths})\n{res.topology.kind}: {verdict}", fontsize=9)
         ax.set_aspect("equal")
         ax.legend(loc="lower right", fontsize=8)
     fig.suptitle("Fig. 1 analogue: two similar six-bars, same base; only one problem has a solution", fontsize=10)
-    return _save(fig, out / "fig1_six_bars.png")
+    return save(fig, out / "fig1_six_bars.png")
 
 
 def fig5(out: Path) -> Path:
@@ -59,17 +51,17 @@ def fig5(out: Path) -> Path:
         if planner.component(lengths, start) != planner.component(lengths, goal):
             break
     p = Problem(lengths, start, goal, "fig5")
-    topo = planner.topology(p.lengths)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    for ax, theta, label in zip(axes, (p.start, p.goal), ("start", "goal")):
-        draw_linkage(ax, p.lengths, theta, color="C0", linewidth=1.2)
-        pts = np.vstack([[0.0, 0.0], np.cumsum(p.lengths[:, None] * np.stack([np.cos(theta), np.sin(theta)], 1), 0)])
-        for j in topo.long_links:
-            ax.plot(pts[j:j + 2, 0], pts[j:j + 2, 1], color="C3", linewidth=3.5)
+    linkage = planner.Linkage(p.lengths)
+    topo = linkage.topology
+    fig = Figure(figsize=(11, 4.5))
+    axes = fig.subplots(1, 2)
+    for ax, theta, label in zip(axes, (p.start, p.goal), ("start", "goal"), strict=False):
+        draw_linkage(ax, linkage, theta, long_links=topo.long_links, color="C0", linewidth=1.2)
         ax.set_title(f"{label}: component {planner.component(p.lengths, theta):+d} (long links {list(topo.long_links)} in red)", fontsize=9)
         ax.set_aspect("equal")
-    fig.suptitle("Fig. 5 analogue: three long links, two components; the long links cannot pass from one orientation to the other", fontsize=10)
-    return _save(fig, out / "fig5_components.png")
+    fig.suptitle("Fig. 5 analogue: three long links, two components; the long links cannot pass from one orientation "
+                 "to the other", fontsize=10)
+    return save(fig, out / "fig5_components.png")
 
 
 def fig8_10(out: Path) -> Path:
@@ -81,28 +73,26 @@ def fig8_10(out: Path) -> Path:
             break
     res = planner.plan(p.lengths, p.start, p.goal, strategy="paper")
     fine = refine.refine(p.lengths, res.path)
-    goal_q = refine.joint_angles(p.start + planner.wrap(p.goal - p.start))
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    axes[0].plot(refine.joint_angles(local.path))
+    goal_q = planner.joint_angles(p.start + planner.wrap(p.goal - p.start))
+    fig = Figure(figsize=(15, 4.5))
+    axes = fig.subplots(1, 3)
+    draw_joint_angles(axes[0], local.path)
+    axes[0].plot(np.full(goal_q.size, len(local.path) - 1), goal_q, "o", fillstyle="none", color="black")
     axes[0].set_title(f"local method: stops after {local.iterations} steps, goal error {local.goal_error:.2f} rad", fontsize=9)
-    q = refine.joint_angles(res.path)
+    last = res.path.shape[0] - 1
     for ax in axes[1:]:
-        ax.plot(q, linewidth=1.2)
-        for move in res.moves[:-1]:
-            ax.axvline(move.end, color="gray", linestyle=":", linewidth=1)
+        draw_joint_angles(ax, res.path, move_ends=[m.end for m in res.moves[:-1]], goal_marks=True, linewidth=1.2)
     axes[1].set_title(f"complete planner: {len(res.moves)} moves ({', '.join(m.kind for m in res.moves)})", fontsize=9)
-    r = refine.joint_angles(fine.path)
-    axes[2].plot(np.linspace(0, q.shape[0] - 1, r.shape[0]), r, "k--", linewidth=1)
+    draw_joint_angles(axes[2], fine.path, x=np.linspace(0, last, fine.path.shape[0]), color="k", linestyle="--",
+                      linewidth=1)
     axes[2].set_title(f"refined ({fine.status}, dashed) on the planned path; kink {fine.metrics['max_kink_before']:.2f} -> "
                       f"{fine.metrics['max_kink_after']:.2f} rad", fontsize=9)
-    for ax in axes:
-        end = ax.get_xlim()[1] if ax is axes[0] else q.shape[0] - 1
-        target = goal_q if ax is axes[0] else q[-1]
-        ax.plot(np.full(target.size, len(local.path) - 1 if ax is axes[0] else end), target, "o", fillstyle="none", color="black")
-        ax.set_xlabel("step" if ax is axes[0] else "sample")
+    for ax, label in zip(axes, ("step", "sample", "sample"), strict=False):
+        ax.set_xlabel(label)
     axes[0].set_ylabel("joint angle (rad); circles: goal")
-    fig.suptitle("Figs. 8-10 analogue: the local method misses the goal; the complete planner reaches it (move ends dotted); refinement removes the kinks", fontsize=10)
-    return _save(fig, out / "fig8_10_local_vs_complete.png")
+    fig.suptitle("Figs. 8-10 analogue: the local method misses the goal; the complete planner reaches it (move ends dotted); "
+                 "refinement removes the kinks", fontsize=10)
+    return save(fig, out / "fig8_10_local_vs_complete.png")
 
 
 def main() -> None:

@@ -1,5 +1,7 @@
 """The paper's table (section 4): for each n, how many of 200 random problems have a path
-(ground truth: the topology), how many the complete planner solves (every path validated), and
+(the Kapovich-Millson decision: connected C-space, or start and goal in one component; the
+test suite checks the planner against an independent implementation of it in tests/truth.py),
+how many the complete planner solves (every path checked by `planner.check_path`), and
 how many the local method solves, beside the paper's own columns.
 
 The paper does not state its distribution. Ours: link lengths i.i.d. from a distribution below
@@ -21,7 +23,6 @@ from bench._table import header
 from bench._table import row as table_row
 from planner.local import local_plan
 from planner.random import random_configuration
-from tests.truth import check_path, truth_exists
 
 PAPER = {4: (102, 59), 5: (160, 67), 6: (192, 87), 8: (199, 107), 10: (200, 157), 12: (200, 171), 16: (200, 191)}
 DISTRIBUTIONS = {
@@ -29,6 +30,12 @@ DISTRIBUTIONS = {
     "wide": lambda rng, n: rng.uniform(0.01, 1.0, n),
     "log": lambda rng, n: 10.0 ** rng.uniform(-2.0, 0.0, n),
 }
+
+
+def has_path(lengths, start, goal) -> bool:
+    """Whether a path exists: the C-space is connected, or start and goal share the component."""
+    linkage = planner.Linkage(lengths)
+    return bool(linkage.components(start) == linkage.components(goal))
 
 
 def problems(n: int, count: int, distribution: str, seed: int):
@@ -47,11 +54,11 @@ def problems(n: int, count: int, distribution: str, seed: int):
 def row(n: int, count: int, distribution: str, with_local: bool) -> dict:
     exist = complete = local = 0
     for lengths, start, goal in problems(n, count, distribution, seed=1000 * n + len(distribution)):
-        truth = truth_exists(lengths, start, goal)
+        truth = has_path(lengths, start, goal)
         exist += truth
         res = planner.plan(lengths, start, goal)
         if res.exists:
-            check_path(lengths, start, goal, res.path, 0.05)
+            planner.check_path(lengths, res.path, start=start, goal=goal)
         complete += res.exists and truth
         if with_local:
             local += local_plan(lengths, start, goal).success
@@ -72,7 +79,7 @@ def main() -> None:
         log = row(n, count, "log", with_local=False)
         for r in (main_row, wide, log):
             if r["complete"] != r["exist"]:
-                raise SystemExit(f"complete planner disagrees with the ground truth at n = {n}")
+                raise SystemExit(f"complete planner disagrees with the topology's decision at n = {n}")
         print(table_row(n, main_row["exist"], main_row["complete"], main_row["local"], paper_exist, paper_local,
                         wide["exist"], log["exist"]))
 

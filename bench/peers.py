@@ -4,8 +4,8 @@ constrained planning (RRTConnect in the projected and the atlas state spaces, se
 
 Problems for each n: the first `--with-path` problems of the paper table's distribution
 (`bench.paper_table.problems`, lengths U(0.1, 1)) that have a path, and `--no-path` problems
-of the "three_long" family whose start and goal lie in different components (ground truth:
-`tests/truth.py`). OMPL gets `--limit` seconds per problem; its time counts `solve` only.
+of the "three_long" family whose start and goal lie in different components (the topology's
+decision, `bench.paper_table.has_path`). OMPL gets `--limit` seconds per problem; its time counts `solve` only.
 "time / ours" is the median over the problems a peer solved of its time divided by the
 complete planner's time on the same problem. OMPL checks its time limit between tree
 extensions, so one long extension can overrun it; such paths count as solved and the table says
@@ -28,10 +28,9 @@ import numpy as np
 import planner
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
-from bench.paper_table import problems
+from bench.paper_table import has_path, problems
 from planner.local import local_plan
 from planner.random import random_problem
-from tests.truth import check_path, truth_exists
 
 SIZES = (4, 6, 10, 16, 40, 100)
 QUICK_SIZES = (4, 6, 10)
@@ -49,7 +48,7 @@ class Attempt:
 
 def with_path(n: int, count: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The first `count` paper-table problems of size `n` that have a path."""
-    found = [p for p in problems(n, 10 * count, "uniform", seed=4000 + n) if truth_exists(*p)]
+    found = [p for p in problems(n, 10 * count, "uniform", seed=4000 + n) if has_path(*p)]
     return found[:count]
 
 
@@ -59,7 +58,7 @@ def no_path(n: int, count: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray
     out = []
     while len(out) < count:
         p = random_problem(n, "three_long", rng)
-        if not truth_exists(p.lengths, p.start, p.goal):
+        if not has_path(p.lengths, p.start, p.goal):
             out.append((p.lengths, p.start, p.goal))
     return out
 
@@ -70,7 +69,7 @@ def ours(lengths, start, goal, _limit: float) -> Attempt:
     seconds = time.perf_counter() - t0
     if not res.exists:
         return Attempt(False, seconds, float("nan"))
-    check_path(lengths, start, goal, res.path, 0.05)
+    planner.check_path(lengths, res.path, start=start, goal=goal)
     return Attempt(True, seconds, float(planner.closure_residual(lengths, res.path).max()))
 
 

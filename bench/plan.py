@@ -62,7 +62,8 @@ def run(cases) -> list[dict]:
             floors.append(_floor(res.path.shape))
         t = statistics.median(times)
         rows.append({
-            "n": n, "class": cls, "strategy": res.strategy, "ms": 1e3 * t,
+            "n": n, "class": cls, "strategy": "torus" if res.moves[0].kind == planner.MoveKind.TORUS else res.strategy,
+            "ms": 1e3 * t,
             "samples": int(statistics.median(samples)), "segments": max(segments),
             "ratio": t / statistics.median(floors),
             "target": "" if target is None else f"<= {target:g} s: {'met' if t <= target else 'MISSED'}",

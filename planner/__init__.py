@@ -6,11 +6,12 @@ projection, joint positions, the path check); `topology(lengths)` and
 `plan(lengths, start, goal)` decides whether start and goal are connected and returns an exact
 path made of accordion-moves, a four-bar move or the torus move. `check_path` is the path
 contract (its numbers are in `planner.contract`), which the planner, the refiner and the
-service all apply. `planner.random` draws seeded random problems; `closure_residual`,
-`project_closure` and `wrap` are the small geometric helpers.
+service all apply. `planner.random` draws seeded random problems, `planner.drawing` draws linkages and joint
+angles (matplotlib); `closure_residual`, `project_closure`, `joint_angles` and `wrap` are the
+small geometric helpers.
 """
 
-from ._geometry import closure_residual, project_closure, wrap
+from ._geometry import closure_residual, joint_angles, project_closure, wrap
 from ._pieces import MoveKind
 from ._plan import Move, PlanResult, plan
 from ._topology import KINDS, Topology, topology
@@ -60,6 +61,7 @@ __all__ = [
     "check_path",
     "closure_residual",
     "component",
+    "joint_angles",
     "plan",
     "project_closure",
     "topology",

@@ -80,12 +80,12 @@ class Chart:
     base_angle: float
 
     @classmethod
-    def of_links(cls, lengths: np.ndarray, order: Sequence[int], base_angle: float) -> "Chart":
+    def of_links(cls, lengths: np.ndarray, order: Sequence[int] | np.ndarray, base_angle: float) -> Chart:
         """Chart of single links in the given order (a permutation of `range(n)`)."""
-        order = np.asarray(order, dtype=int)
-        position = np.empty_like(order)
-        position[order] = np.arange(order.size)
-        return cls(lengths, lengths[order], position, np.zeros(lengths.size), base_angle)
+        perm = np.asarray(order, dtype=int)
+        position = np.empty_like(perm)
+        position[perm] = np.arange(perm.size)
+        return cls(lengths, lengths[perm], position, np.zeros(lengths.size), base_angle)
 
     @property
     def m(self) -> int:

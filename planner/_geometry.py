@@ -14,6 +14,14 @@ def wrap(angle: object) -> np.ndarray:
     return angle - TWO_PI * np.rint(angle / TWO_PI)
 
 
+def joint_angles(path: object) -> np.ndarray:
+    """Joint angles of link angles `(K, n)` (or `(n,)`), same shape: joint i between link i-1
+    and link i is `theta_i - theta_{i-1}` (joint 0 between link n-1 and the base), continuous
+    along a path because the link angles are."""
+    arr = np.asarray(path, dtype=float)
+    return arr - np.roll(arr, 1, axis=-1)
+
+
 def triangle_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Angle in [0, pi] opposite side `c` of the triangle with sides `a`, `b`, `c` (broadcast).
 

@@ -52,7 +52,7 @@ class _Units:
         return Chart(link_lengths, self.lengths[order], position[self.unit_of_link(link_lengths.size)],
                      self.offsets, base_angle)
 
-    def fuse(self, b: int, a: int, link_lengths: np.ndarray, goal: np.ndarray) -> "_Units":
+    def fuse(self, b: int, a: int, link_lengths: np.ndarray, goal: np.ndarray) -> _Units:
         """Units with `b` and `a` (neighbours) merged at their goal shape."""
         mem = np.concatenate([self.members[b], self.members[a]])
         vec = link_lengths[mem] @ np.stack([np.cos(goal[mem]), np.sin(goal[mem])], axis=1)

@@ -119,7 +119,7 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         linkage.check_path(path, max_step, start=S, goal=G, closure_tol=closure_tol)
     except PathError as exc:
         raise ConstructionError(f"internal check: {exc}") from None
-    moves = tuple(Move(p.kind, first, last, p.links) for p, (first, last) in zip(pieces, ranges))
+    moves = tuple(Move(p.kind, first, last, p.links) for p, (first, last) in zip(pieces, ranges, strict=False))
     stats = {
         "seconds": time.perf_counter() - began,
         "samples": int(path.shape[0]),

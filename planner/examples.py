@@ -92,5 +92,5 @@ PRESETS: dict[str, str] = {name: description for name, (description, _) in _PRES
 def preset(name: str) -> Problem:
     """The problem of preset `name` (a key of `PRESETS`); the random ones are seeded."""
     if name not in _PRESETS:
-        raise OptionError(f"`name` must be one of {tuple(PRESETS)}, got {name!r}")
+        raise OptionError(f"`name` must be one of {tuple(PRESETS)}, got {name!r}", "name")
     return _PRESETS[name][1]()

@@ -61,7 +61,7 @@ class Linkage:
         """Sum of the lengths."""
         return float(self.lengths.sum())
 
-    def require_closable(self) -> "Linkage":
+    def require_closable(self) -> Linkage:
         """Return self, or raise `LengthsError` when no configuration closes (kind "empty")."""
         if self.topology.kind == "empty":
             raise LengthsError(f"`lengths` admit no configuration: {self.topology.note}")
@@ -123,9 +123,8 @@ class Linkage:
             raise PathError(f"`path` must be a list of configurations: {exc}") from None
         if arr.ndim != 2 or arr.shape[1] != n or arr.shape[0] < 2:
             raise PathError(f"expected `path` of shape (K, {n}) with K >= 2, got {arr.shape}")
-        bad = np.argwhere(~np.isfinite(arr))
-        if bad.size:
-            k, j = bad[0]
+        if not np.isfinite(arr).all():
+            k, j = np.argwhere(~np.isfinite(arr))[0]
             raise PathError(f"`path[{k}][{j}]` is {arr[k, j]}: angles must be finite")
         res = self.residual(arr)
         tol = np.full(arr.shape[0], float(closure_tol))

@@ -67,10 +67,10 @@ def _near_critical(n: int, rng: np.random.Generator) -> np.ndarray | None:
 def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
     """Lengths `(n,)` of the given family (see `FAMILIES`), shuffled so any link may be long."""
     if family not in FAMILIES:
-        raise LengthsError(f"`family` must be one of {tuple(FAMILIES)}, got {family!r}")
+        raise LengthsError(f"`family` must be one of {tuple(FAMILIES)}, got {family!r}", "family")
     smallest = FAMILIES[family][0]
     if n < smallest or (family in ("grashof", "non_grashof") and n != 4):
-        raise LengthsError(f"`n` = {n} does not fit family {family!r}: it needs n >= {smallest} (four-bars: n = 4)")
+        raise LengthsError(f"`n` = {n} does not fit family {family!r}: it needs n >= {smallest} (four-bars: n = 4)", "n")
     for _ in range(10_000):
         if family == "three_long":
             shorts_total = rng.uniform(0.02, 0.2) if n > 3 else 0.0
@@ -79,9 +79,10 @@ def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
             s = rng.uniform(0.1, 1.0, n - 3)
             lengths = np.concatenate([longs, shorts_total * s / max(s.sum(), 1e-300)])
         elif family == "near_critical":
-            lengths = _near_critical(n, rng)
-            if lengths is None:
+            drawn = _near_critical(n, rng)
+            if drawn is None:
                 continue
+            lengths = drawn
         elif family == "equal":
             lengths = np.ones(n)
         elif family == "log_uniform":
@@ -113,7 +114,8 @@ def random_configuration(lengths: object, rng: np.random.Generator, base_angle: 
     chart = Chart.of_links(L, np.arange(n), float(base_angle))
     u = rng.random(n).tolist()
 
-    def pick(i: int, lo: float, hi: float, *_: float) -> float:
+    def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float, fut_lo: float, fut_hi: float,
+             anchor: int) -> float:
         return lo + u[i] * (hi - lo)
 
     d = build_point(L, pick)

@@ -3,12 +3,14 @@ sampling, timing (TOPP-RA) and quality metrics.
 
 `refine(lengths, path)` returns a `RefineResult` whose path keeps every guarantee of a planner
 path (`planner.check_path`); `plan_and_refine(lengths, start, goal)` plans first.
-`RefineOptions` holds every default and range (`RANGES`); `joint_angles`, `arc_parameter` and
-`unit_duration` are the path helpers the exports share.
+`RefineOptions` holds every default and range (`RANGES`); `arc_parameter`, `unit_duration` and
+`joint_angles` (the planner's, re-exported) are the path helpers the exports share.
 """
 
+from planner import joint_angles
+
 from ._options import RANGES, Limits, RefineOptions
-from ._paths import arc_parameter, joint_angles
+from ._paths import arc_parameter
 from ._refine import RefineResult, Status, plan_and_refine, refine
 from ._timing import unit_duration
 from .errors import PathError, RefineError, RefineOptionError

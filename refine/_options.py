@@ -79,7 +79,7 @@ class RefineOptions:
             value = _number(f.name, getattr(self, f.name))
             object.__setattr__(self, f.name, int(value) if RANGES[f.name][2] else value)
 
-    def replace(self, **changes: object) -> "RefineOptions":
+    def replace(self, **changes: object) -> RefineOptions:
         """A copy with the given fields changed; None values leave a field as it is."""
         names = {f.name for f in dataclasses.fields(self)}
         unknown = sorted(set(changes) - names)
@@ -97,7 +97,7 @@ class Limits:
     acceleration: object = None
 
     @classmethod
-    def of(cls, limits: object) -> "Limits":
+    def of(cls, limits: object) -> Limits:
         """`Limits` from None, a `Limits` or a mapping with "velocity" and "acceleration"."""
         if limits is None:
             return cls()

@@ -1,4 +1,4 @@
-"""Paths as curves: arc length, its normalised parameter, arc-length resampling, joint angles.
+"""Paths as curves: arc length, its normalised parameter and arc-length resampling.
 
 (Whether a path is a valid motion is the planner's contract, `planner.check_path`.)
 """
@@ -32,11 +32,3 @@ def resample(path: np.ndarray, count: int) -> np.ndarray:
         out[:, j] = np.interp(target, s, path[:, j])
     out[0], out[-1] = path[0], path[-1]
     return out
-
-
-def joint_angles(path: object) -> np.ndarray:
-    """Joint angles `(K, n)` of link angles `(K, n)` (or `(n,)` -> `(n,)`): joint i between
-    link i-1 and link i, `theta_i - theta_{i-1}` (joint 0 between link n-1 and the base),
-    continuous along the path."""
-    arr = np.asarray(path, dtype=float)
-    return arr - np.roll(arr, 1, axis=-1)

@@ -7,7 +7,9 @@ import logging
 
 import numpy as np
 
-from ._paths import arc_length, arc_parameter, joint_angles
+from planner import joint_angles
+
+from ._paths import arc_length, arc_parameter
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 

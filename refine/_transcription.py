@@ -146,7 +146,7 @@ def _build(n: int, knots: int, max_iter: int, tol: float, time_limit_s: float) -
     }
     nlp = {"x": x, "p": ca.vertcat(*(p[name] for name, _ in params.blocks)), "f": objective,
            "g": ca.vertcat(*exprs.values())}
-    solver = ca.nlpsol("refine", "ipopt", nlp, options)
+    solver = ca.nlpsol("refine", "ipopt", nlp, options)  # type: ignore[arg-type]  # casadi's stubs want SX
     return Transcription(n, knots, solver, params, variables, rows)
 
 

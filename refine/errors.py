@@ -15,7 +15,7 @@ class RefineError(FieldError):
     """Base class of every error the refiner raises on purpose."""
 
     @classmethod
-    def of(cls, exc: FieldError) -> "RefineError":
+    def of(cls, exc: FieldError) -> RefineError:
         """Another layer's input error `exc` as this class, with its message and field."""
         return cls(str(exc), exc.field)
 

@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 
-import planner
-import refine
+from planner import ConstructionError, FieldError
 
+from .body_limit import BodyLimit
 from .deps import require_key
-from .errors import domain_error, validation_error
-from .observability import BodyLimit, Metrics, RequestLog, configure_logging
+from .errors import field_error, internal_error, validation_error
+from .logs import configure_logging
+from .metrics import Metrics
+from .request_log import RequestLog
 from .routers import examples, health, plan, plot, topology, viewer
 from .routers import refine as refine_router
 from .settings import Settings, get_settings
@@ -25,7 +28,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     configure_logging(settings.log_level)
 
     @asynccontextmanager
-    async def lifespan(app: FastAPI):
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if getattr(app.state, "pool", None) is None:
             app.state.pool = WorkerPool(settings.workers, settings.queue)
         await app.state.pool.warm_up()
@@ -43,9 +46,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.mount("/static", viewer.static_files(), name="static")
     for router in (topology.router, plan.router, refine_router.router, plot.router, examples.router):
         app.include_router(router, dependencies=[Depends(require_key)])
-    app.add_exception_handler(RequestValidationError, validation_error)
-    app.add_exception_handler(planner.PlannerError, domain_error)
-    app.add_exception_handler(refine.RefineError, domain_error)
+    app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
+    app.add_exception_handler(FieldError, field_error)  # type: ignore[arg-type]
+    app.add_exception_handler(ConstructionError, internal_error)  # more specific than FieldError: wins
     if settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"], allow_headers=["*"])
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)

@@ -5,19 +5,21 @@ Fig. 1 six-bars, writes figures and a CSV, and says where)."""
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ValidationError
 
 import planner
 import refine
 from service.export import FORMATS
+from service.models import PlanRequest, PlotRequest, RefineRequest
 
 
 class Progress:
@@ -26,7 +28,7 @@ class Progress:
     def __init__(self, label: str) -> None:
         self.label, self.began, self.done = label, time.perf_counter(), threading.Event()
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         if sys.stderr.isatty():
             threading.Thread(target=self._tick, daemon=True).start()
         else:
@@ -43,15 +45,19 @@ class Progress:
         sys.stderr.write(f"\r{self.label}: {time.perf_counter() - self.began:.2f} s\n")
 
 
-def _read(path: str) -> dict:
+def _read(path: str, model: type[BaseModel]) -> Any:
+    """The JSON problem in `path`, validated by the endpoint's request model (unknown keys,
+    missing fields and values out of range are refused as the HTTP API refuses them)."""
     try:
-        with open(path) as fh:
-            data = json.load(fh)
-    except (OSError, json.JSONDecodeError) as exc:
+        with open(path, "rb") as fh:
+            text = fh.read()
+    except OSError as exc:
         raise SystemExit(f"nbar: cannot read {path}: {exc}") from None
-    if not isinstance(data, dict) or "lengths" not in data:
-        raise SystemExit(f"nbar: {path} must hold a JSON object with `lengths` (the request format)")
-    return data
+    try:
+        return model.model_validate_json(text)
+    except ValidationError as exc:
+        lines = [f"  {'.'.join(str(x) for x in e['loc']) or '(top level)'}: {e['msg']}" for e in exc.errors()[:20]]
+        raise SystemExit(f"nbar: {path} is not a valid {model.__name__} (the /v1 request format):\n" + "\n".join(lines)) from None
 
 
 def _write(args: argparse.Namespace, body: bytes) -> None:
@@ -67,9 +73,9 @@ def _write(args: argparse.Namespace, body: bytes) -> None:
 def _plan(args: argparse.Namespace) -> int:
     from service.jobs import plan_job
 
-    data = _read(args.file)
+    req = _read(args.file, PlanRequest)
     with Progress("planning"):
-        body, _ = plan_job(data, args.format)
+        body, _ = plan_job(req, args.format)
     _write(args, body)
     return 0
 
@@ -77,9 +83,9 @@ def _plan(args: argparse.Namespace) -> int:
 def _refine(args: argparse.Namespace) -> int:
     from service.jobs import refine_job
 
-    data = _read(args.file)
-    with Progress("planning and refining" if data.get("path") is None else "refining"):
-        body, _ = refine_job(data, args.format, float(data.get("time_limit_s", 30.0)))
+    req = _read(args.file, RefineRequest)
+    with Progress("planning and refining" if req.path is None else "refining"):
+        body, _ = refine_job(req, args.format, req.time_limit_s)
     _write(args, body)
     return 0
 
@@ -96,7 +102,7 @@ def _serve(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from planner.examples import fig1_six_bars
     from service.export import csv_bytes
-    from service.plots import plot_problem
+    from service.jobs import plot_job
 
     out = sys.stdout
     folder = Path(args.out)
@@ -109,7 +115,7 @@ def _demo(args: argparse.Namespace) -> int:
         out.write(f"   lengths   {np.array2string(problem.lengths, precision=3)}\n")
         out.write(f"   topology  {topo.kind}, long links {list(topo.long_links)}, "
                   f"{topo.components} component(s), dimension {topo.dimension}\n")
-        for strategy in ("fast", "paper"):
+        for strategy in planner.STRATEGIES:
             res = planner.plan(problem.lengths, problem.start, problem.goal, max_step=args.max_step, strategy=strategy)
             seconds = res.stats["seconds"]
             if not res.exists:
@@ -119,7 +125,6 @@ def _demo(args: argparse.Namespace) -> int:
                       f"{seconds * 1e3:.2f} ms\n")
             for move in res.moves:
                 out.write(f"      {move.kind:<18} samples {move.start:>4}..{move.end:<4} links {list(move.links)}\n")
-        body = {"lengths": problem.lengths, "start": problem.start, "goal": problem.goal, "max_step": args.max_step}
         if res.exists:
             with Progress("   refining"):
                 fine = refine.refine(problem.lengths, res.path, max_step=args.max_step,
@@ -131,7 +136,8 @@ def _demo(args: argparse.Namespace) -> int:
             csv = folder / f"six_bar_{name}.csv"
             csv.write_bytes(csv_bytes("t", fine.times, fine.path))
             out.write(f"   wrote {csv}\n")
-        png, _ = plot_problem({**body, "refine": res.exists}, "png")
+        png, _ = plot_job(PlotRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
+                                      goal=problem.goal.tolist(), max_step=args.max_step, refine=res.exists), "png")
         figure = folder / f"six_bar_{name}.png"
         figure.write_bytes(png)
         out.write(f"   wrote {figure}\n\n")
@@ -142,7 +148,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="nbar", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="plan and refine the paper's Fig. 1 six-bars; write figures and CSVs")
-    demo.add_argument("--max-step", type=float, default=0.05, help="radians between samples (default 0.05)")
+    demo.add_argument("--max-step", type=float, default=planner.DEFAULT_MAX_STEP,
+                      help=f"radians between samples (default {planner.DEFAULT_MAX_STEP:g})")
     demo.add_argument("--out", default="nbar-demo", help="folder for the figures and CSVs (default ./nbar-demo)")
     demo.set_defaults(run=_demo)
     serve = sub.add_parser("serve", help="run the HTTP service with uvicorn")
@@ -161,7 +168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--format npy writes a binary file: give --output FILE")
     try:
         return args.run(args)
-    except (planner.PlannerError, refine.RefineError) as exc:
+    except planner.FieldError as exc:  # the planner's and the refiner's input errors
         print(f"nbar: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,24 +1,42 @@
-"""Domain errors become 422 in FastAPI's validation-error shape, naming the field."""
+"""Error answers: input errors are 422 in FastAPI's validation-error shape, located at the field
+the error names (`FieldError.field`); internal failures (a planner self-check, or any exception
+nobody expected) are 500 as JSON with the request id, never a traceback or plain text.
+"""
 
 from __future__ import annotations
 
-import re
+import logging
 
 from fastapi import Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-_FIELD = re.compile(r"`([A-Za-z_]+)")
+from planner import ConstructionError, FieldError
+
+log = logging.getLogger("nbar.service")
 
 
-def domain_error(request: Request, exc: ValueError) -> JSONResponse:
-    message = str(exc)
-    match = _FIELD.search(message)
+def request_id(request: Request) -> str:
+    """The id `request_log.RequestLog` gave this request ("" outside the middleware)."""
+    return str(getattr(request.state, "request_id", ""))
+
+
+def field_error(request: Request, exc: FieldError) -> JSONResponse:
+    """422 for a planner or refiner input error, at `[body|query, field]`."""
     where = "query" if request.method == "GET" else "body"
-    loc = [where, match.group(1)] if match else [where]
-    return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": message, "type": "value_error"}]})
+    loc = [where, exc.field] if exc.field else [where]
+    return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(exc), "type": "value_error"}]})
 
 
-def validation_error(request: Request, exc) -> JSONResponse:
+def internal_error(request: Request, exc: Exception) -> JSONResponse:
+    """500 with the request id for an internal check that failed (the client did nothing wrong)."""
+    rid = request_id(request)
+    log.error("internal error", extra={"fields": {"request_id": rid, "error": f"{type(exc).__name__}: {exc}"}})
+    detail = str(exc) if isinstance(exc, ConstructionError) else "internal error"
+    return JSONResponse(status_code=500, content={"detail": detail, "request_id": rid})
+
+
+def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
     """FastAPI's 422 without echoing the input (a NaN or infinity there is not valid JSON)."""
     detail = [{"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")} for e in exc.errors()]
     return JSONResponse(status_code=422, content={"detail": detail})

@@ -9,12 +9,14 @@ import io
 import numpy as np
 import orjson
 
-from refine import joint_angles
+from planner import joint_angles
 
 JSON = "application/json"
 CSV = "text/csv"
 NPY = "application/x-npy"
 FORMATS = ("json", "csv", "joint_trajectory", "npy")
+#: picture formats of /v1/plot -> media type
+IMAGES = {"png": "image/png", "svg": "image/svg+xml"}
 
 
 def json_bytes(obj) -> bytes:

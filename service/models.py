@@ -1,11 +1,18 @@
-"""Request and response models of the HTTP API (pydantic v2), with the paper's six-bar as example."""
+"""Request and response models of the HTTP API (pydantic v2), with the paper's six-bar as example.
+
+Defaults and ranges are not restated here: they come from `planner.contract` (max_step,
+strategy) and from `refine.RefineOptions` / `refine.RANGES` (knots, time_limit_s). The models
+are what the routers hand to the jobs and what the command line validates files with.
+"""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+import planner
+import refine
 from planner.examples import fig1_six_bars
 
 _SIX = fig1_six_bars()["connected"]
@@ -15,6 +22,24 @@ EXAMPLE_GOAL = _SIX.goal.tolist()
 
 Lengths = list[float]
 Config = list[float]
+Strategy = Literal[planner.STRATEGIES]  # type: ignore[valid-type]
+_REFINE = refine.RefineOptions()
+
+
+def max_step_field() -> Any:
+    lo, hi = planner.MAX_STEP_RANGE
+    return Field(default=planner.DEFAULT_MAX_STEP, ge=lo, le=hi,
+                 description="largest change of any angle between consecutive samples (radians)")
+
+
+def strategy_field() -> Any:
+    return Field(default=planner.DEFAULT_STRATEGY, description="the planner's strategy (both are complete)")
+
+
+def _refine_field(name: str, description: str) -> Any:
+    lo, hi, _, open_low = refine.RANGES[name]
+    low = {"gt": lo} if open_low else {"ge": lo}
+    return Field(default=getattr(_REFINE, name), le=hi, description=description, **low)
 
 
 class Strict(BaseModel):
@@ -34,7 +59,7 @@ class ConfigurationReport(BaseModel):
 
 
 class TopologyResponse(BaseModel):
-    kind: Literal["empty", "degenerate", "connected", "two_components", "non_manifold"]
+    kind: Literal[planner.KINDS]  # type: ignore[valid-type]
     long_links: list[int]
     components: int
     dimension: int | None
@@ -46,8 +71,8 @@ class PlanRequest(Strict):
     lengths: Lengths = Field(min_length=3)
     start: Config = Field(min_length=3, description="n absolute link angles (radians), closing to 1e-6")
     goal: Config = Field(min_length=3, description="n absolute link angles sharing start's base angle")
-    max_step: float = Field(default=0.05, ge=1e-4, le=1.0, description="largest angle change between samples")
-    strategy: Literal["fast", "paper"] = "fast"
+    max_step: float = max_step_field()
+    strategy: Strategy = strategy_field()
     model_config = ConfigDict(json_schema_extra={"examples": [{"lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL}]})
 
 
@@ -82,18 +107,18 @@ class RefineRequest(Strict):
     path: list[Config] | None = Field(default=None, description="a valid path (K x n); or give start and goal")
     start: Config | None = None
     goal: Config | None = None
-    knots: int = Field(default=64, ge=3, le=2000)
-    max_step: float = Field(default=0.05, ge=1e-4, le=1.0)
-    strategy: Literal["fast", "paper"] = "fast"
+    knots: int = _refine_field("knots", "knots of the smoothing transcription (start and goal included)")
+    max_step: float = max_step_field()
+    strategy: Strategy = strategy_field()
     limits: LimitsModel | None = None
-    time_limit_s: float = Field(default=30.0, gt=0, le=3600)
+    time_limit_s: float = _refine_field("time_limit_s", "time limit of the solve (seconds; capped by NBAR_REFINE_TIME_LIMIT_S)")
     model_config = ConfigDict(json_schema_extra={"examples": [{
         "lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL, "knots": 64,
         "limits": {"velocity": 1.0, "acceleration": 2.0}}]})
 
 
 class RefineResponse(BaseModel):
-    status: Literal["optimal", "acceptable", "fallback", "no_path"]
+    status: Literal[(*(s.value for s in refine.Status), "no_path")]  # type: ignore[valid-type]
     path: list[list[float]] | None
     times: list[float] | None
     velocities: list[list[float]] | None
@@ -114,8 +139,24 @@ class ExampleProblem(BaseModel):
     goal: Config
 
 
+class Defaults(BaseModel):
+    """The defaults of the request options (the viewer fills its inputs with them)."""
+
+    max_step: float
+    strategy: str
+    strategies: list[str]
+    knots: int
+    time_limit_s: float
+
+    @classmethod
+    def current(cls) -> Defaults:
+        return cls(max_step=planner.DEFAULT_MAX_STEP, strategy=planner.DEFAULT_STRATEGY,
+                   strategies=list(planner.STRATEGIES), knots=_REFINE.knots, time_limit_s=_REFINE.time_limit_s)
+
+
 class ExamplesResponse(BaseModel):
     presets: list[ExampleProblem]
+    defaults: Defaults
 
 
 class RandomProblem(BaseModel):
@@ -130,10 +171,16 @@ class ErrorMessage(BaseModel):
     detail: str
 
 
+class InternalError(BaseModel):
+    detail: str
+    request_id: str = Field(description="the request's X-Request-ID, also in the service's logs")
+
+
 ERRORS = {
     400: {"model": ErrorMessage, "description": "the body is not JSON"},
     401: {"model": ErrorMessage, "description": "missing or wrong API key (when NBAR_API_KEY is set)"},
     413: {"model": ErrorMessage, "description": "request body or number of links too large"},
+    500: {"model": InternalError, "description": "an internal check failed (not the client's fault); quote the request id"},
     503: {"model": ErrorMessage, "description": "overloaded: every worker busy and the queue full (see Retry-After)"},
     504: {"model": ErrorMessage, "description": "the request exceeded its time limit"},
 }

@@ -47,7 +47,7 @@ class WorkerPool:
         future.add_done_callback(release)
         try:
             return await asyncio.wait_for(asyncio.shield(future), timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             raise TimedOut() from None
 
     def shutdown(self) -> None:

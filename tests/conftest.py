@@ -1,4 +1,6 @@
-"""Shared fixtures: seeded generators and the canonical linkages."""
+"""Shared fixtures: seeded generators and the canonical linkages; the `--screenshot PATH` option
+(the browser test writes the viewer's screenshot there, e.g. docs/figures/viewer.png, and only
+when asked: otherwise into its temporary folder)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,11 @@ import numpy as np
 import pytest
 
 from planner.examples import fig1_six_bars, grashof_four_bar, non_grashof_four_bar
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--screenshot", default=None, metavar="PATH",
+                     help="where the browser test writes the viewer's screenshot (default: a temporary folder)")
 
 
 @pytest.fixture

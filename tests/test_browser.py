@@ -1,7 +1,9 @@
 """The viewer page in a real headless Chromium (Debian's `chromium`, driven by Playwright for
 Python): `nbar serve` on loopback, a preset through plan and refine, the animation and the
 topology text, bad input and its message, the no-path view, the downloads, a 1,000-link path,
-and the screenshot the README shows (docs/figures/viewer.png).
+and the screenshot the README shows: `python -m pytest tests/test_browser.py -k screenshot
+--screenshot docs/figures/viewer.png` rewrites docs/figures/viewer.png; without the option it
+goes to the test's temporary folder.
 
 Without a Chromium binary (NBAR_CHROMIUM, default /usr/bin/chromium) or the playwright package
 these tests skip, unless NBAR_REQUIRE_BROWSER=1 (as `.ci/run` sets), where they fail instead.
@@ -18,11 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.live_server import ROOT, free_port, nbar, start, stop
+import planner
+import refine
+from bench.live_server import free_port, nbar, start, stop
 from tests.truth import check_path
 
 CHROMIUM = os.environ.get("NBAR_CHROMIUM", "/usr/bin/chromium")
-SCREENSHOT = ROOT / "docs" / "figures" / "viewer.png"
 # The flags this machine's closed network needs (see the env tool's machines/python.md).
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
          "--disable-component-update", "--disable-sync"]
@@ -117,12 +120,17 @@ def frames(pg) -> int:
     return pg.evaluate("window.nbarViewer.framesDrawn")
 
 
-def test_preset_plans_refines_animates_and_makes_the_screenshot(page):
+def test_preset_plans_refines_animates_and_makes_the_screenshot(page, request, tmp_path):
     names = page.eval_on_selector_all("#preset option", "os => os.map(o => o.value)")
     assert names == ["fig1_connected", "fig1_two_components", "grashof", "non_grashof", "twenty_bar",
                      "fifty_bar_three_long", "custom"]
     p = problem(page)
     assert len(p["lengths"]) == 6
+    # the option inputs hold the service's defaults (from /v1/examples, not restated in the page)
+    assert float(page.input_value("#max-step")) == planner.DEFAULT_MAX_STEP
+    assert int(page.input_value("#knots")) == refine.RefineOptions().knots
+    assert page.input_value("#strategy") == planner.DEFAULT_STRATEGY
+    assert page.eval_on_selector_all("#strategy option", "os => os.map(o => o.value)") == list(planner.STRATEGIES)
 
     page.click("#plan-btn")
     assert "planned:" in wait_status(page, "planned")
@@ -156,9 +164,10 @@ def test_preset_plans_refines_animates_and_makes_the_screenshot(page):
     assert page.inner_text("#play-btn") == "Play" and page.input_value("#scrubber") == "1000"
 
     scrub(page, 300)
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOT), full_page=True)
-    assert SCREENSHOT.stat().st_size > 20_000
+    screenshot = Path(request.config.getoption("--screenshot") or tmp_path / "viewer.png")
+    screenshot.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(screenshot), full_page=True)
+    assert screenshot.stat().st_size > 20_000
 
 
 def test_bad_input_shows_the_api_message(page):
@@ -220,9 +229,19 @@ def test_downloads_are_the_api_exports(page):
     assert Path(d.value.path()).read_text().startswith("t,theta_0,")
 
 
+#: A main-thread task this long is a freeze (the page measured at most 189 ms while a plan's JSON
+#: arrives, and a few ms per frame while it plays).
+FREEZE_MS = 1000
+
+
+def long_tasks_since(pg, since: float) -> list[float]:
+    """Durations (ms) of the main thread's long tasks that began at or after `since` (page time)."""
+    return pg.evaluate("t => window.longTasks.filter(e => e.start >= t).map(e => e.duration)", since)
+
+
 def test_a_thousand_link_path_animates_without_freezing_the_page(page, record_property):
     page.evaluate("""() => { window.longTasks = []; new PerformanceObserver(l => { for (const e of l.getEntries())
-        window.longTasks.push(e.duration); }).observe({ type: 'longtask', buffered: true }); }""")
+        window.longTasks.push({ start: e.startTime, duration: e.duration }); }).observe({ type: 'longtask', buffered: true }); }""")
     page.fill("#random-n", "1000")
     page.select_option("#random-family", "connected")
     page.click("#random-btn")
@@ -232,6 +251,7 @@ def test_a_thousand_link_path_animates_without_freezing_the_page(page, record_pr
     samples = page.evaluate("window.nbarViewer.plan.path.length")
     assert page.evaluate("window.nbarViewer.plan.path[0].length") == 1000 and samples > 100
     before = frames(page)
+    playing_since = page.evaluate("performance.now()")
     page.click("#play-btn")
     page.wait_for_function("n => window.nbarViewer.framesDrawn > n + 30", arg=before, timeout=30_000)
     page.click("#play-btn")  # the page still takes a click while it animates: pause
@@ -239,7 +259,15 @@ def test_a_thousand_link_path_animates_without_freezing_the_page(page, record_pr
     scrub(page, 250)
     assert page.inner_text("#frame-label").startswith("planned ")
     assert inked(page, "planned-canvas") > 1000
-    record_property("longest_task_ms", max(page.evaluate("window.longTasks") or [0]))
+    everything, playing = long_tasks_since(page, 0), long_tasks_since(page, playing_since)
+    record_property("longest_task_ms", max(everything or [0]))
+    assert max(everything or [0]) < FREEZE_MS, everything
+    assert max(playing or [0]) < FREEZE_MS, playing
+    # the measurement sees a freeze when there is one: block the main thread past the bound
+    blocked_since = page.evaluate("performance.now()")
+    page.evaluate(f"() => setTimeout(() => {{ const t = performance.now(); while (performance.now() - t < {FREEZE_MS + 200}); }})")
+    page.wait_for_function("t => window.longTasks.some(e => e.start >= t)", arg=blocked_since, timeout=10_000)
+    assert max(long_tasks_since(page, blocked_since)) >= FREEZE_MS
 
 
 def test_a_service_with_an_api_key_asks_for_it_and_works_once_given(browser):

@@ -32,10 +32,10 @@ def test_demo_rejects_a_bad_step(capsys, tmp_path):
     assert "`max_step` must be in [0.0001, 1] radians, got 7.0" in capsys.readouterr().err
 
 
-def _problem(tmp_path, six_bars) -> str:
+def _problem(tmp_path, six_bars, **extra) -> str:
     p = six_bars["connected"]
-    f = tmp_path / "problem.json"
-    f.write_text(json.dumps({"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 30}))
+    f = tmp_path / ("refine.json" if extra else "problem.json")
+    f.write_text(json.dumps({"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), **extra}))
     return str(f)
 
 
@@ -45,7 +45,7 @@ def test_plan_and_refine_files(tmp_path, six_bars, capsys):
     assert main(["plan", problem]) == 0
     planned = json.loads(capsys.readouterr().out)
     check_path(p.lengths, p.start, p.goal, np.array(planned["path"]), 0.05)
-    assert main(["refine", problem, "--format", "csv", "-o", str(tmp_path / "out.csv")]) == 0
+    assert main(["refine", _problem(tmp_path, six_bars, knots=30), "--format", "csv", "-o", str(tmp_path / "out.csv")]) == 0
     rows = list(csv.reader(io.StringIO((tmp_path / "out.csv").read_text())))
     assert rows[0][0] == "t" and len(rows) > 10
     check_path(p.lengths, p.start, p.goal, np.array(rows[1:], dtype=float)[:, 1:], 0.05)
@@ -65,15 +65,26 @@ def test_npy_output_goes_to_a_file_only(tmp_path, six_bars, capsys):
 def test_bad_files_give_clear_errors(tmp_path, six_bars, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    try:
+    with pytest.raises(SystemExit, match=r"bad.json is not a valid PlanRequest (?s:.)*Invalid JSON: key must be a string"):
         main(["plan", str(bad)])
-    except SystemExit as exc:
-        assert "cannot read" in str(exc)
+    with pytest.raises(SystemExit, match=r"nbar: cannot read .*missing.json"):
+        main(["plan", str(tmp_path / "missing.json")])
     problem = json.loads(open(_problem(tmp_path, six_bars)).read())
     problem["start"] = problem["start"][:4]
     (tmp_path / "short.json").write_text(json.dumps(problem))
     assert main(["plan", str(tmp_path / "short.json")]) == 2
     assert "expected `start` of shape (6,), got (4,)" in capsys.readouterr().err
+
+
+def test_files_are_validated_like_requests(tmp_path, six_bars):
+    # unknown keys used to pass silently; values out of range are refused before any work
+    problem = json.loads(open(_problem(tmp_path, six_bars)).read())
+    (tmp_path / "typo.json").write_text(json.dumps({**problem, "max_stepp": 0.01}))
+    with pytest.raises(SystemExit, match=r"typo.json is not a valid PlanRequest (?s:.)*\n  max_stepp: Extra inputs are not permitted"):
+        main(["plan", str(tmp_path / "typo.json")])
+    (tmp_path / "knots.json").write_text(json.dumps({**problem, "knots": 1}))
+    with pytest.raises(SystemExit, match=r"not a valid RefineRequest (?s:.)*\n  knots: Input should be greater than or equal to 3"):
+        main(["refine", str(tmp_path / "knots.json")])
 
 
 def test_console_script_runs(tmp_path):

@@ -106,5 +106,5 @@ def test_moves_cover_the_path_in_order(six_bars):
         res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
         assert {m.kind for m in res.moves} <= kinds
         assert res.moves[0].start == 0 and res.moves[-1].end == res.path.shape[0] - 1
-        for a, b in zip(res.moves, res.moves[1:]):
+        for a, b in zip(res.moves, res.moves[1:], strict=False):
             assert a.end == b.start

@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.live_server import ROOT, free_port, nbar, start, stop
+from bench.live_server import ROOT, free_port, nbar, start, stop
 
 
 @pytest.fixture

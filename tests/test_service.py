@@ -60,7 +60,8 @@ def test_topology(client, six_bars):
     p = six_bars["two_components"]
     bent = p.start.copy()
     bent[2] += 0.3
-    r = client.post("/v1/topology", json={"lengths": p.lengths.tolist(), "configurations": [p.start.tolist(), p.goal.tolist(), bent.tolist()]})
+    configurations = [p.start.tolist(), p.goal.tolist(), bent.tolist()]
+    r = client.post("/v1/topology", json={"lengths": p.lengths.tolist(), "configurations": configurations})
     out = r.json()
     assert r.status_code == 200
     assert (out["kind"], out["long_links"], out["components"], out["dimension"]) == ("two_components", [0, 1, 2], 2, 3)
@@ -150,7 +151,7 @@ def test_plot(client, body, image, media, magic):
     (lambda b: b["start"].__setitem__(2, b["start"][2] + 0.1), "start", r"`start` does not close: relative closure residual"),
     (lambda b: b["lengths"].__setitem__(3, -1.0), "lengths", r"`lengths\[3\]` is -1.0: lengths must be positive"),
     (lambda b: b.update(lengths=[6.0, 1, 1, 1, 1, 1]), "lengths", r"admit no configuration"),
-    (lambda b: b.update(goal=[g + 0.5 for g in b["goal"]]), "start", r"differ by 5.000e-01 rad"),
+    (lambda b: b.update(goal=[g + 0.5 for g in b["goal"]]), "goal", r"differ by 5.000e-01 rad"),
 ])
 def test_domain_errors_are_422_naming_the_field(client, body, change, field, message):
     import re
@@ -186,9 +187,17 @@ def test_too_large_requests_are_413(client):
 
 def test_metrics(client, body):
     client.post("/v1/plan", json=body)
-    text = client.get("/metrics").text
-    assert 'nbar_requests_total{method="POST",route="/v1/plan",status="200"}' in text
-    assert 'nbar_request_seconds_bucket{method="POST",route="/v1/plan",le="+Inf"}' in text
+    samples = _metric_samples(client.get("/metrics").text)
+    assert samples[("nbar_requests_total", (("method", "POST"), ("route", "/v1/plan"), ("status", "200")))] >= 1
+    assert samples[("nbar_request_seconds_bucket", (("le", "+Inf"), ("method", "POST"), ("route", "/v1/plan")))] >= 1
+
+
+def _metric_samples(text: str) -> dict:
+    """Prometheus text -> {(sample name, sorted labels): value}, with prometheus_client's parser."""
+    from prometheus_client.parser import text_string_to_metric_families
+
+    return {(s.name, tuple(sorted(s.labels.items()))): s.value
+            for family in text_string_to_metric_families(text) for s in family.samples}
 
 
 def test_api_key(body):
@@ -221,10 +230,76 @@ def test_request_time_limit_is_504(body):
         assert c.get("/healthz").status_code == 200
 
 
-def test_ready_only_after_warm_up(body):
+def test_ready_only_after_warm_up():
+    # without the lifespan (no warm-up) there is no pool: not ready; the lifespan warms one up
     app = create_app(Settings(workers=1))
+    assert TestClient(app).get("/readyz").status_code == 503
     with TestClient(app) as c:
-        app.state.pool.ready = False
-        assert c.get("/readyz").status_code == 503
-        app.state.pool.ready = True
         assert c.get("/readyz").json() == {"status": "ready"}
+    assert TestClient(app).get("/readyz").status_code == 503  # shut down again
+
+
+def test_a_pool_is_ready_only_once_its_workers_answered():
+    import asyncio
+
+    from service.workers import WorkerPool
+
+    pool = WorkerPool(1, 0)
+    try:
+        assert not pool.ready
+        asyncio.run(pool.warm_up())
+        assert pool.ready
+    finally:
+        pool.shutdown()
+
+
+def test_internal_failures_are_500_json_with_the_request_id():
+    app = create_app(Settings(workers=1))
+
+    def construction():
+        raise planner.ConstructionError("internal check: a sample has closure residual 1e-3")
+
+    def unexpected():
+        raise RuntimeError("a bug")
+
+    app.add_api_route("/boom/construction", construction)
+    app.add_api_route("/boom/unexpected", unexpected)
+    with TestClient(app, raise_server_exceptions=False) as c:
+        r = c.get("/boom/construction", headers={"X-Request-ID": "abc123"})
+        assert r.status_code == 500 and r.headers["content-type"] == "application/json"
+        assert r.json() == {"detail": "internal check: a sample has closure residual 1e-3", "request_id": "abc123"}
+        r = c.get("/boom/unexpected")
+        assert r.status_code == 500 and r.headers["content-type"] == "application/json"
+        assert r.json() == {"detail": "internal error", "request_id": r.headers["x-request-id"]}
+
+
+@pytest.mark.parametrize("change, loc, message", [
+    ({"knots": 30, "limits": {"velocity": [1.0, 2.0], "acceleration": 1.0}}, ["body", "limits"],
+     r"expected `limits.velocity` scalar or of shape \(6,\), got \(2,\)"),
+    ({"path": [[0.0] * 6] * 3}, ["body", "path"], r"`path\[0\]` does not close"),
+])
+def test_refine_errors_name_their_field(client, body, change, loc, message):
+    import re
+
+    r = client.post("/v1/refine", json={**body, **change})
+    assert r.status_code == 422
+    detail = r.json()["detail"][0]
+    assert detail["loc"] == loc and re.search(message, detail["msg"])
+
+
+def test_examples_carry_the_defaults_of_the_contract(client):
+    import refine
+
+    defaults = client.get("/v1/examples").json()["defaults"]
+    assert defaults == {"max_step": planner.DEFAULT_MAX_STEP, "strategy": planner.DEFAULT_STRATEGY,
+                        "strategies": list(planner.STRATEGIES), "knots": refine.RefineOptions().knots,
+                        "time_limit_s": refine.RefineOptions().time_limit_s}
+
+
+def test_metrics_labels_stay_bounded(client):
+    for k in range(5):
+        client.request(f"MADEUP{k}", f"/no/such/path/{k}")
+    text = client.get("/metrics").text
+    assert "MADEUP" not in text and "/no/such" not in text
+    samples = _metric_samples(text)
+    assert samples[("nbar_requests_total", (("method", "other"), ("route", "unmatched"), ("status", "404")))] == 5

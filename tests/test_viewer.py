@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from bench.live_server import ROOT
 from planner import OptionError
 from planner.examples import PRESETS, preset
 from service.app import create_app
 from service.settings import Settings
-from tests.live_server import ROOT
 from tests.truth import long_three, residuals, truth_exists
 
 STATIC = ROOT / "service" / "static"

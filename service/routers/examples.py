@@ -1,4 +1,5 @@
-"""GET /v1/examples (the canonical presets) and GET /v1/random (a seeded random problem)."""
+"""GET /v1/examples (the canonical presets and the request defaults) and GET /v1/random (a seeded
+random problem)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from planner.examples import PRESETS, preset
 from planner.random import FAMILIES, random_problem
 
 from ..deps import SettingsDep
-from ..models import ERRORS, ExampleProblem, ExamplesResponse, RandomProblem
+from ..models import ERRORS, Defaults, ExampleProblem, ExamplesResponse, RandomProblem
 from ._run import check_size
 
 router = APIRouter(prefix="/v1", tags=["examples"])
@@ -27,7 +28,7 @@ def examples() -> dict:
         p = preset(name)
         out.append(ExampleProblem(name=name, description=description, lengths=p.lengths.tolist(),
                                   start=p.start.tolist(), goal=p.goal.tolist()))
-    return {"presets": out}
+    return {"presets": out, "defaults": Defaults.current()}
 
 
 @router.get("/random", response_model=RandomProblem, responses={k: ERRORS[k] for k in (401, 413)})

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
-from fastapi.responses import JSONResponse, PlainTextResponse
+from fastapi.responses import JSONResponse, Response
+
+from ..metrics import CONTENT_TYPE
 
 router = APIRouter(tags=["health"])
 
@@ -21,6 +23,6 @@ def readyz(request: Request):
     return JSONResponse({"status": "starting"}, status_code=503)
 
 
-@router.get("/metrics", response_class=PlainTextResponse)
-def metrics(request: Request) -> str:
-    return request.app.state.metrics.render()
+@router.get("/metrics", response_class=Response)
+def metrics(request: Request) -> Response:
+    return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE)

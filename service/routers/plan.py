@@ -17,4 +17,4 @@ router = APIRouter(prefix="/v1", tags=["plan"])
                                     "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
 async def plan(req: PlanRequest, pool: PoolDep, settings: SettingsDep, format: Format = "json"):
     check_size(len(req.lengths), settings)
-    return await run(pool, settings, jobs.plan_job, req.model_dump(), format)
+    return await run(pool, settings, jobs.plan_job, req, format)

@@ -9,6 +9,7 @@ from fastapi.responses import Response
 
 from .. import jobs
 from ..deps import PoolDep, SettingsDep
+from ..export import IMAGES
 from ..models import ERRORS, PlotRequest
 from ._run import check_size, run
 
@@ -18,6 +19,6 @@ router = APIRouter(prefix="/v1", tags=["plot"])
 @router.post("/plot", response_class=Response,
              responses={**ERRORS, 200: {"content": {"image/png": {}, "image/svg+xml": {}}, "description": "the picture"}})
 async def plot(req: PlotRequest, pool: PoolDep, settings: SettingsDep,
-               format: Annotated[Literal["png", "svg"], Query()] = "png"):
+               format: Annotated[Literal[tuple(IMAGES)], Query()] = "png"):  # type: ignore[valid-type]
     check_size(len(req.lengths), settings)
-    return await run(pool, settings, jobs.plot_job, req.model_dump(), format)
+    return await run(pool, settings, jobs.plot_job, req, format)

@@ -17,6 +17,5 @@ router = APIRouter(prefix="/v1", tags=["refine"])
                                     "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
 async def refine(req: RefineRequest, pool: PoolDep, settings: SettingsDep, format: Format = "json"):
     check_size(len(req.lengths), settings)
-    body = req.model_dump()
     time_limit = min(req.time_limit_s, settings.refine_time_limit_s)
-    return await run(pool, settings, jobs.refine_job, body, format, time_limit)
+    return await run(pool, settings, jobs.refine_job, req, format, time_limit)

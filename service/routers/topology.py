@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from fastapi import APIRouter
 
 import planner
@@ -17,16 +16,15 @@ router = APIRouter(prefix="/v1", tags=["topology"])
 @router.post("/topology", response_model=TopologyResponse, responses={k: ERRORS[k] for k in (400, 401, 413)})
 def topology(req: TopologyRequest, settings: SettingsDep) -> dict:
     check_size(len(req.lengths), settings)
-    topo = planner.topology(req.lengths)
-    lengths = np.asarray(req.lengths)
+    linkage = planner.Linkage(req.lengths)
+    topo = linkage.topology
     reports = []
     for k, theta in enumerate(req.configurations or []):
-        if len(theta) != lengths.size:
+        if len(theta) != linkage.n:
             raise planner.ConfigurationError(
-                f"expected `configurations[{k}]` of shape ({lengths.size},), got ({len(theta)},)")
-        residual = float(planner.closure_residual(lengths, np.asarray(theta)))
-        valid = residual <= 1e-6 and topo.kind != "empty"
-        reports.append({"valid": valid, "residual": residual,
-                        "component": planner.component(lengths, theta) if valid else 0})
+                f"expected `configurations[{k}]` of shape ({linkage.n},), got ({len(theta)},)", "configurations")
+        residual = float(linkage.residual(theta))
+        valid = residual <= planner.INPUT_CLOSURE_TOL and topo.kind != "empty"
+        reports.append({"valid": valid, "residual": residual, "component": int(linkage.components(theta)) if valid else 0})
     return {"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
             "dimension": topo.dimension, "note": topo.note, "configurations": reports}

@@ -84,7 +84,8 @@ function writeProblem(p) {
 
 function options() {
   const num = (id) => ($(id).value.trim() === "" ? undefined : Number($(id).value));
-  const out = { max_step: num("max-step"), strategy: $("strategy").value };
+  const out = { max_step: num("max-step") };
+  if ($("strategy").value) out.strategy = $("strategy").value;
   const knots = num("knots");
   const velocity = num("velocity");
   const acceleration = num("acceleration");
@@ -385,8 +386,16 @@ async function download(kind, format) {
   return `downloaded ${a.download}`;
 }
 
+// The option inputs start with the service's defaults (one source: the API), editable from there.
+function applyDefaults(d) {
+  $("max-step").value = String(d.max_step);
+  $("knots").value = String(d.knots);
+  $("strategy").replaceChildren(...d.strategies.map((name) => new Option(name, name, false, name === d.strategy)));
+}
+
 async function loadPresets() {
   const res = await api("v1/examples");
+  applyDefaults(res.defaults);
   viewer.presets = res.presets;
   const select = $("preset");
   select.replaceChildren(...res.presets.map((pr) => {

@@ -1,0 +1,49 @@
+"""ASGI middleware: a request id on every request (`X-Request-ID`, kept from the client when it
+sends one, and in `request.state.request_id`), one JSON log line per request, its metrics under
+its route template, and a JSON 500 with the request id for any exception that escapes the app.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from typing import Any
+
+from .body_limit import send_json
+from .logs import log
+from .metrics import Metrics
+
+
+class RequestLog:
+    def __init__(self, app: Any, metrics: Metrics) -> None:
+        self.app, self.metrics = app, metrics
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        headers = dict(scope.get("headers") or [])
+        rid = headers.get(b"x-request-id", b"").decode("latin-1") or uuid.uuid4().hex
+        scope.setdefault("state", {})["request_id"] = rid
+        began = time.perf_counter()
+        status = 500
+        started = False
+
+        async def tagged(message: dict) -> None:
+            nonlocal status, started
+            if message["type"] == "http.response.start":
+                status, started = message["status"], True
+                message["headers"] = list(message.get("headers", [])) + [(b"x-request-id", rid.encode("latin-1"))]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tagged)
+        except Exception:
+            log.exception("unhandled error", extra={"fields": {"request_id": rid, "path": scope["path"]}})
+            if not started:
+                await send_json(tagged, 500, {"detail": "internal error", "request_id": rid})
+        finally:
+            seconds = time.perf_counter() - began
+            route = getattr(scope.get("route"), "path", None)
+            self.metrics.observe(scope["method"], route, status, seconds)
+            log.info("request", extra={"fields": {"request_id": rid, "method": scope["method"], "path": scope["path"],
+                                                   "status": status, "ms": round(seconds * 1e3, 3)}})
