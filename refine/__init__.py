@@ -9,14 +9,17 @@ path (`planner.check_path`); `plan_and_refine(lengths, start, goal)` plans first
 
 from planner import joint_angles
 
-from ._options import RANGES, Limits, RefineOptions
+from ._options import MARGINS, RANGES, SOLVERS, Limits, RefineOptions
 from ._paths import arc_parameter
 from ._refine import RefineResult, Status, plan_and_refine, refine
 from ._timing import unit_duration
+from ._transcription import set_cache_size
 from .errors import PathError, RefineError, RefineOptionError
 
 __all__ = [
+    "MARGINS",
     "RANGES",
+    "SOLVERS",
     "Limits",
     "PathError",
     "RefineError",
@@ -28,5 +31,6 @@ __all__ = [
     "joint_angles",
     "plan_and_refine",
     "refine",
+    "set_cache_size",
     "unit_duration",
 ]

@@ -30,6 +30,15 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
 }
 
 
+#: The solvers of the smoothing NLP: "structured" (refine._structured, Newton on the problem's
+#: block structure), "ipopt" (the CasADi transcription), "auto" (by size: Ipopt for small
+#: problems, the structured solver from `_solve.AUTO_STRUCTURED_FROM` free variables on).
+SOLVERS = ("auto", "structured", "ipopt")
+#: When the margin rows are in the NLP: "as_needed" (only when the margin-free optimum breaks a
+#: margin) or "always" (at every knot from the start: the formulation before the structured solver).
+MARGINS = ("as_needed", "always")
+
+
 def _number(name: str, value: object) -> float:
     lo, hi, integer, open_low = RANGES[name]
     kind = "an integer" if integer else "a number"
@@ -59,9 +68,14 @@ class RefineOptions:
         every knot must keep (away from singular configurations), [0, 0.999].
     component_margin: fraction of the initial guess's smallest component cross product every
         knot must keep with three long links, [0, 0.999].
-    time_limit_s: wall-clock limit of the solve, (0, 3600].
+    time_limit_s: wall-clock limit of the whole call (planning excluded): build, solve, dense
+        sampling and timing, (0, 3600]; past it the answer is the input path (fallback).
     max_iter: Ipopt iteration limit, [1, 10000].
-    tol: Ipopt convergence tolerance, [1e-14, 1e-2].
+    tol: convergence tolerance (Ipopt's, and the structured solver's relative reduced
+        gradient), [1e-14, 1e-2].
+    solver: one of `SOLVERS`; whichever is used, a failure falls back to Ipopt, and Ipopt's to
+        the input path.
+    margins: one of `MARGINS`; the guarantees are the same either way.
     """
 
     knots: int = 64
@@ -73,9 +87,17 @@ class RefineOptions:
     time_limit_s: float = 30.0
     max_iter: int = 200
     tol: float = 1e-9
+    solver: str = "auto"
+    margins: str = "as_needed"
 
     def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise RefineOptionError(f"`solver` must be one of {SOLVERS}, got {self.solver!r}", "solver")
+        if self.margins not in MARGINS:
+            raise RefineOptionError(f"`margins` must be one of {MARGINS}, got {self.margins!r}", "margins")
         for f in dataclasses.fields(self):
+            if f.name not in RANGES:
+                continue
             value = _number(f.name, getattr(self, f.name))
             object.__setattr__(self, f.name, int(value) if RANGES[f.name][2] else value)
 

@@ -1,10 +1,11 @@
 """`refine()`: smooth a valid path under loop closure, sample it densely and exactly, time it.
 
-Steps: check the input path; resample it to `knots` by arc length (the initial guess); solve
-the cached transcription with Ipopt; project the knots onto exact closure; sample densely;
-check every sample against the path contract (`planner.check_path`). Any failure, or Ipopt not
-converging within `time_limit_s`, gives `status="fallback"` with the input path: nothing the
-planner found is lost. The final path is then timed.
+Steps: check the input path; resample it to `knots` by arc length (the initial guess, projected
+onto closure); solve for the knots (`_solve.solve_knots`: the structured Newton solver or
+Ipopt, margins added only where needed); sample densely; check every sample against the path
+contract (`planner.check_path`). Any failure, or no convergence before the deadline
+(`time_limit_s` bounds the whole call), gives `status="fallback"` with the input path: nothing
+the planner found is lost. The final path is then timed.
 """
 
 from __future__ import annotations
@@ -17,17 +18,16 @@ import numpy as np
 
 import planner
 
-from . import _transcription
 from ._dense import densify
 from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
 from ._paths import resample
+from ._solve import solve_knots
 from ._timing import time_optimal, unit_duration
 from .errors import PathError, RefineError
 
-#: Ipopt endings whose iterate is kept when it passes the checks. "Search direction too
-#: small" is Ipopt at machine precision, typically on a path that is already smooth.
-ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+#: Share of `time_limit_s` kept for dense sampling and timing after the solve.
+TIMING_SHARE = 0.15
 
 
 class Status(StrEnum):
@@ -48,10 +48,12 @@ class RefineResult:
     times: `(K,)` seconds from the start (unit duration by arc length without limits).
     velocities, accelerations: `(K, n)` of the joint angles (joint i between links i-1 and i).
     metrics: closure_residual_max, max_step, smoothness_before/after, max_kink_before/after
-        (radians), iterations, build_seconds (building the NLP, or looking it up when
-        `cached`), solve_seconds, cached, ipopt_status, ...
+        (radians), solver ("structured", "ipopt", "ipopt with margins" or "none"), iterations
+        (of all solvers), structured_iterations, ipopt_iterations, build_seconds (building
+        Ipopt's NLP, or looking it up when `cached`), solve_seconds, ipopt_status, margins,
+        seconds (the whole call), ...
     message: what happened, in a sentence.
-    knots: `(knots, n)` last Ipopt iterate (projected), or None if no solve ran.
+    knots: `(knots, n)` the last iterate (closed), or None if no solve ran.
     """
 
     status: Status
@@ -90,64 +92,42 @@ def _contract_violation(linkage: planner.Linkage, path: np.ndarray, max_step: fl
 
 def refine(lengths: object, path: object, knots: int | None = None, max_step: float | None = None, *,
            limits: object = None, velocity_weight: float | None = None, time_limit_s: float | None = None,
-           max_iter: int | None = None, options: RefineOptions | None = None, start: object = None,
-           goal: object = None) -> RefineResult:
+           max_iter: int | None = None, solver: str | None = None, options: RefineOptions | None = None,
+           start: object = None, goal: object = None) -> RefineResult:
     """Smooth `path (K, n)`, a valid motion of the linkage `lengths (n,)`, and time it.
 
     options: a `RefineOptions` (default: its defaults); knots, max_step, velocity_weight,
-        time_limit_s, max_iter, when given, override its fields.
+        time_limit_s, max_iter, solver, when given, override its fields.
     limits: {"velocity": v, "acceleration": a}, each scalar or `(n,)`, for joint angles; None
         gives a unit-duration parameterisation by arc length.
     start, goal: when given, the path must begin and end there (modulo 2 pi).
     Raises a `RefineError` (a ValueError) naming the field for bad input.
     """
+    began = time.perf_counter()
     linkage = _linkage(lengths)
-    L, n = linkage.lengths, linkage.n
+    unit = planner.Linkage(linkage.lengths / linkage.total)  # the solvers work on normalised lengths
+    L, n = unit.lengths, linkage.n
     opts = (options or RefineOptions()).replace(knots=knots, max_step=max_step, velocity_weight=velocity_weight,
-                                                time_limit_s=time_limit_s, max_iter=max_iter)
+                                                time_limit_s=time_limit_s, max_iter=max_iter, solver=solver)
     bounds = Limits.of(limits).broadcast(n)
     original = _input_path(linkage, path, opts.max_step, start, goal)
     N = opts.knots
     metrics: dict = {"smoothness_before": smoothness(original), "max_kink_before": max_kink(original),
-                     "knots": N, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False}
+                     "knots": N, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False,
+                     "solver": "none"}
 
     final, status, message, solved = original, Status.FALLBACK, "", None
     init = resample(original, N)
-    init[1:-1] = linkage.project(init[1:-1])
+    init[1:-1] = unit.project(init[1:-1])
     if n < 4 or np.allclose(original, original[:1]):
         message = "nothing to smooth: the C-space has dimension 0 here or the path does not move"
     else:
-        began = time.perf_counter()
-        tr, cached = _transcription.get(n, N, opts.max_iter, opts.tol, opts.time_limit_s)
-        metrics.update(build_seconds=time.perf_counter() - began, cached=cached)
-        knot_step = max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
-        sel_a, sel_b, sign = np.zeros(n), np.zeros(n), 0.0
-        cross_min = -1.0
-        if linkage.topology.kind == "two_components":
-            a, b, _ = linkage.topology.long_links
-            sel_a[a], sel_b[b] = 1.0, 1.0
-            cross = np.sin(init[:, b] - init[:, a])
-            sign = float(np.sign(cross[0]))
-            cross_min = opts.component_margin * float((sign * cross).min())
-        # det(J J^T) >= margin * its smallest initial value, as P^2 + Q^2 <= W^2 - 4 det_min
-        w_total = float((L[1:] ** 2).sum())
-        det_init = (w_total**2 - _transcription.spread(init[1:-1], L)) / 4.0
-        spread_max = w_total**2 - 4.0 * opts.singular_margin * float(det_init.min())
-        lbg, ubg = tr.bounds(knot_step, cross_min, spread_max)
-        params = tr.parameters(L, init[0], init[-1], sel_a, sel_b, sign, opts.velocity_weight)
-        x0 = tr.initial_guess(init[1:-1], L, sel_a, sel_b)
-        began = time.perf_counter()
-        sol = tr.solver(x0=x0, p=params, lbg=lbg, ubg=ubg)
-        metrics["solve_seconds"] = time.perf_counter() - began
-        stats = tr.solver.stats()
-        metrics["iterations"] = int(stats.get("iter_count", 0))
-        metrics["ipopt_status"] = str(stats.get("return_status"))
-        solved = init.copy()
-        solved[1:-1, 1:] = tr.angles(sol["x"])
-        solved[1:-1] = linkage.project(solved[1:-1])
-        ipopt = metrics["ipopt_status"]
-        if ipopt not in ACCEPTED:
-            message = f"Ipopt did not converge ({ipopt}) within {opts.max_iter} iterations / {opts.time_limit_s:g} s"
+        # the solve may use what is left of the limit but a share kept for sampling and timing
+        result = solve_knots(unit, init, opts, began + (1.0 - TIMING_SHARE) * opts.time_limit_s)
+        metrics.update(result.metrics)
+        solved = result.knots
+        if not result.accepted or solved is None:
+            message = result.message
         else:
             try:
                 dense = densify(L, solved, opts.max_step)
@@ -156,8 +136,8 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
                 problem = str(exc)
             if problem is None:
                 final = dense
-                status = Status.OPTIMAL if ipopt == "Solve_Succeeded" else Status.ACCEPTABLE
-                message = f"refined: Ipopt {ipopt} in {metrics['iterations']} iterations"
+                status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
+                message = f"refined: {result.message}"
             else:
                 message = f"the refined path failed its check ({problem}); the input path is returned"
     if status == Status.FALLBACK and not message.startswith("nothing"):
@@ -183,6 +163,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         duration=float(times[-1]),
         timing=timing,
         status=status.value,
+        seconds=time.perf_counter() - began,
     )
     return RefineResult(status, final, times, vel, acc, metrics, message, solved)
 

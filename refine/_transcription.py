@@ -1,29 +1,42 @@
-"""The smoothing NLP: CasADi MX matrix expressions passed to Ipopt, built once per shape.
+"""The smoothing NLP for Ipopt: CasADi MX matrix expressions, built once per shape and kept in a
+bounded LRU cache.
 
-Variables: the non-base link angles at the interior knots `(n-1, N-2)`, then per knot the
-auxiliaries u, v (the two long links' angles) and P, Q (below). Parameters: lengths, base
-angle, start and goal, the long-link selectors and sign, the velocity weight, so a second
-request of the same shape only sets values. Constraints per knot: closure (2 rows), the
-knot-to-knot change of every angle (bounded), the component cross product (kept above a margin
-with three long links, inactive otherwise), ties of the auxiliaries, and a margin from singular
-configurations: the closure Jacobian's `det(J J^T) = (W^2 - P^2 - Q^2) / 4` with
-`P = sum w cos 2 theta`, `Q = sum w sin 2 theta`, `w = l^2` (base excluded). P and Q are tied by
-equality rows, so every Hessian block stays diagonal or 2x2; written directly, the determinant
-would put a dense n x n block at every knot. Objective: squared second differences plus a small
-weight on squared first differences, scaled to approximate integrals over unit time.
+Two formulations share one objective (squared second differences plus a small weight on squared
+first differences, scaled to approximate integrals over unit time) and the closure and
+knot-step rows:
+- without margins (`margins=False`): the variables are the non-base link angles at the
+  interior knots `(n-1, N-2)`, the rows closure (2 per knot) and the knot-to-knot change of
+  every angle (bounded). The structured solver (`refine._structured`) solves the same NLP.
+- with margins (`margins=True`, used only when the margin-free optimum breaks a margin): per
+  knot also the auxiliaries u, v (the two long links' angles) and P, Q, the component cross
+  product (kept above a margin with three long links, inactive otherwise), the ties of the
+  auxiliaries, and a margin from singular configurations: the closure Jacobian's
+  `det(J J^T) = (W^2 - P^2 - Q^2) / 4` with `P = sum w cos 2 theta`, `Q = sum w sin 2 theta`,
+  `w = l^2` (base excluded). P and Q are tied by equality rows, so every Hessian block stays
+  diagonal or 2x2; written directly, the determinant would put a dense n x n block at every knot.
 
-`Transcription` owns the layout: the order and sizes of the parameter, variable and row blocks
-are stated once in `_build`, and `parameters`, `initial_guess`, `bounds` and `angles` pack and
-unpack by name.
+Parameters (lengths, base angle, start and goal, the long-link selectors and sign, the velocity
+weight) are set per request, so a second request of the same shape only sets values. The time
+limit is per request too: an iteration callback stops Ipopt at the request's deadline, so it is
+not part of the cache key. `Transcription` owns the layout: the order and sizes of the
+parameter, variable and row blocks are stated once in `_build`, and `parameters`,
+`initial_guess`, `bounds` and `angles` pack and unpack by name.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from threading import Lock
 
 import casadi as ca
 import numpy as np
+
+#: Transcriptions kept per process (least recently used dropped first); NBAR_REFINE_CACHE_SIZE,
+#: or `refine.set_cache_size` (the service's workers call it with their setting).
+DEFAULT_CACHE_SIZE = int(os.environ.get("NBAR_REFINE_CACHE_SIZE", "8"))
 
 
 @dataclass(frozen=True)
@@ -37,9 +50,11 @@ class Layout:
         return sum(size for _, size in self.blocks)
 
     def pack(self, values: dict[str, object]) -> np.ndarray:
-        """Concatenate `values[name]` (each broadcast to its block's size) in block order."""
-        if set(values) != {name for name, _ in self.blocks}:
-            raise KeyError(f"expected blocks {[name for name, _ in self.blocks]}, got {sorted(values)}")
+        """Concatenate `values[name]` (each broadcast to its block's size) in block order;
+        values of blocks this layout does not have are ignored."""
+        missing = [name for name, _ in self.blocks if name not in values]
+        if missing:
+            raise KeyError(f"no values for blocks {missing}")
         parts = []
         for name, size in self.blocks:
             arr = np.asarray(values[name], dtype=float).ravel()
@@ -58,26 +73,78 @@ class Layout:
         raise KeyError(name)
 
 
+class _Deadline(ca.Callback):
+    """Ipopt's iteration callback: asks it to stop (User_Requested_Stop) past `deadline`."""
+
+    def __init__(self, nx: int, ng: int, np_: int) -> None:
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.np_ = nx, ng, np_
+        self.deadline = float("inf")
+        self.construct("deadline", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        name = ca.nlpsol_out(i)
+        size = {"f": 1, "x": self.nx, "lam_x": self.nx, "g": self.ng, "lam_g": self.ng, "p": self.np_, "lam_p": self.np_}
+        return ca.Sparsity.dense(size[name], 1) if name in size else ca.Sparsity(0, 0)
+
+    def eval(self, arg):  # casadi types it Sequence[DM]
+        return [1 if time.perf_counter() > self.deadline else 0]
+
+
 @dataclass(frozen=True)
 class Transcription:
-    """A built solver for `n` links and `knots` knots, with the layout of its vectors."""
+    """A built solver for `n` links and `knots` knots (with or without margin rows), with the
+    layout of its vectors."""
 
     n: int
     knots: int
+    margins: bool
     solver: ca.Function
     params: Layout
     variables: Layout
     rows: Layout
+    deadline: _Deadline = field(repr=False)
 
-    def parameters(self, lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sel_a: np.ndarray,
-                   sel_b: np.ndarray, sign: float, weight: float) -> np.ndarray:
+    def solve(self, x0: np.ndarray, p: np.ndarray, lbg: np.ndarray, ubg: np.ndarray,
+              deadline: float) -> tuple[np.ndarray, str, int]:
+        """Run Ipopt until it ends or `deadline` (a `time.perf_counter()` value) passes: the last
+        iterate, Ipopt's return status and its iteration count."""
+        self.deadline.deadline = deadline
+        try:
+            sol = self.solver(x0=x0, p=p, lbg=lbg, ubg=ubg)
+        finally:
+            self.deadline.deadline = float("inf")
+        stats = self.solver.stats()
+        return np.asarray(sol["x"]).ravel(), str(stats.get("return_status")), int(stats.get("iter_count", 0))
+
+    def parameters(self, lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, weight: float,
+                   sel_a: np.ndarray | None = None, sel_b: np.ndarray | None = None, sign: float = 0.0) -> np.ndarray:
         """The parameter vector: `lengths (n,)`, the ends `start, goal (n,)` (base from start),
-        the long-link selectors `(n,)`, the component sign and the velocity weight."""
+        the velocity weight and, with margins, the long-link selectors `(n,)` and the sign."""
+        if sel_a is None or sel_b is None:
+            sel_a = sel_b = np.zeros(self.n)
         return self.params.pack({"lengths": lengths, "base": start[0], "start": start[1:], "goal": goal[1:],
                                  "sel_a": sel_a, "sel_b": sel_b, "sign": sign, "weight": weight})
 
-    def initial_guess(self, inner: np.ndarray, lengths: np.ndarray, sel_a: np.ndarray, sel_b: np.ndarray) -> np.ndarray:
-        """x0 for interior knots `inner (N-2, n)`: the non-base angles and each knot's u, v, P, Q."""
+    def initial_guess(self, inner: np.ndarray, lengths: np.ndarray, sel_a: np.ndarray | None = None,
+                      sel_b: np.ndarray | None = None) -> np.ndarray:
+        """x0 for interior knots `inner (N-2, n)`: the non-base angles and, with margins, each
+        knot's u, v, P, Q."""
+        if not self.margins:
+            return self.variables.pack({"angles": inner[:, 1:]})
+        assert sel_a is not None and sel_b is not None, "the margin formulation needs the selectors"
         w2 = (lengths * lengths)[1:]
         return self.variables.pack({
             "angles": inner[:, 1:], "u": inner @ sel_a, "v": inner @ sel_b,
@@ -88,26 +155,25 @@ class Transcription:
         """Non-base angles `(N-2, n-1)` of the interior knots in a solution `x`."""
         return self.variables.unpack(np.asarray(x, dtype=float).ravel(), "angles").reshape(self.knots - 2, self.n - 1)
 
-    def bounds(self, knot_step: float, cross_min: float, spread_max: float) -> tuple[np.ndarray, np.ndarray]:
-        """Row bounds for one request: closure = 0, |step| <= knot_step, cross >= cross_min,
-        ties = 0, P^2 + Q^2 <= spread_max."""
+    def bounds(self, knot_step: float, cross_min: float = -1.0, spread_max: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+        """Row bounds for one request: closure = 0, |step| <= knot_step and, with margins,
+        cross >= cross_min, ties = 0, P^2 + Q^2 <= spread_max."""
         lo = {"closure": 0.0, "step": -knot_step, "cross": cross_min, "tie": 0.0, "spread": -np.inf}
         hi = {"closure": 0.0, "step": knot_step, "cross": np.inf, "tie": 0.0, "spread": spread_max}
         return self.rows.pack(lo), self.rows.pack(hi)  # type: ignore[arg-type]
 
 
-_CACHE: dict[tuple, Transcription] = {}
-_LOCK = Lock()
-
-
-def _build(n: int, knots: int, max_iter: int, tol: float, time_limit_s: float) -> Transcription:
+def _build(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> Transcription:
     m = knots - 2
-    params = Layout((("lengths", n), ("base", 1), ("start", n - 1), ("goal", n - 1), ("sel_a", n), ("sel_b", n),
-                     ("sign", 1), ("weight", 1)))
+    blocks = [("lengths", n), ("base", 1), ("start", n - 1), ("goal", n - 1), ("weight", 1)]
+    if margins:
+        blocks += [("sel_a", n), ("sel_b", n), ("sign", 1)]
+    params = Layout(tuple(blocks))
     p = {name: ca.MX.sym(name, size) for name, size in params.blocks}
-    variables = Layout((("angles", (n - 1) * m), ("u", m), ("v", m), ("p", m), ("q", m)))
+    aux_names = ("u", "v", "p", "q") if margins else ()
+    variables = Layout((("angles", (n - 1) * m),) + tuple((name, m) for name in aux_names))
     X = ca.MX.sym("x", n - 1, m)  # vec(X) is column-major: knot by knot, as `angles` unpacks
-    aux = {name: ca.MX.sym(name, 1, m) for name in ("u", "v", "p", "q")}
+    aux = {name: ca.MX.sym(name, 1, m) for name in aux_names}
     lengths = p["lengths"]
 
     free = ca.horzcat(p["start"], X, p["goal"])  # (n-1, N)
@@ -115,23 +181,25 @@ def _build(n: int, knots: int, max_iter: int, tol: float, time_limit_s: float) -
     inner = theta[:, 1:-1]
     d1 = free[:, 1:] - free[:, :-1]  # (n-1, N-1)
     d2 = free[:, 2:] - 2 * free[:, 1:-1] + free[:, :-2]
-    # the two long links' angles as variables tied by linear rows: sin(v - u) has a 2x2 Hessian,
-    # where products of selector sums would make a dense n x n block per knot
-    w2 = (lengths * lengths)[1:]
     exprs = {
         "closure": ca.vertcat(ca.vec(ca.mtimes(lengths.T, ca.cos(inner))), ca.vec(ca.mtimes(lengths.T, ca.sin(inner)))),
         "step": ca.vec(d1),
-        "cross": ca.vec(p["sign"] * ca.sin(aux["v"] - aux["u"])),
-        "tie": ca.vertcat(ca.vec(aux["u"] - ca.mtimes(p["sel_a"].T, inner)),
-                          ca.vec(aux["v"] - ca.mtimes(p["sel_b"].T, inner)),
-                          ca.vec(aux["p"] - ca.mtimes(w2.T, ca.cos(2 * inner[1:, :]))),
-                          ca.vec(aux["q"] - ca.mtimes(w2.T, ca.sin(2 * inner[1:, :])))),
-        "spread": ca.vec(aux["p"] * aux["p"] + aux["q"] * aux["q"]),  # <= W^2 - 4 det_min
     }
+    if margins:
+        # the two long links' angles as variables tied by linear rows: sin(v - u) has a 2x2
+        # Hessian, where products of selector sums would make a dense n x n block per knot
+        w2 = (lengths * lengths)[1:]
+        exprs["cross"] = ca.vec(p["sign"] * ca.sin(aux["v"] - aux["u"]))
+        exprs["tie"] = ca.vertcat(ca.vec(aux["u"] - ca.mtimes(p["sel_a"].T, inner)),
+                                  ca.vec(aux["v"] - ca.mtimes(p["sel_b"].T, inner)),
+                                  ca.vec(aux["p"] - ca.mtimes(w2.T, ca.cos(2 * inner[1:, :]))),
+                                  ca.vec(aux["q"] - ca.mtimes(w2.T, ca.sin(2 * inner[1:, :]))))
+        exprs["spread"] = ca.vec(aux["p"] * aux["p"] + aux["q"] * aux["q"])  # <= W^2 - 4 det_min
     rows = Layout(tuple((name, int(expr.numel())) for name, expr in exprs.items()))
     steps = knots - 1
     objective = steps**3 * ca.sumsqr(d2) + p["weight"] * steps * ca.sumsqr(d1)
-    x = ca.vertcat(ca.vec(X), *(ca.vec(aux[name]) for name, _ in variables.blocks[1:]))
+    x = ca.vertcat(ca.vec(X), *(ca.vec(aux[name]) for name in aux_names))
+    deadline = _Deadline(variables.size, rows.size, params.size)
     options = {
         "print_time": False,
         "ipopt.print_level": 0,
@@ -141,25 +209,60 @@ def _build(n: int, knots: int, max_iter: int, tol: float, time_limit_s: float) -
         "ipopt.constr_mult_init_max": 0,
         "ipopt.max_iter": max_iter,
         "ipopt.tol": tol,
+        "ipopt.constr_viol_tol": tol,  # Ipopt's default (1e-4) would let the margin rows slip
         "ipopt.acceptable_tol": max(tol * 1e3, 1e-6),
-        "ipopt.max_wall_time": time_limit_s,
+        "iteration_callback": deadline,
     }
     nlp = {"x": x, "p": ca.vertcat(*(p[name] for name, _ in params.blocks)), "f": objective,
            "g": ca.vertcat(*exprs.values())}
     solver = ca.nlpsol("refine", "ipopt", nlp, options)  # type: ignore[arg-type]  # casadi's stubs want SX
-    return Transcription(n, knots, solver, params, variables, rows)
+    return Transcription(n, knots, margins, solver, params, variables, rows, deadline)
 
 
-def get(n: int, knots: int, max_iter: int, tol: float, time_limit_s: float) -> tuple[Transcription, bool]:
-    """The transcription for this shape and these solver options, built on first use; returns it
-    and whether it came from the cache."""
-    key = (n, knots, max_iter, tol, time_limit_s)
-    with _LOCK:
-        if key in _CACHE:
-            return _CACHE[key], True
-        tr = _build(n, knots, max_iter, tol, time_limit_s)
-        _CACHE[key] = tr
-        return tr, False
+class _Cache:
+    """Transcriptions by key, least recently used dropped first past `size`."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.items: OrderedDict[tuple, Transcription] = OrderedDict()
+        self.lock = Lock()
+
+    def get(self, key: tuple) -> tuple[Transcription, bool]:
+        with self.lock:
+            if key in self.items:
+                self.items.move_to_end(key)
+                return self.items[key], True
+            tr = _build(*key)
+            self.items[key] = tr
+            while len(self.items) > self.size:
+                self.items.popitem(last=False)
+            return tr, False
+
+
+_CACHE = _Cache(DEFAULT_CACHE_SIZE)
+
+
+def set_cache_size(size: int) -> None:
+    """Keep at most `size` (>= 1) transcriptions per process (NBAR_REFINE_CACHE_SIZE sets the
+    default at import)."""
+    if int(size) < 1:
+        raise ValueError(f"the cache size must be at least 1, got {size!r}")
+    with _CACHE.lock:
+        _CACHE.size = int(size)
+        while len(_CACHE.items) > _CACHE.size:
+            _CACHE.items.popitem(last=False)
+
+
+def cached_keys() -> list[tuple]:
+    """The keys `(n, knots, margins, max_iter, tol)` in the cache, least recently used first."""
+    with _CACHE.lock:
+        return list(_CACHE.items)
+
+
+def get(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> tuple[Transcription, bool]:
+    """The transcription for this shape and these solver options (what changes the built NLP,
+    never a time limit), built on first use; returns it and whether it came from the cache."""
+    return _CACHE.get((int(n), int(knots), bool(margins), int(max_iter), float(tol)))
 
 
 def spread(inner: np.ndarray, lengths: np.ndarray) -> np.ndarray:

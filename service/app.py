@@ -30,7 +30,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if getattr(app.state, "pool", None) is None:
-            app.state.pool = WorkerPool(settings.workers, settings.queue)
+            app.state.pool = WorkerPool(settings.workers, settings.queue, settings.refine_cache_size)
         await app.state.pool.warm_up()
         yield
         app.state.pool.shutdown()

@@ -22,12 +22,17 @@ def ping() -> bool:
     return True
 
 
+def configure_worker(refine_cache_size: int) -> None:
+    """A worker process's initializer: the settings that live in the worker."""
+    refine.set_cache_size(refine_cache_size)
+
+
 def _plan(req: PlanRequest) -> planner.PlanResult:
     return planner.plan(req.lengths, req.start, req.goal, max_step=req.max_step, strategy=req.strategy)
 
 
 def _refine_options(req: RefineRequest, time_limit_s: float) -> refine.RefineOptions:
-    return refine.RefineOptions(knots=req.knots, max_step=req.max_step, time_limit_s=time_limit_s)
+    return refine.RefineOptions(knots=req.knots, max_step=req.max_step, time_limit_s=time_limit_s, solver=req.solver)
 
 
 def _limits(req: RefineRequest) -> dict | None:

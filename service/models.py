@@ -111,7 +111,9 @@ class RefineRequest(Strict):
     max_step: float = max_step_field()
     strategy: Strategy = strategy_field()
     limits: LimitsModel | None = None
-    time_limit_s: float = _refine_field("time_limit_s", "time limit of the solve (seconds; capped by NBAR_REFINE_TIME_LIMIT_S)")
+    time_limit_s: float = _refine_field("time_limit_s", "time limit of the refinement (seconds; capped by NBAR_REFINE_TIME_LIMIT_S)")
+    solver: Literal[refine.SOLVERS] = Field(default=_REFINE.solver,  # type: ignore[valid-type]
+                                            description="structured (Newton on the block structure), ipopt, or auto")
     model_config = ConfigDict(json_schema_extra={"examples": [{
         "lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL, "knots": 64,
         "limits": {"velocity": 1.0, "acceleration": 2.0}}]})

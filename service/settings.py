@@ -11,7 +11,8 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 class Settings(BaseSettings):
     """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S,
-    NBAR_REFINE_TIME_LIMIT_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL."""
+    NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list),
+    NBAR_LOG_LEVEL."""
 
     model_config = SettingsConfigDict(env_prefix="NBAR_", extra="ignore")
 
@@ -21,7 +22,9 @@ class Settings(BaseSettings):
     max_links: int = Field(default=20_000, ge=3, description="largest n accepted (413 past it)")
     max_body_bytes: int = Field(default=256 * 2**20, ge=1024, description="largest request body (413 past it)")
     request_timeout_s: float = Field(default=120.0, gt=0, description="time limit of one request (504 past it)")
-    refine_time_limit_s: float = Field(default=30.0, gt=0, description="largest Ipopt time limit")
+    refine_time_limit_s: float = Field(default=30.0, gt=0, description="largest time limit of a refinement")
+    refine_cache_size: int = Field(default=8, ge=1, le=1000,
+                                   description="Ipopt transcriptions kept per worker process (least recently used dropped)")
     api_key: str | None = Field(default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'")
     cors_origins: list[str] = Field(default_factory=list, description="origins allowed by CORS")
     log_level: str = Field(default="INFO")

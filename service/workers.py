@@ -23,10 +23,11 @@ class TimedOut(Exception):
 
 
 class WorkerPool:
-    def __init__(self, workers: int, queue: int) -> None:
+    def __init__(self, workers: int, queue: int, refine_cache_size: int = 8) -> None:
         self.capacity = workers + queue
         self.in_flight = 0
-        self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                            initializer=jobs.configure_worker, initargs=(refine_cache_size,))
         self.ready = False
 
     async def warm_up(self) -> None:

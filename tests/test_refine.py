@@ -67,24 +67,47 @@ def test_user_path_is_accepted(six_bars):
     check_path(p.lengths, p.start, goal, out.path, 0.05)
 
 
-def test_second_request_of_the_same_shape_uses_the_cache(rng):
+def test_second_request_of_the_same_shape_uses_the_cache_whatever_its_time_limit(rng):
+    from refine import _transcription
+
     p1, r1 = _planned(7, "connected", "fast", rng)
     p2, r2 = _planned(7, "connected", "fast", rng)
-    refine.refine(p1.lengths, r1.path, knots=37)
-    second = refine.refine(p2.lengths, r2.path, knots=37)
+    refine.refine(p1.lengths, r1.path, knots=37, solver="ipopt", time_limit_s=20)
+    second = refine.refine(p2.lengths, r2.path, knots=37, solver="ipopt", time_limit_s=7)
+    assert second.metrics["solver"] == "ipopt"
     assert second.metrics["cached"] and second.metrics["build_seconds"] < 1e-3
     check_path(p2.lengths, p2.start, p2.goal, second.path, 0.05)
+    assert (7, 37, False, 200, 1e-9) in _transcription.cached_keys()  # no time limit in the key
 
 
-@pytest.mark.parametrize("kwargs, reason", [({"max_iter": 1}, "did not converge"),
-                                            ({"time_limit_s": 1e-6}, "did not converge")])
-def test_forced_failure_falls_back_to_the_valid_input(kwargs, reason, six_bars):
+def test_the_transcription_cache_is_a_bounded_lru():
+    from refine import _transcription
+
+    before = _transcription._CACHE.size
+    try:
+        _transcription.set_cache_size(2)
+        for knots in (5, 6, 7):
+            _transcription.get(4, knots, False, 10, 1e-9)
+        assert _transcription.cached_keys() == [(4, 6, False, 10, 1e-9), (4, 7, False, 10, 1e-9)]
+        _transcription.get(4, 6, False, 10, 1e-9)  # used again: now the most recent
+        _transcription.get(4, 8, False, 10, 1e-9)
+        assert _transcription.cached_keys() == [(4, 6, False, 10, 1e-9), (4, 8, False, 10, 1e-9)]
+        with pytest.raises(ValueError, match="the cache size must be at least 1, got 0"):
+            _transcription.set_cache_size(0)
+    finally:
+        _transcription.set_cache_size(before)
+
+
+@pytest.mark.parametrize("kwargs, reason, iterate", [({"max_iter": 1}, "did not converge", True),
+                                                     ({"time_limit_s": 1e-6}, "time limit of 1e-06 s", False)])
+def test_forced_failure_falls_back_to_the_valid_input(kwargs, reason, iterate, six_bars):
     p = six_bars["connected"]
     planned = planner.plan(p.lengths, p.start, p.goal, strategy="paper")
     out = refine.refine(p.lengths, planned.path, **kwargs)
     assert out.status == "fallback" and reason in out.message
     assert np.array_equal(out.path, planned.path)
-    assert out.knots is not None  # the failed iterate is kept
+    if iterate:
+        assert out.knots is not None  # the failed iterate is kept
     check_path(p.lengths, p.start, p.goal, out.path, 0.05)
 
 
@@ -226,10 +249,10 @@ def test_errors_name_their_field_and_survive_pickling(six_bars):
 def test_the_transcription_packs_by_name():
     from refine import _transcription
 
-    tr, _ = _transcription.get(5, 6, 10, 1e-9, 1.0)
+    tr, _ = _transcription.get(5, 6, True, 10, 1e-9)
     lengths = np.arange(1.0, 6.0)
     start, goal = np.arange(5.0), -np.arange(5.0)
-    params = tr.parameters(lengths, start, goal, np.eye(5)[1], np.eye(5)[3], -1.0, 0.5)
+    params = tr.parameters(lengths, start, goal, 0.5, np.eye(5)[1], np.eye(5)[3], -1.0)
     assert params.size == tr.solver.size_in("p")[0]
     assert np.array_equal(tr.params.unpack(params, "start"), start[1:])
     assert np.array_equal(tr.params.unpack(params, "goal"), goal[1:]) and tr.params.unpack(params, "weight")[0] == 0.5
@@ -241,3 +264,7 @@ def test_the_transcription_packs_by_name():
     assert lbg.size == ubg.size == tr.solver.size_in("lbg")[0]
     assert np.all(tr.rows.unpack(ubg, "step") == 0.3) and np.all(tr.rows.unpack(lbg, "cross") == -0.2)
     assert np.all(tr.rows.unpack(ubg, "spread") == 7.0) and np.all(tr.rows.unpack(lbg, "closure") == 0.0)
+    plain, _ = _transcription.get(5, 6, False, 10, 1e-9)  # without margins: angles, closure and steps only
+    assert [name for name, _ in plain.rows.blocks] == ["closure", "step"]
+    assert plain.parameters(lengths, start, goal, 0.5).size == plain.solver.size_in("p")[0]
+    assert np.array_equal(plain.angles(plain.initial_guess(inner, lengths)), inner[:, 1:])

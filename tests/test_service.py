@@ -84,7 +84,7 @@ def test_refine_a_given_path_and_the_fallback(client, body):
     path = planner.plan(body["lengths"], body["start"], body["goal"]).path.tolist()
     r = client.post("/v1/refine", json={"lengths": body["lengths"], "path": path, "time_limit_s": 1e-6})
     out = r.json()
-    assert r.status_code == 200 and out["status"] == "fallback" and "did not converge" in out["message"]
+    assert r.status_code == 200 and out["status"] == "fallback" and "time limit of 1e-06 s" in out["message"]
     assert np.array_equal(np.array(out["path"]), np.array(path))
 
 
@@ -303,3 +303,12 @@ def test_metrics_labels_stay_bounded(client):
     assert "MADEUP" not in text and "/no/such" not in text
     samples = _metric_samples(text)
     assert samples[("nbar_requests_total", (("method", "other"), ("route", "unmatched"), ("status", "404")))] == 5
+
+
+def test_refine_takes_the_solver(client, body):
+    r = client.post("/v1/refine", json={**body, "knots": 30, "solver": "structured"})
+    out = r.json()
+    assert r.status_code == 200 and out["status"] == "optimal" and out["metrics"]["solver"] == "structured"
+    check_path(body["lengths"], body["start"], body["goal"], np.array(out["path"]), 0.05)
+    r = client.post("/v1/refine", json={**body, "solver": "newton"})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "solver"]

@@ -1,0 +1,203 @@
+"""Solving for the knots: the margin-free NLP by the structured Newton solver or Ipopt, then the
+margins checked, and Ipopt with margin rows only when the margin-free optimum breaks one.
+
+The margins are those of the old formulation, at every knot: with three long links the
+component cross product keeps `component_margin` of its smallest initial value (so the
+component cannot change), and `det(J J^T)` keeps `singular_margin` of its smallest initial
+value (away from singular configurations). They are rarely active, and their rows and
+auxiliaries multiplied Ipopt's iterations by about 5 and the cost of each by about 3.5, so they
+are paid for only where needed. Every stage stops at the call's deadline.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import planner
+
+from . import _structured, _transcription
+from ._options import RefineOptions
+
+#: Ipopt endings whose iterate is kept when it passes the checks. "Search direction too
+#: small" is Ipopt at machine precision, typically on a path that is already smooth.
+ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+#: "auto" uses the structured solver from this many free variables ((n-1) x (knots-2)) on, and
+#: Ipopt below (bench.refine: Ipopt was faster at 6 x 100 to 100 x 30, the structured solver
+#: from 50 x 100 on, and 5-15x faster at 100 x 100 and beyond).
+AUTO_STRUCTURED_FROM = 4000
+#: Relative slack of the margin checks (the cross product is in [-1, 1]; the spread relative to
+#: W^2), above what Ipopt leaves with `constr_viol_tol = tol`.
+MARGIN_TOL = 1e-6
+#: Seconds per link x knot that building Ipopt's transcription takes (measured: 0.96 s at
+#: 1000 x 50, 3.1 s at 1000 x 200); a build that cannot finish before the deadline is skipped.
+BUILD_SECONDS_PER_ENTRY = 2.5e-5
+
+
+@dataclass(frozen=True)
+class Margins:
+    """The per-request bounds: `knot_step` (rad), and with three long links the selectors of
+    long links a, b `(n,)`, the component `sign` and `cross_min`; `spread_max` bounds P^2 + Q^2."""
+
+    knot_step: float
+    sel_a: np.ndarray
+    sel_b: np.ndarray
+    sign: float
+    cross_min: float
+    spread_max: float
+
+    @classmethod
+    def of(cls, linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions) -> Margins:
+        n = linkage.n
+        knot_step = max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
+        sel_a, sel_b, sign, cross_min = np.zeros(n), np.zeros(n), 0.0, -1.0
+        if linkage.topology.kind == "two_components":
+            a, b, _ = linkage.topology.long_links
+            sel_a[a], sel_b[b] = 1.0, 1.0
+            cross = np.sin(init[:, b] - init[:, a])
+            sign = float(np.sign(cross[0]))
+            cross_min = opts.component_margin * float((sign * cross).min())
+        # det(J J^T) >= margin * its smallest initial value, as P^2 + Q^2 <= W^2 - 4 det_min
+        w_total = float((linkage.lengths[1:] ** 2).sum())
+        det_init = (w_total**2 - _transcription.spread(init[1:-1], linkage.lengths)) / 4.0
+        spread_max = w_total**2 - 4.0 * opts.singular_margin * float(det_init.min())
+        return cls(knot_step, sel_a, sel_b, sign, cross_min, spread_max)
+
+    def broken(self, lengths: np.ndarray, inner: np.ndarray) -> str | None:
+        """Which margin the interior knots `inner (N-2, n)` break (beyond `MARGIN_TOL`, what a
+        converged Ipopt may leave), or None."""
+        cross = self.sign * np.sin(inner @ self.sel_b - inner @ self.sel_a)
+        if self.sign != 0 and cross.min() < self.cross_min - MARGIN_TOL:
+            return f"the component margin (cross product {cross.min():.3g} < {self.cross_min:.3g})"
+        spread = _transcription.spread(inner, lengths)
+        scale = float((lengths[1:] ** 2).sum()) ** 2
+        if spread.max() > self.spread_max + MARGIN_TOL * scale:
+            return "the singularity margin"
+        return None
+
+
+@dataclass
+class Solved:
+    """What solving gave: `knots (N, n)` closed (None when no solve ran), whether they are a
+    converged optimum (`optimal`) or acceptable (`accepted`), a sentence, and metrics."""
+
+    knots: np.ndarray | None = None
+    accepted: bool = False
+    optimal: bool = False
+    message: str = ""
+    metrics: dict = field(default_factory=dict)
+
+
+def _ipopt(linkage: planner.Linkage, init: np.ndarray, start_inner: np.ndarray, opts: RefineOptions,
+           bounds: Margins, margins: bool, deadline: float, out: Solved) -> str | None:
+    """Ipopt from `start_inner (N-2, n)`; returns its status (None if skipped), fills `out`."""
+    n, knots = linkage.n, init.shape[0]
+    key_cached = (n, knots, margins, opts.max_iter, opts.tol) in _transcription.cached_keys()
+    if not key_cached and time.perf_counter() + BUILD_SECONDS_PER_ENTRY * n * knots > deadline:
+        return None
+    began = time.perf_counter()
+    tr, cached = _transcription.get(n, knots, margins, opts.max_iter, opts.tol)
+    out.metrics["build_seconds"] += time.perf_counter() - began
+    out.metrics["cached"] = cached
+    L = linkage.lengths
+    lbg, ubg = tr.bounds(bounds.knot_step, bounds.cross_min, bounds.spread_max)
+    params = tr.parameters(L, init[0], init[-1], opts.velocity_weight, bounds.sel_a, bounds.sel_b, bounds.sign)
+    x0 = tr.initial_guess(start_inner, L, bounds.sel_a, bounds.sel_b)
+    began = time.perf_counter()
+    x, status, iterations = tr.solve(x0, params, lbg, ubg, deadline)
+    out.metrics["solve_seconds"] += time.perf_counter() - began
+    out.metrics["ipopt_iterations"] += iterations
+    out.metrics["iterations"] += iterations
+    out.metrics["ipopt_status"] = status
+    solved = init.copy()
+    solved[1:-1, 1:] = tr.angles(x)
+    solved[1:-1] = linkage.project(solved[1:-1])
+    out.knots = solved
+    out.accepted = status in ACCEPTED
+    out.optimal = status == "Solve_Succeeded"
+    return status
+
+
+def _ipopt_failure(status: str, opts: RefineOptions) -> str:
+    if status == "User_Requested_Stop":
+        return f"Ipopt stopped at the time limit of {opts.time_limit_s:g} s"
+    return f"Ipopt did not converge ({status}) within {opts.max_iter} iterations"
+
+
+def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float) -> Solved:
+    """Smooth knots from `init (N, n)` (ends fixed, interior closed) before `deadline`."""
+    out = Solved(metrics={"solver": "", "iterations": 0, "structured_iterations": 0, "ipopt_iterations": 0,
+                          "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False, "margins": "not needed"})
+    L = linkage.lengths
+    bounds = Margins.of(linkage, init, opts)
+    start_inner = init[1:-1]
+    notes: list[str] = []
+    if opts.margins == "always":
+        status = _ipopt(linkage, init, start_inner, opts, bounds, True, deadline, out)
+        out.metrics.update(solver="ipopt with margins", margins="always")
+        if status is None:
+            out.message = f"no time was left within the time limit of {opts.time_limit_s:g} s to build Ipopt's transcription"
+        elif out.accepted:
+            out.message = f"Ipopt with margin rows: {status} in {out.metrics['ipopt_iterations']} iterations"
+        else:
+            out.message = _ipopt_failure(status, opts)
+        return _finish(out, opts)
+    structured = opts.solver == "structured" or (
+        opts.solver == "auto" and (linkage.n - 1) * (init.shape[0] - 2) >= AUTO_STRUCTURED_FROM)
+    if structured:
+        began = time.perf_counter()
+        res = _structured.solve(L, init[0], init[-1], init[1:-1], opts.velocity_weight, bounds.knot_step,
+                                opts.tol, opts.max_iter, deadline)
+        out.metrics["solve_seconds"] += time.perf_counter() - began
+        out.metrics["structured_iterations"] = res.iterations
+        out.metrics["structured_outcome"] = res.outcome.value
+        out.metrics["iterations"] += res.iterations
+        out.knots = np.vstack([init[:1], res.inner, init[-1:]])
+        if res.outcome == _structured.Outcome.CONVERGED:
+            out.accepted = out.optimal = True
+            out.metrics["solver"] = "structured"
+            out.message = f"structured Newton converged in {res.iterations} iterations"
+        elif res.outcome == _structured.Outcome.TIME_LIMIT:
+            notes.append(f"the time limit of {opts.time_limit_s:g} s ran out in the structured solver after "
+                         f"{res.iterations} iterations")
+        else:
+            notes.append(f"the structured solver did not converge ({res.outcome.value}) after {res.iterations} iterations")
+            start_inner = res.inner  # closed and within the knot-step bound: a warm start
+    if not out.accepted:
+        status = _ipopt(linkage, init, start_inner, opts, bounds, False, deadline, out)
+        out.metrics["solver"] = "ipopt"
+        if status is None:
+            notes.append(f"no time was left within the time limit of {opts.time_limit_s:g} s to build Ipopt's transcription")
+        elif out.accepted:
+            out.message = f"Ipopt {status} in {out.metrics['ipopt_iterations']} iterations"
+        else:
+            notes.append(_ipopt_failure(status, opts))
+    if out.accepted and out.knots is not None:
+        broken = bounds.broken(L, out.knots[1:-1])
+        if broken is not None:
+            out.metrics["margins"] = f"enforced: the margin-free optimum broke {broken}"
+            out.accepted = out.optimal = False
+            status = _ipopt(linkage, init, init[1:-1], opts, bounds, True, deadline, out)
+            out.metrics["solver"] = "ipopt with margins"
+            if status is None:
+                notes.append(f"the margin-free optimum broke {broken}, and no time was left within the time limit of "
+                             f"{opts.time_limit_s:g} s to enforce it")
+            elif out.accepted and bounds.broken(L, out.knots[1:-1]) is None:
+                out.message = f"Ipopt with margin rows ({broken} was broken without them): {status}"
+            else:
+                out.accepted = out.optimal = False
+                notes.append(f"with margin rows, {_ipopt_failure(status, opts)}")
+    if not out.accepted:
+        out.message = "; ".join(notes)
+    elif notes:
+        out.message += f" ({'; '.join(notes)})"
+    return _finish(out, opts)
+
+
+def _finish(out: Solved, opts: RefineOptions) -> Solved:
+    """Record the objective of the knots (comparable across solvers)."""
+    if out.knots is not None:
+        out.metrics["objective"] = _structured.objective(out.knots[:, 1:], opts.velocity_weight)
+    return out

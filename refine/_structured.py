@@ -1,0 +1,362 @@
+"""A structure-exploiting Newton (SQP) solve of the smoothing NLP without margin rows.
+
+The NLP (the same as the closure-only Ipopt transcription): minimise
+`f(X) = s^3 |D2 F|^2 + w s |D1 F|^2` over the non-base angles `X (m, n')` of the interior
+knots (`F` is `X` with start and goal as first and last rows, `s = N - 1`, `n' = n - 1`),
+subject to closure at every interior knot, `c_k(X) = sum_i l_i (cos, sin) theta_ik = 0`, and
+`|F[k+1] - F[k]| <= knot_step`.
+
+Its KKT matrix has the structure acados, HPIPM and Fatrop exploit in optimal control, here in
+its simplest form: the objective's Hessian is one pentadiagonal `Q (m, m)` per link, the
+closure rows' curvature adds a diagonal per link, and links couple only through the 2 closure
+rows of each knot. So each Newton step eliminates every link's banded block
+`W_j = Q + diag(h_j)` and solves a dense `2m x 2m` system on the closure multipliers:
+
+    S lam+ = c - A W^-1 g,    S = sum_j A_j W_j^-1 A_j^T,    dX_j = -W_j^-1 (g_j + A_j^T lam+)
+
+`S[(k, a), (l, b)] = sum_j A_j[a, k] (W_j^-1)[k, l] A_j[b, l]` needs every `W_j^-1`, computed
+from a banded LDL^T by the Takahashi recurrence row by row and folded into S as it appears
+(O(n' m^2) work, O(n' m) memory per step), or by a batched dense inverse where that is
+cheaper (few links). Non-positive pivots
+get a per-link shift (inertia correction). Iterates stay on the constraint manifold: every
+trial point is projected onto exact closure (`planner.project_closure`), and a backtracking
+line search on `f` keeps the knot-step bound. Converged when the reduced gradient
+`g + A^T lam_ls` (least-squares multipliers, 2 x 2 per knot) is below `tol` relative to `|g|`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from enum import StrEnum
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+
+import planner
+
+#: Use batched dense inverses when links x knots^3 is at most this (no Python loop over knots).
+DENSE_FLOPS = 3e7
+#: Line search: halvings before the step is given up, and the sufficient-decrease constant.
+MAX_HALVINGS = 30
+ARMIJO = 1e-4
+
+
+class Outcome(StrEnum):
+    """How a structured solve ended."""
+
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"
+    TIME_LIMIT = "time_limit"
+    STALLED = "stalled"
+
+
+@dataclass(frozen=True)
+class StructuredResult:
+    """inner: `(m, n)` interior knots (base included, closed); outcome; iterations; objective
+    `f` at `inner`; stationarity: the final relative reduced gradient; shifts: Newton steps that
+    needed an inertia correction."""
+
+    inner: np.ndarray
+    outcome: Outcome
+    iterations: int
+    objective: float
+    stationarity: float
+    shifts: int
+
+
+@lru_cache(maxsize=32)
+def _hessian(knots: int, weight: float) -> np.ndarray:
+    """`Q (m, m)`: the objective's Hessian with respect to one link's interior angles."""
+    s = knots - 1
+    eye = np.eye(knots)
+    d1 = np.diff(eye, axis=0)[:, 1:-1]  # (N-1, m)
+    d2 = np.diff(eye, n=2, axis=0)[:, 1:-1]  # (N-2, m)
+    q = 2.0 * s**3 * (d2.T @ d2) + 2.0 * weight * s * (d1.T @ d1)
+    q.setflags(write=False)
+    return q
+
+
+def objective(free: np.ndarray, weight: float) -> float:
+    """`f` of the free angles `F (N, n')` (ends included)."""
+    s = free.shape[0] - 1
+    d1 = np.diff(free, axis=0)
+    d2 = np.diff(free, n=2, axis=0)
+    return float(s**3 * np.sum(d2 * d2) + weight * s * np.sum(d1 * d1))
+
+
+def _gradient(free: np.ndarray, weight: float) -> np.ndarray:
+    """`df/dX (m, n')` at the free angles `F (N, n')`."""
+    s = free.shape[0] - 1
+    d1 = np.diff(free, axis=0)
+    d2 = np.diff(free, n=2, axis=0)
+    r = np.zeros_like(free)
+    r[:-2] += d2
+    r[1:-1] -= 2.0 * d2
+    r[2:] += d2
+    r *= 2.0 * s**3
+    t = np.zeros_like(free)
+    t[:-1] -= d1
+    t[1:] += d1
+    r += 2.0 * weight * s * t
+    return r[1:-1]
+
+
+class _Singular(Exception):
+    """A block of the Newton system is (nearly) singular at this shift."""
+
+
+class _Blocks:
+    """The per-link blocks `W_j = Q + diag(h_j) + shift I` (h: `(n', m)`), factored, with solves
+    and the Schur complement on the closure multipliers. `negative` counts the negative
+    eigenvalues of all blocks together (the pivots of their LDL^T); raises `_Singular` when a
+    pivot nearly vanishes."""
+
+    def __init__(self, q: np.ndarray, h: np.ndarray, shift: float) -> None:
+        self.links, self.m = h.shape
+        self.dense = self.links * self.m**3 <= DENSE_FLOPS
+        floor = 1e-13 * float(np.abs(np.diag(q)).max())
+        main = np.diag(q)[None, :] + h + shift
+        if not np.all(np.isfinite(main)):
+            raise _Singular("non-finite curvature")
+        if self.dense:
+            w = np.broadcast_to(q, (self.links, self.m, self.m)).copy()
+            w[:, np.arange(self.m), np.arange(self.m)] = main
+            try:
+                np.linalg.cholesky(w)
+                self.negative = 0
+            except np.linalg.LinAlgError:
+                eig = np.linalg.eigvalsh(w)
+                if np.abs(eig).min() <= floor:
+                    raise _Singular("a block is singular") from None
+                self.negative = int((eig < 0).sum())
+            self.inverse = np.linalg.inv(w)
+            return
+        # banded LDL^T, all links at once: W[k, k-1] and W[k, k-2] are Q's (the same for all)
+        m = self.m
+        q1 = np.diag(q, -1)
+        q2 = np.diag(q, -2)
+        dd = np.empty((self.links, m))
+        l1 = np.zeros((self.links, m))
+        l2 = np.zeros((self.links, m))
+        for k in range(m):
+            d = main[:, k].copy()
+            if k >= 2:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    l2[:, k] = q2[k - 2] / dd[:, k - 2]
+                d -= l2[:, k] ** 2 * dd[:, k - 2]
+            if k >= 1:
+                acc = q1[k - 1] - (l2[:, k] * l1[:, k - 1] * dd[:, k - 2] if k >= 2 else 0.0)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    l1[:, k] = acc / dd[:, k - 1]
+                d -= l1[:, k] ** 2 * dd[:, k - 1]
+            dd[:, k] = d
+        with np.errstate(invalid="ignore"):
+            if not np.abs(dd).min() > floor:  # also catches NaN, after a vanishing pivot
+                raise _Singular("a pivot vanishes")
+        self.dd, self.l1, self.l2 = dd, l1, l2
+        self.negative = int((dd < 0).sum())
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """`W_j^-1 b_j` for every link: `b` and the result are `(n', m)`."""
+        if self.dense:
+            return np.einsum("jkl,jl->jk", self.inverse, b)
+        m = self.m
+        z = np.array(b, dtype=float, copy=True)
+        l1, l2, dd = self.l1, self.l2, self.dd
+        for k in range(1, m):
+            z[:, k] -= l1[:, k] * z[:, k - 1]
+            if k >= 2:
+                z[:, k] -= l2[:, k] * z[:, k - 2]
+        z /= dd
+        for k in range(m - 2, -1, -1):
+            z[:, k] -= l1[:, k + 1] * z[:, k + 1]
+            if k + 2 < m:
+                z[:, k] -= l2[:, k + 2] * z[:, k + 2]
+        return z
+
+    def schur(self, ax: np.ndarray, ay: np.ndarray) -> np.ndarray:
+        """`S (2m, 2m)` ordered (x rows of all knots, then y rows): `sum_j A_j W_j^-1 A_j^T`,
+        with `A_j` from the columns `ax[j]`, `ay[j]` (both link-major `(n', m)`).
+
+        Banded blocks: the rows of every `W_j^-1` come last to first from the Takahashi
+        recurrence (row k from rows k+1 and k+2, so only two rows are kept: O(n' m) memory),
+        and each row is folded into S as it appears (upper triangle; 4 matrix-vector products)."""
+        m = self.m
+        if self.dense:
+            z = self.inverse
+            zx = z * ax[:, None, :]  # Z[j, k, l] a_x[j, l]
+            zy = z * ay[:, None, :]
+            sxx = np.einsum("jk,jkl->kl", ax, zx)
+            sxy = np.einsum("jk,jkl->kl", ax, zy)
+            syy = np.einsum("jk,jkl->kl", ay, zy)
+            return np.block([[sxx, sxy], [sxy.T, syy]])
+        l1, l2, dd = self.l1, self.l2, self.dd
+        sxx = np.zeros((m, m))
+        sxy = np.zeros((m, m))
+        syx = np.zeros((m, m))
+        syy = np.zeros((m, m))
+        below: np.ndarray | None = None  # rows k+1 and k+2 of every W_j^-1, from their diagonals on
+        below2: np.ndarray | None = None
+        for k in range(m - 1, -1, -1):
+            row = np.empty((self.links, m - k))
+            rest = row[:, 1:]
+            rest[:] = 0.0
+            if below is not None:
+                rest -= l1[:, k + 1, None] * below
+            if below2 is not None and below is not None:
+                rest[:, :1] -= l2[:, k + 2, None] * below[:, 1:2]  # Z[k+2, k+1] = Z[k+1, k+2]
+                rest[:, 1:] -= l2[:, k + 2, None] * below2
+            diag = 1.0 / dd[:, k]
+            if k + 1 < m:
+                diag = diag - l1[:, k + 1] * rest[:, 0]
+            if k + 2 < m:
+                diag = diag - l2[:, k + 2] * rest[:, 1]
+            row[:, 0] = diag
+            px = row * ax[:, k:]
+            py = row * ay[:, k:]
+            sxx[k, k:] = ax[:, k] @ px
+            sxy[k, k:] = ax[:, k] @ py
+            syx[k, k:] = ay[:, k] @ px
+            syy[k, k:] = ay[:, k] @ py
+            below2, below = below, row
+        # the lower triangles by symmetry of each W_j^-1: S_ab[l, k] = S_ba[k, l]
+        lower = np.tril_indices(m, -1)
+        sxx[lower] = sxx.T[lower]
+        syy[lower] = syy.T[lower]
+        sxy[lower] = syx.T[lower]
+        return np.block([[sxx, sxy], [sxy.T, syy]])
+
+
+def _least_squares_multipliers(g: np.ndarray, ax: np.ndarray, ay: np.ndarray) -> np.ndarray:
+    """`lam (m, 2)` minimising `|g + A^T lam|` knot by knot (A A^T is 2 x 2 per knot); all `(m, n')`."""
+    axx = np.einsum("kj,kj->k", ax, ax)
+    axy = np.einsum("kj,kj->k", ax, ay)
+    ayy = np.einsum("kj,kj->k", ay, ay)
+    bx = -np.einsum("kj,kj->k", ax, g)
+    by = -np.einsum("kj,kj->k", ay, g)
+    det = axx * ayy - axy * axy
+    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    return np.stack([(ayy * bx - axy * by) / det, (axx * by - axy * bx) / det], axis=1)
+
+
+def _solve_with_inertia(schur: np.ndarray, rhs: np.ndarray, negative: int) -> np.ndarray | None:
+    """`S^-1 rhs` if `S` has exactly `negative` negative eigenvalues (and is well conditioned),
+    else None. With positive definite blocks (the common case) a Cholesky factorisation both
+    checks the inertia and solves; otherwise the eigenvalues are counted."""
+    if negative == 0:
+        try:
+            factor = scipy.linalg.cho_factor(schur, check_finite=False)
+        except scipy.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(factor[0])):
+            return None
+        return scipy.linalg.cho_solve(factor, rhs, check_finite=False)
+    eig = np.linalg.eigvalsh(schur)
+    if not (np.all(np.isfinite(eig)) and np.abs(eig).min() > 1e-14 * np.abs(eig).max() and int((eig < 0).sum()) == negative):
+        return None
+    return np.linalg.solve(schur, rhs)
+
+
+def _newton_step(q: np.ndarray, h: np.ndarray, ax: np.ndarray, ay: np.ndarray, g: np.ndarray, closure: np.ndarray,
+                 last_shift: float, deadline: float) -> tuple[np.ndarray, float] | None:
+    """The SQP step `dX (m, n')` and the shift it used, or None when no shift gives a usable
+    system before `deadline`. Link-major inputs `(n', m)`: curvature `h`, closure Jacobian `ax, ay`, gradient
+    `g`; `closure (2m,)`. Inertia correction as Ipopt does it: the KKT matrix must have exactly
+    `2m` negative eigenvalues, i.e. `S` as many as the blocks together, or the shift grows."""
+    m = q.shape[0]
+    scale = float(np.abs(np.diag(q)).max())
+    shift = 0.0  # Ipopt's rule: no shift first, then a third of the last one, then growing
+    for _ in range(40):
+        if time.perf_counter() > deadline:
+            return None
+        try:
+            blocks = _Blocks(q, h, shift)
+        except _Singular:
+            blocks = None
+        if blocks is not None and shift == 0.0 and blocks.negative and last_shift > 0.0:
+            blocks = None  # indefinite blocks right after a shifted step: rarely worth a Schur test
+        if blocks is not None:
+            u = blocks.solve(g)
+            rhs = closure - np.concatenate([np.sum(ax * u, axis=0), np.sum(ay * u, axis=0)])
+            schur = blocks.schur(ax, ay)
+            plus = _solve_with_inertia(schur, rhs, blocks.negative)
+            if plus is not None:
+                lx, ly = plus[:m], plus[m:]
+                step = -(u + blocks.solve(ax * lx[None, :] + ay * ly[None, :])).T
+                if np.all(np.isfinite(step)):
+                    return step, shift
+        if shift > 0.0:
+            shift *= 4.0
+        elif last_shift > 0.0:
+            shift = max(1e-8 * scale, last_shift / 3.0)
+        else:  # a quarter of what makes every block at least Q (h's most negative entry)
+            shift = max(1e-8 * scale, 0.25 * float(-h.min()))
+    return None
+
+
+def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.ndarray, weight: float,
+          knot_step: float, tol: float, max_iter: int, deadline: float) -> StructuredResult:
+    """Newton-SQP from the interior knots `init (m, n)` (closed) between `start` and `goal` `(n,)`.
+
+    Stops at `deadline` (a `time.perf_counter()` value) with `Outcome.TIME_LIMIT`; the iterate
+    returned is always closed and within the knot-step bound.
+    """
+    m = init.shape[0]
+    ell = lengths[1:]
+    q = _hessian(m + 2, float(weight))
+    base = float(start[0])
+    x = np.array(init, dtype=float, copy=True)
+
+    def free_of(inner: np.ndarray) -> np.ndarray:
+        return np.vstack([start[None, 1:], inner[:, 1:], goal[None, 1:]])
+
+    def within_bound(free: np.ndarray) -> bool:
+        return bool(np.abs(np.diff(free, axis=0)).max() <= knot_step)
+
+    free = free_of(x)
+    f = objective(free, weight)
+    shifts, shift = 0, 0.0
+    stationarity = np.inf
+    for it in range(max_iter + 1):
+        g = _gradient(free, weight)  # (m, n')
+        c, s = np.cos(x[:, 1:]), np.sin(x[:, 1:])
+        ax, ay = -ell * s, ell * c  # d closure / d theta, (m, n')
+        lam = _least_squares_multipliers(g, ax, ay)
+        reduced = g + ax * lam[:, :1] + ay * lam[:, 1:]
+        stationarity = float(np.abs(reduced).max() / max(1.0, float(np.abs(g).max())))
+        if stationarity <= tol:
+            return StructuredResult(x, Outcome.CONVERGED, it, f, stationarity, shifts)
+        if it == max_iter:
+            return StructuredResult(x, Outcome.MAX_ITER, it, f, stationarity, shifts)
+        if time.perf_counter() > deadline:
+            return StructuredResult(x, Outcome.TIME_LIMIT, it, f, stationarity, shifts)
+        h = -ell * (lam[:, :1] * c + lam[:, 1:] * s)  # curvature of lam . c, (m, n')
+        closure = np.stack([np.cos(x) @ lengths, np.sin(x) @ lengths])  # (2, m), ~0 on the manifold
+        newton = _newton_step(q, h.T, ax.T, ay.T, g.T, closure.ravel(), shift, deadline)
+        if newton is None:
+            late = time.perf_counter() > deadline
+            return StructuredResult(x, Outcome.TIME_LIMIT if late else Outcome.STALLED, it, f, stationarity, shifts)
+        step, shift = newton
+        shifts += shift > 0
+        slope = float(np.sum(g * step))
+        alpha, accepted = 1.0, False
+        for _ in range(MAX_HALVINGS):
+            if time.perf_counter() > deadline:
+                return StructuredResult(x, Outcome.TIME_LIMIT, it, f, stationarity, shifts)
+            trial = x.copy()
+            trial[:, 1:] += alpha * step
+            trial = planner.project_closure(lengths, trial)
+            trial[:, 0] = base
+            trial_free = free_of(trial)
+            if np.all(np.isfinite(trial)) and within_bound(trial_free):
+                f_trial = objective(trial_free, weight)
+                if f_trial <= f + ARMIJO * alpha * min(slope, 0.0) + 1e-15 * abs(f):
+                    accepted = True
+                    break
+            alpha *= 0.5
+        if not accepted:
+            return StructuredResult(x, Outcome.STALLED, it, f, stationarity, shifts)
+        x, free, f = trial, trial_free, f_trial
+    return StructuredResult(x, Outcome.MAX_ITER, max_iter, f, stationarity, shifts)  # pragma: no cover

@@ -1,0 +1,125 @@
+"""The structured Newton solver against Ipopt on the same NLP, its linear algebra against dense
+numpy, the fallbacks (structured -> Ipopt -> the input path), the margins added only where
+needed, and the time limit of the whole call."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import planner
+import refine
+from planner.random import random_problem
+from refine import _structured
+from tests.truth import check_path
+
+#: (n, knots, family) x problems each: 60 seeded problems in all
+AGREEMENT = [(5, 30, "connected"), (8, 40, "connected"), (12, 24, "three_long"), (20, 30, "connected"),
+             (40, 20, "connected"), (40, 20, "three_long")]
+PER_CASE = 10
+
+
+def _planned(n, family, rng):
+    while True:
+        p = random_problem(n, family, rng)
+        res = planner.plan(p.lengths, p.start, p.goal)
+        if res.exists:
+            return p, res.path
+
+
+@pytest.mark.parametrize("n, knots, family", AGREEMENT)
+def test_structured_and_ipopt_reach_the_same_optimum(n, knots, family):
+    rng = np.random.default_rng(100 * n + knots)
+    agreed = 0
+    for _ in range(PER_CASE):
+        p, path = _planned(n, family, rng)
+        ours = refine.refine(p.lengths, path, knots=knots, solver="structured")
+        ipopt = refine.refine(p.lengths, path, knots=knots, solver="ipopt")
+        for out in (ours, ipopt):
+            check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+        if ours.metrics["solver"] == "structured" and ipopt.metrics["solver"] == "ipopt" \
+                and ipopt.metrics["ipopt_status"] == "Solve_Succeeded":
+            f_ours, f_ipopt = ours.metrics["objective"], ipopt.metrics["objective"]
+            assert abs(f_ours - f_ipopt) <= 1e-6 * abs(f_ipopt), (f_ours, f_ipopt)
+            agreed += 1
+    assert agreed >= PER_CASE - 1  # both converged on (nearly) every problem
+
+
+@pytest.mark.parametrize("links, knots", [(3, 9), (40, 30)])  # the dense and the banded path
+def test_the_schur_complement_matches_dense_linear_algebra(links, knots, rng):
+    q = _structured._hessian(knots, 1e-3)
+    m = q.shape[0]
+    h = rng.normal(0.0, 0.2 * float(np.diag(q).min()), (links, m))
+    blocks = _structured._Blocks(q, h, 0.0)
+    w = np.array([q + np.diag(row) for row in h])
+    inv = np.linalg.inv(w)
+    ax, ay = rng.normal(size=(links, m)), rng.normal(size=(links, m))
+    expected = np.block([[np.einsum("jk,jkl,jl->kl", a, inv, b) for b in (ax, ay)] for a in (ax, ay)])
+    assert np.allclose(blocks.schur(ax, ay), expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    g = rng.normal(size=(links, m))
+    assert np.allclose(blocks.solve(g), np.einsum("jkl,jl->jk", inv, g), rtol=1e-9, atol=1e-12)
+    assert blocks.negative == int((np.linalg.eigvalsh(w) < 0).sum())
+
+
+def test_a_failing_structured_solve_falls_back_to_ipopt(monkeypatch, six_bars):
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+
+    def stalls(lengths, start, goal, init, *args, **kwargs):
+        return _structured.StructuredResult(init, _structured.Outcome.STALLED, 3, np.inf, 1.0, 0)
+
+    monkeypatch.setattr(_structured, "solve", stalls)
+    out = refine.refine(p.lengths, path, solver="structured")
+    assert out.status == refine.Status.OPTIMAL and out.metrics["solver"] == "ipopt"
+    assert "the structured solver did not converge (stalled) after 3 iterations" in out.message
+    check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+
+
+@pytest.mark.parametrize("solver", refine.SOLVERS)
+def test_when_every_solver_fails_the_input_path_comes_back(solver, six_bars):
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal, strategy="paper").path
+    out = refine.refine(p.lengths, path, solver=solver, max_iter=1)
+    assert out.status == refine.Status.FALLBACK and "Ipopt did not converge" in out.message
+    assert np.array_equal(out.path, path)
+
+
+def test_margins_are_added_only_where_the_margin_free_optimum_breaks_them():
+    from refine import _transcription
+
+    rng = np.random.default_rng(3)
+    enforced = 0
+    for _ in range(4):
+        p, path = _planned(8, "connected", rng)
+        out = refine.refine(p.lengths, path, knots=30, options=refine.RefineOptions(singular_margin=0.9))
+        check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+        assert out.status != refine.Status.FALLBACK, out.message
+        if out.metrics["margins"].startswith("enforced: the margin-free optimum broke the singularity margin"):
+            enforced += 1
+            assert out.metrics["solver"] == "ipopt with margins"
+        else:
+            assert out.metrics["margins"] == "not needed"
+        # every interior knot keeps 0.9 of the initial guess's smallest det(J J^T), from first principles
+        init = refine._refine.resample(path, 30)
+        init[1:-1] = planner.project_closure(p.lengths, init[1:-1])
+        w2 = p.lengths[1:] ** 2
+        det = lambda inner: ((w2.sum()) ** 2 - _transcription.spread(inner, p.lengths)) / 4  # noqa: E731
+        assert det(out.knots[1:-1]).min() >= 0.9 * det(init[1:-1]).min() * (1 - 1e-6)
+    assert enforced >= 1  # a margin this tight is broken by some margin-free optimum
+
+
+@pytest.mark.parametrize("solver", ["structured", "ipopt"])
+def test_the_time_limit_bounds_the_whole_call(solver):
+    rng = np.random.default_rng(11)
+    p, path = _planned(300, "connected", rng)
+    if solver == "ipopt":  # a cached transcription: the deadline stops Ipopt itself
+        refine.refine(p.lengths, path, knots=60, solver="ipopt")
+    limit = 0.3
+    began = time.perf_counter()
+    out = refine.refine(p.lengths, path, knots=60 if solver == "ipopt" else 200, solver=solver, time_limit_s=limit)
+    elapsed = time.perf_counter() - began
+    assert out.status == refine.Status.FALLBACK and "time limit of 0.3 s" in out.message
+    assert np.array_equal(out.path, path)
+    assert elapsed <= 1.2 * limit + 0.2, elapsed
