@@ -1,5 +1,6 @@
 # nbar service: slim Python 3.11, the package installed, a non-root user, uvicorn on 0.0.0.0.
 # Build from the repository root: docker build -f docker/Dockerfile -t nbar .
+# (.dockerignore at the root keeps the context to what is copied below.)
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -19,6 +20,8 @@ RUN pip install --no-cache-dir . \
 
 USER 10001
 EXPOSE 8000
+# /readyz, not /healthz: it is 503 while the pool cannot serve (starting, a worker being replaced)
 HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
-    CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4)"]
+    CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/readyz', timeout=4)"]
+STOPSIGNAL SIGTERM
 CMD ["nbar", "serve", "--host", "0.0.0.0", "--port", "8000"]

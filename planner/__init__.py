@@ -33,6 +33,7 @@ from .errors import (
     OptionError,
     PathError,
     PlannerError,
+    WorkLimitError,
 )
 from .linkage import Linkage, check_path, component
 
@@ -58,6 +59,7 @@ __all__ = [
     "PlanResult",
     "PlannerError",
     "Topology",
+    "WorkLimitError",
     "check_path",
     "closure_residual",
     "component",

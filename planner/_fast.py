@@ -18,7 +18,7 @@ import numpy as np
 from ._chart import Chart
 from ._flips import EmptyFace, Leg, flip_legs, leg_segment
 from ._pieces import MoveKind, Piece
-from ._sampling import sample_segment
+from ._sampling import Sampling, sample_segment
 from .errors import ConstructionError
 
 ORDER_TRIES = 12
@@ -37,15 +37,15 @@ def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
         yield rng.permutation(n)
 
 
-def _pieces(chart: Chart, order: np.ndarray, legs: list[Leg], max_step: float) -> list[Piece]:
+def _pieces(chart: Chart, order: np.ndarray, legs: list[Leg], sampling: Sampling) -> list[Piece]:
     out = []
     for leg in legs:
-        samples = sample_segment(leg_segment(chart, leg), max_step)
+        samples = sample_segment(leg_segment(chart, leg), sampling)
         out.append(Piece(samples, MoveKind.MULTI_ACCORDION, tuple(sorted(int(order[t + 1]) for t in leg.flips))))
     return out
 
 
-def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_step: float) -> list[Piece]:
+def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> list[Piece]:
     """Pieces from `start` to `goal` (both exactly closed, same base angle) in a connected C-space."""
     failures = []
     for order in candidate_orders(lengths):
@@ -55,7 +55,7 @@ def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_st
             failures.append("a partial sum vanishes at start or goal")
             continue
         try:
-            return _pieces(chart, order, flip_legs(chart, coords), max_step)
+            return _pieces(chart, order, flip_legs(chart, coords), sampling)
         except EmptyFace as exc:
             raise ConstructionError(
                 f"triangle of link {int(order[exc.index + 1])} cannot flip although the C-space "

@@ -18,7 +18,7 @@ import numpy as np
 from ._chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
 from ._flips import FOLD_FLOOR, Leg, flip_legs, leg_segment, resolve_signs
 from ._pieces import MoveKind, Piece
-from ._sampling import sample_segment
+from ._sampling import Sampling, sample_segment
 from ._topology import classify
 from ._torus import torus_segment
 from .errors import ConstructionError
@@ -81,12 +81,12 @@ def _fold_values(L: np.ndarray) -> list[float]:
     return [float(v) for v in (L[0] + L[1], abs(L[0] - L[1])) if lo <= v <= hi and v >= floor]
 
 
-def _sample_legs(chart: Chart, legs: list[Leg], max_step: float) -> np.ndarray:
-    parts = [sample_segment(leg_segment(chart, leg), max_step) for leg in legs]
+def _sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> np.ndarray:
+    parts = [sample_segment(leg_segment(chart, leg), sampling) for leg in legs]
     return np.concatenate([parts[0]] + [p[1:] for p in parts[1:]], axis=0)
 
 
-def _four_bar(units: _Units, lengths, x, goal, base, max_step) -> Piece:
+def _four_bar(units: _Units, lengths, x, goal, base, sampling: Sampling) -> Piece:
     b = int(np.argmax(units.lengths))
     rng = np.random.default_rng(4)
     for order in [np.roll(np.arange(4), -b)] + [rng.permutation(4) for _ in range(8)]:
@@ -94,11 +94,11 @@ def _four_bar(units: _Units, lengths, x, goal, base, max_step) -> Piece:
         coords = chart.usable_coordinates(x, goal)
         if coords is not None:
             legs = flip_legs(chart, coords)
-            return Piece(_sample_legs(chart, legs, max_step), MoveKind.FOUR_BAR, tuple(range(lengths.size)))
+            return Piece(_sample_legs(chart, legs, sampling), MoveKind.FOUR_BAR, tuple(range(lengths.size)))
     raise ConstructionError("four-bar move: every order has a vanishing diagonal at start or goal")
 
 
-def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_step: float) -> list[Piece]:
+def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> list[Piece]:
     """Pieces from `start` to `goal` (exactly closed, same base angle), connected C-space."""
     n = lengths.size
     base = float(start[0])
@@ -111,12 +111,12 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
         topo = classify(units.lengths)
         if topo.kind == "two_components":
             seg = torus_segment(units.chart(lengths, np.arange(m), base), topo.long_links, x, goal)
-            pieces.append(Piece(sample_segment(seg, max_step), MoveKind.TORUS, tuple(range(n))))
+            pieces.append(Piece(sample_segment(seg, sampling), MoveKind.TORUS, tuple(range(n))))
             return pieces
         if topo.kind in ("empty", "degenerate") or m < 4:
             raise ConstructionError(f"reduced linkage of {m} units is {topo.kind}")
         if m == 4:
-            pieces.append(_four_bar(units, lengths, x, goal, base, max_step))
+            pieces.append(_four_bar(units, lengths, x, goal, base, sampling))
             return pieces
         b = int(np.argmax(units.lengths))
         found: tuple[np.ndarray, Chart, Coordinates, list[float]] | None = None
@@ -155,7 +155,7 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
                     raise ConstructionError(f"special accordion-move: face of triangle {t} is empty")
                 point = build_point(L, nearest_pick(here), anchors={t: float(fx[t]), t + 1: float(fy[t])}, floor=floor)
                 leg = Leg(here, point, sigma.copy(), (t,))
-                pieces.append(Piece(_sample_legs(chart, [leg], max_step), MoveKind.SPECIAL_ACCORDION,
+                pieces.append(Piece(_sample_legs(chart, [leg], sampling), MoveKind.SPECIAL_ACCORDION,
                                     tuple(sorted(units.members[int(order[t + 1])].tolist()))))
                 sigma[t] = s_g[t]
                 here = point
@@ -167,7 +167,7 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, max_s
             here = point
         end = build_point(L, nearest_pick(here), anchors={1: float(d_g[1])}, floor=floor)
         legs.append(Leg(here, end, sigma.copy(), ()))
-        samples = _sample_legs(chart, legs, max_step)
+        samples = _sample_legs(chart, legs, sampling)
         ub, ua = int(order[0]), int(order[1])
         pieces.append(Piece(samples, MoveKind.ACCORDION,
                             tuple(sorted(np.concatenate([units.members[ub], units.members[ua]]).tolist()))))

@@ -12,7 +12,7 @@ from ._fast import fast_pieces
 from ._geometry import wrap
 from ._paper import paper_pieces
 from ._pieces import MoveKind, Piece
-from ._sampling import assemble, sample_segment
+from ._sampling import Sampling, assemble, sample_segment
 from ._topology import Topology
 from ._torus import torus_segment
 from ._validate import check_max_step, check_same_base, check_strategy
@@ -56,10 +56,11 @@ class PlanResult:
     stats: dict = field(default_factory=dict)
 
 
-def _degenerate_pieces(n: int, start: np.ndarray, goal: np.ndarray, max_step: float) -> list[Piece]:
+def _degenerate_pieces(n: int, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> list[Piece]:
     """C-space is one straight configuration: start and goal are it, within tolerance."""
     delta = wrap(goal - start)
-    count = max(2, int(np.ceil(np.abs(delta).max() / (0.9 * max_step))) + 1)
+    count = max(2, int(np.ceil(np.abs(delta).max() / (0.9 * sampling.max_step))) + 1)
+    sampling.charge(count)
     t = np.linspace(0.0, 1.0, count)[:, None]
     return [Piece(start[None, :] + t * delta[None, :], MoveKind.DEGENERATE, tuple(range(n)))]
 
@@ -76,7 +77,7 @@ def _no_path_reason(linkage: Linkage, c_s: int, c_g: int) -> str:
 
 
 def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
-         strategy: str = DEFAULT_STRATEGY) -> PlanResult:
+         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None) -> PlanResult:
     """Decide whether `start` and `goal` are connected and, if so, return a path between them.
 
     lengths: `(n,)` positive link lengths in loop order, link 0 the base (or a `Linkage`).
@@ -85,6 +86,8 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     max_step: largest change of any angle between consecutive samples, in [1e-4, 1] rad.
     strategy: "fast" (few segments, each moving many diagonals) or "paper" (one accordion-
         move per link, as in the paper). Both are complete.
+    max_samples: a bound on the work and the answer's size: past this many samples the
+        planner stops with a `WorkLimitError` (None: no bound).
 
     Raises a `PlannerError` (a `ValueError`) naming the argument for bad input; the returned
     path has passed `check_path` (a `ConstructionError` is raised instead of a path that fails it).
@@ -97,23 +100,26 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     check_same_base(S, G)
     max_step = check_max_step(max_step)
     strategy = check_strategy(strategy)
+    sampling = Sampling(max_step, None if max_samples is None else int(max_samples))
+    unit = Linkage(L / linkage.total)  # the geometry is scale-free: normalised, lengths of 1e-300 or 1e300 work too
+    L = unit.lengths
 
     closure_tol = PATH_CLOSURE_TOL
     if topo.kind == "degenerate":
         closure_tol = INPUT_CLOSURE_TOL  # the one configuration is straight: start and goal are it
-        pieces = _degenerate_pieces(n, S, G, max_step)
+        pieces = _degenerate_pieces(n, S, G, sampling)
     elif topo.kind == "two_components":
         c_s, c_g = int(linkage.components(S)), int(linkage.components(G))
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "segments": 0})
-        Sp, Gp = linkage.project(S), linkage.project(G)
+        Sp, Gp = unit.project(S), unit.project(G)
         seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), topo.long_links, Sp, Gp)
-        pieces = [Piece(sample_segment(seg, max_step), MoveKind.TORUS, tuple(range(n)))]
+        pieces = [Piece(sample_segment(seg, sampling), MoveKind.TORUS, tuple(range(n)))]
     else:
-        Sp, Gp = linkage.project(S), linkage.project(G)
+        Sp, Gp = unit.project(S), unit.project(G)
         make = fast_pieces if strategy == "fast" else paper_pieces
-        pieces = make(L, Sp, Gp, max_step)
+        pieces = make(L, Sp, Gp, sampling)
     path, ranges = assemble(S, G, [p.samples for p in pieces])
     try:
         linkage.check_path(path, max_step, start=S, goal=G, closure_tol=closure_tol)

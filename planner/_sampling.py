@@ -8,11 +8,12 @@ only the new samples, so the cost stays proportional to the output.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._geometry import TWO_PI, wrap
-from .errors import ConstructionError
+from .errors import ConstructionError, WorkLimitError
 
 Segment = Callable[[np.ndarray], np.ndarray]
 """evaluate(t (K,)) -> link angles (K, n), on any 2 pi branch."""
@@ -22,6 +23,25 @@ SAFETY = 0.9
 MAX_ROUNDS = 80
 MIN_WIDTH = 1e-15
 MAX_PARTS = 64
+
+
+@dataclass
+class Sampling:
+    """How densely a path is sampled: `max_step` (rad), and at most `max_samples` samples over
+    all its segments (None: no limit); `used` counts the samples drawn so far."""
+
+    max_step: float
+    max_samples: int | None = None
+    used: int = 0
+
+    def charge(self, rows: int) -> None:
+        """Count `rows` new samples; raise `WorkLimitError` past `max_samples`."""
+        self.used += rows
+        if self.max_samples is not None and self.used > self.max_samples:
+            raise WorkLimitError(
+                f"the path needs more than {self.max_samples} samples at max_step = {self.max_step:g} rad "
+                f"(at least {self.used} when the planner stopped): raise `max_step` or ask for fewer links",
+                "max_step", self.max_samples, self.used)
 
 
 class _Rows:
@@ -48,15 +68,17 @@ def _steps(rows: np.ndarray) -> np.ndarray:
     return np.abs(wrap(np.diff(rows, axis=0))).max(axis=1)
 
 
-def sample_segment(evaluate: Segment, max_step: float) -> np.ndarray:
-    """Samples `(K, n)` of a segment, `K >= 2`, with every angle step at most `max_step`.
+def sample_segment(evaluate: Segment, sampling: Sampling) -> np.ndarray:
+    """Samples `(K, n)` of a segment, `K >= 2`, with every angle step at most `sampling.max_step`.
 
     Raises `ConstructionError` if an interval cannot be refined (a jump: the segment is not
-    continuous), so a discontinuous segment never becomes a path.
+    continuous), so a discontinuous segment never becomes a path, and `WorkLimitError` past
+    `sampling.max_samples` (before evaluating the samples over the limit).
     """
-    target = SAFETY * max_step
+    target = SAFETY * sampling.max_step
     ends = evaluate(np.array([0.0, 1.0]))
     count = max(int(np.ceil(_steps(ends)[0] / target)) + 1, 2)
+    sampling.charge(count)
     t0 = np.linspace(0.0, 1.0, count)
     store = _Rows(evaluate(t0) if count > 2 else ends)
     # intervals: left parameter, left row, right row, largest step
@@ -83,6 +105,7 @@ def sample_segment(evaluate: Segment, max_step: float) -> np.ndarray:
         first = np.cumsum(parts) - parts
         k = np.arange(owner.size) - first[owner]
         inner = k > 0  # sub-intervals that start at a new sample
+        sampling.charge(int(inner.sum()))
         new_t = left_t[bad][owner[inner]] + width[owner[inner]] * k[inner] / parts[owner[inner]]
         new_id = store.add(evaluate(new_t))
         sub_left_id = np.empty(owner.size, dtype=int)

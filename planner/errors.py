@@ -15,6 +15,7 @@ __all__ = [
     "OptionError",
     "PathError",
     "ConstructionError",
+    "WorkLimitError",
 ]
 
 
@@ -69,3 +70,17 @@ class ConstructionError(PlannerError):
     (for example a configuration with a vanishing partial sum in every link order tried).
     It is an internal failure, not the caller's: the service answers it 500.
     """
+
+
+class WorkLimitError(PlannerError):
+    """The answer would pass a work limit the caller set (`plan(max_samples=...)`): `limit` and
+    the `estimate` reached when the planner stopped (a lower bound of what was needed)."""
+
+    default_field = "max_step"
+
+    def __init__(self, message: str, field: str | None = None, limit: int = 0, estimate: int = 0) -> None:
+        super().__init__(message, field)
+        self.limit, self.estimate = limit, estimate
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.field, self.limit, self.estimate))

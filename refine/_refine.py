@@ -170,12 +170,12 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
 
 def plan_and_refine(lengths: object, start: object, goal: object, max_step: float | None = None,
                     strategy: str = planner.DEFAULT_STRATEGY, *, options: RefineOptions | None = None,
-                    **kwargs) -> tuple[planner.PlanResult, RefineResult | None]:
-    """Plan with `planner.plan`, then refine the path: returns `(plan_result, refine_result)`,
-    the latter None when no path exists. Both use the same `max_step` (default: the options');
-    `options` and `kwargs` go to `refine()`."""
+                    max_samples: int | None = None, **kwargs) -> tuple[planner.PlanResult, RefineResult | None]:
+    """Plan with `planner.plan` (within `max_samples`), then refine the path: returns
+    `(plan_result, refine_result)`, the latter None when no path exists. Both use the same
+    `max_step` (default: the options'); `options` and `kwargs` go to `refine()`."""
     opts = (options or RefineOptions()).replace(max_step=max_step)
-    planned = planner.plan(lengths, start, goal, max_step=opts.max_step, strategy=strategy)
+    planned = planner.plan(lengths, start, goal, max_step=opts.max_step, strategy=strategy, max_samples=max_samples)
     if not planned.exists:
         return planned, None
     return planned, refine(lengths, planned.path, options=opts, start=start, goal=goal, **kwargs)

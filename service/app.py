@@ -1,21 +1,32 @@
-"""The ASGI app (`service.app:app`): routers, middleware, error handlers and the worker pool."""
+"""The ASGI app (`service.app:app`): routers, middleware, error handlers and the worker pool.
+
+Middleware, outermost first: request id, log and metrics (and a JSON 500 for anything that
+escapes); the API key, checked before any body is read; the body size limit (413 before
+parsing, chunked bodies too); CORS when configured. Bodies are validated by `service.body`
+(off the event loop when large). The lifespan starts and warms the pool, and on shutdown lets
+in-flight jobs finish for `shutdown_grace_s` before it stops every worker.
+"""
 
 from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import Depends, FastAPI
+from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
+from fastapi.openapi.utils import get_openapi
 
-from planner import ConstructionError, FieldError
+from planner import ConstructionError, FieldError, WorkLimitError
 
+from .api_key import ApiKey
+from .body import InvalidBody, register_models
 from .body_limit import BodyLimit
-from .deps import require_key
-from .errors import field_error, internal_error, validation_error
+from .caps import TooLarge
+from .errors import field_error, internal_error, invalid_body, too_large, validation_error, work_limit
 from .logs import configure_logging
 from .metrics import Metrics
+from .models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 from .request_log import RequestLog
 from .routers import examples, health, plan, plot, topology, viewer
 from .routers import refine as refine_router
@@ -33,7 +44,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.pool = WorkerPool(settings.workers, settings.queue, settings.refine_cache_size)
         await app.state.pool.warm_up()
         yield
-        app.state.pool.shutdown()
+        app.state.pool.shutdown(settings.shutdown_grace_s)
         app.state.pool = None
 
     app = FastAPI(title="nbar", version="0.1.0", lifespan=lifespan,
@@ -41,17 +52,30 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.pool = None
     app.state.metrics = Metrics()
+    app.state.metrics.watch_pool(lambda: app.state.pool)
     app.include_router(health.router)
     app.include_router(viewer.router)
     app.mount("/static", viewer.static_files(), name="static")
     for router in (topology.router, plan.router, refine_router.router, plot.router, examples.router):
-        app.include_router(router, dependencies=[Depends(require_key)])
+        app.include_router(router)
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
+    app.add_exception_handler(InvalidBody, invalid_body)  # type: ignore[arg-type]
+    app.add_exception_handler(TooLarge, too_large)  # type: ignore[arg-type]
     app.add_exception_handler(FieldError, field_error)  # type: ignore[arg-type]
+    app.add_exception_handler(WorkLimitError, work_limit)  # type: ignore[arg-type]  # more specific: wins
     app.add_exception_handler(ConstructionError, internal_error)  # more specific than FieldError: wins
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+            app.openapi_schema = register_models(schema, [TopologyRequest, PlanRequest, RefineRequest, PlotRequest])
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
     if settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"], allow_headers=["*"])
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(ApiKey, key=settings.api_key)
     app.add_middleware(RequestLog, metrics=app.state.metrics)
     return app
 

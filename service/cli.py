@@ -5,7 +5,6 @@ Fig. 1 six-bars, writes figures and a CSV, and says where)."""
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import threading
 import time
@@ -75,8 +74,8 @@ def _plan(args: argparse.Namespace) -> int:
 
     req = _read(args.file, PlanRequest)
     with Progress("planning"):
-        body, _ = plan_job(req, args.format)
-    _write(args, body)
+        answer = plan_job(req, args.format)
+    _write(args, answer.body)
     return 0
 
 
@@ -85,17 +84,38 @@ def _refine(args: argparse.Namespace) -> int:
 
     req = _read(args.file, RefineRequest)
     with Progress("planning and refining" if req.path is None else "refining"):
-        body, _ = refine_job(req, args.format, req.time_limit_s)
-    _write(args, body)
+        answer = refine_job(req, args.format, req.time_limit_s)
+    _write(args, answer.body)
     return 0
 
 
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    if args.workers:
-        os.environ["NBAR_WORKERS"] = str(args.workers)
-    uvicorn.run("service.app:create_app", factory=True, host=args.host, port=args.port, log_level="warning")
+    from service.app import create_app
+    from service.settings import Settings
+
+    overrides = {"workers": args.workers} if args.workers else {}
+    settings = Settings(**overrides)
+    app = create_app(settings)
+
+    class Server(uvicorn.Server):
+        """On SIGTERM (or Ctrl-C) the pool starts draining at once: new jobs get 503, running
+        ones have the grace period; uvicorn waits a little longer for their answers, then the
+        lifespan stops every worker."""
+
+        def handle_exit(self, sig, frame) -> None:  # type: ignore[no-untyped-def]
+            pool = app.state.pool
+            if pool is not None:
+                pool.begin_shutdown(settings.shutdown_grace_s)
+            super().handle_exit(sig, frame)
+
+    # idle keep-alive connections close after 5 s; past `max_connections` open connections new
+    # ones get 503, so slow clients cannot pile up
+    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", timeout_keep_alive=5,
+                            timeout_graceful_shutdown=int(settings.shutdown_grace_s) + 5,
+                            limit_concurrency=settings.max_connections)
+    Server(config).run()
     return 0
 
 
@@ -136,8 +156,8 @@ def _demo(args: argparse.Namespace) -> int:
             csv = folder / f"six_bar_{name}.csv"
             csv.write_bytes(csv_bytes("t", fine.times, fine.path))
             out.write(f"   wrote {csv}\n")
-        png, _ = plot_job(PlotRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
-                                      goal=problem.goal.tolist(), max_step=args.max_step, refine=res.exists), "png")
+        png = plot_job(PlotRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
+                                   goal=problem.goal.tolist(), max_step=args.max_step, refine=res.exists), "png").body
         figure = folder / f"six_bar_{name}.png"
         figure.write_bytes(png)
         out.write(f"   wrote {figure}\n\n")

@@ -1,5 +1,6 @@
 """Error answers: input errors are 422 in FastAPI's validation-error shape, located at the field
-the error names (`FieldError.field`); internal failures (a planner self-check, or any exception
+the error names (`FieldError.field`), their lists bounded and no input echoed; a work cap is
+413 with the limit and the estimate; internal failures (a planner self-check, or any exception
 nobody expected) are 500 as JSON with the request id, never a traceback or plain text.
 """
 
@@ -11,7 +12,10 @@ from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from planner import ConstructionError, FieldError
+from planner import ConstructionError, FieldError, WorkLimitError
+
+from .body import InvalidBody, bounded_errors
+from .caps import TooLarge
 
 log = logging.getLogger("nbar.service")
 
@@ -37,6 +41,20 @@ def internal_error(request: Request, exc: Exception) -> JSONResponse:
 
 
 def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
-    """FastAPI's 422 without echoing the input (a NaN or infinity there is not valid JSON)."""
-    detail = [{"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")} for e in exc.errors()]
-    return JSONResponse(status_code=422, content={"detail": detail})
+    """FastAPI's 422 (query parameters) without echoing the input, the list bounded."""
+    return JSONResponse(status_code=422, content={"detail": bounded_errors(list(exc.errors()), None)})
+
+
+def invalid_body(request: Request, exc: InvalidBody) -> JSONResponse:
+    """422 for a body that fails its model (`service.body`: bounded, no input echoed)."""
+    return JSONResponse(status_code=422, content={"detail": exc.detail})
+
+
+def work_limit(request: Request, exc: WorkLimitError) -> JSONResponse:
+    """413 when the answer would pass a work cap: the limit and how far the work had got."""
+    return JSONResponse(status_code=413, content={"detail": str(exc), "limit": exc.limit, "estimate": exc.estimate})
+
+
+def too_large(request: Request, exc: TooLarge) -> JSONResponse:
+    """413 for a request past a cap on links, knots x links or path size."""
+    return JSONResponse(status_code=413, content={"detail": str(exc.args[0])})

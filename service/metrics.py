@@ -1,11 +1,16 @@
-"""Request metrics with prometheus_client: a counter by method, route and status and a latency
-histogram by method and route, in a registry of the app's own. Labels are bounded: methods
-outside the HTTP set and paths that match no route each share one label value.
+"""Metrics with prometheus_client, in a registry of the app's own: a request counter by method,
+route and status and a latency histogram by method and route (labels bounded: methods outside
+the HTTP set and paths that match no route each share one label value); the pool's state
+(capacity, in flight, workers alive, timeouts, worker deaths, refusals) read when scraped; and
+refinements that fell back.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from prometheus_client.exposition import CONTENT_TYPE_LATEST
 
 METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
@@ -23,6 +28,13 @@ class Metrics:
         self.latency = Histogram("nbar_request_seconds", "Request latency.", ("method", "route"),
                                  buckets=BUCKETS, registry=self.registry)
 
+        self.fallbacks = Counter("nbar_refine_fallbacks", "Refinements answered with the input path.",
+                                 registry=self.registry)
+
+    def watch_pool(self, pool: Callable[[], object]) -> None:
+        """Report the pool that `pool()` gives (or nothing while it gives None) at every scrape."""
+        self.registry.register(_PoolCollector(pool))
+
     def observe(self, method: str, route: str | None, status: int, seconds: float) -> None:
         method = method if method in METHODS else "other"
         route = route or "unmatched"
@@ -31,3 +43,23 @@ class Metrics:
 
     def render(self) -> bytes:
         return generate_latest(self.registry)
+
+
+class _PoolCollector:
+    """The worker pool's gauges and counters, read when scraped."""
+
+    def __init__(self, pool: Callable[[], object]) -> None:
+        self.pool = pool
+
+    def collect(self):  # prometheus_client's collector protocol
+        pool = self.pool()
+        if pool is None:
+            return
+        yield GaugeMetricFamily("nbar_pool_capacity", "Jobs that may run or wait.", value=pool.capacity)
+        yield GaugeMetricFamily("nbar_pool_in_flight", "Jobs running or waiting.", value=pool.in_flight)
+        yield GaugeMetricFamily("nbar_pool_workers_alive", "Worker processes alive.", value=pool.alive_workers())
+        for name, doc in (("timeouts", "Jobs stopped at the request time limit (worker replaced)."),
+                          ("worker_deaths", "Jobs whose worker process died (worker replaced)."),
+                          ("overloaded", "Requests refused because the pool was full."),
+                          ("pool_restarts", "Times the whole pool was replaced after it broke.")):
+            yield CounterMetricFamily(f"nbar_pool_{name}", doc, value=pool.stats[name])

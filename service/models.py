@@ -173,6 +173,22 @@ class ErrorMessage(BaseModel):
     detail: str
 
 
+class ErrorLocation(BaseModel):
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class InvalidInput(BaseModel):
+    detail: list[ErrorLocation] = Field(description="at most 20 errors (then one saying how many more), no input echoed")
+
+
+class WorkLimit(BaseModel):
+    detail: str
+    limit: int = Field(description="the cap (samples for a path)")
+    estimate: int = Field(description="how far the work had got when it stopped: a lower bound of what was needed")
+
+
 class InternalError(BaseModel):
     detail: str
     request_id: str = Field(description="the request's X-Request-ID, also in the service's logs")
@@ -181,7 +197,8 @@ class InternalError(BaseModel):
 ERRORS = {
     400: {"model": ErrorMessage, "description": "the body is not JSON"},
     401: {"model": ErrorMessage, "description": "missing or wrong API key (when NBAR_API_KEY is set)"},
-    413: {"model": ErrorMessage, "description": "request body or number of links too large"},
+    413: {"model": ErrorMessage | WorkLimit, "description": "request body, number of links or work past a cap"},
+    422: {"model": InvalidInput, "description": "invalid input, located at the field at fault"},
     500: {"model": InternalError, "description": "an internal check failed (not the client's fault); quote the request id"},
     503: {"model": ErrorMessage, "description": "overloaded: every worker busy and the queue full (see Retry-After)"},
     504: {"model": ErrorMessage, "description": "the request exceeded its time limit"},

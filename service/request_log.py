@@ -1,10 +1,12 @@
 """ASGI middleware: a request id on every request (`X-Request-ID`, kept from the client when it
-sends one, and in `request.state.request_id`), one JSON log line per request, its metrics under
-its route template, and a JSON 500 with the request id for any exception that escapes the app.
+sends a well-formed one, and in `request.state.request_id`), one JSON log line per request, its
+metrics under its route template, and a JSON 500 with the request id for any exception that
+escapes the app.
 """
 
 from __future__ import annotations
 
+import re
 import time
 import uuid
 from typing import Any
@@ -12,6 +14,14 @@ from typing import Any
 from .body_limit import send_json
 from .logs import log
 from .metrics import Metrics
+
+#: A client's X-Request-ID is kept when it is 1-128 of these characters; otherwise a new id is made.
+_REQUEST_ID = re.compile(rb"[A-Za-z0-9._:-]{1,128}")
+
+
+def request_id_of(headers: dict) -> str:
+    given = headers.get(b"x-request-id", b"")
+    return given.decode("ascii") if _REQUEST_ID.fullmatch(given) else uuid.uuid4().hex
 
 
 class RequestLog:
@@ -22,7 +32,7 @@ class RequestLog:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
         headers = dict(scope.get("headers") or [])
-        rid = headers.get(b"x-request-id", b"").decode("latin-1") or uuid.uuid4().hex
+        rid = request_id_of(headers)
         scope.setdefault("state", {})["request_id"] = rid
         began = time.perf_counter()
         status = 500
@@ -32,7 +42,7 @@ class RequestLog:
             nonlocal status, started
             if message["type"] == "http.response.start":
                 status, started = message["status"], True
-                message["headers"] = list(message.get("headers", [])) + [(b"x-request-id", rid.encode("latin-1"))]
+                message["headers"] = list(message.get("headers", [])) + [(b"x-request-id", rid.encode("ascii"))]
             await send(message)
 
         try:

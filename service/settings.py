@@ -10,9 +10,9 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
 class Settings(BaseSettings):
-    """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S,
-    NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list),
-    NBAR_LOG_LEVEL."""
+    """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
+    NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S, NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE,
+    NBAR_MAX_CONNECTIONS, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL."""
 
     model_config = SettingsConfigDict(env_prefix="NBAR_", extra="ignore")
 
@@ -20,11 +20,17 @@ class Settings(BaseSettings):
                          description="worker processes for planning and refinement")
     queue: int = Field(default=8, ge=0, le=10_000, description="requests that may wait for a worker")
     max_links: int = Field(default=20_000, ge=3, description="largest n accepted (413 past it)")
+    max_plan_cells: int = Field(default=30_000_000, ge=1000,
+                                description="largest samples x links of a path (413 past it; 240 MB as float64)")
+    max_refine_cells: int = Field(default=250_000, ge=100, description="largest knots x links of a refinement (413 past it)")
     max_body_bytes: int = Field(default=256 * 2**20, ge=1024, description="largest request body (413 past it)")
     request_timeout_s: float = Field(default=120.0, gt=0, description="time limit of one request (504 past it)")
     refine_time_limit_s: float = Field(default=30.0, gt=0, description="largest time limit of a refinement")
     refine_cache_size: int = Field(default=8, ge=1, le=1000,
                                    description="Ipopt transcriptions kept per worker process (least recently used dropped)")
+    max_connections: int = Field(default=200, ge=1, description="open connections before new ones get 503")
+    shutdown_grace_s: float = Field(default=20.0, ge=0, le=600,
+                                    description="on SIGTERM, how long in-flight requests may finish before workers stop")
     api_key: str | None = Field(default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'")
     cors_origins: list[str] = Field(default_factory=list, description="origins allowed by CORS")
     log_level: str = Field(default="INFO")

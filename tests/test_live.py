@@ -63,6 +63,7 @@ def test_dockerfile_lints_clean_and_its_cmd_serves_healthz():
     assert lint.returncode == 0, lint.stdout + lint.stderr
     text = dockerfile.read_text()
     assert "FROM python:3.11-slim" in text and "HEALTHCHECK" in text and "\nUSER " in text
+    assert "/readyz" in text.split("HEALTHCHECK", 1)[1].split("\n\n", 1)[0]  # sees a pool that cannot serve
     cmd = json.loads(next(line for line in text.splitlines() if line.startswith("CMD ")).removeprefix("CMD "))
     assert cmd[:2] == ["nbar", "serve"] and cmd[cmd.index("--host") + 1] == "0.0.0.0"
     port = free_port()
@@ -73,6 +74,22 @@ def test_dockerfile_lints_clean_and_its_cmd_serves_healthz():
     stop(proc)
 
 
-def test_compose_file_names_the_service_and_its_healthcheck():
+def test_compose_file_is_loopback_limited_and_checks_readiness():
     text = (ROOT / "docker" / "compose.yaml").read_text()
-    assert "dockerfile: docker/Dockerfile" in text and "healthcheck:" in text and "/healthz" in text
+    assert "dockerfile: docker/Dockerfile" in text and "healthcheck:" in text and "/readyz" in text
+    assert '"127.0.0.1:8000:8000"' in text and "0.0.0.0" not in text  # not published on every interface
+    for limit in ("mem_limit:", "cpus:", "pids_limit:", "env_file:"):
+        assert limit in text, limit
+    assert "NBAR_API_KEY" in (ROOT / "docker" / "nbar.env.example").read_text()
+    assert "docker/nbar.env" in (ROOT / ".gitignore").read_text()
+
+
+def test_the_docker_context_holds_only_what_the_image_copies():
+    ignore = (ROOT / ".dockerignore").read_text().splitlines()
+    dockerfile = (ROOT / "docker" / "Dockerfile").read_text()
+    copied = {line.split()[1] for line in dockerfile.splitlines() if line.startswith("COPY ")}
+    copied |= {"README.md"}
+    assert ignore[[line.strip() for line in ignore].index("*")] == "*"  # everything is ignored first
+    allowed = {line[1:].rstrip("/") for line in ignore if line.startswith("!")}
+    assert allowed == {"pyproject.toml", "README.md", "planner", "refine", "service"}
+    assert copied <= allowed | {"pyproject.toml"}

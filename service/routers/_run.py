@@ -1,25 +1,50 @@
-"""Running a job in the pool and turning overload and time-outs into HTTP answers."""
+"""Running a job in the pool and turning overload, time-outs, dead workers and shutdown into HTTP
+answers (503 with Retry-After, 504)."""
 
 from __future__ import annotations
 
-from fastapi import HTTPException
+from typing import Any
+
+from fastapi import HTTPException, Request
 from fastapi.responses import Response
 
-from ..deps import SettingsDep
-from ..workers import Overloaded, TimedOut, WorkerPool
+from .. import jobs
+from ..body import INLINE_BYTES, validate
+from ..caps import Caps
+from ..deps import pool_of
+from ..workers import Overloaded, ShuttingDown, TimedOut, WorkerDied
 
 
-def check_size(n: int, settings: SettingsDep) -> None:
-    if n > settings.max_links:
-        raise HTTPException(413, f"`lengths` has {n} links, more than the {settings.max_links} allowed (NBAR_MAX_LINKS)")
+async def answer(request: Request, kind: str, fmt: str) -> Response:
+    """The answer of endpoint `kind` (a key of `jobs.MODELS`) in format `fmt`. A small body is
+    validated and checked against the caps here (no worker is used for a bad or oversized
+    request); a large one goes to the worker as bytes."""
+    raw = await request.body()
+    caps = Caps.of(request.app.state.settings)
+    body: Any = raw
+    if len(raw) <= INLINE_BYTES:
+        body = validate(jobs.MODELS[kind], raw)
+        caps.admit(body)
+    return await run(request, jobs.request_job, kind, body, fmt, caps)
 
 
-async def run(pool: WorkerPool, settings: SettingsDep, fn, *args) -> Response:
+async def run(request: Request, fn: Any, *args: Any) -> Response:
+    """`fn(*args)` (a job of `service.jobs`) in the app's pool within the request time limit."""
+    settings = request.app.state.settings
     try:
-        body, media = await pool.run(settings.request_timeout_s, fn, *args)
+        answer = await pool_of(request).run(settings.request_timeout_s, fn, *args)
     except Overloaded:
         raise HTTPException(503, "all workers are busy and the queue is full; retry shortly",
                             headers={"Retry-After": "1"}) from None
+    except WorkerDied as exc:
+        raise HTTPException(503, f"the worker running this request died (exit code {exc.args[0]}); it is being "
+                                 "replaced: retry shortly", headers={"Retry-After": "2"}) from None
+    except ShuttingDown:
+        raise HTTPException(503, "the service is shutting down; retry on another replica",
+                            headers={"Retry-After": "5"}) from None
     except TimedOut:
-        raise HTTPException(504, f"the request took longer than {settings.request_timeout_s:g} s (NBAR_REQUEST_TIMEOUT_S)") from None
-    return Response(content=body, media_type=media)
+        raise HTTPException(504, f"the request took longer than {settings.request_timeout_s:g} s (NBAR_REQUEST_TIMEOUT_S); "
+                                 "its work was stopped") from None
+    if answer.status == "fallback":
+        request.app.state.metrics.fallbacks.inc()
+    return Response(content=answer.body, media_type=answer.media)

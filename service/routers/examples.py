@@ -12,9 +12,9 @@ from fastapi import APIRouter, Query
 from planner.examples import PRESETS, preset
 from planner.random import FAMILIES, random_problem
 
+from ..caps import Caps
 from ..deps import SettingsDep
 from ..models import ERRORS, Defaults, ExampleProblem, ExamplesResponse, RandomProblem
-from ._run import check_size
 
 router = APIRouter(prefix="/v1", tags=["examples"])
 
@@ -31,12 +31,12 @@ def examples() -> dict:
     return {"presets": out, "defaults": Defaults.current()}
 
 
-@router.get("/random", response_model=RandomProblem, responses={k: ERRORS[k] for k in (401, 413)})
+@router.get("/random", response_model=RandomProblem, responses={k: ERRORS[k] for k in (401, 413, 422)})
 def random(settings: SettingsDep,
            n: Annotated[int, Query(ge=3, description="number of links")] = 8,
            family: Annotated[Family, Query(description="length family (planner.random.FAMILIES)")] = "uniform",
            seed: Annotated[int | None, Query(ge=0, lt=2**63, description="seed; drawn and returned when absent")] = None) -> dict:
-    check_size(n, settings)
+    Caps.of(settings).links(n)
     seed = secrets.randbits(32) if seed is None else seed
     p = random_problem(n, family, np.random.default_rng(seed))
     return {"family": family, "seed": seed, "lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}

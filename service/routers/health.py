@@ -17,10 +17,12 @@ def healthz() -> dict:
 
 @router.get("/readyz")
 def readyz(request: Request):
+    """200 while the pool can serve: warmed up, not shutting down, every worker alive."""
     pool = request.app.state.pool
-    if pool is not None and pool.ready:
+    if pool is not None and pool.serving():
         return {"status": "ready"}
-    return JSONResponse({"status": "starting"}, status_code=503)
+    state = "starting" if pool is None or not pool.ready else "shutting down" if pool.closing else "recovering"
+    return JSONResponse({"status": state}, status_code=503, headers={"Retry-After": "1"})
 
 
 @router.get("/metrics", response_class=Response)

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
-from .. import jobs
-from ..deps import Format, PoolDep, SettingsDep
+from ..body import request_body
+from ..deps import Format
 from ..models import ERRORS, JointTrajectory, PlanRequest, PlanResponse
-from ._run import check_size, run
+from ._run import answer
 
 router = APIRouter(prefix="/v1", tags=["plan"])
 
 
-@router.post("/plan", response_model=PlanResponse | JointTrajectory,
+@router.post("/plan", response_model=PlanResponse | JointTrajectory, openapi_extra=request_body(PlanRequest),
              responses={**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
                                     "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
-async def plan(req: PlanRequest, pool: PoolDep, settings: SettingsDep, format: Format = "json"):
-    check_size(len(req.lengths), settings)
-    return await run(pool, settings, jobs.plan_job, req, format)
+async def plan(request: Request, format: Format = "json"):
+    return await answer(request, "plan", format)

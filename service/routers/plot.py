@@ -4,21 +4,18 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
-from .. import jobs
-from ..deps import PoolDep, SettingsDep
+from ..body import request_body
 from ..export import IMAGES
 from ..models import ERRORS, PlotRequest
-from ._run import check_size, run
+from ._run import answer
 
 router = APIRouter(prefix="/v1", tags=["plot"])
 
 
-@router.post("/plot", response_class=Response,
+@router.post("/plot", response_class=Response, openapi_extra=request_body(PlotRequest),
              responses={**ERRORS, 200: {"content": {"image/png": {}, "image/svg+xml": {}}, "description": "the picture"}})
-async def plot(req: PlotRequest, pool: PoolDep, settings: SettingsDep,
-               format: Annotated[Literal[tuple(IMAGES)], Query()] = "png"):  # type: ignore[valid-type]
-    check_size(len(req.lengths), settings)
-    return await run(pool, settings, jobs.plot_job, req, format)
+async def plot(request: Request, format: Annotated[Literal[tuple(IMAGES)], Query()] = "png"):  # type: ignore[valid-type]
+    return await answer(request, "plot", format)

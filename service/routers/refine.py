@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
-from .. import jobs
-from ..deps import Format, PoolDep, SettingsDep
+from ..body import request_body
+from ..deps import Format
 from ..models import ERRORS, JointTrajectory, RefineRequest, RefineResponse
-from ._run import check_size, run
+from ._run import answer
 
 router = APIRouter(prefix="/v1", tags=["refine"])
 
 
-@router.post("/refine", response_model=RefineResponse | JointTrajectory,
+@router.post("/refine", response_model=RefineResponse | JointTrajectory, openapi_extra=request_body(RefineRequest),
              responses={**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
                                     "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
-async def refine(req: RefineRequest, pool: PoolDep, settings: SettingsDep, format: Format = "json"):
-    check_size(len(req.lengths), settings)
-    time_limit = min(req.time_limit_s, settings.refine_time_limit_s)
-    return await run(pool, settings, jobs.refine_job, req, format, time_limit)
+async def refine(request: Request, format: Format = "json"):
+    return await answer(request, "refine", format)

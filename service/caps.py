@@ -1,0 +1,53 @@
+"""The work caps of a request, stated once and applied where the request is parsed: in the router
+for small bodies (refused before a worker is used) and in the worker for large ones (which the
+main process never parses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pydantic import BaseModel
+
+from .models import RefineRequest
+from .settings import Settings
+
+
+class TooLarge(Exception):
+    """A request past a cap (413): `args[0]` says which, with the limit and the request's size."""
+
+
+@dataclass(frozen=True)
+class Caps:
+    """max_links; max_plan_cells (samples x links of a path); max_refine_cells (knots x links);
+    refine_time_limit_s (the largest time limit of a refinement)."""
+
+    max_links: int
+    max_plan_cells: int
+    max_refine_cells: int
+    refine_time_limit_s: float
+
+    @classmethod
+    def of(cls, settings: Settings) -> Caps:
+        return cls(settings.max_links, settings.max_plan_cells, settings.max_refine_cells, settings.refine_time_limit_s)
+
+    def links(self, n: int) -> int:
+        """`n`, or `TooLarge` past `max_links`."""
+        if n > self.max_links:
+            raise TooLarge(f"`lengths` has {n} links, more than the {self.max_links} allowed (NBAR_MAX_LINKS)")
+        return n
+
+    def admit(self, req: BaseModel) -> dict:
+        """Raise `TooLarge` past a cap; else the bounds of the work: `max_samples` of a path and,
+        for a refinement, its `time_limit_s`."""
+        n = self.links(len(req.lengths))  # type: ignore[attr-defined]
+        bounds: dict = {"max_samples": self.max_plan_cells // n}
+        if isinstance(req, RefineRequest):
+            cells = req.knots * n
+            if cells > self.max_refine_cells:
+                raise TooLarge(f"`knots` x links = {req.knots} x {n} = {cells}, more than the {self.max_refine_cells} "
+                               "allowed (NBAR_MAX_REFINE_CELLS): use fewer knots")
+            if req.path is not None and len(req.path) * n > self.max_plan_cells:
+                raise TooLarge(f"`path` has {len(req.path)} x {n} = {len(req.path) * n} angles, more than the "
+                               f"{self.max_plan_cells} allowed (NBAR_MAX_PLAN_CELLS)")
+            bounds["time_limit_s"] = min(req.time_limit_s, self.refine_time_limit_s)
+        return bounds
