@@ -26,7 +26,7 @@ import httpx
 import numpy as np
 
 from bench._table import header, row
-from bench.live_server import free_port, nbar, start, stop
+from bench.live_server import free_port, in_group, nbar, start, stop, workers
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
 
@@ -34,32 +34,6 @@ from planner.random import random_problem
 def _problem(n: int, seed: int = 11) -> dict:
     p = random_problem(n, "connected", np.random.default_rng(seed))
     return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
-
-
-def _group(pgid: int) -> list[int]:
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    fields = fh.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[2]) == pgid and fields[0] != "Z":
-                out.append(int(entry))
-    return out
-
-
-def _workers(server: int) -> list[int]:
-    found = []
-    for pid in _group(server):
-        try:
-            with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                if b"spawn_main" in fh.read():
-                    found.append(pid)
-        except OSError:
-            pass
-    return found
 
 
 def _background(fn) -> tuple[threading.Thread, dict]:
@@ -80,7 +54,7 @@ def recovery() -> dict:
         thread, box = _background(lambda: httpx.post(f"{url}/v1/refine", json=slow, timeout=120))
         time.sleep(1.5)
         killed = time.monotonic()
-        for pid in _workers(proc.pid):
+        for pid in workers(proc.pid):
             os.kill(pid, signal.SIGKILL)
         thread.join(60)
         answered = time.monotonic() - killed
@@ -108,7 +82,7 @@ def shutdown() -> dict:
     exited = time.monotonic() - began
     thread.join(60)
     time.sleep(0.5)
-    return {"exited": exited, "status": box["answer"].status_code, "left": len(_group(proc.pid))}
+    return {"exited": exited, "status": box["answer"].status_code, "left": len(in_group(proc.pid))}
 
 
 def _measure(kind: str, body: bytes, fmt: str, out) -> None:

@@ -1,5 +1,5 @@
-"""Starting and stopping a real `nbar serve` on a free loopback port, for the live tests, the
-browser test and `bench.load`."""
+"""Starting and stopping a real `nbar serve` on a free loopback port, and finding its processes
+(from /proc), for the live, fault and browser tests, `bench.load` and `bench.faults`."""
 
 from __future__ import annotations
 
@@ -52,3 +52,31 @@ def stop(proc: subprocess.Popen) -> None:
 def nbar() -> str:
     """The `nbar` script of the running interpreter's environment."""
     return shutil.which("nbar", path=str(Path(sys.executable).parent)) or "nbar"
+
+
+def _stat(pid: str) -> list[str] | None:
+    """Fields of /proc/<pid>/stat after the command name (state, ppid, pgrp, ...), or None."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
+def in_group(pgid: int) -> list[int]:
+    """Live processes of process group `pgid` (a server started by `start` leads its own)."""
+    return [int(p) for p in os.listdir("/proc") if p.isdigit()
+            and (f := _stat(p)) is not None and int(f[2]) == pgid and f[0] != "Z"]
+
+
+def workers(server: int) -> list[int]:
+    """The worker processes of the server with pid `server` (its spawned children)."""
+    found = []
+    for pid in in_group(server):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                if b"spawn_main" in fh.read():
+                    found.append(pid)
+        except OSError:
+            pass
+    return found

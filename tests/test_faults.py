@@ -13,53 +13,9 @@ import httpx
 import numpy as np
 import pytest
 
-from bench.live_server import free_port, nbar, start, stop
+from bench.live_server import free_port, in_group, nbar, start, stop, workers
 from planner.random import random_problem
 from tests.truth import check_path
-
-
-def _children(pid: int) -> list[int]:
-    """Processes whose parent is `pid` (from /proc)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    fields = fh.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(entry))
-    return out
-
-
-def _in_group(pgid: int) -> list[int]:
-    """Live processes of process group `pgid` (the server was started in its own session)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    fields = fh.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[2]) == pgid and fields[0] != "Z":
-                out.append(int(entry))
-    return out
-
-
-def _workers(server: int) -> list[int]:
-    """The server's worker processes (spawned children, not the resource tracker)."""
-    found = []
-    for pid in _children(server):
-        try:
-            with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                cmd = fh.read()
-        except OSError:
-            continue
-        if b"spawn_main" in cmd:
-            found.append(pid)
-    return found
 
 
 @pytest.fixture
@@ -97,10 +53,10 @@ def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
     try:
         thread, box = _in_background(lambda: httpx.post(f"{url}/v1/refine", json=slow_body, timeout=60))
         time.sleep(1.5)  # the refinement is running
-        workers = _workers(proc.pid)
-        assert len(workers) == 2, workers
+        killed = workers(proc.pid)
+        assert len(killed) == 2, killed
         killed_at = time.monotonic()
-        for pid in workers:
+        for pid in killed:
             os.kill(pid, signal.SIGKILL)
         thread.join(30)
         answer = box["response"]
@@ -119,7 +75,7 @@ def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
                 time.sleep(0.2)
         assert ok == 10, f"{ok} of 10 requests succeeded within 15 s of the kill"
         assert httpx.get(f"{url}/readyz", timeout=5).status_code == 200
-        assert set(_workers(proc.pid)).isdisjoint(workers) and len(_workers(proc.pid)) == 2
+        assert set(workers(proc.pid)).isdisjoint(killed) and len(workers(proc.pid)) == 2
         metrics = httpx.get(f"{url}/metrics", timeout=5).text
         assert "nbar_pool_worker_deaths_total 1.0" in metrics and "nbar_pool_workers_alive 2.0" in metrics
     finally:
@@ -131,13 +87,13 @@ def test_a_request_past_its_time_limit_frees_its_worker_at_once(slow_body, six):
     proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_REQUEST_TIMEOUT_S": "1"})
     url = f"http://127.0.0.1:{port}"
     try:
-        before = _workers(proc.pid)
+        before = workers(proc.pid)
         r = httpx.post(f"{url}/v1/refine", json=slow_body, timeout=60)
         assert r.status_code == 504 and "its work was stopped" in r.json()["detail"]
         began = time.monotonic()
         r = httpx.post(f"{url}/v1/plan", json=six, timeout=30)  # the one worker is free again
         assert r.status_code == 200 and time.monotonic() - began < 10
-        assert set(_workers(proc.pid)).isdisjoint(before)  # the worker was killed and replaced
+        assert set(workers(proc.pid)).isdisjoint(before)  # the worker was killed and replaced
     finally:
         stop(proc)
 
@@ -149,13 +105,13 @@ def test_sigterm_lets_work_finish_then_leaves_no_process(slow_body):
     small = {**slow_body, "knots": 40}  # about a second
     thread, box = _in_background(lambda: httpx.post(f"{url}/v1/refine", json=small, timeout=60))
     time.sleep(0.5)
-    assert len(_workers(proc.pid)) == 2
+    assert len(workers(proc.pid)) == 2
     os.kill(proc.pid, signal.SIGTERM)
     proc.wait(60)
     thread.join(30)
     assert box["response"].status_code == 200 and box["response"].json()["status"] in ("optimal", "acceptable")
     time.sleep(0.5)
-    assert _in_group(proc.pid) == []  # no worker, no resource tracker left behind
+    assert in_group(proc.pid) == []  # no worker, no resource tracker left behind
 
 
 def test_sigterm_past_the_grace_period_answers_503_and_stops_the_work(slow_body):
@@ -173,7 +129,7 @@ def test_sigterm_past_the_grace_period_answers_503_and_stops_the_work(slow_body)
     assert answer.status_code == 503 and "shutting down" in answer.json()["detail"]
     assert time.monotonic() - began < 10
     time.sleep(0.5)
-    assert _in_group(proc.pid) == []
+    assert in_group(proc.pid) == []
 
 
 @pytest.fixture(scope="module")
