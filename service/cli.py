@@ -93,11 +93,13 @@ def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from service.app import create_app
+    from service.http_protocol import HeaderTimeoutProtocol
     from service.settings import Settings
 
     overrides = {"workers": args.workers} if args.workers else {}
     settings = Settings(**overrides)
     app = create_app(settings)
+    HeaderTimeoutProtocol.header_timeout_s = settings.header_timeout_s
 
     class Server(uvicorn.Server):
         """On SIGTERM (or Ctrl-C) the pool starts draining at once: new jobs get 503, running
@@ -110,9 +112,10 @@ def _serve(args: argparse.Namespace) -> int:
                 pool.begin_shutdown(settings.shutdown_grace_s)
             super().handle_exit(sig, frame)
 
-    # idle keep-alive connections close after 5 s; past `max_connections` open connections new
-    # ones get 503, so slow clients cannot pile up
+    # idle keep-alive connections close after 5 s, a request head must arrive within
+    # NBAR_HEADER_TIMEOUT_S, and past `max_connections` open connections new ones get 503
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", timeout_keep_alive=5,
+                            http=HeaderTimeoutProtocol,
                             timeout_graceful_shutdown=int(settings.shutdown_grace_s) + 5,
                             limit_concurrency=settings.max_connections)
     Server(config).run()

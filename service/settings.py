@@ -12,7 +12,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 class Settings(BaseSettings):
     """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
     NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S, NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE,
-    NBAR_MAX_CONNECTIONS, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL."""
+    NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL."""
 
     model_config = SettingsConfigDict(env_prefix="NBAR_", extra="ignore")
 
@@ -29,6 +29,7 @@ class Settings(BaseSettings):
     refine_cache_size: int = Field(default=8, ge=1, le=1000,
                                    description="Ipopt transcriptions kept per worker process (least recently used dropped)")
     max_connections: int = Field(default=200, ge=1, description="open connections before new ones get 503")
+    header_timeout_s: float = Field(default=10.0, gt=0, le=600, description="time a client has to send a request's head")
     shutdown_grace_s: float = Field(default=20.0, ge=0, le=600,
                                     description="on SIGTERM, how long in-flight requests may finish before workers stop")
     api_key: str | None = Field(default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'")

@@ -223,3 +223,19 @@ def test_request_ids_are_sanitised(server, given, kept):
     assert r.status_code == 200
     rid = r.headers["x-request-id"]
     assert (rid == given) is kept and len(rid) <= 128 and rid.isascii()
+
+
+def test_a_client_that_never_finishes_its_headers_is_disconnected():
+    import socket
+
+    port = free_port()
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_HEADER_TIMEOUT_S": "1"})
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+            sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: local")  # and nothing more
+            began = time.monotonic()
+            assert sock.recv(1024) == b""  # the server closed the connection
+            assert 0.5 < time.monotonic() - began < 5
+        assert httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=5).status_code == 200  # others are served
+    finally:
+        stop(proc)
