@@ -213,6 +213,11 @@ def _build(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> Tran
         "ipopt.acceptable_tol": max(tol * 1e3, 1e-6),
         "iteration_callback": deadline,
     }
+    if not margins:
+        # the initial guess is feasible and the knot-step bounds far from active: a small barrier
+        # parameter from the start saves Ipopt 2-3 of its ~8 iterations (6 x 100: 14.2 -> 10.6 ms,
+        # the same optima); with margin rows, which may start near their bounds, the default stays
+        options["ipopt.mu_init"] = 1e-5
     nlp = {"x": x, "p": ca.vertcat(*(p[name] for name, _ in params.blocks)), "f": objective,
            "g": ca.vertcat(*exprs.values())}
     solver = ca.nlpsol("refine", "ipopt", nlp, options)  # type: ignore[arg-type]  # casadi's stubs want SX
