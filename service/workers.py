@@ -75,15 +75,11 @@ class WorkerPool:
         threading.Thread(target=_dispose, args=(old,), daemon=True).start()
 
     def alive_workers(self) -> int:
-        """Worker processes alive now (pebble replaces a dead one within about 0.1 s)."""
+        """Worker processes alive now (pebble replaces a dead one within about 0.1 s). pebble has
+        no public accessor for its workers, so this reads its pool manager's table."""
         manager = getattr(self.pool, "_pool_manager", None)
         workers = getattr(getattr(manager, "worker_manager", None), "workers", {})
         return sum(1 for w in list(workers.values()) if w.is_alive())
-
-    def worker_pids(self) -> list[int]:
-        manager = getattr(self.pool, "_pool_manager", None)
-        workers = getattr(getattr(manager, "worker_manager", None), "workers", {})
-        return [pid for pid, w in list(workers.items()) if w.is_alive()]
 
     def serving(self) -> bool:
         """Ready for work: warmed up, not closing, the pool running with all its workers."""
