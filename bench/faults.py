@@ -30,6 +30,9 @@ from bench.live_server import free_port, in_group, nbar, start, stop, workers
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
 
+#: The cap on knots x links that admits the slow refinement (1000 links, 600 knots: about 7 s).
+SLOW_ENV = {"NBAR_MAX_REFINE_CELLS": "1000000"}
+
 
 def _problem(n: int, seed: int = 11) -> dict:
     p = random_problem(n, "connected", np.random.default_rng(seed))
@@ -45,12 +48,12 @@ def _background(fn) -> tuple[threading.Thread, dict]:
 
 def recovery() -> dict:
     port = free_port()
-    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2"})
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
     six = fig1_six_bars()["connected"]
     plan = {"lengths": six.lengths.tolist(), "start": six.start.tolist(), "goal": six.goal.tolist()}
     try:
-        slow = {**_problem(300), "knots": 300, "solver": "structured"}
+        slow = {**_problem(1000), "knots": 600, "solver": "structured"}
         thread, box = _background(lambda: httpx.post(f"{url}/v1/refine", json=slow, timeout=120))
         time.sleep(1.5)
         killed = time.monotonic()
@@ -71,9 +74,9 @@ def recovery() -> dict:
 
 def shutdown() -> dict:
     port = free_port()
-    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2"})
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
-    body = {**_problem(300), "knots": 40, "solver": "structured"}
+    body = {**_problem(1000), "knots": 100, "solver": "structured"}
     thread, box = _background(lambda: httpx.post(f"{url}/v1/refine", json=body, timeout=120))
     time.sleep(0.5)
     began = time.monotonic()

@@ -31,8 +31,8 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
 
 
 #: The solvers of the smoothing NLP: "structured" (refine._structured, Newton on the problem's
-#: block structure), "ipopt" (the CasADi transcription), "auto" (by size: Ipopt for small
-#: problems, the structured solver from `_solve.AUTO_STRUCTURED_FROM` free variables on).
+#: block structure, Ipopt when it fails), "ipopt" (the CasADi transcription), "auto" (the
+#: measured choice, `_solve.AUTO_STRUCTURED`: today the structured solver at every size).
 SOLVERS = ("auto", "structured", "ipopt")
 #: When the margin rows are in the NLP: "as_needed" (only when the margin-free optimum breaks a
 #: margin) or "always" (at every knot from the start: the formulation before the structured solver).

@@ -27,8 +27,11 @@ def resample(path: np.ndarray, count: int) -> np.ndarray:
     if s[-1] == 0.0:
         return np.repeat(path[:1], count, axis=0)
     target = np.linspace(0.0, s[-1], count)
-    out = np.empty((count, path.shape[1]))
-    for j in range(path.shape[1]):
-        out[:, j] = np.interp(target, s, path[:, j])
+    # one search for every column: sample i lies on segment [j, j + 1] at fraction w
+    j = np.clip(np.searchsorted(s, target, side="right") - 1, 0, len(s) - 2)
+    seg = s[j + 1] - s[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(seg > 0, (target - s[j]) / seg, 0.0)
+    out = path[j] + w[:, None] * (path[j + 1] - path[j])
     out[0], out[-1] = path[0], path[-1]
     return out

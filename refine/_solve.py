@@ -7,6 +7,11 @@ component cannot change), and `det(J J^T)` keeps `singular_margin` of its smalle
 value (away from singular configurations). They are rarely active, and their rows and
 auxiliaries multiplied Ipopt's iterations by about 5 and the cost of each by about 3.5, so they
 are paid for only where needed. Every stage stops at the call's deadline.
+
+The structured solver starts from the optimum of the same problem on a quarter of the knots
+(recursively, `_coarse_guess`): the coarse solve costs about 1/16 of a fine iteration per
+iteration, and from its interpolated optimum the fine solve needs 2-5 Newton steps instead of
+10-25 (bench.refine: 1000 x 200 from 5.4 s to about 1 s, the same optima).
 """
 
 from __future__ import annotations
@@ -15,25 +20,43 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 import planner
 
 from . import _structured, _transcription
 from ._options import RefineOptions
+from ._paths import resample
 
 #: Ipopt endings whose iterate is kept when it passes the checks. "Search direction too
 #: small" is Ipopt at machine precision, typically on a path that is already smooth.
 ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
-#: "auto" uses the structured solver from this many free variables ((n-1) x (knots-2)) on, and
-#: Ipopt below (bench.refine: Ipopt was faster at 6 x 100 to 100 x 30, the structured solver
-#: from 50 x 100 on, and 5-15x faster at 100 x 100 and beyond).
-AUTO_STRUCTURED_FROM = 4000
+#: The solvers that start with the structured Newton solve (Ipopt answers when it fails).
+#: "auto" is among them at every size: bench.refine measured it as fast as Ipopt or faster
+#: (0.5-0.8x at 4 x 20 to 40 x 20, 0.24-0.3x at 50 x 100 and 100 x 30, 5-15x at 100 x 100 and
+#: beyond), so Ipopt is the reference and the fallback.
+AUTO_STRUCTURED = ("auto", "structured")
 #: Relative slack of the margin checks (the cross product is in [-1, 1]; the spread relative to
 #: W^2), above what Ipopt leaves with `constr_viol_tol = tol`.
 MARGIN_TOL = 1e-6
 #: Seconds per link x knot that building Ipopt's transcription takes (measured: 0.96 s at
 #: 1000 x 50, 3.1 s at 1000 x 200); a build that cannot finish before the deadline is skipped.
 BUILD_SECONDS_PER_ENTRY = 2.5e-5
+#: The structured solver first solves on `knots / COARSE_RATIO` knots (at least `COARSE_MIN`)
+#: when it has at least `COARSE_FROM` knots and `COARSE_FROM_VARIABLES` free variables (below,
+#: its few cheap steps cost less than a coarse level. Measured: 6 x 100 (490 variables) 4-5
+#: steps and 7.8 ms without, 8-10 steps and 13 ms with; 20 x 30 (532) 25 ms with, 36 ms
+#: without; 12 x 200 30 ms with, 88 ms without).
+COARSE_FROM = 20
+COARSE_FROM_VARIABLES = 500
+COARSE_RATIO = 4
+COARSE_MIN = 8
+
+
+def knot_step_bound(init: np.ndarray, opts: RefineOptions) -> float:
+    """The bound on each angle's change between knots of `init (N, n)`: the option, or more
+    when the initial guess itself steps further."""
+    return max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
 
 
 @dataclass(frozen=True)
@@ -51,7 +74,7 @@ class Margins:
     @classmethod
     def of(cls, linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions) -> Margins:
         n = linkage.n
-        knot_step = max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
+        knot_step = knot_step_bound(init, opts)
         sel_a, sel_b, sign, cross_min = np.zeros(n), np.zeros(n), 0.0, -1.0
         if linkage.topology.kind == "two_components":
             a, b, _ = linkage.topology.long_links
@@ -126,6 +149,34 @@ def _ipopt_failure(status: str, opts: RefineOptions) -> str:
     return f"Ipopt did not converge ({status}) within {opts.max_iter} iterations"
 
 
+def _coarse_guess(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float,
+                  knot_step: float) -> tuple[np.ndarray, int]:
+    """Interior knots `(N-2, n)` to start the structured solve of `init (N, n)` from, and the
+    coarse iterations spent: the structured optimum on fewer knots, interpolated (cubic spline
+    in the knot index, the objective's time) and projected onto closure, when that coarse solve
+    converges and the result keeps `knot_step`; else `init`'s own interior."""
+    knots = init.shape[0]
+    if knots < COARSE_FROM or (linkage.n - 1) * (knots - 2) < COARSE_FROM_VARIABLES:
+        return init[1:-1], 0
+    coarse = resample(init, max(COARSE_MIN, round(knots / COARSE_RATIO)))
+    coarse[1:-1] = linkage.project(coarse[1:-1])
+    coarse_step = knot_step_bound(coarse, opts)
+    guess, spent = _coarse_guess(linkage, coarse, opts, deadline, coarse_step)
+    res = _structured.solve(linkage.lengths, coarse[0], coarse[-1], guess, opts.velocity_weight, coarse_step,
+                            opts.tol, opts.max_iter, deadline)
+    spent += res.iterations
+    if res.outcome != _structured.Outcome.CONVERGED:
+        return init[1:-1], spent
+    solved = np.vstack([coarse[:1], res.inner, coarse[-1:]])
+    fine = CubicSpline(np.linspace(0.0, 1.0, coarse.shape[0]), solved, axis=0)(np.linspace(0.0, 1.0, knots))
+    fine[0], fine[-1] = init[0], init[-1]
+    fine[1:-1] = linkage.project(fine[1:-1])
+    if not (np.all(np.isfinite(fine)) and np.abs(np.diff(fine[:, 1:], axis=0)).max() <= knot_step
+            and linkage.residual(fine[1:-1]).max() <= planner.PATH_CLOSURE_TOL):
+        return init[1:-1], spent
+    return fine[1:-1], spent
+
+
 def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float) -> Solved:
     """Smooth knots from `init (N, n)` (ends fixed, interior closed) before `deadline`."""
     out = Solved(metrics={"solver": "", "iterations": 0, "structured_iterations": 0, "ipopt_iterations": 0,
@@ -144,16 +195,16 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
         else:
             out.message = _ipopt_failure(status, opts)
         return _finish(out, opts)
-    structured = opts.solver == "structured" or (
-        opts.solver == "auto" and (linkage.n - 1) * (init.shape[0] - 2) >= AUTO_STRUCTURED_FROM)
-    if structured:
+    if opts.solver in AUTO_STRUCTURED:
         began = time.perf_counter()
-        res = _structured.solve(L, init[0], init[-1], init[1:-1], opts.velocity_weight, bounds.knot_step,
+        guess, coarse_iterations = _coarse_guess(linkage, init, opts, deadline, bounds.knot_step)
+        res = _structured.solve(L, init[0], init[-1], guess, opts.velocity_weight, bounds.knot_step,
                                 opts.tol, opts.max_iter, deadline)
         out.metrics["solve_seconds"] += time.perf_counter() - began
-        out.metrics["structured_iterations"] = res.iterations
+        out.metrics["coarse_iterations"] = coarse_iterations
+        out.metrics["structured_iterations"] = coarse_iterations + res.iterations
         out.metrics["structured_outcome"] = res.outcome.value
-        out.metrics["iterations"] += res.iterations
+        out.metrics["iterations"] += coarse_iterations + res.iterations
         out.knots = np.vstack([init[:1], res.inner, init[-1:]])
         if res.outcome == _structured.Outcome.CONVERGED:
             out.accepted = out.optimal = True

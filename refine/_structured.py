@@ -21,7 +21,18 @@ cheaper (few links). Non-positive pivots
 get a per-link shift (inertia correction). Iterates stay on the constraint manifold: every
 trial point is projected onto exact closure (`planner.project_closure`), and a backtracking
 line search on `f` keeps the knot-step bound. Converged when the reduced gradient
-`g + A^T lam_ls` (least-squares multipliers, 2 x 2 per knot) is below `tol` relative to `|g|`.
+`g + A^T lam_ls` (least-squares multipliers, 2 x 2 per knot) is below `tol` relative to `|g|`,
+or below its rounding floor `|Q|_inf eps max|F|`: angles of size `|F|` are known to `eps |F|`
+(every iterate is projected onto closure in floating point), and the gradient moves by `|Q|`
+per unit of angle, `32 s^3` (measured: a plateau at 1.0-1.8e-9 against a floor of 2.3e-9 at
+300 x 300, so a `tol` of 1e-9 is out of reach there).
+
+With few links against many knots the other elimination is cheaper (`_Reduced`): closure at
+knot k involves only that knot's angles, so a null-space basis `Z_k (n', n'-2)` of its 2 rows
+(QR of `A_k^T`) turns the step into a banded positive definite system on `(n'-2)` values per
+knot (`Z^T (Q + diag h) Z`, block-pentadiagonal: half-bandwidth `3 (n'-2) - 1`). Its Cholesky
+factorisation both solves and is the inertia test (it succeeds exactly when the KKT matrix has
+the right inertia), O(m (n'-2)^3) per step instead of O(n' m^2 + m^3).
 """
 
 from __future__ import annotations
@@ -229,6 +240,73 @@ class _Blocks:
         return np.block([[sxx, sxy], [sxy.T, syy]])
 
 
+@lru_cache(maxsize=32)
+def _band_layout(m: int, r: int) -> tuple[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], ...]:
+    """Where the upper triangle of a block-pentadiagonal `(m r, m r)` matrix goes in LAPACK's
+    upper band storage (half-bandwidth `3 r - 1`): per block offset `e` (0, 1, 2), the block
+    index `k`, the entry `(a, b)` within block `(k, k + e)`, and its band row and column."""
+    width = 3 * r - 1
+    layout = []
+    for e in range(min(3, m)):
+        k, a, b = (x.ravel() for x in np.meshgrid(np.arange(m - e), np.arange(r), np.arange(r), indexing="ij"))
+        i, j = k * r + a, (k + e) * r + b
+        keep = i <= j
+        layout.append((e, k[keep], a[keep], b[keep], (width + i - j)[keep], j[keep]))
+    return tuple(layout)
+
+
+def use_reduced(links: int, m: int) -> bool:
+    """Whether the null-space system (`_Reduced`) is the cheaper step for `links` non-base angles
+    over `m` interior knots: its banded Cholesky costs about `9 m r^3` (`r = links - 2`), the
+    Schur path `links m^2 + m^3` (bench: crossover near r = 4 at 18 knots, r = 12 at 98)."""
+    r = links - 2
+    return r >= 1 and 9 * r**3 <= links * m + m * m
+
+
+class _Reduced:
+    """The Newton step by the null space of each knot's closure rows, for knot-major `(m, n')`
+    closure Jacobian `ax, ay`: `Z_k` and the minimum-norm solution of `A_k dX_k = -c_k` are
+    computed once per iterate, the banded reduced Hessian per shift. Raises `_Singular` at a
+    (nearly) singular configuration (rank of `A_k` below 2)."""
+
+    def __init__(self, q: np.ndarray, ax: np.ndarray, ay: np.ndarray, closure: np.ndarray) -> None:
+        m, links = ax.shape
+        self.q, self.m, self.r = q, m, links - 2
+        basis, tri = np.linalg.qr(np.stack([ax, ay], axis=2), mode="complete")  # (m, n', n'), (m, n', 2)
+        r11, r12, r22 = tri[:, 0, 0], tri[:, 0, 1], tri[:, 1, 1]
+        scale = float(np.abs(tri).max())
+        if not (np.all(np.isfinite(tri)) and min(np.abs(r11).min(), np.abs(r22).min()) > 1e-10 * scale):
+            raise _Singular("a knot is at a singular configuration")
+        # A_k = R1^T Y^T, so dX = Y R1^-T (-c) (forward substitution with the 2 x 2 R1^T)
+        y1 = -closure[0] / r11
+        y2 = (-closure[1] - r12 * y1) / r22
+        self.range = basis[:, :, 0] * y1[:, None] + basis[:, :, 1] * y2[:, None]  # (m, n')
+        self.z = basis[:, :, 2:]  # (m, n', r)
+        self.cross = [np.einsum("kia,kib->kab", self.z[:-e], self.z[e:]) for e in (1, 2) if e < m]
+
+    def step(self, h: np.ndarray, g: np.ndarray, shift: float) -> np.ndarray | None:
+        """`dX (m, n')` for curvature `h` and gradient `g` (knot-major `(m, n')`) at this shift,
+        or None when the reduced Hessian is not positive definite (the inertia is wrong)."""
+        m, r, q, z = self.m, self.r, self.q, self.z
+        curv = h + shift
+        hd = q @ self.range + curv * self.range
+        rhs = -np.einsum("kir,ki->kr", z, g + hd).ravel()
+        width = 3 * r - 1
+        band = np.zeros((width + 1, m * r))
+        diag = np.einsum("kia,ki,kib->kab", z, curv, z)
+        diag[:, np.arange(r), np.arange(r)] += np.diag(q)[:, None]
+        blocks = [diag] + [np.diag(q, e)[:, None, None] * self.cross[e - 1] for e in (1, 2) if e < m]
+        for e, k, a, b, row, col in _band_layout(m, r):
+            band[row, col] = blocks[e][k, a, b]
+        try:
+            factor = scipy.linalg.cholesky_banded(band, check_finite=False)
+        except scipy.linalg.LinAlgError:
+            return None
+        zz = scipy.linalg.cho_solve_banded((factor, False), rhs, check_finite=False).reshape(m, r)
+        out = self.range + np.einsum("kir,kr->ki", z, zz)
+        return out if np.all(np.isfinite(out)) else None
+
+
 def _least_squares_multipliers(g: np.ndarray, ax: np.ndarray, ay: np.ndarray) -> np.ndarray:
     """`lam (m, 2)` minimising `|g + A^T lam|` knot by knot (A A^T is 2 x 2 per knot); all `(m, n')`."""
     axx = np.einsum("kj,kj->k", ax, ax)
@@ -259,6 +337,27 @@ def _solve_with_inertia(schur: np.ndarray, rhs: np.ndarray, negative: int) -> np
     return np.linalg.solve(schur, rhs)
 
 
+def _schur_step(q: np.ndarray, h: np.ndarray, ax: np.ndarray, ay: np.ndarray, g: np.ndarray, closure: np.ndarray,
+                shift: float, last_shift: float) -> np.ndarray | None:
+    """The step `dX (m, n')` through the Schur complement on the closure multipliers at this
+    shift (link-major inputs as `_newton_step`'s), or None when the inertia is wrong."""
+    m = q.shape[0]
+    try:
+        blocks = _Blocks(q, h, shift)
+    except _Singular:
+        return None
+    if shift == 0.0 and blocks.negative and last_shift > 0.0:
+        return None  # indefinite blocks right after a shifted step: rarely worth a Schur test
+    u = blocks.solve(g)
+    rhs = closure - np.concatenate([np.sum(ax * u, axis=0), np.sum(ay * u, axis=0)])
+    plus = _solve_with_inertia(blocks.schur(ax, ay), rhs, blocks.negative)
+    if plus is None:
+        return None
+    lx, ly = plus[:m], plus[m:]
+    step = -(u + blocks.solve(ax * lx[None, :] + ay * ly[None, :])).T
+    return step if np.all(np.isfinite(step)) else None
+
+
 def _newton_step(q: np.ndarray, h: np.ndarray, ax: np.ndarray, ay: np.ndarray, g: np.ndarray, closure: np.ndarray,
                  last_shift: float, deadline: float) -> tuple[np.ndarray, float] | None:
     """The SQP step `dX (m, n')` and the shift it used, or None when no shift gives a usable
@@ -267,26 +366,24 @@ def _newton_step(q: np.ndarray, h: np.ndarray, ax: np.ndarray, ay: np.ndarray, g
     `2m` negative eigenvalues, i.e. `S` as many as the blocks together, or the shift grows."""
     m = q.shape[0]
     scale = float(np.abs(np.diag(q)).max())
+    reduced = None
+    if use_reduced(g.shape[0], m):
+        try:
+            reduced = _Reduced(q, ax.T, ay.T, closure.reshape(2, m))
+        except _Singular:
+            reduced = None  # the Schur path, which has its own checks
     shift = 0.0  # Ipopt's rule: no shift first, then a third of the last one, then growing
     for _ in range(40):
         if time.perf_counter() > deadline:
             return None
-        try:
-            blocks = _Blocks(q, h, shift)
-        except _Singular:
-            blocks = None
-        if blocks is not None and shift == 0.0 and blocks.negative and last_shift > 0.0:
-            blocks = None  # indefinite blocks right after a shifted step: rarely worth a Schur test
-        if blocks is not None:
-            u = blocks.solve(g)
-            rhs = closure - np.concatenate([np.sum(ax * u, axis=0), np.sum(ay * u, axis=0)])
-            schur = blocks.schur(ax, ay)
-            plus = _solve_with_inertia(schur, rhs, blocks.negative)
-            if plus is not None:
-                lx, ly = plus[:m], plus[m:]
-                step = -(u + blocks.solve(ax * lx[None, :] + ay * ly[None, :])).T
-                if np.all(np.isfinite(step)):
-                    return step, shift
+        if reduced is not None:
+            step = reduced.step(h.T, g.T, shift)
+            if step is not None:
+                return step, shift
+        else:
+            found = _schur_step(q, h, ax, ay, g, closure, shift, last_shift)
+            if found is not None:
+                return found, shift
         if shift > 0.0:
             shift *= 4.0
         elif last_shift > 0.0:
@@ -306,6 +403,7 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
     m = init.shape[0]
     ell = lengths[1:]
     q = _hessian(m + 2, float(weight))
+    q_norm = float(np.abs(q).sum(axis=1).max())  # how far the gradient moves per unit of angle
     base = float(start[0])
     x = np.array(init, dtype=float, copy=True)
 
@@ -325,8 +423,10 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
         ax, ay = -ell * s, ell * c  # d closure / d theta, (m, n')
         lam = _least_squares_multipliers(g, ax, ay)
         reduced = g + ax * lam[:, :1] + ay * lam[:, 1:]
-        stationarity = float(np.abs(reduced).max() / max(1.0, float(np.abs(g).max())))
-        if stationarity <= tol:
+        g_scale = max(1.0, float(np.abs(g).max()))
+        stationarity = float(np.abs(reduced).max() / g_scale)
+        rounding = q_norm * np.finfo(float).eps * max(1.0, float(np.abs(free).max())) / g_scale
+        if stationarity <= max(tol, rounding):
             return StructuredResult(x, Outcome.CONVERGED, it, f, stationarity, shifts)
         if it == max_iter:
             return StructuredResult(x, Outcome.MAX_ITER, it, f, stationarity, shifts)

@@ -2,9 +2,10 @@
 never blocks and a worker that dies or hangs costs one request, not the service.
 
 At most `workers` jobs run and `queue` more wait; a request beyond that is refused at once
-(`Overloaded`, answered 503 with Retry-After). A job past the request's time limit is cancelled
-for real: pebble kills the worker running it and starts a new one, so the slot frees at once
-(`TimedOut`, 504). A worker that dies under a job (killed, out of memory, a crash) fails only
+(`Overloaded`, answered 503 with Retry-After). A job past the request's time limit, counted from
+when a worker starts it (pebble's task timeout: a replacement worker's start-up or the queue does
+not count), is cancelled for real: pebble kills the worker running it and starts a new one, so
+the slot frees at once (`TimedOut`, 504). A worker that dies under a job (killed, out of memory, a crash) fails only
 that job (`WorkerDied`, 503 with Retry-After) and is replaced within pebble's poll interval; a
 worker killed while it held the pool's channel breaks pebble's pool as a whole, and then the pool
 itself is replaced (its jobs fail as `WorkerDied`).
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import math
 import multiprocessing
 import os
 import signal
@@ -29,6 +31,9 @@ from typing import Any
 import pebble
 
 from . import jobs
+
+#: Seconds a worker may take to start (spawn and imports) in the bound on a job's whole wait.
+WORKER_START_S = 30.0
 
 
 class Overloaded(Exception):
@@ -101,7 +106,14 @@ class WorkerPool:
             drained = self.drained
             self.loop.call_soon_threadsafe(lambda: self.loop.call_later(grace_s, drained.set))  # type: ignore[union-attr]
 
+    def longest_wait(self, timeout_s: float) -> float:
+        """The most a job may wait in all: behind a full queue (each job ahead running up to
+        `timeout_s` after its worker started, `WORKER_START_S`) and then its own run."""
+        return (timeout_s + WORKER_START_S) * math.ceil(self.capacity / self.workers)
+
     async def run(self, timeout_s: float, fn: Callable[..., Any], *args: Any) -> Any:
+        """`fn(*args)` in a worker, stopped (`TimedOut`, its worker replaced) `timeout_s` after the
+        worker started it: time in the queue, or a replacement worker's start, does not count."""
         if self.closing:
             raise ShuttingDown()
         if self.in_flight >= self.capacity:
@@ -112,16 +124,17 @@ class WorkerPool:
         try:
             self._revive()
             try:
-                future = self.pool.schedule(fn, args=args)
+                future = self.pool.schedule(fn, args=args, timeout=timeout_s)
             except RuntimeError:  # broke since the check: replace it once
                 self._revive()
-                future = self.pool.schedule(fn, args=args)
+                future = self.pool.schedule(fn, args=args, timeout=timeout_s)
             answer = asyncio.wrap_future(future)
             if self.drained is None:
-                return await asyncio.wait_for(answer, timeout_s)
+                return await asyncio.wait_for(answer, self.longest_wait(timeout_s))
             drain = asyncio.ensure_future(self.drained.wait())
             try:
-                done, _ = await asyncio.wait({answer, drain}, timeout=timeout_s, return_when=asyncio.FIRST_COMPLETED)
+                done, _ = await asyncio.wait({answer, drain}, timeout=self.longest_wait(timeout_s),
+                                             return_when=asyncio.FIRST_COMPLETED)
             finally:
                 drain.cancel()
             if answer in done:

@@ -20,10 +20,15 @@ from tests.truth import check_path
 
 @pytest.fixture
 def slow_body():
-    """A refinement of several seconds (300 links, 300 knots, the structured solver)."""
-    p = random_problem(300, "connected", np.random.default_rng(11))
-    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 300,
+    """A refinement of several seconds (1000 links, 600 knots, the structured solver: about 7 s
+    alone; with 100 knots about 1 s). Servers that take it raise the cell cap (`SLOW_ENV`)."""
+    p = random_problem(1000, "connected", np.random.default_rng(11))
+    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 600,
             "solver": "structured"}
+
+
+#: The cap on knots x links that admits `slow_body`.
+SLOW_ENV = {"NBAR_MAX_REFINE_CELLS": "1000000"}
 
 
 @pytest.fixture
@@ -48,7 +53,7 @@ def _in_background(fn) -> tuple[threading.Thread, dict]:
 
 def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
     port = free_port()
-    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2"})
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
     try:
         thread, box = _in_background(lambda: httpx.post(f"{url}/v1/refine", json=slow_body, timeout=60))
@@ -84,7 +89,7 @@ def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
 
 def test_a_request_past_its_time_limit_frees_its_worker_at_once(slow_body, six):
     port = free_port()
-    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_REQUEST_TIMEOUT_S": "1"})
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_REQUEST_TIMEOUT_S": "1", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
     try:
         before = workers(proc.pid)
@@ -100,9 +105,9 @@ def test_a_request_past_its_time_limit_frees_its_worker_at_once(slow_body, six):
 
 def test_sigterm_lets_work_finish_then_leaves_no_process(slow_body):
     port = free_port()
-    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2"})
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
-    small = {**slow_body, "knots": 40}  # about a second
+    small = {**slow_body, "knots": 100}  # about a second
     thread, box = _in_background(lambda: httpx.post(f"{url}/v1/refine", json=small, timeout=60))
     time.sleep(0.5)
     assert len(workers(proc.pid)) == 2
@@ -116,9 +121,9 @@ def test_sigterm_lets_work_finish_then_leaves_no_process(slow_body):
 
 def test_sigterm_past_the_grace_period_answers_503_and_stops_the_work(slow_body):
     port = free_port()
-    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_SHUTDOWN_GRACE_S": "1"})
+    proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_SHUTDOWN_GRACE_S": "1", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
-    long = {**slow_body, "knots": 400, "time_limit_s": 60}
+    long = {**slow_body, "time_limit_s": 60}
     thread, box = _in_background(lambda: httpx.post(f"{url}/v1/refine", json=long, timeout=60))
     time.sleep(1.0)
     began = time.monotonic()

@@ -10,6 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 import planner
+from planner.random import random_problem
 from service.app import create_app
 from service.settings import Settings
 from tests.truth import check_path
@@ -223,10 +224,12 @@ def test_settings_from_environment(monkeypatch):
         Settings()
 
 
-def test_request_time_limit_is_504(body):
-    with TestClient(create_app(Settings(workers=1, request_timeout_s=1e-4))) as c:
-        r = c.post("/v1/refine", json={**body, "knots": 200})
-        assert r.status_code == 504 and "longer than 0.0001 s" in r.json()["detail"]
+def test_request_time_limit_is_504():
+    p = random_problem(300, "connected", np.random.default_rng(11))  # about 0.8 s with 300 knots
+    slow = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 300}
+    with TestClient(create_app(Settings(workers=1, request_timeout_s=0.05))) as c:
+        r = c.post("/v1/refine", json=slow)
+        assert r.status_code == 504 and "longer than 0.05 s" in r.json()["detail"]
         assert c.get("/healthz").status_code == 200
 
 

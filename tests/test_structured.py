@@ -63,6 +63,32 @@ def test_the_schur_complement_matches_dense_linear_algebra(links, knots, rng):
     assert blocks.negative == int((np.linalg.eigvalsh(w) < 0).sum())
 
 
+@pytest.mark.parametrize("links, knots", [(3, 12), (5, 40), (9, 30)])
+def test_the_null_space_step_is_the_schur_step(links, knots, rng):
+    """The same KKT solution by either elimination, and the same verdict on the inertia, on
+    mildly and strongly indefinite curvature, unshifted and shifted."""
+    q = _structured._hessian(knots, 1e-3)
+    m = q.shape[0]
+    theta = rng.uniform(-np.pi, np.pi, (m, links))
+    ax, ay = -np.sin(theta), np.cos(theta)  # unit lengths: a closure Jacobian of full rank
+    g = rng.normal(size=(m, links))
+    closure = rng.normal(0.0, 1e-3, (2, m))
+    reduced = _structured._Reduced(q, ax, ay, closure)
+    verdicts = {True: 0, False: 0}
+    for spread in (0.05, 3.0, 300.0):
+        h = rng.normal(0.0, spread * float(np.diag(q).min()), (m, links))
+        for shift in (0.0, 0.5 * float(np.diag(q).max())):
+            ours = reduced.step(h, g, shift)
+            schur = _structured._schur_step(q, h.T, ax.T, ay.T, g.T, closure.ravel(), shift, 0.0)
+            assert (ours is None) == (schur is None), (spread, shift)
+            verdicts[ours is None] += 1
+            if ours is not None:
+                assert np.allclose(ours, schur, rtol=1e-7, atol=1e-9 * np.abs(schur).max())
+                lin = np.stack([np.sum(ax * ours, axis=1), np.sum(ay * ours, axis=1)])
+                assert np.allclose(lin, -closure, atol=1e-12)  # the linearised closure holds
+    assert verdicts[True] and verdicts[False]  # both verdicts were tested
+
+
 def test_a_failing_structured_solve_falls_back_to_ipopt(monkeypatch, six_bars):
     p = six_bars["connected"]
     path = planner.plan(p.lengths, p.start, p.goal).path
@@ -75,6 +101,27 @@ def test_a_failing_structured_solve_falls_back_to_ipopt(monkeypatch, six_bars):
     assert out.status == refine.Status.OPTIMAL and out.metrics["solver"] == "ipopt"
     assert "the structured solver did not converge (stalled) after 3 iterations" in out.message
     check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+
+
+def test_the_coarse_start_reaches_the_same_optimum_and_a_failed_one_is_ignored(monkeypatch, six_bars):
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    coarse = refine.refine(p.lengths, path, knots=200, solver="structured")
+    assert coarse.metrics["coarse_iterations"] > 0
+    real = _structured.solve
+
+    def coarse_stalls(lengths, start, goal, init, *args, **kwargs):
+        if init.shape[0] < 198:  # the level below 200 knots (50)
+            return _structured.StructuredResult(init, _structured.Outcome.STALLED, 1, np.inf, 1.0, 0)
+        return real(lengths, start, goal, init, *args, **kwargs)
+
+    monkeypatch.setattr(_structured, "solve", coarse_stalls)
+    direct = refine.refine(p.lengths, path, knots=200, solver="structured")
+    assert direct.metrics["solver"] == "structured" and direct.metrics["coarse_iterations"] == 1
+    assert direct.metrics["structured_iterations"] > coarse.metrics["structured_iterations"] - coarse.metrics["coarse_iterations"]
+    assert abs(coarse.metrics["objective"] - direct.metrics["objective"]) <= 1e-6 * direct.metrics["objective"]
+    for out in (coarse, direct):
+        check_path(p.lengths, p.start, p.goal, out.path, 0.05)
 
 
 @pytest.mark.parametrize("solver", refine.SOLVERS)
