@@ -241,7 +241,7 @@ class _Blocks:
 
 
 @lru_cache(maxsize=32)
-def _band_layout(m: int, r: int) -> tuple[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], ...]:
+def _band_layout(m: int, r: int) -> tuple[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], ...]:
     """Where the upper triangle of a block-pentadiagonal `(m r, m r)` matrix goes in LAPACK's
     upper band storage (half-bandwidth `3 r - 1`): per block offset `e` (0, 1, 2), the block
     index `k`, the entry `(a, b)` within block `(k, k + e)`, and its band row and column."""
