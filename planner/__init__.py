@@ -1,6 +1,7 @@
 """nbar planner: complete motion planning for planar closed chains of revolute joints.
 
-`Linkage(lengths)` is the validated linkage (topology, closure residuals, components,
+`Linkage(lengths)` is the validated linkage, `Mechanism` the designer's description (pivots,
+named joints, limits, coupler points, goals by driven joints; `planner.mechanism`) (topology, closure residuals, components,
 projection, joint positions, the path check); `topology(lengths)` and
 `component(lengths, theta)` give the Kapovich-Millson structure of the configuration space;
 `plan(lengths, start, goal)` decides whether start and goal are connected and returns an exact
@@ -36,6 +37,7 @@ from .errors import (
     WorkLimitError,
 )
 from .linkage import Linkage, check_path, component
+from .mechanism import CouplerPoint, DriveError, Mechanism, MechanismError
 
 __all__ = [
     "ANGLE_TOL",
@@ -49,9 +51,13 @@ __all__ = [
     "STRATEGIES",
     "ConfigurationError",
     "ConstructionError",
+    "CouplerPoint",
+    "DriveError",
     "FieldError",
     "LengthsError",
     "Linkage",
+    "Mechanism",
+    "MechanismError",
     "Move",
     "MoveKind",
     "OptionError",

@@ -17,6 +17,7 @@ class MoveKind(StrEnum):
     FOUR_BAR = "four_bar"  #: the paper's four-bar move
     TORUS = "torus"  #: the three-long-link move: a geodesic of the torus of short links
     DEGENERATE = "degenerate"  #: C-space is one straight configuration
+    DRIVEN = "driven"  #: a goal by driven joints: the continuation from the start (`planner.mechanism`)
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,8 @@ class RefineOptions:
 
 @dataclass(frozen=True)
 class Limits:
-    """Joint velocity and acceleration limits, each a positive scalar or one per joint `(n,)`."""
+    """Joint velocity and acceleration limits, each a positive scalar or one per joint `(n,)`;
+    `inf` leaves a joint unlimited (at least one joint must be limited)."""
 
     velocity: object = None
     acceleration: object = None
@@ -148,9 +149,10 @@ class Limits:
                 arr = np.full(n, float(arr))
             if arr.shape != (n,):
                 raise RefineOptionError(f"expected `limits.{name}` scalar or of shape ({n},), got {arr.shape}", "limits")
-            bad = np.flatnonzero(~(np.isfinite(arr) & (arr > 0)))
+            bad = np.flatnonzero(~(arr > 0) | np.isnan(arr))
             if bad.size:
-                raise RefineOptionError(f"`limits.{name}[{bad[0]}]` is {arr[bad[0]]}: limits must be positive and finite",
-                                        "limits")
+                raise RefineOptionError(f"`limits.{name}[{bad[0]}]` is {arr[bad[0]]}: limits must be positive", "limits")
+            if not np.isfinite(arr).any():
+                raise RefineOptionError(f"`limits.{name}` leaves every joint unlimited: limit at least one", "limits")
             out.append(arr)
         return out[0], out[1]

@@ -11,6 +11,7 @@ the planner found is lost. The final path is then timed.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -24,7 +25,7 @@ from ._options import Limits, RefineOptions
 from ._paths import resample
 from ._solve import solve_knots
 from ._timing import time_optimal, unit_duration
-from .errors import PathError, RefineError
+from .errors import PathError, RefineError, RefineOptionError
 
 #: Share of `time_limit_s` kept for dense sampling and timing after the solve.
 TIMING_SHARE = 0.15
@@ -90,10 +91,42 @@ def _contract_violation(linkage: planner.Linkage, path: np.ndarray, max_step: fl
     return None
 
 
+def _mechanism(linkage: planner.Linkage, joint_limits: Sequence[Sequence[float] | None] | None,
+               joint_names: Sequence[str] | None) -> planner.Mechanism | None:
+    """The joint limits as a `planner.Mechanism` (None without any), or a `RefineOptionError`."""
+    if joint_limits is None or all(x is None for x in joint_limits):
+        return None
+    try:
+        return planner.Mechanism.from_lengths(linkage, joint_names, joint_limits)
+    except planner.MechanismError as exc:
+        raise RefineOptionError(str(exc), "joint_limits") from None
+
+
+def _keep_joint_limits(mech: planner.Mechanism, original: np.ndarray, final: np.ndarray, status: Status,
+                       message: str) -> tuple[np.ndarray, Status, str]:
+    """The path to return under joint limits, its status and message (see `refine`)."""
+    before = mech.limit_violations(original, 1)
+    if before:
+        v = before[0]
+        return original, Status.FALLBACK, (f"the input path already leaves the joint limits (joint {v['joint']} at sample "
+                                           f"{v['sample']}: {v['value']:.6g} past {v['limit']:.6g}); plan a path that "
+                                           "keeps them (the planner's completeness is for the mechanism without limits)")
+    if final is original:
+        return final, status, message + "; it keeps the joint limits"
+    after = mech.limit_violations(final, 1)
+    if after:
+        v = after[0]
+        return original, Status.FALLBACK, (f"the smoothed path leaves the joint limits (joint {v['joint']} at sample "
+                                           f"{v['sample']}: {v['value']:.6g} past {v['limit']:.6g}); the input path, "
+                                           "which keeps them, is returned")
+    return final, status, message + "; it keeps the joint limits"
+
+
 def refine(lengths: object, path: object, knots: int | None = None, max_step: float | None = None, *,
            limits: object = None, velocity_weight: float | None = None, time_limit_s: float | None = None,
            max_iter: int | None = None, solver: str | None = None, options: RefineOptions | None = None,
-           start: object = None, goal: object = None) -> RefineResult:
+           start: object = None, goal: object = None, joint_limits: Sequence[Sequence[float] | None] | None = None,
+           joint_names: Sequence[str] | None = None) -> RefineResult:
     """Smooth `path (K, n)`, a valid motion of the linkage `lengths (n,)`, and time it.
 
     options: a `RefineOptions` (default: its defaults); knots, max_step, velocity_weight,
@@ -101,6 +134,11 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     limits: {"velocity": v, "acceleration": a}, each scalar or `(n,)`, for joint angles; None
         gives a unit-duration parameterisation by arc length.
     start, goal: when given, the path must begin and end there (modulo 2 pi).
+    joint_limits: n entries `(lo, hi)` or None on the joint angles (radians, wrapped to
+        (-pi, pi] at the path's first sample, `planner.Mechanism`'s convention), with
+        `joint_names` for messages. The refined path is returned only if it keeps them; else the
+        input path, if it keeps them, as `fallback` with the joint and sample that broke; an input
+        path that breaks them is returned as `fallback` saying so.
     Raises a `RefineError` (a ValueError) naming the field for bad input.
     """
     began = time.perf_counter()
@@ -111,6 +149,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
                                                 time_limit_s=time_limit_s, max_iter=max_iter, solver=solver)
     bounds = Limits.of(limits).broadcast(n)
     original = _input_path(linkage, path, opts.max_step, start, goal)
+    mech = _mechanism(linkage, joint_limits, joint_names)
     N = opts.knots
     metrics: dict = {"smoothness_before": smoothness(original), "max_kink_before": max_kink(original),
                      "knots": N, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False,
@@ -140,6 +179,9 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
                 message = f"refined: {result.message}"
             else:
                 message = f"the refined path failed its check ({problem}); the input path is returned"
+    if mech is not None:
+        final, status, message = _keep_joint_limits(mech, original, final, status, message)
+        metrics["joint_limits"] = "kept" if not mech.limit_violations(final, 1) else "broken by the input path"
     if status == Status.FALLBACK and not message.startswith("nothing"):
         message = f"fallback: {message}"
 

@@ -12,6 +12,8 @@ from planner import joint_angles
 from ._paths import arc_length, arc_parameter
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
+#: An unlimited joint's bound, relative to the largest finite one.
+UNLIMITED = 1e6
 
 
 def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -28,7 +30,8 @@ def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """TOPP-RA on the joint angles of `path (K, n)`: times `(K,)`, velocities and accelerations
-    `(K, n)` with `|v| <= vmax` and `|a| <= amax` at the samples, at rest at both ends.
+    `(K, n)` with `|v| <= vmax` and `|a| <= amax` at the samples (`inf`: unlimited), at rest at
+    both ends.
 
     Raises RuntimeError if TOPP-RA finds no parameterisation.
     """
@@ -36,6 +39,9 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
+    # toppra needs finite bounds: an unlimited joint (inf) gets one far above any limited one's
+    vmax = np.where(np.isfinite(vmax), vmax, UNLIMITED * np.nanmax(np.where(np.isfinite(vmax), vmax, np.nan)))
+    amax = np.where(np.isfinite(amax), amax, UNLIMITED * np.nanmax(np.where(np.isfinite(amax), amax, np.nan)))
     q = joint_angles(path)
     s = arc_length(path)
     keep = np.concatenate([[True], np.diff(s) > 1e-12])  # the spline needs increasing s

@@ -39,7 +39,7 @@ class Caps:
     def admit(self, req: BaseModel) -> dict:
         """Raise `TooLarge` past a cap; else the bounds of the work: `max_samples` of a path and,
         for a refinement, its `time_limit_s`."""
-        n = self.links(len(req.lengths))  # type: ignore[attr-defined]
+        n = self.links(req.links)  # type: ignore[attr-defined]
         bounds: dict = {"max_samples": self.max_plan_cells // n}
         if isinstance(req, RefineRequest):
             cells = req.knots * n

@@ -84,7 +84,7 @@ def _refine(args: argparse.Namespace) -> int:
 
     req = _read(args.file, RefineRequest)
     with Progress("planning and refining" if req.path is None else "refining"):
-        answer = refine_job(req, args.format, req.time_limit_s)
+        answer = refine_job(req, args.format, req.time_limit_s, None, args.joints, args.joint)
     _write(args, answer.body)
     return 0
 
@@ -126,6 +126,7 @@ def _demo(args: argparse.Namespace) -> int:
     from planner.examples import fig1_six_bars
     from service.export import csv_bytes
     from service.jobs import plot_job
+    from service.mechanisms import resolve
 
     out = sys.stdout
     folder = Path(args.out)
@@ -157,7 +158,9 @@ def _demo(args: argparse.Namespace) -> int:
                       f"largest kink {m['max_kink_before']:.3f} -> {m['max_kink_after']:.3f} rad, "
                       f"{fine.path.shape[0]} samples timed over {fine.times[-1]:.2f} s\n")
             csv = folder / f"six_bar_{name}.csv"
-            csv.write_bytes(csv_bytes("t", fine.times, fine.path))
+            described = resolve(PlanRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
+                                            goal=problem.goal.tolist()))
+            csv.write_bytes(csv_bytes(*described.columns("t", fine.times, fine.path)))
             out.write(f"   wrote {csv}\n")
         png = plot_job(PlotRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
                                    goal=problem.goal.tolist(), max_step=args.max_step, refine=res.exists), "png").body
@@ -185,6 +188,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         cmd.add_argument("file")
         cmd.add_argument("--format", choices=FORMATS, default="json", help="npy needs --output")
         cmd.add_argument("--output", "-o", default=None, help="write here instead of standard output")
+        if name == "refine":
+            cmd.add_argument("--joints", default=None, help="joint_trajectory: the joints to export (comma-separated)")
+            cmd.add_argument("--joint", default=None, help="motor_csv: the joint to export")
         cmd.set_defaults(run=fn)
     args = parser.parse_args(argv)
     if getattr(args, "format", None) == "npy" and not args.output:

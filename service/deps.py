@@ -25,4 +25,8 @@ def pool_of(request: Request) -> WorkerPool:
 
 SettingsDep = Annotated[Settings, Depends(settings)]
 Format = Annotated[Literal[FORMATS],  # type: ignore[valid-type]
-                   Query(description="json, csv, joint_trajectory or npy (the CSV's table as a float64 .npy file)")]
+                   Query(description="json, csv, joint_trajectory, npy (the CSV's table as a float64 .npy file) or "
+                                     "motor_csv (time,value lines of one joint); the timed ones only from /v1/refine")]
+Joints = Annotated[str | None, Query(description="format=joint_trajectory: the joints to export, comma-separated "
+                                                 "names or indices (default all)")]
+Joint = Annotated[str | None, Query(description="format=motor_csv: the joint (a name or an index)")]

@@ -26,9 +26,13 @@ def request_id(request: Request) -> str:
 
 
 def field_error(request: Request, exc: FieldError) -> JSONResponse:
-    """422 for a planner or refiner input error, at `[body|query, field]`."""
+    """422 for a planner or refiner input error, at `[body|query, *field]` (a dotted field is a
+    path, e.g. `mechanism.pivots`; one starting with `query.` names a query parameter)."""
     where = "query" if request.method == "GET" else "body"
-    loc = [where, exc.field] if exc.field else [where]
+    parts = exc.field.split(".") if exc.field else []
+    if parts[:1] == ["query"]:
+        where, parts = "query", parts[1:]
+    loc = [where, *parts]
     return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(exc), "type": "value_error"}]})
 
 

@@ -1,6 +1,7 @@
 """Serialisation of answers: fast JSON (orjson, numpy arrays natively), CSV, NumPy .npy (the
-CSV's table in binary, for paths too big for text), and the ROS `trajectory_msgs/JointTrajectory`
-shape."""
+CSV's table in binary, for paths too big for text), the ROS `trajectory_msgs/JointTrajectory`
+shape, and a CAD motor's `time,value` table. The tables' columns come from
+`service.mechanisms.Problem.columns`."""
 
 from __future__ import annotations
 
@@ -9,48 +10,60 @@ import io
 import numpy as np
 import orjson
 
-from planner import joint_angles
-
 JSON = "application/json"
 CSV = "text/csv"
 NPY = "application/x-npy"
-FORMATS = ("json", "csv", "joint_trajectory", "npy")
+FORMATS = ("json", "csv", "joint_trajectory", "npy", "motor_csv")
+#: the formats that need times (a plan has none: 422)
+TIMED = ("joint_trajectory", "motor_csv")
 #: picture formats of /v1/plot -> media type
 IMAGES = {"png": "image/png", "svg": "image/svg+xml"}
 
 
+def _default(obj):
+    if isinstance(obj, np.ndarray):  # a strided view (orjson serialises contiguous arrays only)
+        return np.ascontiguousarray(obj)
+    raise TypeError(f"cannot serialise {type(obj).__name__}")
+
+
 def json_bytes(obj) -> bytes:
-    return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
+    return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY, default=_default)
 
 
-def csv_bytes(first: str, param: np.ndarray, path: np.ndarray) -> bytes:
-    """Header `first,theta_0,...,theta_{n-1}`, then one row per sample (17 significant digits)."""
-    n = path.shape[1]
+def csv_bytes(names: list[str], table: np.ndarray) -> bytes:
+    """Header `names`, then one row of `table (K, len(names))` per sample (17 significant digits)."""
     buf = io.StringIO()
-    buf.write(",".join([first] + [f"theta_{i}" for i in range(n)]) + "\n")
-    np.savetxt(buf, np.column_stack([param, path]), delimiter=",", fmt="%.17g")
+    buf.write(",".join(names) + "\n")
+    np.savetxt(buf, table, delimiter=",", fmt="%.17g")
     return buf.getvalue().encode()
 
 
-def npy_bytes(param: np.ndarray, path: np.ndarray) -> bytes:
-    """The CSV's table as a NumPy .npy file: float64 `(K, n+1)`, column 0 the parameter (`s` or
-    `t`), then `theta_0 .. theta_{n-1}`; `numpy.load` reads it (no pickle)."""
+def npy_bytes(table: np.ndarray) -> bytes:
+    """The CSV's table as a NumPy .npy file: float64 `(K, c)`, the CSV's columns in its order;
+    `numpy.load` reads it (no pickle)."""
     buf = io.BytesIO()
-    np.save(buf, np.column_stack([param, path]), allow_pickle=False)
+    np.save(buf, np.ascontiguousarray(table, dtype=float), allow_pickle=False)
     return buf.getvalue()
 
 
-def joint_trajectory(times: np.ndarray, path: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray) -> dict:
+def motor_csv_bytes(times: np.ndarray, values: np.ndarray) -> bytes:
+    """`time,value` lines, no header (a CAD motor's table: seconds, then the joint's angle)."""
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack([times, values]), delimiter=",", fmt="%.17g")
+    return buf.getvalue().encode()
+
+
+def joint_trajectory(names: list[str], times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+                     accelerations: np.ndarray) -> dict:
     """`{"joint_names", "points": [{"positions", "velocities", "accelerations", "time_from_start"}]}`
-    with joint angles as positions (joint i between links i-1 and i)."""
-    q = joint_angles(path)
+    (ROS trajectory_msgs/JointTrajectory) of joint angles `(K, j)` named `names (j,)`."""
     sec = np.floor(times).astype(int)
     nsec = np.round((times - sec) * 1e9).astype(int)
     carry = nsec >= 1_000_000_000
     sec, nsec = sec + carry, np.where(carry, nsec - 1_000_000_000, nsec)
     points = [
-        {"positions": q[k], "velocities": velocities[k], "accelerations": accelerations[k],
+        {"positions": positions[k], "velocities": velocities[k], "accelerations": accelerations[k],
          "time_from_start": {"sec": int(sec[k]), "nanosec": int(nsec[k])}}
-        for k in range(q.shape[0])
+        for k in range(positions.shape[0])
     ]
-    return {"joint_names": [f"joint_{i}" for i in range(q.shape[1])], "points": points}
+    return {"joint_names": list(names), "points": points}

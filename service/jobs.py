@@ -7,6 +7,7 @@ internal check) is answered 500.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -20,7 +21,8 @@ from planner import drawing
 from . import export
 from .body import validate
 from .caps import Caps
-from .models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
+from .mechanisms import Problem, limits_in_radians, link_angles_of, resolve
+from .models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 
 
 @dataclass(frozen=True)
@@ -46,23 +48,26 @@ def configure_worker(refine_cache_size: int) -> None:
 
 def topology_job(req: TopologyRequest) -> Answer:
     """The answer of /v1/topology: the C-space's structure and a report per configuration."""
-    linkage = planner.Linkage(req.lengths)
+    problem = resolve(req)
+    linkage = problem.mechanism.linkage
     topo = linkage.topology
     reports = []
-    for k, theta in enumerate(req.configurations or []):
-        if len(theta) != linkage.n:
-            raise planner.ConfigurationError(
-                f"expected `configurations[{k}]` of shape ({linkage.n},), got ({len(theta)},)", "configurations")
+    for k, form in enumerate(req.configurations or []):
+        theta = link_angles_of(problem, form, f"configurations[{k}]", closed=False)
         residual = float(linkage.residual(theta))
         valid = residual <= planner.INPUT_CLOSURE_TOL and topo.kind != "empty"
         reports.append({"valid": valid, "residual": residual, "component": int(linkage.components(theta)) if valid else 0})
     return Answer(export.json_bytes({"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
-                                     "dimension": topo.dimension, "note": topo.note, "configurations": reports}),
-                  export.JSON)
+                                     "dimension": topo.dimension, "note": topo.note, "configurations": reports,
+                                     **problem.describe(None)}), export.JSON)
 
 
-def _plan(req: PlanRequest, max_samples: int | None) -> planner.PlanResult:
-    return planner.plan(req.lengths, req.start, req.goal, max_step=req.max_step, strategy=req.strategy,
+def _plan(problem: Problem, req: PlanRequest, max_samples: int | None) -> planner.PlanResult:
+    goal = req.goal
+    if isinstance(goal, DrivenGoal):
+        joints = {problem.mechanism.joint(key): float(v) * problem.scale for key, v in goal.joints.items()}
+        return problem.mechanism.plan_to_joints(problem.start, joints, goal.assembly, req.max_step, req.strategy, max_samples)
+    return planner.plan(problem.lengths, problem.start, problem.goal, max_step=req.max_step, strategy=req.strategy,
                         max_samples=max_samples)
 
 
@@ -70,67 +75,101 @@ def _refine_options(req: RefineRequest, time_limit_s: float) -> refine.RefineOpt
     return refine.RefineOptions(knots=req.knots, max_step=req.max_step, time_limit_s=time_limit_s, solver=req.solver)
 
 
-def _limits(req: RefineRequest) -> dict | None:
-    return None if req.limits is None else req.limits.model_dump()
+def _table(problem: Problem, fmt: str, param_name: str, param: np.ndarray, path: np.ndarray) -> Answer:
+    names, table = problem.columns(param_name, param, path)
+    if fmt == "csv":
+        return Answer(export.csv_bytes(names, table), export.CSV)
+    return Answer(export.npy_bytes(table), export.NPY)
 
 
-def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None) -> Answer:
+def _no_times(fmt: str) -> None:
+    if fmt in export.TIMED:
+        raise planner.OptionError(f"a plan has no times, so `format={fmt}` would invent a duration: refine it with "
+                                  "`limits` (POST /v1/refine) for a timed trajectory", "query.format")
+
+
+def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None, joints: str | None = None) -> Answer:
     """The answer of /v1/plan; past `max_samples` samples a `WorkLimitError` (413)."""
-    res = _plan(req, max_samples)
+    _no_times(fmt)
+    problem = resolve(req)
+    res = _plan(problem, req, max_samples)
     if fmt != "json" and res.path is not None:
-        if fmt == "csv":
-            return Answer(export.csv_bytes("s", refine.arc_parameter(res.path), res.path), export.CSV)
-        if fmt == "npy":
-            return Answer(export.npy_bytes(refine.arc_parameter(res.path), res.path), export.NPY)
-        times, vel, acc = refine.unit_duration(res.path)
-        return Answer(export.json_bytes(export.joint_trajectory(times, res.path, vel, acc)), export.JSON)
+        return _table(problem, fmt, "s", refine.arc_parameter(res.path), res.path)
     stats = dict(res.stats, strategy=res.strategy)
     return Answer(export.json_bytes({
         "exists": res.exists,
         "topology": {"kind": res.topology.kind, "long_links": list(res.topology.long_links)},
-        "path": res.path,
+        "path": None if res.path is None else problem.angle_out(res.path),
         "moves": [{"kind": m.kind, "start": m.start, "end": m.end, "links": list(m.links)} for m in res.moves],
         "reason": res.reason,
         "stats": stats,
+        **problem.describe(res.path),
     }), export.JSON)
 
 
-def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None) -> Answer:
+def _selected(problem: Problem, joints: str | None) -> list[int]:
+    """The joints `?joints=A,B` names (all when absent), as indices."""
+    if joints is None or not joints.strip():
+        return list(range(problem.mechanism.n))
+    return [problem.mechanism.joint(key.strip()) for key in joints.split(",")]
+
+
+def _timed(problem: Problem, out: refine.RefineResult, fmt: str, joints: str | None, joint: str | None) -> bytes:
+    q = problem.angle_out(problem.mechanism.joint_angles(out.path))
+    vel, acc = problem.angle_out(out.velocities), problem.angle_out(out.accelerations)
+    if fmt == "motor_csv":
+        if joint is None:
+            raise planner.OptionError("`format=motor_csv` exports one joint: give `joint=` (a name or an index)", "query.joint")
+        i = problem.mechanism.joint(joint)
+        return export.motor_csv_bytes(out.times, q[:, i])
+    cols = _selected(problem, joints)
+    names = [problem.mechanism.joint_names[i] for i in cols]
+    return export.json_bytes(export.joint_trajectory(names, out.times, q[:, cols], vel[:, cols], acc[:, cols]))
+
+
+def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None,
+               joints: str | None = None, joint: str | None = None) -> Answer:
     """The answer of /v1/refine (planning first, within `max_samples`, without a path)."""
     options = _refine_options(req, time_limit_s)
+    problem = resolve(req)
+    limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
+    keep = {"joint_limits": list(problem.mechanism.joint_limits), "joint_names": list(problem.mechanism.joint_names)}
     if req.path is not None:
-        out = refine.refine(req.lengths, req.path, options=options, limits=_limits(req), start=req.start, goal=req.goal)
+        out = refine.refine(problem.lengths, problem.angle_in(req.path), options=options, limits=limits,
+                            start=None if req.start is None else problem.start,
+                            goal=None if req.goal is None else problem.goal, **keep)
     else:
-        if req.start is None or req.goal is None:
+        if problem.start is None or req.goal is None:
             raise refine.PathError("give `path`, or both `start` and `goal` (the service plans first)")
-        planned, result = refine.plan_and_refine(req.lengths, req.start, req.goal, strategy=req.strategy,
-                                                 options=options, limits=_limits(req), max_samples=max_samples)
-        if result is None:
+        planned = _plan(problem, req, max_samples)  # type: ignore[arg-type]
+        if planned.path is None:
             return Answer(export.json_bytes({"status": "no_path", "path": None, "times": None, "velocities": None,
-                                             "accelerations": None, "metrics": {}, "message": planned.reason}),
+                                             "accelerations": None, "metrics": {}, "message": planned.reason,
+                                             **problem.describe(None)}),
                           export.JSON, "no_path")
-        out = result
+        out = refine.refine(problem.lengths, planned.path, options=options, limits=limits, start=planned.path[0],
+                            goal=planned.path[-1], **keep)
     status = out.status.value
-    if fmt == "csv":
-        return Answer(export.csv_bytes("t", out.times, out.path), export.CSV, status)
-    if fmt == "npy":
-        return Answer(export.npy_bytes(out.times, out.path), export.NPY, status)
-    if fmt == "joint_trajectory":
-        body = export.joint_trajectory(out.times, out.path, out.velocities, out.accelerations)
-        return Answer(export.json_bytes(body), export.JSON, status)
-    return Answer(export.json_bytes({"status": out.status, "path": out.path, "times": out.times,
-                                     "velocities": out.velocities, "accelerations": out.accelerations,
-                                     "metrics": out.metrics, "message": out.message}), export.JSON, status)
+    if fmt in ("csv", "npy"):
+        return dataclasses.replace(_table(problem, fmt, "t", out.times, out.path), status=status)
+    if fmt in export.TIMED:
+        return Answer(_timed(problem, out, fmt, joints, joint), export.CSV if fmt == "motor_csv" else export.JSON, status)
+    return Answer(export.json_bytes({"status": out.status, "path": problem.angle_out(out.path), "times": out.times,
+                                     "velocities": problem.angle_out(out.velocities),
+                                     "accelerations": problem.angle_out(out.accelerations),
+                                     "metrics": out.metrics, "message": out.message, **problem.describe(out.path)}),
+                  export.JSON, status)
 
 
 def plot_job(req: PlotRequest, image: str, max_samples: int | None = None) -> Answer:
     """The planned motion drawn (`planner.drawing.problem_figure`), refined first if asked."""
-    res = _plan(req, max_samples)
+    problem = resolve(req)
+    res = _plan(problem, req, max_samples)
     refined = None
     if res.path is not None and req.refine:
-        refined = refine.refine(req.lengths, res.path, max_step=req.max_step)
-    linkage = planner.Linkage(req.lengths)
-    fig = drawing.problem_figure(linkage, np.asarray(req.start), np.asarray(req.goal), res,
+        refined = refine.refine(problem.lengths, res.path, max_step=req.max_step)
+    goal = res.path[-1] if res.path is not None else problem.goal
+    fig = drawing.problem_figure(problem.mechanism.linkage, problem.start, goal, res,
                                  None if refined is None else refined.path,
                                  "" if refined is None else refined.status.value)
     return Answer(drawing.figure_bytes(fig, image), export.IMAGES[image])
@@ -141,16 +180,17 @@ MODELS: dict[str, type[BaseModel]] = {"topology": TopologyRequest, "plan": PlanR
                                       "plot": PlotRequest}
 
 
-def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps) -> Answer:
+def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps, joints: str | None = None,
+                joint: str | None = None) -> Answer:
     """The answer of endpoint `kind` for `body`: a validated request, or the raw bytes of a large
     one (validated here, in the worker, so the main process never parses it); the caps are
-    applied either way."""
+    applied either way. `joints` and `joint` select the joints of a refinement's timed exports."""
     req = body if isinstance(body, BaseModel) else validate(MODELS[kind], body)
     bounds = caps.admit(req)
     if isinstance(req, TopologyRequest):
         return topology_job(req)
     if isinstance(req, RefineRequest):
-        return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"])
+        return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"], joints, joint)
     if isinstance(req, PlotRequest):
         return plot_job(req, fmt, bounds["max_samples"])
     assert isinstance(req, PlanRequest), type(req)

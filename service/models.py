@@ -7,9 +7,9 @@ are what the routers hand to the jobs and what the command line validates files 
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 import planner
 import refine
@@ -46,9 +46,71 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
-class TopologyRequest(Strict):
-    lengths: Lengths = Field(min_length=3, description="n positive link lengths, loop order, link 0 the base")
-    configurations: list[Config] | None = Field(default=None, description="configurations to check (n angles each)")
+Point = Annotated[list[float], Field(min_length=2, max_length=2)]
+Units = Literal["rad", "deg"]
+#: the series a path's answer can carry (`include`)
+Series = Literal["link_angles", "joint_angles", "pivots", "coupler_points"]
+
+
+class CouplerPointModel(Strict):
+    name: str
+    link: int = Field(description="the link the point is fixed to")
+    along: float = Field(default=0.0, description="fraction of the link's length along it, from its first pivot")
+    normal: float = Field(default=0.0, description="fraction of the link's length to its left (R90 of the link)")
+
+
+class MechanismModel(Strict):
+    """The designer's description (api.md, "Mechanisms"): pivots in loop order, link 0 (pivot 0 ->
+    pivot 1) the base, joint i at pivot i."""
+
+    pivots: list[Point] = Field(min_length=3, description="n points [x, y]: lengths and, without `start`, the start")
+    joint_names: list[str] | None = Field(default=None, description="n distinct names (default J0, J1, ...)")
+    joint_limits: list[Point | None] | None = Field(default=None, description="n entries [lo, hi] or null, on joint angles")
+    coupler_points: list[CouplerPointModel] = Field(default_factory=list)
+
+
+class LinkAnglesForm(Strict):
+    link_angles: Config
+
+
+class JointAnglesForm(Strict):
+    joint_angles: Config = Field(description="n joint angles (theta_i - theta_{i-1}); link 0 keeps the base angle")
+
+
+class PivotsForm(Strict):
+    pivots: list[Point] = Field(description="n pivot positions; must give the mechanism's lengths to 1e-6")
+
+
+class DrivenGoal(Strict):
+    joints: dict[str, float] = Field(min_length=1, description="joint (name or index) -> its angle at the goal")
+    assembly: Literal["start", "other"] = Field(default="start", description="the start's assembly, or the mirrored one")
+
+
+Configuration = Config | LinkAnglesForm | JointAnglesForm | PivotsForm
+
+
+class Described(Strict):
+    """`lengths` or `mechanism` (exactly one), the units of every angle, the series to return."""
+
+    lengths: Lengths | None = Field(default=None, min_length=3, description="n positive link lengths, loop order, link 0 the base")
+    mechanism: MechanismModel | None = None
+    units: Units = Field(default="rad", description="of every angle in and out of this request")
+    include: list[Series] = Field(default_factory=lambda: ["link_angles"], description="the series returned with a path")
+
+    @model_validator(mode="after")
+    def _one_description(self) -> Described:
+        if (self.lengths is None) == (self.mechanism is None):
+            raise ValueError("give exactly one of `lengths` and `mechanism`")
+        return self
+
+    @property
+    def links(self) -> int:
+        """n, from whichever description was given."""
+        return len(self.lengths) if self.lengths is not None else len(self.mechanism.pivots)  # type: ignore[union-attr]
+
+
+class TopologyRequest(Described):
+    configurations: list[Configuration] | None = Field(default=None, description="configurations to check")
     model_config = ConfigDict(json_schema_extra={"examples": [{"lengths": EXAMPLE_LENGTHS, "configurations": [EXAMPLE_START]}]})
 
 
@@ -67,10 +129,11 @@ class TopologyResponse(BaseModel):
     configurations: list[ConfigurationReport]
 
 
-class PlanRequest(Strict):
-    lengths: Lengths = Field(min_length=3)
-    start: Config = Field(min_length=3, description="n absolute link angles (radians), closing to 1e-6")
-    goal: Config = Field(min_length=3, description="n absolute link angles sharing start's base angle")
+class PlanRequest(Described):
+    start: Configuration | None = Field(default=None, description="n absolute link angles closing to 1e-6, or a form; "
+                                        "default the mechanism's pivots")
+    goal: Configuration | DrivenGoal = Field(description="n absolute link angles sharing start's base angle, a form, "
+                                                         "or driven joints")
     max_step: float = max_step_field()
     strategy: Strategy = strategy_field()
     model_config = ConfigDict(json_schema_extra={"examples": [{"lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL}]})
@@ -98,15 +161,16 @@ class PlanResponse(BaseModel):
 
 
 class LimitsModel(Strict):
-    velocity: float | list[float] = Field(description="joint velocity limit (rad/s), scalar or per joint")
-    acceleration: float | list[float] = Field(description="joint acceleration limit (rad/s^2), scalar or per joint")
+    velocity: float | list[float] | dict[str, float] = Field(
+        description="joint velocity limit (units/s): scalar, per joint, or joint -> value (others unlimited)")
+    acceleration: float | list[float] | dict[str, float] = Field(
+        description="joint acceleration limit (units/s^2): scalar, per joint, or joint -> value (others unlimited)")
 
 
-class RefineRequest(Strict):
-    lengths: Lengths = Field(min_length=3)
-    path: list[Config] | None = Field(default=None, description="a valid path (K x n); or give start and goal")
-    start: Config | None = None
-    goal: Config | None = None
+class RefineRequest(Described):
+    path: list[Config] | None = Field(default=None, description="a valid path (K x n link angles); or give start and goal")
+    start: Configuration | None = None
+    goal: Configuration | DrivenGoal | None = None
     knots: int = _refine_field("knots", "knots of the smoothing transcription (start and goal included)")
     max_step: float = max_step_field()
     strategy: Strategy = strategy_field()

@@ -222,7 +222,7 @@ def test_downloads_are_the_api_exports(page):
         page.click("#refine-jt")
     assert d.value.suggested_filename == "nbar-refined.joint_trajectory.json"
     traj = json.loads(Path(d.value.path()).read_text())
-    assert traj["joint_names"] == [f"joint_{i}" for i in range(6)]
+    assert traj["joint_names"] == [f"J{i}" for i in range(6)]
     assert len(traj["points"]) == page.evaluate("window.nbarViewer.refined.path.length")
     with page.expect_download() as d:
         page.click("#refine-csv")

@@ -131,14 +131,16 @@ def test_npy_export_without_a_path_is_the_json_answer(client, six_bars):
 def test_joint_trajectory_export(client, body):
     r = client.post("/v1/refine?format=joint_trajectory", json={**body, "knots": 30, "limits": {"velocity": 1.0, "acceleration": 1.0}})
     out = r.json()
-    assert out["joint_names"] == [f"joint_{i}" for i in range(6)]
+    assert out["joint_names"] == [f"J{i}" for i in range(6)]
     point = out["points"][-1]
     assert set(point) == {"positions", "velocities", "accelerations", "time_from_start"}
     assert set(point["time_from_start"]) == {"sec", "nanosec"} and point["time_from_start"]["sec"] >= 1
     theta = np.array(body["goal"])
     assert np.allclose(np.array(point["positions"]) % (2 * np.pi), (theta - np.roll(theta, 1)) % (2 * np.pi), atol=1e-9)
-    plan = client.post("/v1/plan?format=joint_trajectory", json=body).json()
-    assert len(plan["points"]) > 10
+    for timed in ("joint_trajectory", "motor_csv"):  # a plan has no times: no invented duration
+        r = client.post(f"/v1/plan?format={timed}", json=body)
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "format"]
+        assert "a plan has no times" in r.json()["detail"][0]["msg"] and "refine it with `limits`" in r.json()["detail"][0]["msg"]
 
 
 @pytest.mark.parametrize("image, media, magic", [("png", "image/png", b"\x89PNG"), ("svg", "image/svg+xml", b"<?xml")])

@@ -15,8 +15,9 @@ from ..deps import pool_of
 from ..workers import Overloaded, ShuttingDown, TimedOut, WorkerDied
 
 
-async def answer(request: Request, kind: str, fmt: str) -> Response:
-    """The answer of endpoint `kind` (a key of `jobs.MODELS`) in format `fmt`. A small body is
+async def answer(request: Request, kind: str, fmt: str, joints: str | None = None, joint: str | None = None) -> Response:
+    """The answer of endpoint `kind` (a key of `jobs.MODELS`) in format `fmt` (`joints`, `joint`:
+    the joints of a timed export). A small body is
     validated and checked against the caps here (no worker is used for a bad or oversized
     request); a large one goes to the worker as bytes."""
     raw = await request.body()
@@ -25,7 +26,7 @@ async def answer(request: Request, kind: str, fmt: str) -> Response:
     if len(raw) <= INLINE_BYTES:
         body = validate(jobs.MODELS[kind], raw)
         caps.admit(body)
-    return await run(request, jobs.request_job, kind, body, fmt, caps)
+    return await run(request, jobs.request_job, kind, body, fmt, caps, joints, joint)
 
 
 async def run(request: Request, fn: Any, *args: Any) -> Response:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from ..body import request_body
-from ..deps import Format
+from ..deps import Format, Joint, Joints
 from ..models import ERRORS, JointTrajectory, PlanRequest, PlanResponse
 from ._run import answer
 
@@ -15,5 +15,5 @@ router = APIRouter(prefix="/v1", tags=["plan"])
 @router.post("/plan", response_model=PlanResponse | JointTrajectory, openapi_extra=request_body(PlanRequest),
              responses={**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
                                     "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
-async def plan(request: Request, format: Format = "json"):
-    return await answer(request, "plan", format)
+async def plan(request: Request, format: Format = "json", joints: Joints = None, joint: Joint = None):
+    return await answer(request, "plan", format, joints, joint)

@@ -231,7 +231,7 @@ function resetMotion() {
   viewer.progress = 0;
   plotImage = null;
   clear($("planned-canvas")); clear($("refined-canvas")); clear($("angles-canvas"));
-  for (const id of ["plan-csv", "plan-jt", "refine-csv", "refine-jt", "play-btn", "scrubber"]) $(id).disabled = true;
+  for (const id of ["plan-csv", "refine-csv", "refine-jt", "play-btn", "scrubber"]) $(id).disabled = true;
   $("frame-label").textContent = "";
   $("planned-caption").textContent = "";
   $("refined-caption").textContent = "";
@@ -245,7 +245,7 @@ function motionsChanged() {
   const any = viewer.plan || viewer.refined;
   $("play-btn").disabled = !any;
   $("scrubber").disabled = !any;
-  $("plan-csv").disabled = $("plan-jt").disabled = !viewer.plan;
+  $("plan-csv").disabled = !viewer.plan;  // a plan has no times: no JointTrajectory
   $("refine-csv").disabled = $("refine-jt").disabled = !viewer.refined;
   drawAnglePlot();
   drawFrame();
@@ -437,8 +437,8 @@ function wire() {
   $("scrubber").addEventListener("input", (e) => { stop(); viewer.progress = Number(e.target.value) / 1000; drawFrame(); });
   $("joints").addEventListener("change", drawAnglePlot);
   $("problem").addEventListener("change", () => { resetMotion(); $("preset").value = "custom"; });
-  for (const [id, kind, format] of [["plan-csv", "plan", "csv"], ["plan-jt", "plan", "joint_trajectory"],
-    ["refine-csv", "refine", "csv"], ["refine-jt", "refine", "joint_trajectory"]]) {
+  for (const [id, kind, format] of [["plan-csv", "plan", "csv"], ["refine-csv", "refine", "csv"],
+    ["refine-jt", "refine", "joint_trajectory"]]) {
     $(id).addEventListener("click", () => busy("exporting", () => download(kind, format)));
   }
   const presets = () => busy("loading presets", async () => { await loadPresets(); return "ready"; });

@@ -1,0 +1,190 @@
+"""From a request's description to the planner's problem and back: `lengths` or a `mechanism`,
+`units`, start and goal in any of their forms (link angles, joint angles, pivots, driven joints),
+and the designer's series, limits and report of an answer's path (api.md, "Mechanisms").
+
+Everything inside is radians and link angles; `Problem.angle_in` / `angle_out` convert at this
+edge only, so the planner and the refiner never see degrees.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+import planner
+from planner.mechanism import four_bar_report, singularity_distance
+
+from .models import Described, DrivenGoal, JointAnglesForm, LinkAnglesForm, PivotsForm
+
+#: Column units of the CSV headers.
+TIME_UNIT = "s"
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A request resolved: `mechanism`, `start` and `goal` `(n,)` link angles in radians (None when
+    absent or, for the goal, given by driven joints), `driven_joints` the indices of a driven
+    goal's joints, `units`, `include`, and whether the request used the designer's description
+    (`named`: names and units in CSV headers)."""
+
+    mechanism: planner.Mechanism
+    start: np.ndarray | None
+    goal: np.ndarray | None
+    driven_joints: tuple[int, ...]
+    units: str
+    include: tuple[str, ...]
+    named: bool
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return self.mechanism.linkage.lengths
+
+    @property
+    def scale(self) -> float:
+        """Radians per unit of the request's angles."""
+        return np.pi / 180.0 if self.units == "deg" else 1.0
+
+    def angle_in(self, value: object) -> np.ndarray:
+        return np.asarray(value, dtype=float) * self.scale
+
+    def angle_out(self, value: object) -> np.ndarray:
+        return np.asarray(value, dtype=float) / self.scale
+
+    # --- the answer's parts -------------------------------------------------------------------
+
+    def series(self, path: np.ndarray) -> dict:
+        """The `include`d series of `path (K, n)` beside `path` itself (link angles, in units):
+        joint_angles `(K, n)`, pivots `(K, n, 2)`, coupler_points name -> `(K, 2)`."""
+        out: dict = {}
+        if "joint_angles" in self.include:
+            out["joint_angles"] = self.angle_out(self.mechanism.joint_angles(path))
+        if "pivots" in self.include:
+            out["pivots"] = self.mechanism.pivots(path)
+        if "coupler_points" in self.include:
+            out["coupler_points"] = self.mechanism.coupler(path)
+        return out
+
+    def limits(self, path: np.ndarray) -> dict:
+        """`{"ok", "violations": [{"joint", "sample", "value", "limit"}]}` (values in units)."""
+        found = self.mechanism.limit_violations(path)
+        for v in found:
+            v["value"], v["limit"] = float(self.angle_out(v["value"])), float(self.angle_out(v["limit"]))
+        return {"ok": not found, "violations": found}
+
+    def report(self, path: np.ndarray) -> dict:
+        """The designer's report of `path`: the smallest distance from a singular configuration
+        (0 singular .. 1) and, for a four-bar, the transmission angle's range (units) and the
+        dead points, for the driven ground joint (0 or 1; joint 1 otherwise)."""
+        out: dict = {"singularity_distance_min": float(singularity_distance(self.mechanism.linkage, path).min())}
+        if self.mechanism.n == 4:
+            ground = [j for j in self.driven_joints if j in (0, 1)]
+            four = four_bar_report(self.mechanism, path, ground[0] if ground else 1)
+            for key in ("transmission_angle_min", "transmission_angle_max"):
+                four[key] = float(self.angle_out(four[key]))
+            out["four_bar"] = four
+        return out
+
+    def describe(self, path: np.ndarray | None) -> dict:
+        """What every answer with a path carries besides it: names, units, series, limits, report."""
+        out: dict = {"joint_names": list(self.mechanism.joint_names), "units": self.units}
+        if path is not None:
+            out.update(self.series(path))
+            out["limits"] = self.limits(path)
+            out["report"] = self.report(path)
+        return out
+
+    def columns(self, param_name: str, param: np.ndarray, path: np.ndarray) -> tuple[list[str], np.ndarray]:
+        """The CSV/npy table of `path (K, n)`: headers and `(K, c)` values. Columns: the parameter
+        (`t` or `s`), then per `include` in this order: link angles `theta_i`, joint angles (by
+        name), pivots `p{i}.x, p{i}.y`, coupler points `{name}.x, {name}.y`. Headers carry units
+        when the request used the designer's description (else the plain `t,theta_0,...`)."""
+        unit = "deg" if self.units == "deg" else "rad"
+
+        def head(name: str, u: str | None) -> str:
+            return f"{name} [{u}]" if self.named and u else name
+
+        names = [head(param_name, TIME_UNIT if param_name == "t" else None)]
+        blocks = [np.asarray(param, dtype=float)[:, None]]
+        n = self.mechanism.n
+        if "link_angles" in self.include or not self.named:
+            names += [head(f"theta_{i}", unit) for i in range(n)]
+            blocks.append(self.angle_out(path))
+        for key, block in self.series(path).items():
+            if key == "joint_angles":
+                names += [head(name, unit) for name in self.mechanism.joint_names]
+                blocks.append(block)
+            elif key == "pivots":
+                names += [f"p{i}.{axis}" for i in range(n) for axis in "xy"]
+                blocks.append(block.reshape(block.shape[0], -1))
+            else:
+                for name, xy in block.items():
+                    names += [f"{name}.x", f"{name}.y"]
+                    blocks.append(xy)
+        return names, np.column_stack(blocks)
+
+
+def link_angles_of(problem: Problem, form: object, name: str, base: float = 0.0, closed: bool = True) -> np.ndarray:
+    """Link angles `(n,)` (radians) of a configuration in any form (`base`: link 0's angle for
+    joint angles); `closed` requires closure to `INPUT_CLOSURE_TOL` (a `ConfigurationError`)."""
+    mech = problem.mechanism
+    if isinstance(form, PivotsForm):
+        return mech.link_angles_of_pivots(form.pivots, f"{name}.pivots")  # pivots always close
+    if isinstance(form, JointAnglesForm):
+        q = problem.angle_in(form.joint_angles)
+        if q.shape != (mech.n,):
+            raise planner.ConfigurationError(f"expected `{name}.joint_angles` of shape ({mech.n},), got {q.shape}", name)
+        theta = base + np.concatenate([[0.0], np.cumsum(q[1:])])
+    else:
+        theta = problem.angle_in(form.link_angles if isinstance(form, LinkAnglesForm) else form)
+        if theta.shape != (mech.n,):
+            raise planner.ConfigurationError(f"expected `{name}` of shape ({mech.n},), got {theta.shape}", name)
+    return mech.linkage.configuration(theta, name) if closed else theta
+
+
+def _mechanism(req: Described) -> planner.Mechanism:
+    scale = np.pi / 180.0 if req.units == "deg" else 1.0
+    if req.mechanism is None:
+        return planner.Mechanism.from_lengths(req.lengths)
+    m = req.mechanism
+    limits = None if m.joint_limits is None else [None if x is None else [v * scale for v in x] for x in m.joint_limits]
+    return planner.Mechanism.from_pivots(m.pivots, m.joint_names, limits, [cp.model_dump() for cp in m.coupler_points])
+
+
+def resolve(req: Described) -> Problem:
+    """The request's problem. A goal by driven joints is left to `Mechanism.plan_to_joints`
+    (`goal` None, `driven_joints` its indices). Raises the planner's errors (422) for a bad
+    description or form."""
+    mech = _mechanism(req)
+    named = req.mechanism is not None or req.units != "rad" or list(req.include) != ["link_angles"]
+    problem = Problem(mech, mech.start, None, (), req.units, tuple(req.include), named)
+    start_form, goal_form = getattr(req, "start", None), getattr(req, "goal", None)
+    start = mech.start
+    if start_form is not None:
+        start = link_angles_of(problem, start_form, "start", 0.0 if mech.start is None else float(mech.start[0]))
+    goal, driven = None, ()
+    if isinstance(goal_form, DrivenGoal):
+        driven = tuple(sorted(mech.joint(key) for key in goal_form.joints))
+    elif goal_form is not None:
+        goal = link_angles_of(problem, goal_form, "goal", 0.0 if start is None else float(start[0]))
+    if goal_form is not None and start is None:
+        raise planner.ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
+    return dataclasses.replace(problem, start=start, goal=goal, driven_joints=driven)
+
+
+def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:
+    """Velocity and acceleration limits for `refine` (radians): per-joint maps to `(n,)` arrays
+    (joints left out unlimited), values scaled from the request's units."""
+    if limits is None:
+        return None
+    out = {}
+    for key in ("velocity", "acceleration"):
+        value = limits[key]
+        if isinstance(value, dict):
+            arr = np.full(problem.mechanism.n, np.inf)
+            for joint, v in value.items():
+                arr[problem.mechanism.joint(joint)] = v
+            value = arr
+        out[key] = problem.angle_in(value)
+    return out
