@@ -27,6 +27,12 @@ from ._solve import solve_knots
 from ._timing import time_optimal, unit_duration
 from .errors import PathError, RefineError, RefineOptionError
 
+#: Radians inside the joint limits that the knots keep at first, and how many solves may widen
+#: it (the dense samples between knots bulge by about the square of a knot step times the
+#: curvature: measured 2e-3 rad on the six-bar at 40 knots; each further solve keeps the knots
+#: 3 times the last excess further in, and the third kept them there).
+JOINT_LIMIT_SLACK = 1e-4
+JOINT_LIMIT_ATTEMPTS = 5
 #: Share of `time_limit_s` kept for dense sampling and timing after the solve.
 TIMING_SHARE = 0.15
 
@@ -102,6 +108,27 @@ def _mechanism(linkage: planner.Linkage, joint_limits: Sequence[Sequence[float] 
         raise RefineOptionError(str(exc), "joint_limits") from None
 
 
+def _joint_bounds(mech: planner.Mechanism, path: np.ndarray, slack: float) -> tuple[np.ndarray, np.ndarray]:
+    """The joint limits as bounds `lo, hi (n,)` on the raw `theta_i - theta_{i-1}` along `path`
+    (the limits are on joint angles wrapped at its first sample), `slack` inside them so that
+    the dense samples between the knots keep them too."""
+    raw = path[0] - np.roll(path[0], 1)
+    offset = mech.joint_angles(path[0]) - raw
+    lo = np.array([-np.inf if lim is None else lim[0] + slack for lim in mech.joint_limits]) - offset
+    hi = np.array([np.inf if lim is None else lim[1] - slack for lim in mech.joint_limits]) - offset
+    return lo, hi
+
+
+def _limit_excess(mech: planner.Mechanism, path: np.ndarray) -> float:
+    """How far (radians) `path (K, n)` goes past its joint limits at worst (0 when it keeps them)."""
+    q = mech.joint_angles(path)
+    worst = 0.0
+    for i, lim in enumerate(mech.joint_limits):
+        if lim is not None:
+            worst = max(worst, float(np.max(lim[0] - q[:, i])), float(np.max(q[:, i] - lim[1])))
+    return worst
+
+
 def _keep_joint_limits(mech: planner.Mechanism, original: np.ndarray, final: np.ndarray, status: Status,
                        message: str) -> tuple[np.ndarray, Status, str]:
     """The path to return under joint limits, its status and message (see `refine`)."""
@@ -162,23 +189,31 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         message = "nothing to smooth: the C-space has dimension 0 here or the path does not move"
     else:
         # the solve may use what is left of the limit but a share kept for sampling and timing
-        result = solve_knots(unit, init, opts, began + (1.0 - TIMING_SHARE) * opts.time_limit_s)
-        metrics.update(result.metrics)
-        solved = result.knots
-        if not result.accepted or solved is None:
-            message = result.message
-        else:
+        deadline = began + (1.0 - TIMING_SHARE) * opts.time_limit_s
+        slack = JOINT_LIMIT_SLACK
+        for attempt in range(1, JOINT_LIMIT_ATTEMPTS + 1):
+            metrics["solves"] = attempt
+            result = solve_knots(unit, init, opts, deadline, None if mech is None else _joint_bounds(mech, original, slack))
+            metrics.update(result.metrics)
+            solved = result.knots
+            if not result.accepted or solved is None:
+                message = result.message
+                break
             try:
                 dense = densify(L, solved, opts.max_step)
                 problem = _contract_violation(linkage, dense, opts.max_step, original[[0, -1]])
             except ValueError as exc:
                 problem = str(exc)
-            if problem is None:
-                final = dense
-                status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
-                message = f"refined: {result.message}"
-            else:
+            if problem is not None:
                 message = f"the refined path failed its check ({problem}); the input path is returned"
+                break
+            final = dense
+            status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
+            message = f"refined: {result.message}"
+            excess = 0.0 if mech is None else _limit_excess(mech, dense)
+            if excess == 0.0 or time.perf_counter() > deadline:
+                break
+            slack += 3.0 * excess  # the dense samples bulged past a limit between knots: keep the knots further in
     if mech is not None:
         final, status, message = _keep_joint_limits(mech, original, final, status, message)
         metrics["joint_limits"] = "kept" if not mech.limit_violations(final, 1) else "broken by the input path"

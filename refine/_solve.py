@@ -62,7 +62,8 @@ def knot_step_bound(init: np.ndarray, opts: RefineOptions) -> float:
 @dataclass(frozen=True)
 class Margins:
     """The per-request bounds: `knot_step` (rad), and with three long links the selectors of
-    long links a, b `(n,)`, the component `sign` and `cross_min`; `spread_max` bounds P^2 + Q^2."""
+    long links a, b `(n,)`, the component `sign` and `cross_min`; `spread_max` bounds P^2 + Q^2;
+    `joint_lo, joint_hi (n,)` bound the knots' `theta_i - theta_{i-1}` (None: no joint limits)."""
 
     knot_step: float
     sel_a: np.ndarray
@@ -70,9 +71,12 @@ class Margins:
     sign: float
     cross_min: float
     spread_max: float
+    joint_lo: np.ndarray | None = None
+    joint_hi: np.ndarray | None = None
 
     @classmethod
-    def of(cls, linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions) -> Margins:
+    def of(cls, linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
+           joint_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Margins:
         n = linkage.n
         knot_step = knot_step_bound(init, opts)
         sel_a, sel_b, sign, cross_min = np.zeros(n), np.zeros(n), 0.0, -1.0
@@ -86,7 +90,8 @@ class Margins:
         w_total = float((linkage.lengths[1:] ** 2).sum())
         det_init = (w_total**2 - _transcription.spread(init[1:-1], linkage.lengths)) / 4.0
         spread_max = w_total**2 - 4.0 * opts.singular_margin * float(det_init.min())
-        return cls(knot_step, sel_a, sel_b, sign, cross_min, spread_max)
+        lo, hi = (None, None) if joint_bounds is None else joint_bounds
+        return cls(knot_step, sel_a, sel_b, sign, cross_min, spread_max, lo, hi)
 
     def broken(self, lengths: np.ndarray, inner: np.ndarray) -> str | None:
         """Which margin the interior knots `inner (N-2, n)` break (beyond `MARGIN_TOL`, what a
@@ -98,7 +103,18 @@ class Margins:
         scale = float((lengths[1:] ** 2).sum()) ** 2
         if spread.max() > self.spread_max + MARGIN_TOL * scale:
             return "the singularity margin"
-        return None
+        return self.joint_broken(inner)
+
+    def joint_broken(self, inner: np.ndarray) -> str | None:
+        """Which joint limit the knots `inner (N-2, n)` break, or None."""
+        if self.joint_lo is None or self.joint_hi is None:
+            return None
+        q = inner - np.roll(inner, 1, axis=1)
+        out = (q < self.joint_lo - MARGIN_TOL) | (q > self.joint_hi + MARGIN_TOL)
+        if not out.any():
+            return None
+        k, i = np.argwhere(out)[0]
+        return f"the limits of joint {i} (at knot {k + 1})"
 
 
 @dataclass
@@ -115,17 +131,19 @@ class Solved:
 
 def _ipopt(linkage: planner.Linkage, init: np.ndarray, start_inner: np.ndarray, opts: RefineOptions,
            bounds: Margins, margins: bool, deadline: float, out: Solved) -> str | None:
-    """Ipopt from `start_inner (N-2, n)`; returns its status (None if skipped), fills `out`."""
+    """Ipopt from `start_inner (N-2, n)`; returns its status (None if skipped), fills `out`. With
+    `margins`, the margin rows and, when the request has joint limits, the joint rows."""
     n, knots = linkage.n, init.shape[0]
-    key_cached = (n, knots, margins, opts.max_iter, opts.tol) in _transcription.cached_keys()
+    joints = margins and bounds.joint_lo is not None
+    key_cached = (n, knots, margins, joints, opts.max_iter, opts.tol) in _transcription.cached_keys()
     if not key_cached and time.perf_counter() + BUILD_SECONDS_PER_ENTRY * n * knots > deadline:
         return None
     began = time.perf_counter()
-    tr, cached = _transcription.get(n, knots, margins, opts.max_iter, opts.tol)
+    tr, cached = _transcription.get(n, knots, margins, opts.max_iter, opts.tol, joints)
     out.metrics["build_seconds"] += time.perf_counter() - began
     out.metrics["cached"] = cached
     L = linkage.lengths
-    lbg, ubg = tr.bounds(bounds.knot_step, bounds.cross_min, bounds.spread_max)
+    lbg, ubg = tr.bounds(bounds.knot_step, bounds.cross_min, bounds.spread_max, bounds.joint_lo, bounds.joint_hi)
     params = tr.parameters(L, init[0], init[-1], opts.velocity_weight, bounds.sel_a, bounds.sel_b, bounds.sign)
     x0 = tr.initial_guess(start_inner, L, bounds.sel_a, bounds.sel_b)
     began = time.perf_counter()
@@ -177,12 +195,15 @@ def _coarse_guess(linkage: planner.Linkage, init: np.ndarray, opts: RefineOption
     return fine[1:-1], spent
 
 
-def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float) -> Solved:
-    """Smooth knots from `init (N, n)` (ends fixed, interior closed) before `deadline`."""
+def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float,
+                joint_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Solved:
+    """Smooth knots from `init (N, n)` (ends fixed, interior closed) before `deadline`, keeping
+    `joint_bounds` (`lo, hi (n,)` on the knots' `theta_i - theta_{i-1}`) when given: like the
+    margins, by Ipopt's joint rows only when the margin-free optimum breaks them."""
     out = Solved(metrics={"solver": "", "iterations": 0, "structured_iterations": 0, "ipopt_iterations": 0,
                           "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False, "margins": "not needed"})
     L = linkage.lengths
-    bounds = Margins.of(linkage, init, opts)
+    bounds = Margins.of(linkage, init, opts, joint_bounds)
     start_inner = init[1:-1]
     notes: list[str] = []
     if opts.margins == "always":
@@ -236,7 +257,8 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
                 notes.append(f"the margin-free optimum broke {broken}, and no time was left within the time limit of "
                              f"{opts.time_limit_s:g} s to enforce it")
             elif out.accepted and bounds.broken(L, out.knots[1:-1]) is None:
-                out.message = f"Ipopt with margin rows ({broken} was broken without them): {status}"
+                rows = "margin rows" if bounds.joint_lo is None else "margin and joint-limit rows"
+                out.message = f"Ipopt with {rows} ({broken} was broken without them): {status}"
             else:
                 out.accepted = out.optimal = False
                 notes.append(f"with margin rows, {_ipopt_failure(status, opts)}")

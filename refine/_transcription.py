@@ -14,6 +14,9 @@ knot-step rows:
   `det(J J^T) = (W^2 - P^2 - Q^2) / 4` with `P = sum w cos 2 theta`, `Q = sum w sin 2 theta`,
   `w = l^2` (base excluded). P and Q are tied by equality rows, so every Hessian block stays
   diagonal or 2x2; written directly, the determinant would put a dense n x n block at every knot.
+- with joint rows too (`joints=True`, with margins; used only when the optimum breaks a joint
+  limit): every joint angle `theta_i - theta_{i-1}` at every interior knot, bounded per joint
+  (infinite bounds for the joints without limits).
 
 Parameters (lengths, base angle, start and goal, the long-link selectors and sign, the velocity
 weight) are set per request, so a second request of the same shape only sets values. The time
@@ -111,6 +114,7 @@ class Transcription:
     n: int
     knots: int
     margins: bool
+    joints: bool
     solver: ca.Function
     params: Layout
     variables: Layout
@@ -155,15 +159,20 @@ class Transcription:
         """Non-base angles `(N-2, n-1)` of the interior knots in a solution `x`."""
         return self.variables.unpack(np.asarray(x, dtype=float).ravel(), "angles").reshape(self.knots - 2, self.n - 1)
 
-    def bounds(self, knot_step: float, cross_min: float = -1.0, spread_max: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, knot_step: float, cross_min: float = -1.0, spread_max: float = np.inf,
+               joint_lo: np.ndarray | None = None, joint_hi: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Row bounds for one request: closure = 0, |step| <= knot_step and, with margins,
-        cross >= cross_min, ties = 0, P^2 + Q^2 <= spread_max."""
-        lo = {"closure": 0.0, "step": -knot_step, "cross": cross_min, "tie": 0.0, "spread": -np.inf}
-        hi = {"closure": 0.0, "step": knot_step, "cross": np.inf, "tie": 0.0, "spread": spread_max}
+        cross >= cross_min, ties = 0, P^2 + Q^2 <= spread_max; with joint rows, `joint_lo <=
+        theta_i - theta_{i-1} <= joint_hi` `(n,)` at every knot."""
+        m = self.knots - 2
+        lo = {"closure": 0.0, "step": -knot_step, "cross": cross_min, "tie": 0.0, "spread": -np.inf,
+              "joint": np.tile(np.full(self.n, -np.inf) if joint_lo is None else joint_lo, m)}
+        hi = {"closure": 0.0, "step": knot_step, "cross": np.inf, "tie": 0.0, "spread": spread_max,
+              "joint": np.tile(np.full(self.n, np.inf) if joint_hi is None else joint_hi, m)}
         return self.rows.pack(lo), self.rows.pack(hi)  # type: ignore[arg-type]
 
 
-def _build(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> Transcription:
+def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: float) -> Transcription:
     m = knots - 2
     blocks = [("lengths", n), ("base", 1), ("start", n - 1), ("goal", n - 1), ("weight", 1)]
     if margins:
@@ -195,6 +204,8 @@ def _build(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> Tran
                                   ca.vec(aux["p"] - ca.mtimes(w2.T, ca.cos(2 * inner[1:, :]))),
                                   ca.vec(aux["q"] - ca.mtimes(w2.T, ca.sin(2 * inner[1:, :]))))
         exprs["spread"] = ca.vec(aux["p"] * aux["p"] + aux["q"] * aux["q"])  # <= W^2 - 4 det_min
+    if joints:  # joint i between links i-1 and i, knot by knot (vec is column-major)
+        exprs["joint"] = ca.vec(inner - ca.vertcat(inner[n - 1, :], inner[: n - 1, :]))
     rows = Layout(tuple((name, int(expr.numel())) for name, expr in exprs.items()))
     steps = knots - 1
     objective = steps**3 * ca.sumsqr(d2) + p["weight"] * steps * ca.sumsqr(d1)
@@ -221,7 +232,7 @@ def _build(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> Tran
     nlp = {"x": x, "p": ca.vertcat(*(p[name] for name, _ in params.blocks)), "f": objective,
            "g": ca.vertcat(*exprs.values())}
     solver = ca.nlpsol("refine", "ipopt", nlp, options)  # type: ignore[arg-type]  # casadi's stubs want SX
-    return Transcription(n, knots, margins, solver, params, variables, rows, deadline)
+    return Transcription(n, knots, margins, joints, solver, params, variables, rows, deadline)
 
 
 class _Cache:
@@ -259,15 +270,16 @@ def set_cache_size(size: int) -> None:
 
 
 def cached_keys() -> list[tuple]:
-    """The keys `(n, knots, margins, max_iter, tol)` in the cache, least recently used first."""
+    """The keys `(n, knots, margins, joints, max_iter, tol)` in the cache, least recently used first."""
     with _CACHE.lock:
         return list(_CACHE.items)
 
 
-def get(n: int, knots: int, margins: bool, max_iter: int, tol: float) -> tuple[Transcription, bool]:
+def get(n: int, knots: int, margins: bool, max_iter: int, tol: float, joints: bool = False) -> tuple[Transcription, bool]:
     """The transcription for this shape and these solver options (what changes the built NLP,
-    never a time limit), built on first use; returns it and whether it came from the cache."""
-    return _CACHE.get((int(n), int(knots), bool(margins), int(max_iter), float(tol)))
+    never a time limit), built on first use; returns it and whether it came from the cache.
+    Joint rows come only with margin rows (`joints` implies `margins`)."""
+    return _CACHE.get((int(n), int(knots), bool(margins or joints), bool(joints), int(max_iter), float(tol)))
 
 
 def spread(inner: np.ndarray, lengths: np.ndarray) -> np.ndarray:

@@ -311,3 +311,62 @@ def test_past_the_drawing_cap_the_page_says_so_and_topology_still_works(page):
     page.click("#topology-btn")
     wait_status(page, "topology: connected")
     assert "dimension 2497" in page.inner_text("#topology")
+
+
+def _pivot_pixel(pg, index: int) -> tuple[float, float]:
+    """Where pivot `index` of the box's mechanism is drawn, in page coordinates (the editor's map)."""
+    return tuple(pg.evaluate("""i => { const c = document.getElementById('planned-canvas');
+        const box = JSON.parse(document.getElementById('problem').value);
+        const r = c.getBoundingClientRect(); const p = box.mechanism.pivots[i];
+        const pts = box.mechanism.pivots, xs = pts.map(q => q[0]), ys = pts.map(q => q[1]);
+        const span = Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys), 1e-9), pad = 0.35 * span;
+        const b = {xmin: Math.min(...xs) - pad, xmax: Math.max(...xs) + pad, ymin: Math.min(...ys) - pad, ymax: Math.max(...ys) + pad};
+        const s = Math.min(c.width / (b.xmax - b.xmin), c.height / (b.ymax - b.ymin));
+        const ox = (c.width - s * (b.xmax - b.xmin)) / 2 - s * b.xmin, oy = (c.height + s * (b.ymax - b.ymin)) / 2 + s * b.ymin;
+        return [r.left + (ox + s * p[0]) * r.width / c.width, r.top + (oy - s * p[1]) * r.height / c.height]; }""", index))
+
+
+def test_a_designer_drags_pivots_drives_the_crank_and_sees_the_coupler_curve(page):
+    page.click("#mech-new")
+    box = problem(page)
+    assert box["mechanism"]["joint_names"] == ["crank", "O2", "B", "A"] and box["units"] == "deg"
+    assert page.eval_on_selector_all("#drive-joint option", "os => os.map(o => o.value)") == ["crank", "O2", "B", "A"]
+    # drag pivot B (index 2) by some pixels: the box's pivots follow, the others stay
+    page.check("#mech-edit")
+    before = box["mechanism"]["pivots"]
+    x, y = _pivot_pixel(page, 2)
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 12, y - 9, steps=4)
+    page.mouse.up()
+    after = problem(page)["mechanism"]["pivots"]
+    assert after[2] != before[2] and after[2][0] > before[2][0] and after[2][1] > before[2][1]
+    assert [after[i] for i in (0, 1, 3)] == [before[i] for i in (0, 1, 3)]
+    page.uncheck("#mech-edit")
+    # drive the crank to -60 degrees, plan: the crank moves monotonically to it, the coupler curve is drawn
+    page.select_option("#drive-joint", "crank")
+    page.fill("#drive-target", "-60")
+    page.click("#drive-btn")
+    assert problem(page)["goal"] == {"joints": {"crank": -60}}
+    page.click("#plan-btn")
+    assert "planned" in wait_status(page, "planned")
+    plan = page.evaluate("window.nbarViewer.plan")
+    crank = np.array([row[3] for row in plan["path"]]) + np.pi  # link 3 runs A -> O1: the crank's direction + pi
+    assert np.all(np.diff(crank) > 0) or np.all(np.diff(crank) < 0)
+    joint = planner.Mechanism.from_pivots(after).joint_angles(np.array(plan["path"]))[:, 0]
+    assert np.degrees(joint[-1]) == pytest.approx(-60.0, abs=1e-6)
+    assert list(plan["coupler"]) == ["P"] and len(plan["coupler"]["P"]) == len(plan["path"])
+    assert coloured(page, "planned-canvas", (0x82, 0x50, 0xDF)) > 50  # the coupler curve, in purple
+    assert page.inner_text("#limits-note") == "joint limits kept"
+    # a limit on joint B that the motion leaves: the page says which joint and where
+    box = problem(page)
+    q = planner.Mechanism.from_pivots(box["mechanism"]["pivots"]).joint_angles(np.array(plan["path"]))
+    lo = float(np.degrees(q[:, 2].min()) + 5)
+    box["mechanism"]["joint_limits"] = [None, None, [lo, 179.0], None]
+    page.fill("#problem", json.dumps(box))
+    page.dispatch_event("#problem", "change")
+    page.click("#refine-btn")
+    wait_status(page, "refined")
+    note = page.inner_text("#limits-note")
+    assert note.startswith("joint limits broken: B at sample") and str(int(lo)) in note
+    assert page.evaluate("window.nbarViewer.refined.status") == "fallback"

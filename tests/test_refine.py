@@ -77,7 +77,7 @@ def test_second_request_of_the_same_shape_uses_the_cache_whatever_its_time_limit
     assert second.metrics["solver"] == "ipopt"
     assert second.metrics["cached"] and second.metrics["build_seconds"] < 1e-3
     check_path(p2.lengths, p2.start, p2.goal, second.path, 0.05)
-    assert (7, 37, False, 200, 1e-9) in _transcription.cached_keys()  # no time limit in the key
+    assert (7, 37, False, False, 200, 1e-9) in _transcription.cached_keys()  # no time limit in the key
 
 
 def test_the_transcription_cache_is_a_bounded_lru():
@@ -88,10 +88,10 @@ def test_the_transcription_cache_is_a_bounded_lru():
         _transcription.set_cache_size(2)
         for knots in (5, 6, 7):
             _transcription.get(4, knots, False, 10, 1e-9)
-        assert _transcription.cached_keys() == [(4, 6, False, 10, 1e-9), (4, 7, False, 10, 1e-9)]
+        assert _transcription.cached_keys() == [(4, 6, False, False, 10, 1e-9), (4, 7, False, False, 10, 1e-9)]
         _transcription.get(4, 6, False, 10, 1e-9)  # used again: now the most recent
         _transcription.get(4, 8, False, 10, 1e-9)
-        assert _transcription.cached_keys() == [(4, 6, False, 10, 1e-9), (4, 8, False, 10, 1e-9)]
+        assert _transcription.cached_keys() == [(4, 6, False, False, 10, 1e-9), (4, 8, False, False, 10, 1e-9)]
         with pytest.raises(ValueError, match="the cache size must be at least 1, got 0"):
             _transcription.set_cache_size(0)
     finally:
@@ -268,3 +268,22 @@ def test_the_transcription_packs_by_name():
     assert [name for name, _ in plain.rows.blocks] == ["closure", "step"]
     assert plain.parameters(lengths, start, goal, 0.5).size == plain.solver.size_in("p")[0]
     assert np.array_equal(plain.angles(plain.initial_guess(inner, lengths)), inner[:, 1:])
+
+
+def test_joint_limits_are_constraints_when_the_smoothing_breaks_them(six_bars):
+    """Limits at the planned path's own range (plus 1e-3 rad): the unconstrained smoothing leaves
+    them; with them, refine re-solves with joint rows and every dense sample keeps them."""
+    p = six_bars["connected"]
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    mech = planner.Mechanism.from_lengths(p.lengths)
+    q = mech.joint_angles(path)
+    limits = [[float(lo) - 1e-3, float(hi) + 1e-3] for lo, hi in zip(q.min(axis=0), q.max(axis=0))]
+    limited = planner.Mechanism.from_lengths(p.lengths, joint_limits=limits)
+    free = refine.refine(p.lengths, path, knots=40)
+    assert limited.limit_violations(free.path)  # the test means something: smoothing alone breaks them
+    out = refine.refine(p.lengths, path, knots=40, joint_limits=limits)
+    assert out.status in (refine.Status.OPTIMAL, refine.Status.ACCEPTABLE), out.message
+    assert "joint-limit rows" in out.message and out.metrics["joint_limits"] == "kept"
+    assert limited.limit_violations(out.path) == []
+    check_path(p.lengths, p.start, p.goal, out.path, 0.05)
+    assert out.metrics["smoothness_after"] < out.metrics["smoothness_before"]

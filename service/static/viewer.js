@@ -5,6 +5,7 @@
 import { ApiError, api as request } from "./api.js";
 import { COLOURS, COMPONENT_COLOUR, LONG_COLOUR, clear, drawLinkage, plotAngles, toCanvas } from "./draw.js";
 import { progressOf, sampleAt, viewBox } from "./geometry.js";
+import { DEG, PivotEditor, defaultMechanism, drawCurve, drawPivots, jointNames, mechanismBody, normalise } from "./mechanism.js";
 
 const $ = (id) => document.getElementById(id);
 const api = (path, options = {}) => request(path, { ...options, key: $("api-key").value.trim() });
@@ -13,7 +14,7 @@ const MAX_DRAWN_LINKS = 2000;  // a 2,000-link path measured 26-37 MB of JSON; p
 
 const viewer = {
   presets: [],
-  problem: null,      // {lengths, start, goal} as last sent
+  problem: null,      // {lengths, start, goal} as last sent (radians; with `mechanism` and `box` for a mechanism)
   topology: null,     // /v1/topology answer
   plan: null,         // {path (K, n), moves, s (K,) progress in [0, 1], body: the request as JSON}
   refined: null,      // {path (K', n), times, s (K',), status, metrics}
@@ -70,9 +71,30 @@ function readProblem() {
     throw new Error(`the problem box is not valid JSON: ${err.message}`);
   }
   if (value === null || typeof value !== "object" || Array.isArray(value)) {
-    throw new Error("the problem box must hold an object with `lengths`, `start` and `goal`");
+    throw new Error("the problem box must hold an object with `lengths`, `start` and `goal`, or a `mechanism`");
+  }
+  if (value.mechanism) {
+    if (!Array.isArray(value.mechanism.pivots) || value.mechanism.pivots.length < 3) {
+      throw new Error("`mechanism.pivots` must list at least 3 points [x, y]");
+    }
+    return normalise(value);
   }
   return value;
+}
+
+// The box of a mechanism problem, rewritten (after an edit or a new driven goal).
+function writeMechanism(box) {
+  $("problem").value = JSON.stringify(box, null, 1);
+  resetMotion();
+  syncDriveJoints(box.mechanism);
+  drawIdle(normalise(box));
+}
+
+function syncDriveJoints(mech) {
+  const select = $("drive-joint");
+  const names = mech ? jointNames(mech) : [];
+  const keep = select.value;
+  select.replaceChildren(...names.map((name) => new Option(name, name, false, name === keep)));
 }
 
 function writeProblem(p) {
@@ -94,12 +116,13 @@ function options() {
 
 function planBody(p) {
   const { out } = options();
+  if (p.mechanism) return mechanismBody(p, out);
   return { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
 }
 
 function refineBody(p) {
   const { out, knots, limits } = options();
-  const body = { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
+  const body = p.mechanism ? mechanismBody(p, out) : { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
   if (knots !== undefined) body.knots = knots;
   if (limits) body.limits = limits;
   return body;
@@ -117,8 +140,14 @@ function componentOf(index) {
 // Start bold, goal thin (as in the paper's Fig. 1), coloured by component when there are two.
 function drawIdle(p, canvas = $("planned-canvas"), note = "") {
   const ctx = clear(canvas);
-  if (!p || !Array.isArray(p.lengths) || !Array.isArray(p.start) || !Array.isArray(p.goal)) return;
-  if (p.start.length !== p.lengths.length || p.goal.length !== p.lengths.length) return;
+  if (p && p.mechanism && editor.active && canvas === $("planned-canvas")) {
+    drawPivots(ctx, editor.map || editor.fit(), p.mechanism);
+    return;
+  }
+  if (!p || !Array.isArray(p.lengths) || !Array.isArray(p.start)) return;
+  const goal = Array.isArray(p.goal) ? p.goal : p.start;  // a driven goal is known once planned
+  if (p.start.length !== p.lengths.length || goal.length !== p.lengths.length) return;
+  p = { ...p, goal };
   const map = toCanvas(canvas, viewBox(p.lengths, [[p.start], [p.goal]]));
   const two = viewer.topology && viewer.topology.components === 2;
   const goalColour = two ? COMPONENT_COLOUR[componentOf(1)] : "#57606a";
@@ -151,6 +180,15 @@ function drawFrame() {
     const k = sampleAt(motion.s, viewer.progress);
     drawLinkage(ctx, motion.map, p.lengths, motion.path[motion.path.length - 1], { colour: "#8c959f", width: 1.2, alpha: 0.6 });
     drawLinkage(ctx, motion.map, p.lengths, motion.path[k], { colour: "#1d2433", width: p.lengths.length > 100 ? 1.2 : 2.5, longLinks: longLinks() });
+    if (motion.coupler && p.mechanism) {  // coupler curves, the point where it is now
+      const origin = p.mechanism.pivots[0];
+      for (const [name, curve] of Object.entries(motion.coupler)) {
+        drawCurve(ctx, motion.map, curve, origin);
+        const [cx, cy] = motion.map(curve[k][0] - origin[0], curve[k][1] - origin[1]);
+        ctx.fillStyle = "#8250df"; ctx.beginPath(); ctx.arc(cx, cy, 4, 0, 2 * Math.PI); ctx.fill();
+        ctx.fillText(name, cx + 6, cy - 6);
+      }
+    }
     const time = motion.times ? ` t = ${motion.times[k].toFixed(2)} s` : "";
     labels.push(`${id === "planned-canvas" ? "planned" : "refined"} ${k + 1}/${motion.path.length}${time}`);
   }
@@ -216,6 +254,23 @@ function motionFrom(path, extra = {}) {
   return { path, s: progressOf(path), ...extra };
 }
 
+// A path answer's angles in radians (a mechanism's answers are in its units).
+function radians(p, rows) {
+  if (!p.mechanism || p.units !== "deg") return rows;
+  return rows.map((row) => row.map((x) => x * DEG));
+}
+
+function showLimits(answer) {
+  const el = $("limits-note");
+  if (!answer || !answer.limits || !viewer.problem || !viewer.problem.mechanism) { el.hidden = true; return; }
+  const v = answer.limits.violations;
+  el.hidden = false;
+  el.className = v.length ? "bad" : "";
+  el.textContent = v.length
+    ? `joint limits broken: ${v.slice(0, 3).map((x) => `${x.joint} at sample ${x.sample} (${x.value.toFixed(2)} past ${x.limit})`).join("; ")}`
+    : "joint limits kept";
+}
+
 function fitMaps() {
   const p = viewer.problem;
   const lists = [viewer.plan, viewer.refined].filter(Boolean).map((m) => m.path);
@@ -236,6 +291,7 @@ function resetMotion() {
   $("planned-caption").textContent = "";
   $("refined-caption").textContent = "";
   $("legend").textContent = "";
+  $("limits-note").hidden = true;
   $("topology").textContent = "Press Topology or Plan.";
   $("topology").className = "hint";
 }
@@ -308,7 +364,8 @@ function showTopology(t) {
 }
 
 async function fetchTopology(p) {
-  const t = await api("v1/topology", { body: { lengths: p.lengths, configurations: [p.start, p.goal] } });
+  const configurations = Array.isArray(p.goal) ? [p.start, p.goal] : [p.start];
+  const t = await api("v1/topology", { body: { lengths: p.lengths, configurations } });
   viewer.topology = t;
   showTopology(t);
   return t;
@@ -344,14 +401,17 @@ async function doPlan() {
     $("planned-caption").textContent = "start bold, goal thin, coloured by component";
     return `no path: ${res.reason}`;
   }
-  viewer.plan = motionFrom(res.path, { moves: res.moves, body: JSON.stringify(planBody(p)) });
+  const path = radians(p, res.path);
+  if (p.mechanism) p.goal = path[path.length - 1];
+  viewer.plan = motionFrom(path, { moves: res.moves, body: JSON.stringify(planBody(p)), coupler: res.coupler_points });
+  showLimits(res);
   $("planned-caption").textContent = `${res.path.length} samples, ${res.moves.length} moves (${[...new Set(res.moves.map((m) => m.kind))].join(", ")})`;
   motionsChanged();
   return `planned: ${res.path.length} samples`;
 }
 
 async function doRefine() {
-  const stale = !viewer.plan || viewer.problem === null || viewer.plan.body !== JSON.stringify(planBody(readProblem()));
+  const stale = !viewer.plan || viewer.problem === null || viewer.plan.body !== JSON.stringify(planBody(readProblemKeepingGoal()));
   if (stale) {  // plan first, with the options the refinement will use
     await doPlan();
     if (!viewer.plan) return `no path: ${viewer.noPath ? viewer.noPath.reason : ""}`;
@@ -360,7 +420,9 @@ async function doRefine() {
   setStatus("refining…");
   const res = await api("v1/refine", { body: refineBody(p) });
   if (res.status === "no_path") return `no path: ${res.message}`;
-  viewer.refined = motionFrom(res.path, { times: res.times, status: res.status, metrics: res.metrics });
+  viewer.refined = motionFrom(radians(p, res.path), { times: res.times, status: res.status, metrics: res.metrics,
+    coupler: res.coupler_points });
+  showLimits(res);
   const m = res.metrics;
   const fmt = (v) => (typeof v === "number" ? v.toPrecision(3) : v);
   $("refined-caption").textContent = `${res.status}, ${res.path.length} samples`
@@ -368,6 +430,14 @@ async function doRefine() {
     + (m.smoothness_before !== undefined ? `, smoothness ${fmt(m.smoothness_before)} → ${fmt(m.smoothness_after)}` : "");
   motionsChanged();
   return `refined: ${res.status}${res.message ? ` (${res.message})` : ""}`;
+}
+
+// The box's problem with the goal the last plan found for a driven goal (so that refining does
+// not see a new problem).
+function readProblemKeepingGoal() {
+  const p = readProblem();
+  if (p.mechanism && viewer.problem && viewer.problem.mechanism) p.goal = viewer.problem.goal;
+  return p;
 }
 
 async function download(kind, format) {
@@ -436,7 +506,35 @@ function wire() {
   $("play-btn").addEventListener("click", () => (viewer.playing ? stop() : play()));
   $("scrubber").addEventListener("input", (e) => { stop(); viewer.progress = Number(e.target.value) / 1000; drawFrame(); });
   $("joints").addEventListener("change", drawAnglePlot);
-  $("problem").addEventListener("change", () => { resetMotion(); $("preset").value = "custom"; });
+  $("problem").addEventListener("change", () => {
+    resetMotion();
+    $("preset").value = "custom";
+    try { const p = readProblem(); syncDriveJoints(p.mechanism); drawIdle(p); } catch (_) { /* shown on the next action */ }
+  });
+  $("mech-new").addEventListener("click", () => {
+    clearError();
+    $("preset").value = "custom";
+    $("preset-description").textContent = "a crank-rocker four-bar: drag its pivots, pick the driven joint and its angle";
+    writeMechanism(defaultMechanism());
+  });
+  $("mech-edit").addEventListener("change", (e) => {
+    editor.active = e.target.checked;
+    editor.map = null;
+    try { drawIdle(readProblem()); } catch (err) { showError(err.message); }
+  });
+  $("drive-btn").addEventListener("click", () => {
+    clearError();
+    try {
+      const box = JSON.parse($("problem").value);
+      if (!box.mechanism) throw new Error("a driven goal needs a mechanism: press New four-bar or write one");
+      const name = $("drive-joint").value;
+      const start = normalise(box);
+      const scale = box.units === "deg" ? 1 : DEG;  // the target input is in degrees
+      box.goal = { joints: { [name]: Number($("drive-target").value) * scale } };
+      writeMechanism(box);
+      viewer.problem = start;
+    } catch (err) { showError(err.message); }
+  });
   for (const [id, kind, format] of [["plan-csv", "plan", "csv"], ["refine-csv", "refine", "csv"],
     ["refine-jt", "refine", "joint_trajectory"]]) {
     $(id).addEventListener("click", () => busy("exporting", () => download(kind, format)));
@@ -445,5 +543,16 @@ function wire() {
   $("api-key").addEventListener("change", () => { if (!viewer.presets.length) presets(); });
   presets();
 }
+
+const editor = new PivotEditor(document.getElementById("planned-canvas") || document.createElement("canvas"), {
+  get: () => JSON.parse($("problem").value).mechanism.pivots,
+  set: (pivots) => {
+    const box = JSON.parse($("problem").value);
+    box.mechanism.pivots = pivots;
+    $("problem").value = JSON.stringify(box, null, 1);
+  },
+  done: () => { const box = JSON.parse($("problem").value); writeMechanism(box); },
+  draw: () => { try { drawIdle(readProblem()); } catch (_) { /* an edit in progress */ } },
+});
 
 document.addEventListener("DOMContentLoaded", wire);
