@@ -169,7 +169,7 @@ class Transcription:
               "joint": np.tile(np.full(self.n, -np.inf) if joint_lo is None else joint_lo, m)}
         hi = {"closure": 0.0, "step": knot_step, "cross": np.inf, "tie": 0.0, "spread": spread_max,
               "joint": np.tile(np.full(self.n, np.inf) if joint_hi is None else joint_hi, m)}
-        return self.rows.pack(lo), self.rows.pack(hi)  # type: ignore[arg-type]
+        return self.rows.pack(lo), self.rows.pack(hi)
 
 
 def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: float) -> Transcription:
