@@ -91,3 +91,27 @@ def test_console_script_runs(tmp_path):
     out = subprocess.run([sys.executable, "-m", "service.cli", "demo", "--out", str(tmp_path)],
                          capture_output=True, text=True, check=True)
     assert "NO PATH" in out.stdout
+
+
+def test_a_mechanism_file_gives_the_python_apis_answer(tmp_path, capsys):
+    """The same description through the command line and through `planner.Mechanism`."""
+    import planner
+
+    pivots = [[0, 0], [3, 0], [3.49, 1.94], [0.82, 0.57]]
+    f, g = tmp_path / "four_bar.json", tmp_path / "four_bar_refine.json"
+    body = {"mechanism": {"pivots": pivots, "joint_names": ["crank", "O2", "B", "A"]}, "units": "deg",
+            "goal": {"joints": {"crank": -60}}, "include": ["joint_angles"]}
+    f.write_text(json.dumps(body))
+    g.write_text(json.dumps({**body, "limits": {"velocity": {"crank": 90}, "acceleration": 360}, "knots": 30}))
+    assert main(["plan", str(f)]) == 0
+    planned = json.loads(capsys.readouterr().out)
+    mech = planner.Mechanism.from_pivots(pivots, ["crank", "O2", "B", "A"])
+    same = mech.plan_to_joints(mech.start, {0: np.radians(-60.0)})
+    assert np.allclose(np.radians(planned["path"]), same.path, atol=1e-12)
+    assert planned["joint_names"] == ["crank", "O2", "B", "A"] and planned["units"] == "deg"
+    assert main(["refine", str(g), "--format", "motor_csv", "--joint", "crank"]) == 0
+    table = np.loadtxt(io.StringIO(capsys.readouterr().out), delimiter=",")
+    assert table.shape[1] == 2 and table[-1, 1] == pytest.approx(-60.0, abs=1e-6)
+    assert np.abs(np.diff(table[:, 1]) / np.diff(table[:, 0])).max() <= 90.0 * (1 + 1e-3)
+    assert main(["plan", str(f), "--format", "motor_csv"]) == 2
+    assert "a plan has no times" in capsys.readouterr().err

@@ -179,3 +179,17 @@ def test_bad_descriptions_are_422_at_the_field(client, body, loc, message):
     assert r.status_code == 422
     detail = r.json()["detail"][0]
     assert detail["loc"][:len(loc)] == loc and message in detail["msg"], detail
+
+
+def test_topology_and_plot_take_a_mechanism(client, crank_rocker):
+    _, mechanism = crank_rocker
+    mech = planner.Mechanism.from_pivots(mechanism["pivots"])
+    r = client.post("/v1/topology", json={"mechanism": mechanism, "units": "deg",
+                                          "configurations": [np.degrees(mech.start).tolist(), {"pivots": mechanism["pivots"]}]})
+    assert r.status_code == 200, r.text[:300]
+    out = r.json()
+    assert out["kind"] == "two_components" and out["joint_names"] == ["crank", "O2", "B", "A"]
+    assert [c["valid"] for c in out["configurations"]] == [True, True]
+    assert out["configurations"][0]["component"] == out["configurations"][1]["component"] != 0
+    r = client.post("/v1/plot?format=png", json={"mechanism": mechanism, "goal": {"joints": {"crank": 1.0}}})
+    assert r.status_code == 200 and r.content.startswith(b"\x89PNG")
