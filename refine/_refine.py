@@ -129,23 +129,26 @@ def _limit_excess(mech: planner.Mechanism, path: np.ndarray) -> float:
     return worst
 
 
+def _first_violation(mech: planner.Mechanism, path: np.ndarray) -> str | None:
+    """`joint J at sample k: value past limit` for the first sample of `path` past a limit, or None."""
+    found = mech.limit_violations(path, 1)
+    if not found:
+        return None
+    v = found[0]
+    return f"joint {v['joint']} at sample {v['sample']}: {v['value']:.6g} past {v['limit']:.6g}"
+
+
 def _keep_joint_limits(mech: planner.Mechanism, original: np.ndarray, final: np.ndarray, status: Status,
                        message: str) -> tuple[np.ndarray, Status, str]:
     """The path to return under joint limits, its status and message (see `refine`)."""
-    before = mech.limit_violations(original, 1)
+    before = _first_violation(mech, original)
     if before:
-        v = before[0]
-        return original, Status.FALLBACK, (f"the input path already leaves the joint limits (joint {v['joint']} at sample "
-                                           f"{v['sample']}: {v['value']:.6g} past {v['limit']:.6g}); plan a path that "
+        return original, Status.FALLBACK, (f"the input path already leaves the joint limits ({before}); plan a path that "
                                            "keeps them (the planner's completeness is for the mechanism without limits)")
-    if final is original:
-        return final, status, message + "; it keeps the joint limits"
-    after = mech.limit_violations(final, 1)
+    after = None if final is original else _first_violation(mech, final)
     if after:
-        v = after[0]
-        return original, Status.FALLBACK, (f"the smoothed path leaves the joint limits (joint {v['joint']} at sample "
-                                           f"{v['sample']}: {v['value']:.6g} past {v['limit']:.6g}); the input path, "
-                                           "which keeps them, is returned")
+        return original, Status.FALLBACK, (f"the smoothed path leaves the joint limits ({after}); the input path, which "
+                                           "keeps them, is returned")
     return final, status, message + "; it keeps the joint limits"
 
 
