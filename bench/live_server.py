@@ -1,5 +1,6 @@
 """Starting and stopping a real `nbar serve` on a free loopback port, and finding its processes
-(from /proc), for the live, fault and browser tests, `bench.load` and `bench.faults`."""
+(from /proc), for the live, fault, browser and job tests, `bench.load`, `bench.faults` and
+`bench.jobs`; and a `redis-server` and `nbar worker`s of their own for the distributed jobs."""
 
 from __future__ import annotations
 
@@ -80,3 +81,36 @@ def workers(server: int) -> list[int]:
         except OSError:
             pass
     return found
+
+
+def start_redis() -> tuple[subprocess.Popen, str]:
+    """A `redis-server` of its own on a free loopback port (no persistence), ready: (its process,
+    its URL). Stop it with `proc.terminate()`."""
+    import redis
+
+    port = free_port()
+    proc = subprocess.Popen(["redis-server", "--port", str(port), "--bind", "127.0.0.1", "--save", "", "--appendonly", "no"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    client = redis.Redis(port=port)
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            client.ping()
+            return proc, f"redis://127.0.0.1:{port}/0"
+        except redis.ConnectionError:
+            if time.monotonic() > deadline or proc.poll() is not None:
+                proc.kill()
+                raise RuntimeError("redis-server did not start") from None
+            time.sleep(0.05)
+
+
+def start_worker(url: str, threads: int = 1, env: dict | None = None) -> subprocess.Popen:
+    """`nbar worker` on the Redis at `url`, in its own process group, once it says it runs."""
+    proc = subprocess.Popen([nbar(), "worker", "--threads", str(threads)], cwd=ROOT,
+                            env={**os.environ, "NBAR_JOBS_URL": url, **(env or {})}, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    line = proc.stderr.readline().decode()  # type: ignore[union-attr]
+    if "nbar worker:" not in line:
+        proc.kill()
+        raise RuntimeError(f"nbar worker did not start: {line!r}")
+    return proc

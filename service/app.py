@@ -9,7 +9,7 @@ in-flight jobs finish for `shutdown_grace_s` before it stops every worker.
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
@@ -22,16 +22,27 @@ from planner import ConstructionError, FieldError, WorkLimitError
 from .api_key import ApiKey
 from .body import InvalidBody, register_models
 from .body_limit import BodyLimit
-from .caps import TooLarge
+from .caps import Caps, TooLarge
 from .errors import field_error, internal_error, invalid_body, too_large, validation_error, work_limit
 from .logs import configure_logging
 from .metrics import Metrics
 from .models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 from .request_log import RequestLog
-from .routers import examples, health, plan, plot, topology, viewer
+from .routers import examples, health, jobs, plan, plot, topology, viewer
 from .routers import refine as refine_router
 from .settings import Settings, get_settings
 from .workers import WorkerPool
+
+
+def job_backend(settings: Settings, pool: Callable[[], WorkerPool]):
+    """Redis and `nbar worker`s when NBAR_JOBS_URL is set, else this process and its pool."""
+    if settings.jobs_url:
+        from .jobqueue.distributed import RedisJobs
+
+        return RedisJobs(settings.jobs_url, settings.jobs_ttl_s, settings.jobs_heartbeat_s)
+    from .jobqueue.embedded import EmbeddedJobs
+
+    return EmbeddedJobs(pool, Caps.of(settings), settings.jobs_ttl_s, settings.job_timeout_s)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -43,7 +54,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if getattr(app.state, "pool", None) is None:
             app.state.pool = WorkerPool(settings.workers, settings.queue, settings.refine_cache_size)
         await app.state.pool.warm_up()
+        app.state.jobs = job_backend(settings, lambda: app.state.pool)
         yield
+        await app.state.jobs.close()
         app.state.pool.shutdown(settings.shutdown_grace_s)
         app.state.pool = None
 
@@ -56,7 +69,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.include_router(viewer.router)
     app.mount("/static", viewer.static_files(), name="static")
-    for router in (topology.router, plan.router, refine_router.router, plot.router, examples.router):
+    for router in (topology.router, plan.router, refine_router.router, plot.router, examples.router, jobs.router):
         app.include_router(router)
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
     app.add_exception_handler(InvalidBody, invalid_body)  # type: ignore[arg-type]

@@ -1,10 +1,14 @@
-"""The `nbar` command line: `serve` (the HTTP service), `plan FILE` and `refine FILE` (a JSON
-problem in the request format; JSON, CSV, JointTrajectory or .npy out), and `demo` (plans and refines the paper's
-Fig. 1 six-bars, writes figures and a CSV, and says where)."""
+"""The `nbar` command line: `serve` (the HTTP service), `worker` (runs jobs from Redis),
+`plan FILE` and `refine FILE` (a JSON problem in the request format; JSON, CSV, JointTrajectory,
+motor CSV or .npy out), `batch FILE` (many requests, on a service or here, one JSON line per
+item), and `demo` (plans and refines the paper's Fig. 1 six-bars, writes figures and a CSV, and
+says where)."""
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
+import json
 import sys
 import threading
 import time
@@ -42,6 +46,24 @@ class Progress:
     def __exit__(self, *exc) -> None:
         self.done.set()
         sys.stderr.write(f"\r{self.label}: {time.perf_counter() - self.began:.2f} s\n")
+
+
+class ItemProgress:
+    """`label: done/total items, rate` on stderr: rewritten in place on a terminal, else a line
+    at most every 5 s."""
+
+    def __init__(self, label: str) -> None:
+        self.label, self.began, self.last = label, time.perf_counter(), 0.0
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if not sys.stderr.isatty() and now - self.last < 5.0 and done < total:
+            return
+        self.last = now
+        rate = done / max(now - self.began, 1e-9)
+        end = "\n" if done >= total or not sys.stderr.isatty() else ""
+        sys.stderr.write(f"\r{self.label}: {done}/{total} items ({100 * done / max(total, 1):.0f} %), {rate:.0f}/s{end}")
+        sys.stderr.flush()
 
 
 def _read(path: str, model: type[BaseModel]) -> Any:
@@ -87,6 +109,81 @@ def _refine(args: argparse.Namespace) -> int:
         answer = refine_job(req, args.format, req.time_limit_s, None, args.joints, args.joint)
     _write(args, answer.body)
     return 0
+
+
+def _batch_items(path: str, operation: str | None) -> tuple[str, list]:
+    """A batch file: a JSON list of request bodies, `{"operation", "items"}`, or JSON lines."""
+    try:
+        text = Path(path).read_bytes()
+    except OSError as exc:
+        raise SystemExit(f"nbar: cannot read {path}: {exc}") from None
+    import orjson
+
+    try:
+        data = orjson.loads(text)
+    except orjson.JSONDecodeError:
+        try:
+            data = [orjson.loads(line) for line in text.splitlines() if line.strip()]
+        except orjson.JSONDecodeError as exc:
+            raise SystemExit(f"nbar: {path} is neither JSON nor JSON lines: {exc}") from None
+    if isinstance(data, dict):
+        return operation or data.get("operation", "plan"), data.get("items", [])
+    if not isinstance(data, list):
+        raise SystemExit(f"nbar: {path} must hold a list of request bodies, or {{\"operation\", \"items\"}}")
+    return operation or "plan", data
+
+
+def _batch(args: argparse.Namespace) -> int:
+    operation, items = _batch_items(args.file, args.operation)
+    progress = ItemProgress(f"{operation} batch")
+    if args.url:
+        from service.client import Client, JobError
+
+        try:
+            lines = Client(args.url, args.api_key).batch(operation, items, progress)
+        except JobError as exc:
+            print(f"nbar: error: {exc}", file=sys.stderr)
+            return 2
+        body = b"".join(json.dumps(line).encode() + b"\n" for line in lines)
+    else:
+        body = _run_batch_here(operation, items, args.workers, progress)
+    _write(args, body)
+    return 0
+
+
+def _run_batch_here(operation: str, items: list, workers: int | None, progress: ItemProgress) -> bytes:
+    """The batch's lines, run in a local pool of `workers` processes, chunk by chunk, in order."""
+    import multiprocessing
+
+    import orjson
+    import pebble
+
+    from service.caps import Caps
+    from service.jobqueue import work
+    from service.settings import Settings
+
+    settings = Settings()
+    caps = Caps.of(settings)
+    prepared = work.prepare(orjson.dumps({"operation": "batch", "request": {"operation": operation, "items": items}}),
+                            caps, settings.max_batch_items, settings.batch_chunk_items)
+    out: list[bytes] = [b""] * len(prepared.chunks)
+    done = 0
+    with pebble.ProcessPool(max_workers=workers or settings.workers, context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.schedule(work.run_chunk, args=(operation, chunk, k * prepared.chunk_size, True, caps)): k
+                   for k, chunk in enumerate(prepared.chunks)}
+        progress(0, prepared.total)
+        for future in concurrent.futures.as_completed(futures):
+            k = futures[future]
+            out[k] = future.result().body
+            done += min(prepared.chunk_size, prepared.total - k * prepared.chunk_size)
+            progress(done, prepared.total)
+    return b"".join(out)
+
+
+def _worker(args: argparse.Namespace) -> int:
+    from service.jobqueue.worker import main as worker_main
+
+    return worker_main(args.threads)
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -183,6 +280,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--workers", type=int, default=None, help="worker processes (default NBAR_WORKERS or the cores)")
     serve.set_defaults(run=_serve)
+    worker = sub.add_parser("worker", help="take jobs from Redis (NBAR_JOBS_URL) and run them")
+    worker.add_argument("--threads", type=int, default=None, help="chunks at a time (default NBAR_WORKERS or the cores)")
+    worker.set_defaults(run=_worker)
+    batch = sub.add_parser("batch", help="run a batch of requests (a JSON list, {operation, items} or JSON lines): "
+                                         "on a service with --url, else here; one JSON line per item out")
+    batch.add_argument("file")
+    batch.add_argument("--operation", choices=["plan", "refine", "topology"], default=None,
+                       help="the items' endpoint (default: the file's, else plan)")
+    batch.add_argument("--url", default=None, help="submit to the service at URL (e.g. http://127.0.0.1:8000)")
+    batch.add_argument("--api-key", default=None, help="the service's NBAR_API_KEY, if it sets one")
+    batch.add_argument("--workers", type=int, default=None, help="local processes (default NBAR_WORKERS or the cores)")
+    batch.add_argument("--output", "-o", default=None, help="write the lines here instead of standard output")
+    batch.set_defaults(run=_batch)
     for name, fn in (("plan", _plan), ("refine", _refine)):
         cmd = sub.add_parser(name, help=f"{name} the JSON problem in FILE (the /v1/{name} request format)")
         cmd.add_argument("file")

@@ -25,15 +25,40 @@ def request_id(request: Request) -> str:
     return str(getattr(request.state, "request_id", ""))
 
 
-def field_error(request: Request, exc: FieldError) -> JSONResponse:
-    """422 for a planner or refiner input error, at `[body|query, *field]` (a dotted field is a
-    path, e.g. `mechanism.pivots`; one starting with `query.` names a query parameter)."""
-    where = "query" if request.method == "GET" else "body"
+def field_detail(exc: FieldError, where: str = "body") -> list[dict]:
+    """FastAPI's 422 detail for a planner or refiner input error, at `[where, *field]` (a dotted
+    field is a path, e.g. `mechanism.pivots`; one starting with `query.` names a query parameter)."""
     parts = exc.field.split(".") if exc.field else []
     if parts[:1] == ["query"]:
         where, parts = "query", parts[1:]
-    loc = [where, *parts]
-    return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(exc), "type": "value_error"}]})
+    return [{"loc": [where, *parts], "msg": str(exc), "type": "value_error"}]
+
+
+def described(exc: BaseException) -> tuple[int, dict]:
+    """The HTTP status and JSON body of a job's exception, as the handlers below answer them (a
+    batch item's error line uses it too); None of the request's context is needed."""
+    if isinstance(exc, InvalidBody):
+        return 422, {"detail": exc.detail}
+    if isinstance(exc, TooLarge):
+        return 413, {"detail": str(exc.args[0])}
+    if isinstance(exc, WorkLimitError):
+        return 413, {"detail": str(exc), "limit": exc.limit, "estimate": exc.estimate}
+    if isinstance(exc, ConstructionError):
+        return 500, {"detail": str(exc)}
+    if isinstance(exc, FieldError):
+        return 422, {"detail": field_detail(exc)}
+    return 500, {"detail": "internal error"}
+
+
+def _answer(exc: BaseException) -> JSONResponse:
+    status, body = described(exc)
+    return JSONResponse(status_code=status, content=body)
+
+
+def field_error(request: Request, exc: FieldError) -> JSONResponse:
+    """422 for a planner or refiner input error (`field_detail`)."""
+    where = "query" if request.method == "GET" else "body"
+    return JSONResponse(status_code=422, content={"detail": field_detail(exc, where)})
 
 
 def internal_error(request: Request, exc: Exception) -> JSONResponse:
@@ -51,14 +76,14 @@ def validation_error(request: Request, exc: RequestValidationError) -> JSONRespo
 
 def invalid_body(request: Request, exc: InvalidBody) -> JSONResponse:
     """422 for a body that fails its model (`service.body`: bounded, no input echoed)."""
-    return JSONResponse(status_code=422, content={"detail": exc.detail})
+    return _answer(exc)
 
 
 def work_limit(request: Request, exc: WorkLimitError) -> JSONResponse:
     """413 when the answer would pass a work cap: the limit and how far the work had got."""
-    return JSONResponse(status_code=413, content={"detail": str(exc), "limit": exc.limit, "estimate": exc.estimate})
+    return _answer(exc)
 
 
 def too_large(request: Request, exc: TooLarge) -> JSONResponse:
     """413 for a request past a cap on links, knots x links or path size."""
-    return JSONResponse(status_code=413, content={"detail": str(exc.args[0])})
+    return _answer(exc)

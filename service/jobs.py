@@ -7,7 +7,6 @@ internal check) is answered 500.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -75,61 +74,29 @@ def _refine_options(req: RefineRequest, time_limit_s: float) -> refine.RefineOpt
     return refine.RefineOptions(knots=req.knots, max_step=req.max_step, time_limit_s=time_limit_s, solver=req.solver)
 
 
-def _table(problem: Problem, fmt: str, param_name: str, param: np.ndarray, path: np.ndarray) -> Answer:
-    names, table = problem.columns(param_name, param, path)
-    if fmt == "csv":
-        return Answer(export.csv_bytes(names, table), export.CSV)
-    return Answer(export.npy_bytes(table), export.NPY)
-
-
 def _no_times(fmt: str) -> None:
     if fmt in export.TIMED:
         raise planner.OptionError(f"a plan has no times, so `format={fmt}` would invent a duration: refine it with "
                                   "`limits` (POST /v1/refine) for a timed trajectory", "query.format")
 
 
-def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None, joints: str | None = None) -> Answer:
-    """The answer of /v1/plan; past `max_samples` samples a `WorkLimitError` (413)."""
-    _no_times(fmt)
+def plan_answer(req: PlanRequest, max_samples: int | None = None) -> tuple[Problem, dict]:
+    """/v1/plan's answer as a dict (angles in the request's units; arrays as numpy)."""
     problem = resolve(req)
     res = _plan(problem, req, max_samples)
-    if fmt != "json" and res.path is not None:
-        return _table(problem, fmt, "s", refine.arc_parameter(res.path), res.path)
-    stats = dict(res.stats, strategy=res.strategy)
-    return Answer(export.json_bytes({
+    return problem, {
         "exists": res.exists,
         "topology": {"kind": res.topology.kind, "long_links": list(res.topology.long_links)},
         "path": None if res.path is None else problem.angle_out(res.path),
         "moves": [{"kind": m.kind, "start": m.start, "end": m.end, "links": list(m.links)} for m in res.moves],
         "reason": res.reason,
-        "stats": stats,
+        "stats": dict(res.stats, strategy=res.strategy),
         **problem.describe(res.path),
-    }), export.JSON)
+    }
 
 
-def _selected(problem: Problem, joints: str | None) -> list[int]:
-    """The joints `?joints=A,B` names (all when absent), as indices."""
-    if joints is None or not joints.strip():
-        return list(range(problem.mechanism.n))
-    return [problem.mechanism.joint(key.strip()) for key in joints.split(",")]
-
-
-def _timed(problem: Problem, out: refine.RefineResult, fmt: str, joints: str | None, joint: str | None) -> bytes:
-    q = problem.angle_out(problem.mechanism.joint_angles(out.path))
-    vel, acc = problem.angle_out(out.velocities), problem.angle_out(out.accelerations)
-    if fmt == "motor_csv":
-        if joint is None:
-            raise planner.OptionError("`format=motor_csv` exports one joint: give `joint=` (a name or an index)", "query.joint")
-        i = problem.mechanism.joint(joint)
-        return export.motor_csv_bytes(out.times, q[:, i])
-    cols = _selected(problem, joints)
-    names = [problem.mechanism.joint_names[i] for i in cols]
-    return export.json_bytes(export.joint_trajectory(names, out.times, q[:, cols], vel[:, cols], acc[:, cols]))
-
-
-def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None,
-               joints: str | None = None, joint: str | None = None) -> Answer:
-    """The answer of /v1/refine (planning first, within `max_samples`, without a path)."""
+def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | None = None) -> tuple[Problem, dict]:
+    """/v1/refine's answer as a dict (planning first, within `max_samples`, without a path)."""
     options = _refine_options(req, time_limit_s)
     problem = resolve(req)
     limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
@@ -143,22 +110,62 @@ def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: i
             raise refine.PathError("give `path`, or both `start` and `goal` (the service plans first)")
         planned = _plan(problem, req, max_samples)  # type: ignore[arg-type]
         if planned.path is None:
-            return Answer(export.json_bytes({"status": "no_path", "path": None, "times": None, "velocities": None,
-                                             "accelerations": None, "metrics": {}, "message": planned.reason,
-                                             **problem.describe(None)}),
-                          export.JSON, "no_path")
+            return problem, {"status": "no_path", "path": None, "times": None, "velocities": None, "accelerations": None,
+                             "metrics": {}, "message": planned.reason, **problem.describe(None)}
         out = refine.refine(problem.lengths, planned.path, options=options, limits=limits, start=planned.path[0],
                             goal=planned.path[-1], **keep)
-    status = out.status.value
+    return problem, {"status": out.status.value, "path": problem.angle_out(out.path), "times": out.times,
+                     "velocities": problem.angle_out(out.velocities), "accelerations": problem.angle_out(out.accelerations),
+                     "metrics": out.metrics, "message": out.message, **problem.describe(out.path)}
+
+
+def _selected(problem: Problem, joints: str | None) -> list[int]:
+    """The joints `?joints=A,B` names (all when absent), as indices."""
+    if joints is None or not joints.strip():
+        return list(range(problem.mechanism.n))
+    return [problem.mechanism.joint(key.strip()) for key in joints.split(",")]
+
+
+def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | None = None,
+           joint: str | None = None) -> Answer:
+    """`answer` (of `plan_answer` or `refine_answer`, or the same parsed back from its JSON) in
+    format `fmt`; without a path every format is the JSON answer."""
+    status = answer.get("status", "")
+    if kind == "plan":
+        _no_times(fmt)
+    if fmt == "json" or answer.get("path") is None:
+        return Answer(export.json_bytes(answer), export.JSON, status)
+    path = problem.angle_in(answer["path"])
     if fmt in ("csv", "npy"):
-        return dataclasses.replace(_table(problem, fmt, "t", out.times, out.path), status=status)
-    if fmt in export.TIMED:
-        return Answer(_timed(problem, out, fmt, joints, joint), export.CSV if fmt == "motor_csv" else export.JSON, status)
-    return Answer(export.json_bytes({"status": out.status, "path": problem.angle_out(out.path), "times": out.times,
-                                     "velocities": problem.angle_out(out.velocities),
-                                     "accelerations": problem.angle_out(out.accelerations),
-                                     "metrics": out.metrics, "message": out.message, **problem.describe(out.path)}),
+        param_name, param = ("s", refine.arc_parameter(path)) if kind == "plan" else ("t", np.asarray(answer["times"]))
+        names, table = problem.columns(param_name, param, path)
+        body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
+        return Answer(body, export.CSV if fmt == "csv" else export.NPY, status)
+    times = np.asarray(answer["times"], dtype=float)
+    q = problem.angle_out(problem.mechanism.joint_angles(path))
+    if fmt == "motor_csv":
+        if joint is None:
+            raise planner.OptionError("`format=motor_csv` exports one joint: give `joint=` (a name or an index)", "query.joint")
+        return Answer(export.motor_csv_bytes(times, q[:, problem.mechanism.joint(joint)]), export.CSV, status)
+    cols = _selected(problem, joints)
+    vel, acc = np.asarray(answer["velocities"], dtype=float), np.asarray(answer["accelerations"], dtype=float)
+    names = [problem.mechanism.joint_names[i] for i in cols]
+    return Answer(export.json_bytes(export.joint_trajectory(names, times, q[:, cols], vel[:, cols], acc[:, cols])),
                   export.JSON, status)
+
+
+def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None) -> Answer:
+    """The answer of /v1/plan; past `max_samples` samples a `WorkLimitError` (413)."""
+    _no_times(fmt)
+    problem, answer = plan_answer(req, max_samples)
+    return render("plan", problem, answer, fmt)
+
+
+def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None,
+               joints: str | None = None, joint: str | None = None) -> Answer:
+    """The answer of /v1/refine (planning first, within `max_samples`, without a path)."""
+    problem, answer = refine_answer(req, time_limit_s, max_samples)
+    return render("refine", problem, answer, fmt, joints, joint)
 
 
 def plot_job(req: PlotRequest, image: str, max_samples: int | None = None) -> Answer:

@@ -12,7 +12,9 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 class Settings(BaseSettings):
     """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
     NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S, NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE,
-    NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL."""
+    NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL;
+    jobs: NBAR_JOBS_URL, NBAR_JOBS_TTL_S, NBAR_JOB_TIMEOUT_S, NBAR_MAX_BATCH_ITEMS, NBAR_BATCH_CHUNK_ITEMS,
+    NBAR_JOBS_HEARTBEAT_S."""
 
     model_config = SettingsConfigDict(env_prefix="NBAR_", extra="ignore")
 
@@ -35,6 +37,14 @@ class Settings(BaseSettings):
     api_key: str | None = Field(default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'")
     cors_origins: list[str] = Field(default_factory=list, description="origins allowed by CORS")
     log_level: str = Field(default="INFO")
+    jobs_url: str | None = Field(default=None, description="redis://host:port/db: jobs shared with `nbar worker`s "
+                                                            "through Redis (default: in this process and its pool)")
+    jobs_ttl_s: float = Field(default=3600.0, gt=0, description="how long a finished job and its answer are kept")
+    job_timeout_s: float = Field(default=3600.0, gt=0, description="time limit of one chunk of a job once a worker runs it")
+    max_batch_items: int = Field(default=100_000, ge=1, description="largest batch (413 past it)")
+    batch_chunk_items: int = Field(default=100, ge=1, le=100_000, description="items a worker takes at a time")
+    jobs_heartbeat_s: float = Field(default=10.0, gt=0, le=3600,
+                                    description="seconds without a worker's heartbeat before its chunks run elsewhere")
 
 
 @lru_cache

@@ -115,3 +115,16 @@ def test_a_mechanism_file_gives_the_python_apis_answer(tmp_path, capsys):
     assert np.abs(np.diff(table[:, 1]) / np.diff(table[:, 0])).max() <= 90.0 * (1 + 1e-3)
     assert main(["plan", str(f), "--format", "motor_csv"]) == 2
     assert "a plan has no times" in capsys.readouterr().err
+
+
+def test_batch_runs_here_with_one_line_per_item(tmp_path, six_bars, capsys):
+    p = six_bars["connected"]
+    body = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
+    items = [body, {**body, "lengths": [1.0, 2.0]}, {**body, "max_step": 0.02}]
+    f = tmp_path / "batch.jsonl"
+    f.write_text("\n".join(json.dumps(x) for x in items) + "\n")
+    assert main(["batch", str(f), "--workers", "1", "-o", str(tmp_path / "out.ndjson")]) == 0
+    lines = [json.loads(x) for x in (tmp_path / "out.ndjson").read_text().splitlines()]
+    assert [x["index"] for x in lines] == [0, 1, 2] and [x["status"] for x in lines] == [200, 422, 200]
+    check_path(p.lengths, p.start, p.goal, np.array(lines[2]["answer"]["path"]), 0.02)
+    assert "plan batch: 3/3 items (100 %)" in capsys.readouterr().err

@@ -82,6 +82,12 @@ def test_compose_file_is_loopback_limited_and_checks_readiness():
         assert limit in text, limit
     assert "NBAR_API_KEY" in (ROOT / "docker" / "nbar.env.example").read_text()
     assert "docker/nbar.env" in (ROOT / ".gitignore").read_text()
+    # the jobs: Redis, and workers on it, the API on the same URL (tests/test_jobs_distributed.py
+    # runs that command here against a redis-server of its own)
+    assert "\n  redis:\n    image: redis:7" in text and "\n  worker:\n" in text
+    command = next(line for line in text.splitlines() if line.strip().startswith("command: [\"nbar\""))
+    assert json.loads(command.split("command:", 1)[1]) == ["nbar", "worker", "--threads", "2"]
+    assert text.count('NBAR_JOBS_URL: "redis://redis:6379/0"') == 2
 
 
 def test_the_docker_context_holds_only_what_the_image_copies():

@@ -31,9 +31,18 @@ async def answer(request: Request, kind: str, fmt: str, joints: str | None = Non
 
 async def run(request: Request, fn: Any, *args: Any) -> Response:
     """`fn(*args)` (a job of `service.jobs`) in the app's pool within the request time limit."""
+    answer = await call(request, fn, *args)
+    if answer.status == "fallback":
+        request.app.state.metrics.fallbacks.inc()
+    return Response(content=answer.body, media_type=answer.media)
+
+
+async def call(request: Request, fn: Any, *args: Any) -> Any:
+    """`fn(*args)`'s value, run in the app's pool within the request time limit; the pool's
+    failures as HTTP answers."""
     settings = request.app.state.settings
     try:
-        answer = await pool_of(request).run(settings.request_timeout_s, fn, *args)
+        return await pool_of(request).run(settings.request_timeout_s, fn, *args)
     except Overloaded:
         raise HTTPException(503, "all workers are busy and the queue is full; retry shortly",
                             headers={"Retry-After": "1"}) from None
@@ -46,6 +55,3 @@ async def run(request: Request, fn: Any, *args: Any) -> Response:
     except TimedOut:
         raise HTTPException(504, f"the request took longer than {settings.request_timeout_s:g} s (NBAR_REQUEST_TIMEOUT_S); "
                                  "its work was stopped") from None
-    if answer.status == "fallback":
-        request.app.state.metrics.fallbacks.inc()
-    return Response(content=answer.body, media_type=answer.media)

@@ -1,0 +1,15 @@
+"""Jobs (api.md, "Jobs"): long work and batches submitted, polled, fetched and cancelled.
+
+`records` states a job's record and id (derived from the request); `work` is what runs in a
+worker process (preparing a submission, running one chunk of items, rendering a stored
+answer); the two backends keep the records and run the chunks: `embedded.EmbeddedJobs` in the
+service's own pool and memory (the default, nothing to install), `distributed.RedisJobs`
+through Redis and Dramatiq for any number of API replicas and `nbar worker` processes
+(`NBAR_JOBS_URL=redis://...`). `worker` is the `nbar worker` process.
+"""
+
+from __future__ import annotations
+
+from .records import OPERATIONS, JobRecord, JobStatus
+
+__all__ = ["JobRecord", "JobStatus", "OPERATIONS"]

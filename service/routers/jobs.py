@@ -1,0 +1,79 @@
+"""/v1/jobs: submit (202 with the job's id and URL), poll, fetch the result in any format of the
+operation (a batch's as ndjson or a JSON array), cancel (api.md, "Jobs")."""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi.responses import JSONResponse, Response
+
+from ..caps import Caps
+from ..deps import Joint, Joints
+from ..export import FORMATS
+from ..jobqueue import work
+from ..jobqueue.records import FINAL, JobRecord, JobStatus
+from ..models import ERRORS
+from ._run import call
+
+router = APIRouter(prefix="/v1", tags=["jobs"])
+ID = re.compile(r"^[0-9a-f]{32}$")
+JobFormat = Annotated[Literal[(*FORMATS, "ndjson")],  # type: ignore[valid-type]
+                      Query(description="an endpoint's formats; a batch's result: ndjson (one line per item) or json")]
+
+
+def _jobs(request: Request):
+    return request.app.state.jobs
+
+
+async def _record(request: Request, job_id: str) -> JobRecord:
+    rec = await _jobs(request).get(job_id) if ID.match(job_id) else None
+    if rec is None:
+        raise HTTPException(404, f"no job {job_id!r} (unknown, or its answer was kept for NBAR_JOBS_TTL_S and has expired)")
+    return rec
+
+
+@router.post("/jobs", status_code=202, responses={**ERRORS, 202: {"description": "the job: `id`, `status`, `url`"}},
+             openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {
+                 "type": "object", "required": ["operation", "request"], "properties": {
+                     "operation": {"enum": ["plan", "refine", "topology", "batch"]},
+                     "request": {"type": "object", "description": "the endpoint's body; for a batch "
+                                 '{"operation": "plan" | "refine" | "topology", "items": [body, ...]}'}}}}}}})
+async def submit(request: Request):
+    settings = request.app.state.settings
+    raw = await request.body()
+    prepared = await call(request, work.prepare, raw, Caps.of(settings), settings.max_batch_items, settings.batch_chunk_items)
+    rec = await _jobs(request).submit(prepared)
+    url = f"/v1/jobs/{rec.id}"
+    return JSONResponse({"id": rec.id, "status": str(rec.status), "url": url}, status_code=202, headers={"Location": url})
+
+
+@router.get("/jobs/{job_id}", responses=ERRORS)
+async def status(request: Request, job_id: str):
+    return (await _record(request, job_id)).view()
+
+
+@router.get("/jobs/{job_id}/result", responses={**ERRORS, 409: {"description": "the job is not done"}})
+async def result(request: Request, job_id: str, format: JobFormat = "json", joints: Joints = None, joint: Joint = None):
+    rec = await _record(request, job_id)
+    if rec.status == JobStatus.FAILED and rec.error is not None:
+        error = dict(rec.error)
+        return JSONResponse({k: v for k, v in error.items() if k != "status"}, status_code=int(error.get("status", 500)))
+    if rec.status != JobStatus.DONE:
+        progress = f" ({rec.done} of {rec.total} items done)" if rec.status not in FINAL else ""
+        raise HTTPException(409, f"job {rec.id} is {rec.status}{progress}: its result is there once it is done")
+    first, stored = await _jobs(request).stored(rec.id)
+    if format == "json" and not rec.batch:
+        return Response(stored, media_type="application/json")
+    answer = await call(request, work.render_stored, rec.item_operation, rec.batch, first, stored, format, joints, joint)
+    return Response(answer.body, media_type=answer.media)
+
+
+@router.delete("/jobs/{job_id}", responses={**ERRORS, 409: {"description": "the job had finished"}})
+async def cancel(request: Request, job_id: str):
+    rec = await _record(request, job_id)
+    if rec.status in (JobStatus.DONE, JobStatus.FAILED):
+        raise HTTPException(409, f"job {rec.id} has finished ({rec.status}): there is nothing to cancel")
+    rec = await _jobs(request).cancel(rec.id)
+    return rec.view()

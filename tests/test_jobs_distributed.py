@@ -1,0 +1,175 @@
+"""Jobs with the real thing: a `redis-server` of its own on a free port, two API processes and two
+`nbar worker`s (NBAR_JOBS_URL). A batch is submitted to one API and followed on the other, a
+worker is killed in the middle, and every item's answer must equal the direct call's; cancel
+and progress work across processes; the same request on both APIs is one job. The embedded
+default is tested the same way without Redis (a pool worker killed mid-batch).
+
+Without `redis-server` (Debian's redis-server) these skip, unless NBAR_REQUIRE_REDIS=1 (as
+`.ci/run` sets), where they fail instead.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import numpy as np
+import orjson
+import pytest
+
+from bench.live_server import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
+from planner.random import random_problem
+from service.caps import Caps
+from service.client import Client
+from service.jobs import request_job
+from service.settings import Settings
+
+REDIS = shutil.which("redis-server")
+if REDIS is None and os.environ.get("NBAR_REQUIRE_REDIS") == "1":
+    raise RuntimeError("NBAR_REQUIRE_REDIS=1 but there is no redis-server (apt-get install redis-server)")
+pytestmark = pytest.mark.skipif(REDIS is None, reason="no redis-server (apt-get install redis-server)")
+
+#: Seconds without a worker's heartbeat before its chunks run elsewhere (short for the test).
+HEARTBEAT_S = "2"
+ITEMS = 120
+
+
+def _items() -> list[dict]:
+    """Plans of 100-link linkages, about 45 ms each: the batch runs for a few seconds."""
+    rng = np.random.default_rng(2026)
+    out = []
+    for _ in range(ITEMS):
+        p = random_problem(100, "connected", rng)
+        out.append({"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "max_step": 0.01})
+    return out
+
+
+def _comparable(answer: dict) -> dict:
+    answer.get("stats", {}).pop("seconds", None)
+    return answer
+
+
+def _direct(items: list[dict]) -> list[dict]:
+    caps = Caps.of(Settings())
+    return [_comparable(orjson.loads(request_job("plan", orjson.dumps(item), "json", caps).body)) for item in items]
+
+
+@pytest.fixture(scope="module")
+def redis_url():
+    proc, url = start_redis()
+    try:
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def _worker(url: str) -> subprocess.Popen:
+    return start_worker(url, 1, {"NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S})
+
+
+@pytest.fixture(scope="module")
+def cluster(redis_url):
+    """Two APIs and two workers on one Redis: (api urls, worker processes)."""
+    env = {"NBAR_JOBS_URL": redis_url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
+    ports = [free_port(), free_port()]
+    apis = [start([nbar(), "serve", "--port", str(p), "--workers", "1"], p, env=env) for p in ports]
+    procs = [_worker(redis_url), _worker(redis_url)]
+    try:
+        yield [f"http://127.0.0.1:{p}" for p in ports], procs
+    finally:
+        for api in apis:
+            stop(api)
+        for proc in procs:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+                proc.wait(30)
+
+
+def _kill_worker(proc: subprocess.Popen) -> None:
+    """SIGKILL to the worker process only; its children die with it (PR_SET_PDEATHSIG), so none
+    of its process group is left computing."""
+    assert len(in_group(proc.pid)) >= 2  # the worker and its child
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    deadline = time.monotonic() + 5
+    while in_group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert in_group(proc.pid) == []
+
+
+def test_a_batch_survives_a_killed_worker_and_equals_the_direct_answers(cluster, redis_url):
+    (api1, api2), procs = cluster
+    items = _items()
+    one, two = Client(api1), Client(api2)
+    job = one.submit("batch", {"operation": "plan", "items": items})
+    assert two.submit("batch", {"operation": "plan", "items": items}) == job  # one job across replicas
+    deadline = time.monotonic() + 60
+    while two.status(job)["progress"]["done"] < 10 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    st = two.status(job)
+    assert st["status"] == "running" and 10 <= st["progress"]["done"] < ITEMS and st["progress"]["stage"] == "items"
+    _kill_worker(procs[0])
+    killed_at = time.monotonic()
+    two.wait(job)
+    lines = [orjson.loads(x) for x in one.result(job, "ndjson").splitlines()]
+    assert [x["index"] for x in lines] == list(range(ITEMS)) and all(x["status"] == 200 for x in lines)
+    assert [_comparable(x["answer"]) for x in lines] == _direct(items)
+    assert time.monotonic() - killed_at < 60
+    procs[0] = _worker(redis_url)  # back to two workers for the next test
+
+
+def test_cancel_and_progress_work_across_processes(cluster):
+    (api1, api2), procs = cluster
+    p = random_problem(1000, "connected", np.random.default_rng(9))
+    slow = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 240,
+            "time_limit_s": 60}
+    one, two = Client(api1), Client(api2)
+    job = one.submit("refine", slow)
+    deadline = time.monotonic() + 30
+    while two.status(job)["status"] != "running" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    began = time.monotonic()
+    assert two.cancel(job)["status"] == "cancelled"
+    assert one.status(job)["status"] == "cancelled" and time.monotonic() - began < 1.0
+    # the cancelled work stopped: both workers take new work at once
+    p = random_problem(6, "connected", np.random.default_rng(1))
+    quick = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
+    began = time.monotonic()
+    done = [one.submit("plan", {**quick, "max_step": 0.05 - 0.001 * k}) for k in range(4)]
+    for k in done:
+        one.wait(k)
+    assert time.monotonic() - began < 20
+    assert all(proc.poll() is None for proc in procs)
+
+
+def test_the_embedded_default_survives_a_killed_pool_worker(tmp_path):
+    port = free_port()
+    proc = start([nbar(), "serve", "--port", str(port), "--workers", "2"], port, env={"NBAR_BATCH_CHUNK_ITEMS": "5"})
+    try:
+        items = _items()[:60]
+        client = Client(f"http://127.0.0.1:{port}")
+        job = client.submit("batch", {"operation": "plan", "items": items})
+        deadline = time.monotonic() + 60
+        while client.status(job)["progress"]["done"] < 10 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert client.status(job)["status"] == "running"
+        os.kill(workers(proc.pid)[0], signal.SIGKILL)
+        client.wait(job)
+        lines = [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
+        assert all(x["status"] == 200 for x in lines)
+        assert [_comparable(x["answer"]) for x in lines] == _direct(items)
+        # `nbar batch --url` submits the same batch (the same job) and writes its lines
+        f = tmp_path / "items.json"
+        f.write_text(orjson.dumps(items).decode())
+        out = subprocess.run([nbar(), "batch", str(f), "--url", f"http://127.0.0.1:{port}", "-o", str(tmp_path / "out.ndjson")],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr[-500:]
+        assert [orjson.loads(x) for x in (tmp_path / "out.ndjson").read_bytes().splitlines()] == \
+            [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
+    finally:
+        stop(proc)
