@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import AsyncIterator
 from typing import Any
 
 import orjson
@@ -150,6 +151,12 @@ class RedisJobs:
         first = await self.redis.get(f"{key(job)}:chunk:0") or b""
         outs = await self.redis.mget([f"{key(job)}:out:{k}" for k in range(rec.chunks)])
         return first, b"".join(x or b"" for x in outs)
+
+    async def outputs_of(self, job: str) -> AsyncIterator[bytes]:
+        """A finished job's answer or lines, chunk by chunk (one chunk in memory at a time)."""
+        rec = await self.get(job)
+        for k in range(0 if rec is None else rec.chunks):
+            yield await self.redis.get(f"{key(job)}:out:{k}") or b""
 
     async def cancel(self, job: str) -> JobRecord | None:
         await self.cancel_script(keys=[key(job)], args=[orjson.dumps(time.time())])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 
 from ..caps import Caps
 from ..workers import Overloaded, ShuttingDown, TimedOut, WorkerDied, WorkerPool
@@ -62,6 +62,11 @@ class EmbeddedJobs:
     async def stored(self, job: str) -> tuple[bytes, bytes]:
         """A finished job's first chunk (its request, for a single job) and its answer or lines."""
         return self.chunks[job][0], b"".join(self.outputs[job])
+
+    async def outputs_of(self, job: str) -> AsyncIterator[bytes]:
+        """A finished job's answer or lines, chunk by chunk."""
+        for out in self.outputs[job]:
+            yield out
 
     async def cancel(self, job: str) -> JobRecord | None:
         rec = self.records.get(job)

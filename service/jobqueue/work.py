@@ -120,14 +120,10 @@ def run_chunk(operation: str, payload: bytes, start: int, batch: bool, caps: Cap
 
 def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fmt: str, joints: str | None,
                   joint: str | None) -> Answer:
-    """A finished job's stored answer in format `fmt`: a batch's lines as `ndjson` or a JSON
-    array (`json`); a single job's answer in any format of its endpoint (`payload` is its
-    chunk, from which the request's description is resolved again)."""
+    """A finished single job's stored answer in format `fmt`, any format of its endpoint
+    (`payload` is its chunk, from which the request's description is resolved again); a batch's
+    lines are streamed by the router as `ndjson` or `json`, and any other format is refused."""
     if batch:
-        if fmt == "ndjson":
-            return Answer(stored, NDJSON)
-        if fmt == "json":
-            return Answer(b"[" + b",".join(stored.rstrip(b"\n").split(b"\n")) + b"]" if stored else b"[]", JSON)
         raise _invalid_format(fmt, "a batch's result is `ndjson` or `json`")
     if fmt == "json":
         return Answer(stored, JSON)

@@ -4,10 +4,11 @@ operation (a batch's as ndjson or a JSON array), cancel (api.md, "Jobs")."""
 from __future__ import annotations
 
 import re
+from collections.abc import AsyncIterator
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import JSONResponse, Response, StreamingResponse
 
 from ..caps import Caps
 from ..deps import Joint, Joints
@@ -63,11 +64,30 @@ async def result(request: Request, job_id: str, format: JobFormat = "json", join
     if rec.status != JobStatus.DONE:
         progress = f" ({rec.done} of {rec.total} items done)" if rec.status not in FINAL else ""
         raise HTTPException(409, f"job {rec.id} is {rec.status}{progress}: its result is there once it is done")
+    if rec.batch and format in ("ndjson", "json"):  # streamed chunk by chunk: a big batch is never all in memory
+        return StreamingResponse(_lines(_jobs(request).outputs_of(rec.id), format == "json"),
+                                 media_type=work.NDJSON if format == "ndjson" else "application/json")
     first, stored = await _jobs(request).stored(rec.id)
     if format == "json" and not rec.batch:
         return Response(stored, media_type="application/json")
     answer = await call(request, work.render_stored, rec.item_operation, rec.batch, first, stored, format, joints, joint)
     return Response(answer.body, media_type=answer.media)
+
+
+async def _lines(outputs: AsyncIterator[bytes], as_array: bool) -> AsyncIterator[bytes]:
+    """A batch's chunks as ndjson, or as one JSON array of the lines."""
+    first = True
+    if as_array:
+        yield b"["
+    async for out in outputs:
+        if not as_array:
+            yield out
+            continue
+        for line in out.splitlines():
+            yield (b"" if first else b",") + line
+            first = False
+    if as_array:
+        yield b"]"
 
 
 @router.delete("/jobs/{job_id}", responses={**ERRORS, 409: {"description": "the job had finished"}})
