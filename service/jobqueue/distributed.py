@@ -98,6 +98,11 @@ def key(job: str) -> str:
     return PREFIX + job
 
 
+def _status(raw: bytes | None) -> str | None:
+    """A status a script returned (JSON), or None when the record is gone (expired)."""
+    return None if raw is None else orjson.loads(raw)
+
+
 def encode(rec: JobRecord) -> dict[str, bytes]:
     return {name: orjson.dumps(value) for name, value in rec.fields().items()}
 
@@ -179,9 +184,9 @@ class WorkerStore:
     def record(self, job: str) -> JobRecord | None:
         return decode(self.redis.hgetall(key(job)))  # type: ignore[arg-type]
 
-    def start(self, rec: JobRecord) -> str:
+    def start(self, rec: JobRecord) -> str | None:
         stage = "items" if rec.batch else rec.item_operation
-        return orjson.loads(self.start_script(keys=[key(rec.id)], args=[orjson.dumps(time.time()), orjson.dumps(stage)]))
+        return _status(self.start_script(keys=[key(rec.id)], args=[orjson.dumps(time.time()), orjson.dumps(stage)]))
 
     def chunk(self, job: str, k: int) -> bytes | None:
         return self.redis.get(f"{key(job)}:chunk:{k}")  # type: ignore[return-value]
@@ -190,10 +195,10 @@ class WorkerStore:
         status = self.redis.hget(key(job), "status")
         return status is None or orjson.loads(status) == JobStatus.CANCELLED  # type: ignore[arg-type]
 
-    def finish(self, rec: JobRecord, k: int, out: work.ChunkResult) -> str:
+    def finish(self, rec: JobRecord, k: int, out: work.ChunkResult) -> str | None:
         items = min(rec.chunk_size, rec.total - k * rec.chunk_size)
         error: Any = b"" if out.error is None else orjson.dumps(out.error)
-        return orjson.loads(self.finish_script(
+        return _status(self.finish_script(
             keys=[key(rec.id), f"{key(rec.id)}:out:{k}", f"{key(rec.id)}:finished"],
             args=[k, out.body, items, error, orjson.dumps(time.time()), int(self.ttl_s), key(rec.id)]))
 
