@@ -1,7 +1,8 @@
 """Jobs benchmark: a batch of six-bar plans (the paper's Fig. 1 connected six-bar with goals
 spread over its C-space) through the embedded default (`nbar serve --workers 2`) and through
 Redis with 1 and 2 `nbar worker`s (one thread each), side by side in one run; items per second
-from submission to the last line fetched, and each against 1 Redis worker. Then the overhead
+from submission until the job is done (polled every 0.2 s), each against 1 Redis worker, and
+then the fetch of all its lines (ndjson, parsed) on its own. Then the overhead
 of one job against the direct call: a six-bar plan as a job (submit, poll every 50 ms, fetch)
 against `POST /v1/plan` on the same server, medians of 20.
 Run: `python -m bench.jobs` (10,000 items; `--quick`: 1,000, as CI runs it).
@@ -15,6 +16,7 @@ import time
 
 import httpx
 import numpy as np
+import orjson
 
 from bench._table import header, row
 from bench.live_server import free_port, nbar, start, start_redis, start_worker, stop
@@ -39,12 +41,17 @@ def _items(count: int) -> list[dict]:
     return items
 
 
-def _throughput(url: str, items: list[dict]) -> tuple[float, int]:
+def _throughput(url: str, items: list[dict]) -> dict:
     client = Client(url, timeout_s=600)
     began = time.perf_counter()
-    lines = client.batch("plan", items)
-    seconds = time.perf_counter() - began
-    return len(items) / seconds, sum(line["status"] == 200 for line in lines)
+    job = client.submit("batch", {"operation": "plan", "items": items})
+    client.wait(job)
+    done = time.perf_counter()
+    body = client.result(job, "ndjson")
+    lines = [orjson.loads(line) for line in body.splitlines()]
+    fetched = time.perf_counter()
+    return {"rate": len(items) / (done - began), "ok": sum(line["status"] == 200 for line in lines),
+            "fetch_s": fetched - done, "mb": len(body) / 1e6}
 
 
 def _overhead(url: str, items: list[dict], runs: int = 20) -> tuple[float, float]:
@@ -71,8 +78,7 @@ def run(count: int) -> list[dict]:
     port = free_port()
     server = start([nbar(), "serve", "--port", str(port), "--workers", "2"], port)
     try:
-        rate, ok = _throughput(f"http://127.0.0.1:{port}", items)
-        rows.append({"setup": "embedded (nbar serve, 2 pool workers)", "rate": rate, "ok": ok})
+        rows.append({"setup": "embedded (nbar serve, 2 pool workers)", **_throughput(f"http://127.0.0.1:{port}", items)})
         job_s, direct_s = _overhead(f"http://127.0.0.1:{port}", items)
     finally:
         stop(server)
@@ -86,13 +92,12 @@ def run(count: int) -> list[dict]:
                 try:
                     # a fresh id per run: the same items as another batch would be the same job
                     varied = [{**item, "max_step": 0.05 - 1e-6 * count_workers} for item in items]
-                    rate, ok = _throughput(f"http://127.0.0.1:{port}", varied)
+                    measured = _throughput(f"http://127.0.0.1:{port}", varied)
                 finally:
                     for proc in procs:
                         proc.terminate()
                         proc.wait(30)
-                rows.append({"setup": f"Redis, {count_workers} nbar worker{'s' if count_workers > 1 else ''}",
-                             "rate": rate, "ok": ok})
+                rows.append({"setup": f"Redis, {count_workers} nbar worker{'s' if count_workers > 1 else ''}", **measured})
         finally:
             stop(api)
     finally:
@@ -107,9 +112,11 @@ def run(count: int) -> list[dict]:
 def table(result: list[dict]) -> str:
     res = result[0]
     lines = [f"{res['count']} six-bar plans in one batch", "",
-             header("setup", "items per second", "against 1 Redis worker", "answered 200")]
+             header("setup", "items per second (until done)", "against 1 Redis worker", "answered 200",
+                    "fetching the lines, s", "lines, MB")]
     for r in res["rows"]:
-        lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['ratio']:.2f}", f"{r['ok']}/{res['count']}"))
+        lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['ratio']:.2f}", f"{r['ok']}/{res['count']}",
+                         f"{r['fetch_s']:.2f}", f"{r['mb']:.0f}"))
     lines += ["", header("one six-bar plan (embedded server)", "median s"),
               row("POST /v1/plan", f"{res['direct_s']:.4f}"),
               row("as a job (submit, poll every 50 ms, fetch)", f"{res['job_s']:.4f}"),

@@ -11,7 +11,6 @@ from __future__ import annotations
 import concurrent.futures
 import ctypes
 import multiprocessing
-import os
 import signal
 import sys
 import threading
@@ -99,14 +98,16 @@ def main(threads: int | None = None) -> int:
         print("nbar worker: set NBAR_JOBS_URL=redis://host:port/db (the API's too)", file=sys.stderr)
         return 2
     threads = threads or settings.workers
-    os.environ["dramatiq_queue_prefetch"] = str(threads)  # read when dramatiq.worker is imported: no hoarding
-    import dramatiq
+    import dramatiq  # its default prefetch (2 per thread) keeps the next chunk at hand while one runs
 
     from .broker import chunk_actor
 
     actor = chunk_actor(settings.jobs_url, settings.jobs_heartbeat_s)
     pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=(settings.refine_cache_size,),
                               context=multiprocessing.get_context("spawn"))
+    # start every child and import the packages in it before taking work (as `nbar serve` warms its pool)
+    for future in [pool.schedule(jobs.ping, args=(0.2,)) for _ in range(threads)]:
+        future.result(timeout=120)
     _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s), pool, Caps.of(settings), settings.job_timeout_s)
     worker = dramatiq.Worker(actor.broker, worker_threads=threads, queues={QUEUE})
     stop = threading.Event()
