@@ -237,6 +237,31 @@ class ErrorMessage(BaseModel):
     detail: str
 
 
+class JobProgress(BaseModel):
+    done: int = Field(description="items done")
+    total: int = Field(description="items in all (1 for a single request)")
+    stage: str = Field(description="queued, the operation or `items` while running, then the final status")
+
+
+class JobView(BaseModel):
+    """GET /v1/jobs/{id} (api.md, "Jobs"); times are ISO 8601 (UTC)."""
+
+    id: str
+    operation: Literal["plan", "refine", "topology", "batch"]
+    status: Literal["queued", "running", "done", "failed", "cancelled"]
+    progress: JobProgress
+    created: str | None
+    started: str | None
+    finished: str | None
+    error: dict[str, Any] | None = Field(description="a failed job's `status` and the body its endpoint would have answered")
+
+
+class JobAccepted(BaseModel):
+    id: str = Field(description="derived from the request: the same request gives the same job while it is kept")
+    status: str
+    url: str
+
+
 class ErrorLocation(BaseModel):
     loc: list[str | int]
     msg: str

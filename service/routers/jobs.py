@@ -15,11 +15,13 @@ from ..deps import Joint, Joints
 from ..export import FORMATS
 from ..jobqueue import work
 from ..jobqueue.records import FINAL, JobRecord, JobStatus
-from ..models import ERRORS
+from ..models import ERRORS, ErrorMessage, JobAccepted, JobView
 from ._run import call
 
 router = APIRouter(prefix="/v1", tags=["jobs"])
 ID = re.compile(r"^[0-9a-f]{32}$")
+NOT_FOUND = {404: {"model": ErrorMessage, "description": "no such job, or its answer has expired"}}
+NOT_DONE = {409: {"model": ErrorMessage, "description": "the job is not done (or, to cancel, already finished)"}}
 JobFormat = Annotated[Literal[(*FORMATS, "ndjson")],  # type: ignore[valid-type]
                       Query(description="an endpoint's formats; a batch's result: ndjson (one line per item) or json")]
 
@@ -35,7 +37,8 @@ async def _record(request: Request, job_id: str) -> JobRecord:
     return rec
 
 
-@router.post("/jobs", status_code=202, responses={**ERRORS, 202: {"description": "the job: `id`, `status`, `url`"}},
+@router.post("/jobs", status_code=202, response_model=JobAccepted,
+             responses={**ERRORS, 202: {"model": JobAccepted, "description": "the job (its URL also in `Location`)"}},
              openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {
                  "type": "object", "required": ["operation", "request"], "properties": {
                      "operation": {"enum": ["plan", "refine", "topology", "batch"]},
@@ -50,12 +53,14 @@ async def submit(request: Request):
     return JSONResponse({"id": rec.id, "status": str(rec.status), "url": url}, status_code=202, headers={"Location": url})
 
 
-@router.get("/jobs/{job_id}", responses=ERRORS)
+@router.get("/jobs/{job_id}", response_model=JobView, responses={**ERRORS, **NOT_FOUND})
 async def status(request: Request, job_id: str):
     return (await _record(request, job_id)).view()
 
 
-@router.get("/jobs/{job_id}/result", responses={**ERRORS, 409: {"description": "the job is not done"}})
+@router.get("/jobs/{job_id}/result", responses={**ERRORS, **NOT_FOUND, **NOT_DONE, 200: {
+    "content": {"application/json": {}, "text/csv": {}, "application/x-npy": {}, "application/x-ndjson": {}},
+    "description": "the answer in `format` (a failed job answers its error's status and body instead)"}})
 async def result(request: Request, job_id: str, format: JobFormat = "json", joints: Joints = None, joint: Joint = None):
     rec = await _record(request, job_id)
     if rec.status == JobStatus.FAILED and rec.error is not None:
@@ -90,7 +95,7 @@ async def _lines(outputs: AsyncIterator[bytes], as_array: bool) -> AsyncIterator
         yield b"]"
 
 
-@router.delete("/jobs/{job_id}", responses={**ERRORS, 409: {"description": "the job had finished"}})
+@router.delete("/jobs/{job_id}", response_model=JobView, responses={**ERRORS, **NOT_FOUND, **NOT_DONE})
 async def cancel(request: Request, job_id: str):
     rec = await _record(request, job_id)
     if rec.status in (JobStatus.DONE, JobStatus.FAILED):
