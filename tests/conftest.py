@@ -33,3 +33,10 @@ def grashof():
 @pytest.fixture
 def non_grashof():
     return non_grashof_four_bar()
+
+
+@pytest.fixture
+def body(six_bars):
+    """The connected Fig. 1 six-bar as a request body (lengths, start, goal)."""
+    p = six_bars["connected"]
+    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}

@@ -31,12 +31,6 @@ def slow_body():
 SLOW_ENV = {"NBAR_MAX_REFINE_CELLS": "1000000"}
 
 
-@pytest.fixture
-def six(six_bars):
-    p = six_bars["connected"]
-    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
-
-
 def _in_background(fn) -> tuple[threading.Thread, dict]:
     box: dict = {}
 
@@ -51,7 +45,7 @@ def _in_background(fn) -> tuple[threading.Thread, dict]:
     return thread, box
 
 
-def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
+def test_killed_workers_cost_one_request_and_are_replaced(slow_body, body):
     port = free_port()
     proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "2", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
@@ -71,9 +65,9 @@ def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
         ok = 0
         deadline = time.monotonic() + 15
         while ok < 10 and time.monotonic() < deadline:
-            r = httpx.post(f"{url}/v1/plan", json=six, timeout=15)
+            r = httpx.post(f"{url}/v1/plan", json=body, timeout=15)
             if r.status_code == 200:
-                check_path(six["lengths"], six["start"], six["goal"], np.array(r.json()["path"]), 0.05)
+                check_path(body["lengths"], body["start"], body["goal"], np.array(r.json()["path"]), 0.05)
                 ok += 1
             else:
                 assert r.status_code == 503 and "retry-after" in r.headers, r.text[:300]
@@ -87,7 +81,7 @@ def test_killed_workers_cost_one_request_and_are_replaced(slow_body, six):
         stop(proc)
 
 
-def test_a_request_past_its_time_limit_frees_its_worker_at_once(slow_body, six):
+def test_a_request_past_its_time_limit_frees_its_worker_at_once(slow_body, body):
     port = free_port()
     proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", "NBAR_REQUEST_TIMEOUT_S": "1", **SLOW_ENV})
     url = f"http://127.0.0.1:{port}"
@@ -96,7 +90,7 @@ def test_a_request_past_its_time_limit_frees_its_worker_at_once(slow_body, six):
         r = httpx.post(f"{url}/v1/refine", json=slow_body, timeout=60)
         assert r.status_code == 504 and "its work was stopped" in r.json()["detail"]
         began = time.monotonic()
-        r = httpx.post(f"{url}/v1/plan", json=six, timeout=30)  # the one worker is free again
+        r = httpx.post(f"{url}/v1/plan", json=body, timeout=30)  # the one worker is free again
         assert r.status_code == 200 and time.monotonic() - began < 10
         assert set(workers(proc.pid)).isdisjoint(before)  # the worker was killed and replaced
     finally:
@@ -148,7 +142,7 @@ def server():
         stop(proc)
 
 
-def test_work_caps_are_413_before_the_work(server, six):
+def test_work_caps_are_413_before_the_work(server, body):
     p = random_problem(1000, "connected", np.random.default_rng(3))
     big = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "max_step": 1e-3}
     began = time.monotonic()
@@ -212,14 +206,14 @@ def test_the_api_key_is_checked_before_the_body_is_read():
 
 
 @pytest.mark.parametrize("scale", [1e-300, 1e300])
-def test_any_positive_scale_of_lengths_plans_and_refines(server, six, scale):
-    body = {**six, "lengths": [x * scale for x in six["lengths"]]}
-    r = httpx.post(f"{server}/v1/plan", json=body, timeout=30)
+def test_any_positive_scale_of_lengths_plans_and_refines(server, body, scale):
+    scaled = {**body, "lengths": [x * scale for x in body["lengths"]]}
+    r = httpx.post(f"{server}/v1/plan", json=scaled, timeout=30)
     assert r.status_code == 200 and r.json()["exists"]
-    check_path(six["lengths"], six["start"], six["goal"], np.array(r.json()["path"]), 0.05)
-    r = httpx.post(f"{server}/v1/refine", json={**body, "knots": 30}, timeout=30)
+    check_path(body["lengths"], body["start"], body["goal"], np.array(r.json()["path"]), 0.05)
+    r = httpx.post(f"{server}/v1/refine", json={**scaled, "knots": 30}, timeout=30)
     assert r.status_code == 200 and r.json()["status"] in ("optimal", "acceptable")
-    check_path(six["lengths"], six["start"], six["goal"], np.array(r.json()["path"]), 0.05)
+    check_path(body["lengths"], body["start"], body["goal"], np.array(r.json()["path"]), 0.05)
 
 
 @pytest.mark.parametrize("given, kept", [("abc-123", True), ("ü" * 3, False), ("x" * 500, False), ("a b", False)])

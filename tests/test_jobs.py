@@ -24,12 +24,6 @@ def client():
         yield c
 
 
-@pytest.fixture
-def body(six_bars):
-    p = six_bars["connected"]
-    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
-
-
 def wait(client, job: str, timeout: float = 60.0) -> dict:
     end = time.monotonic() + timeout
     while time.monotonic() < end:

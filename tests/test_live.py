@@ -11,15 +11,8 @@ import sys
 from pathlib import Path
 
 import httpx
-import pytest
 
 from bench.live_server import ROOT, free_port, nbar, start, stop
-
-
-@pytest.fixture
-def body(six_bars):
-    p = six_bars["connected"]
-    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
 
 
 def test_nbar_serve_answers_over_http(body):

@@ -22,12 +22,6 @@ def client():
         yield c
 
 
-@pytest.fixture
-def body(six_bars):
-    p = six_bars["connected"]
-    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
-
-
 def test_health_ready_docs(client):
     assert client.get("/healthz").json() == {"status": "ok"}
     assert client.get("/readyz").json() == {"status": "ready"}
