@@ -5,7 +5,8 @@ worker process (preparing a submission, running one chunk of items, rendering a 
 answer); the two backends keep the records and run the chunks: `embedded.EmbeddedJobs` in the
 service's own pool and memory (the default, nothing to install), `distributed.RedisJobs`
 through Redis and Dramatiq for any number of API replicas and `nbar worker` processes
-(`NBAR_JOBS_URL=redis://...`). `worker` is the `nbar worker` process.
+(`NBAR_JOBS_URL=redis://...`), whose broker and chunk actor `broker` builds. `worker` is the
+`nbar worker` process.
 """
 
 from __future__ import annotations
