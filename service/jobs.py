@@ -80,8 +80,10 @@ def _no_times(fmt: str) -> None:
                                   "`limits` (POST /v1/refine) for a timed trajectory", "query.format")
 
 
-def plan_answer(req: PlanRequest, max_samples: int | None = None) -> tuple[Problem, dict]:
-    """/v1/plan's answer as a dict (angles in the request's units; arrays as numpy)."""
+def plan_answer(req: PlanRequest, max_samples: int | None = None, described: bool = True) -> tuple[Problem, dict]:
+    """/v1/plan's answer as a dict (angles in the request's units; arrays as numpy); without
+    `described`, only names and units, no series, limits or report (a CSV or npy export
+    computes its own columns)."""
     problem = resolve(req)
     res = _plan(problem, req, max_samples)
     return problem, {
@@ -91,12 +93,14 @@ def plan_answer(req: PlanRequest, max_samples: int | None = None) -> tuple[Probl
         "moves": [{"kind": m.kind, "start": m.start, "end": m.end, "links": list(m.links)} for m in res.moves],
         "reason": res.reason,
         "stats": dict(res.stats, strategy=res.strategy),
-        **problem.describe(res.path),
+        **problem.describe(res.path if described else None),
     }
 
 
-def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | None = None) -> tuple[Problem, dict]:
-    """/v1/refine's answer as a dict (planning first, within `max_samples`, without a path)."""
+def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | None = None,
+                  described: bool = True) -> tuple[Problem, dict]:
+    """/v1/refine's answer as a dict (planning first, within `max_samples`, without a path);
+    `described` as for `plan_answer`."""
     options = _refine_options(req, time_limit_s)
     problem = resolve(req)
     limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
@@ -116,7 +120,8 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
                             goal=planned.path[-1], **keep)
     return problem, {"status": out.status.value, "path": problem.angle_out(out.path), "times": out.times,
                      "velocities": problem.angle_out(out.velocities), "accelerations": problem.angle_out(out.accelerations),
-                     "metrics": out.metrics, "message": out.message, **problem.describe(out.path)}
+                     "metrics": out.metrics, "message": out.message,
+                     **problem.describe(out.path if described else None)}
 
 
 def _selected(problem: Problem, joints: str | None) -> list[int]:
@@ -157,14 +162,14 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
 def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None) -> Answer:
     """The answer of /v1/plan; past `max_samples` samples a `WorkLimitError` (413)."""
     _no_times(fmt)
-    problem, answer = plan_answer(req, max_samples)
+    problem, answer = plan_answer(req, max_samples, described=fmt == "json")
     return render("plan", problem, answer, fmt)
 
 
 def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None,
                joints: str | None = None, joint: str | None = None) -> Answer:
     """The answer of /v1/refine (planning first, within `max_samples`, without a path)."""
-    problem, answer = refine_answer(req, time_limit_s, max_samples)
+    problem, answer = refine_answer(req, time_limit_s, max_samples, described=fmt == "json")
     return render("refine", problem, answer, fmt, joints, joint)
 
 
