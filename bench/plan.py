@@ -1,7 +1,10 @@
-"""Planner benchmark: median plan time, samples, segments and the ratio to the floor.
+"""Planner benchmark: median plan time, samples against the fewest, segments, and the ratio
+of plan time to the floor.
 
 The floor is the time to evaluate cos and sin of an array the size of the output (K x n),
-measured in the same run, so the ratio is comparable across machines.
+measured in the same run, so the ratio is comparable across machines. `samples / fewest` is the
+median of `stats["samples"] / stats["samples_min"]` (the fewest samples any sampling of the
+same moves could have with steps of at most `max_step`).
 Run: `python -m bench.plan` (add `--quick` for the reduced table CI runs).
 """
 
@@ -19,8 +22,8 @@ from planner.random import random_problem
 
 # (n, class, strategy, repetitions, target seconds or None)
 CASES = [
-    (6, "three_long", "fast", 30, 1e-3),
-    (6, "connected", "fast", 30, 1e-3),
+    (6, "three_long", "fast", 200, 2e-4),
+    (6, "connected", "fast", 200, 2e-4),
     (6, "connected", "paper", 30, 1e-3),
     (100, "three_long", "fast", 10, None),
     (100, "connected", "fast", 10, None),
@@ -30,8 +33,15 @@ CASES = [
     (1000, "connected", "fast", 5, None),
     (10000, "three_long", "fast", 3, 0.1),
     (10000, "connected", "fast", 3, 1.0),
+    (100000, "three_long", "fast", 3, 1.0),
+    (100000, "connected", "fast", 1, 10.0),
 ]
-QUICK = [(n, c, s, max(2, r // 5), t) for n, c, s, r, t in CASES if n <= 1000]
+#: CI's reduced table: fewer repetitions, and one 10,000-link plan of each class.
+QUICK = [(n, c, s, max(2, r // 5), t) for n, c, s, r, t in CASES if n <= 1000] + [
+    (n, c, s, 1, t) for n, c, s, _, t in CASES if n == 10000]
+#: time/floor is a target from this many links on (below, fixed costs dominate the floor).
+RATIO_FROM = 10000
+RATIO_TARGET = 3.0
 
 
 def _floor(shape: tuple[int, int]) -> float:
@@ -49,7 +59,7 @@ def run(cases) -> list[dict]:
     rows = []
     for n, cls, strategy, reps, target in cases:
         rng = np.random.default_rng(n)
-        times, samples, segments, floors = [], [], [], []
+        times, samples, fewest, segments, floors = [], [], [], [], []
         for _ in range(reps):
             p = random_problem(n, cls, rng)
             while cls == "three_long" and planner.component(p.lengths, p.start) != planner.component(p.lengths, p.goal):
@@ -58,24 +68,29 @@ def run(cases) -> list[dict]:
             res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
             times.append(time.perf_counter() - began)
             samples.append(res.path.shape[0])
+            fewest.append(res.path.shape[0] / res.stats["samples_min"])
             segments.append(len(res.moves))
             floors.append(_floor(res.path.shape))
         t = statistics.median(times)
+        ratio = t / statistics.median(floors)
+        verdicts = [] if target is None else [f"<= {target:g} s: {'met' if t <= target else 'MISSED'}"]
+        if n >= RATIO_FROM:
+            verdicts.append(f"floor x {RATIO_TARGET:g}: {'met' if ratio <= RATIO_TARGET else 'MISSED'}")
         rows.append({
             "n": n, "class": cls, "strategy": "torus" if res.moves[0].kind == planner.MoveKind.TORUS else res.strategy,
             "ms": 1e3 * t,
-            "samples": int(statistics.median(samples)), "segments": max(segments),
-            "ratio": t / statistics.median(floors),
-            "target": "" if target is None else f"<= {target:g} s: {'met' if t <= target else 'MISSED'}",
+            "samples": int(statistics.median(samples)), "fewest": statistics.median(fewest),
+            "segments": max(segments), "ratio": ratio, "target": "; ".join(verdicts),
         })
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    lines = [header("n", "class", "strategy", "median ms", "samples", "segments", "time/floor", "target")]
+    lines = [header("n", "class", "strategy", "median ms", "samples", "samples / fewest", "segments",
+                    "time/floor", "target")]
     for r in rows:
-        lines.append(row(r["n"], r["class"], r["strategy"], f"{r['ms']:.2f}", r["samples"], r["segments"],
-                         f"{r['ratio']:.1f}", r["target"]))
+        lines.append(row(r["n"], r["class"], r["strategy"], f"{r['ms']:.3f}", r["samples"], f"{r['fewest']:.2f}",
+                         r["segments"], f"{r['ratio']:.1f}", r["target"]))
     return "\n".join(lines)
 
 

@@ -13,8 +13,8 @@ small geometric helpers.
 """
 
 from ._geometry import closure_residual, joint_angles, project_closure, wrap
-from ._pieces import MoveKind
-from ._plan import Move, PlanResult, plan
+from ._pieces import Move, MoveKind
+from ._plan import PlanResult, plan
 from ._topology import KINDS, Topology, topology
 from .contract import (
     ANGLE_TOL,

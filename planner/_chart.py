@@ -10,13 +10,15 @@ polytope, so straight lines in D with the signs held are exact closed motions.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
 
-from ._geometry import triangle_angle
+from ._blocks import for_blocks
+from ._geometry import triangle_rotation
 from .errors import ConstructionError
 
 #: A triangle whose angle at the origin is within this of 0 or pi counts as degenerate.
@@ -87,6 +89,11 @@ class Chart:
         position[perm] = np.arange(perm.size)
         return cls(lengths, lengths[perm], position, np.zeros(lengths.size), base_angle)
 
+    @cached_property
+    def identity(self) -> bool:
+        """Whether the units are the single links in loop order (no reordering needed)."""
+        return self.unit_of_link.size == self.m and bool((self.unit_of_link == np.arange(self.m)).all())
+
     @property
     def m(self) -> int:
         return self.unit_lengths.size
@@ -116,27 +123,57 @@ class Chart:
         return d, sigma
 
     def angles(self, d: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-        """Link angles `(K, n)` of the configurations `(d[k], sigma)`, `d` of shape `(K, m-1)`.
+        """Link angles `(K, n)` of the configurations `(d[k], sigma[k])`: `d (K, m-1)`, `sigma`
+        `(m-2,)` for every row or `(K, m-2)` per row.
 
         Exact to rounding: closure holds by construction (the unit vectors are differences of
-        consecutive partial sums), no solver is involved. Link 0 gets `base_angle`.
+        consecutive partial sums), no solver is involved. The diagonals' directions are a
+        running product of each triangle's rotation (`triangle_rotation`, no trigonometric
+        function), so the only transcendental function per angle is one `arctan2`. Link 0 gets
+        `base_angle`; the others lie within 2 pi of it (`assemble` unwraps). Rows are done in
+        blocks (`row_blocks`), so the temporaries stay in cache.
         """
-        L = self.unit_lengths
-        alpha = triangle_angle(d[:, :-1], d[:, 1:], L[1:-1])
-        omega = np.zeros_like(d)
-        np.cumsum(alpha * sigma, axis=1, out=omega[:, 1:])
-        sx = d * np.cos(omega)
-        sy = d * np.sin(omega)
-        vx = np.empty((d.shape[0], self.m))
-        vy = np.empty_like(vx)
-        vx[:, 0], vy[:, 0] = sx[:, 0], sy[:, 0]
-        vx[:, 1:-1] = sx[:, 1:] - sx[:, :-1]
-        vy[:, 1:-1] = sy[:, 1:] - sy[:, :-1]
-        vx[:, -1], vy[:, -1] = -sx[:, -1], -sy[:, -1]
-        phi = np.arctan2(vy, vx)
-        theta = phi[:, self.unit_of_link] + self.offsets
-        theta += self.base_angle - theta[:, :1]
+        per_row = sigma.ndim == 2
+        return self._blocks(d.shape[0], lambda lo, hi: (d[lo:hi], sigma[lo:hi] if per_row else sigma))
+
+    def line_angles(self, d_from: np.ndarray, delta: np.ndarray, sigma: np.ndarray, which: np.ndarray,
+                    t: np.ndarray) -> np.ndarray:
+        """`angles` at the points `d_from[which[k]] + t[k] delta[which[k]]` of straight lines in
+        D with signs `sigma[which[k]]`: `d_from`, `delta` `(S, m-1)`, `sigma (S, m-2)`, `which`
+        and `t` `(K,)`; the points are made block by block, never all at once."""
+        if d_from.shape[0] == 1:
+            return self._blocks(t.size, lambda lo, hi: (d_from[0] + t[lo:hi, None] * delta[0], sigma[0]))
+
+        def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+            w = which[lo:hi]
+            return d_from[w] + t[lo:hi, None] * delta[w], sigma[w]
+
+        return self._blocks(t.size, rows)
+
+    def _blocks(self, count: int, rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        theta = np.empty((count, self.link_lengths.size))
+        for_blocks(count, self.m, lambda lo, hi: self._angles_into(*rows(lo, hi), theta[lo:hi]))
         return theta
+
+    def _angles_into(self, d: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> None:
+        L = self.unit_lengths
+        cos, sin = triangle_rotation(d[:, :-1], d[:, 1:], L[1:-1])
+        turn = np.empty((d.shape[0], self.m - 1), dtype=complex)
+        turn[:, 0] = 1.0
+        turn.real[:, 1:] = cos
+        np.multiply(sin, sigma, out=turn.imag[:, 1:])
+        np.cumprod(turn, axis=1, out=turn)
+        turn *= d  # the partial sums s_1 .. s_{m-1}
+        v = np.empty((d.shape[0], self.m), dtype=complex)
+        v[:, 0] = turn[:, 0]
+        np.subtract(turn[:, 1:], turn[:, :-1], out=v[:, 1:-1])
+        np.negative(turn[:, -1], out=v[:, -1])
+        phi = np.arctan2(v.imag, v.real)
+        if self.identity:
+            np.add(phi, self.offsets, out=out)
+        else:
+            np.add(phi[:, self.unit_of_link], self.offsets, out=out)
+        out += self.base_angle - out[:, :1]
 
     def usable_coordinates(self, x: np.ndarray, g: np.ndarray) -> Coordinates | None:
         """Coordinates of configurations `x` and `g` `(n,)`, or None where a diagonal at either

@@ -16,9 +16,9 @@ from collections.abc import Iterator
 import numpy as np
 
 from ._chart import Chart
-from ._flips import EmptyFace, Leg, flip_legs, leg_segment
-from ._pieces import MoveKind, Piece
-from ._sampling import Sampling, sample_segment
+from ._flips import EmptyFace, Leg, flip_legs, leg_segments
+from ._pieces import Move, MoveKind, Route
+from ._sampling import Sampling, sample_segments
 from .errors import ConstructionError
 
 ORDER_TRIES = 12
@@ -37,16 +37,15 @@ def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
         yield rng.permutation(n)
 
 
-def _pieces(chart: Chart, order: np.ndarray, legs: list[Leg], sampling: Sampling) -> list[Piece]:
-    out = []
-    for leg in legs:
-        samples = sample_segment(leg_segment(chart, leg), sampling)
-        out.append(Piece(samples, MoveKind.MULTI_ACCORDION, tuple(sorted(int(order[t + 1]) for t in leg.flips))))
-    return out
+def _route(chart: Chart, order: np.ndarray, legs: list[Leg], sampling: Sampling) -> Route:
+    rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), sampling)
+    moves = tuple(Move(MoveKind.MULTI_ACCORDION, int(bounds[i]), int(bounds[i + 1]),
+                       tuple(sorted(int(order[t + 1]) for t in leg.flips))) for i, leg in enumerate(legs))
+    return Route(rows, moves)
 
 
-def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> list[Piece]:
-    """Pieces from `start` to `goal` (both exactly closed, same base angle) in a connected C-space."""
+def fast_route(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> Route:
+    """The route from `start` to `goal` (both exactly closed, same base angle) in a connected C-space."""
     failures = []
     for order in candidate_orders(lengths):
         chart = Chart.of_links(lengths, order, float(start[0]))
@@ -55,7 +54,7 @@ def fast_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampli
             failures.append("a partial sum vanishes at start or goal")
             continue
         try:
-            return _pieces(chart, order, flip_legs(chart, coords), sampling)
+            return _route(chart, order, flip_legs(chart, coords), sampling)
         except EmptyFace as exc:
             raise ConstructionError(
                 f"triangle of link {int(order[exc.index + 1])} cannot flip although the C-space "

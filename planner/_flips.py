@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chart import INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, nearest_pick
-from ._sampling import Segment
+from ._sampling import Segments
 from .errors import ConstructionError
 
 #: Folded diagonals are kept at least this fraction of the total length away from zero.
@@ -115,16 +115,17 @@ def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
     return legs
 
 
-def leg_segment(chart: Chart, leg: Leg) -> Segment:
-    """evaluate(u) for a leg: link angles `(K, n)` along the straight line in D.
+def leg_segments(chart: Chart, legs: list[Leg]) -> Segments:
+    """evaluate(which, u) for legs: link angles `(K, n)` along the straight lines in D.
 
     The line parameter is `t = 3u^2 - 2u^3`: ends of legs are often degenerate triangles,
-    where angles grow like sqrt(t); in u they are smooth, so uniform samples suffice.
+    where angles grow like sqrt(t); in u they are smooth.
     """
-    delta = leg.d_to - leg.d_from
+    d_from = np.stack([leg.d_from for leg in legs])
+    delta = np.stack([leg.d_to for leg in legs]) - d_from
+    sigma = np.stack([leg.sigma for leg in legs])
 
-    def evaluate(u: np.ndarray) -> np.ndarray:
-        t = u * u * (3.0 - 2.0 * u)
-        return chart.angles(leg.d_from[None, :] + t[:, None] * delta[None, :], leg.sigma)
+    def evaluate(which: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return chart.line_angles(d_from, delta, sigma, which, u * u * (3.0 - 2.0 * u))
 
     return evaluate

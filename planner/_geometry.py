@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._blocks import for_blocks
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -22,33 +24,66 @@ def joint_angles(path: object) -> np.ndarray:
     return arr - np.roll(arr, 1, axis=-1)
 
 
-def triangle_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Angle in [0, pi] opposite side `c` of the triangle with sides `a`, `b`, `c` (broadcast).
+def triangle_rotation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cosine and sine (>= 0) of the angle opposite side `c` of the triangle with sides `a`,
+    `b`, `c` (broadcast), without trigonometric functions.
 
-    Half-angle form `tan^2(C/2) = (c-a+b)(c+a-b) / ((a+b-c)(a+b+c))`: near degenerate
-    triangles it keeps the precision of its inputs, where the arccos of the law of cosines
-    loses half the digits. Side triples that violate the triangle inequality by rounding are
-    clamped to the degenerate angle (0 or pi).
+    From the half-angle form `tan^2(C/2) = num / den` with `num = (c-a+b)(c+a-b)` and
+    `den = (a+b-c)(a+b+c)`: `cos C = (den - num) / (den + num)` and
+    `sin C = 2 sqrt(num den) / (den + num)`. Near degenerate triangles both keep the precision
+    of their inputs (the law of cosines loses half the digits). Side triples that violate the
+    triangle inequality by rounding are clamped to the degenerate angle (0 or pi).
     """
     ab = a + b
     num = np.maximum(((c - a) + b) * ((c + a) - b), 0.0)
     den = np.maximum((ab - c) * (ab + c), 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = num / den
-    return 2.0 * np.arctan(np.sqrt(ratio))
+    total = num + den
+    cos = (den - num) / total
+    sin = 2.0 * np.sqrt(num * den) / total
+    return cos, sin
+
+
+def triangle_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Angle in [0, pi] opposite side `c` of the triangle with sides `a`, `b`, `c` (broadcast):
+    `triangle_rotation` as an angle."""
+    cos, sin = triangle_rotation(a, b, c)
+    return np.arctan2(sin, cos)
 
 
 def closure_residual(lengths: object, theta: object) -> np.ndarray:
     """Relative closure residual `|sum_i l_i u_i| / sum_i l_i` (no input checks).
 
     `lengths` is `(n,)`, `theta` is `(n,)` or `(K, n)` (arrays or lists); returns a scalar
-    array or `(K,)`.
+    array or `(K,)`. Rows are done in blocks (`row_blocks`).
     """
     lengths = np.asarray(lengths, dtype=float)
     theta = np.asarray(theta, dtype=float)
-    x = np.cos(theta) @ lengths
-    y = np.sin(theta) @ lengths
+    if theta.ndim < 2:
+        return np.hypot(np.cos(theta) @ lengths, np.sin(theta) @ lengths) / lengths.sum()
+    x = np.empty(theta.shape[0])
+    y = np.empty(theta.shape[0])
+
+    def block(lo: int, hi: int) -> None:
+        buf = np.cos(theta[lo:hi])
+        np.matmul(buf, lengths, out=x[lo:hi])
+        np.sin(theta[lo:hi], out=buf)
+        np.matmul(buf, lengths, out=y[lo:hi])
+
+    for_blocks(theta.shape[0], theta.shape[1], block)
     return np.hypot(x, y) / lengths.sum()
+
+
+def largest_steps(path: np.ndarray) -> np.ndarray:
+    """Largest change of any angle between consecutive rows of `path (K, n)` (not wrapped): `(K-1,)`."""
+    out = np.empty(path.shape[0] - 1)
+
+    def block(lo: int, hi: int) -> None:
+        d = path[lo + 1 : hi + 1] - path[lo:hi]
+        np.abs(d, out=d)
+        d.max(axis=1, out=out[lo:hi])
+
+    for_blocks(path.shape[0] - 1, path.shape[1], block)
+    return out
 
 
 def project_closure(lengths: object, theta: object, iterations: int = 4, tol: float = 1e-15) -> np.ndarray:

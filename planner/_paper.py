@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
-from ._flips import FOLD_FLOOR, Leg, flip_legs, leg_segment, resolve_signs
+from ._flips import FOLD_FLOOR, Leg, flip_legs, leg_segments, resolve_signs
 from ._pieces import MoveKind, Piece
-from ._sampling import Sampling, sample_segment
+from ._sampling import Sampling, sample_segments
 from ._topology import classify
 from ._torus import torus_segment
 from .errors import ConstructionError
@@ -82,8 +82,7 @@ def _fold_values(L: np.ndarray) -> list[float]:
 
 
 def _sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> np.ndarray:
-    parts = [sample_segment(leg_segment(chart, leg), sampling) for leg in legs]
-    return np.concatenate([parts[0]] + [p[1:] for p in parts[1:]], axis=0)
+    return sample_segments(leg_segments(chart, legs), len(legs), sampling)[0]
 
 
 def _four_bar(units: _Units, lengths, x, goal, base, sampling: Sampling) -> Piece:
@@ -111,7 +110,7 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampl
         topo = classify(units.lengths)
         if topo.kind == "two_components":
             seg = torus_segment(units.chart(lengths, np.arange(m), base), topo.long_links, x, goal)
-            pieces.append(Piece(sample_segment(seg, sampling), MoveKind.TORUS, tuple(range(n))))
+            pieces.append(Piece(sample_segments(seg, 1, sampling)[0], MoveKind.TORUS, tuple(range(n))))
             return pieces
         if topo.kind in ("empty", "degenerate") or m < 4:
             raise ConstructionError(f"reduced linkage of {m} units is {topo.kind}")

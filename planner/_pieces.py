@@ -1,4 +1,4 @@
-"""A sampled piece of a path, and the kinds of move that make pieces (one list of names)."""
+"""A sampled route (rows and the moves that made them) and the kinds of move (one list of names)."""
 
 from __future__ import annotations
 
@@ -21,9 +21,40 @@ class MoveKind(StrEnum):
 
 
 @dataclass(frozen=True)
+class Move:
+    """One move of a path: `kind`, its inclusive sample range `start..end` (consecutive moves
+    share the junction sample, where the path may have a kink) and the links it concerns."""
+
+    kind: MoveKind
+    start: int
+    end: int
+    links: tuple[int, ...]
+
+
+@dataclass(frozen=True)
 class Piece:
     """Samples `(K, n)` of one move (`kind`), with the links it concerns."""
 
     samples: np.ndarray
     kind: MoveKind
     links: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Route:
+    """A strategy's answer before assembly: `rows (K, n)` and the `moves` that made them."""
+
+    rows: np.ndarray
+    moves: tuple[Move, ...]
+
+    @classmethod
+    def of_pieces(cls, pieces: list[Piece]) -> Route:
+        """Consecutive pieces joined (each piece's first sample is the previous one's last)."""
+        moves, first = [], 0
+        for p in pieces:
+            last = first + p.samples.shape[0] - 1
+            moves.append(Move(p.kind, first, last, p.links))
+            first = last
+        rows = pieces[0].samples if len(pieces) == 1 else np.concatenate(
+            [pieces[0].samples] + [p.samples[1:] for p in pieces[1:]], axis=0)
+        return cls(rows, tuple(moves))

@@ -8,28 +8,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._chart import Chart
-from ._fast import fast_pieces
+from ._fast import fast_route
 from ._geometry import wrap
 from ._paper import paper_pieces
-from ._pieces import MoveKind, Piece
-from ._sampling import Sampling, assemble, sample_segment
+from ._pieces import Move, MoveKind, Route
+from ._sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
 from ._topology import Topology
 from ._torus import torus_segment
 from ._validate import check_max_step, check_same_base, check_strategy
 from .contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
 from .errors import ConstructionError, PathError
 from .linkage import Linkage
-
-
-@dataclass(frozen=True)
-class Move:
-    """One move of a path: `kind`, its inclusive sample range `start..end` (consecutive moves
-    share the junction sample, where the path may have a kink) and the links it concerns."""
-
-    kind: MoveKind
-    start: int
-    end: int
-    links: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -44,7 +33,9 @@ class PlanResult:
     reason: why no path exists (the certificate), else None.
     topology: the C-space topology of the lengths.
     strategy: the strategy asked for ("fast" or "paper").
-    stats: samples, segments, seconds.
+    stats: `samples`; `samples_min`, the fewest samples any sampling of these moves could have
+        (each move's length in the largest-angle norm over `max_step`, see `fewest_samples`);
+        `segments`; `seconds`.
     """
 
     exists: bool
@@ -56,13 +47,13 @@ class PlanResult:
     stats: dict = field(default_factory=dict)
 
 
-def _degenerate_pieces(n: int, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> list[Piece]:
+def _degenerate_route(n: int, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> Route:
     """C-space is one straight configuration: start and goal are it, within tolerance."""
     delta = wrap(goal - start)
-    count = max(2, int(np.ceil(np.abs(delta).max() / (0.9 * sampling.max_step))) + 1)
+    count = max(2, int(np.ceil(np.abs(delta).max() / (SAFETY * sampling.max_step))) + 1)
     sampling.charge(count)
     t = np.linspace(0.0, 1.0, count)[:, None]
-    return [Piece(start[None, :] + t * delta[None, :], MoveKind.DEGENERATE, tuple(range(n)))]
+    return Route(start[None, :] + t * delta[None, :], (Move(MoveKind.DEGENERATE, 0, count - 1, tuple(range(n))),))
 
 
 def _no_path_reason(linkage: Linkage, c_s: int, c_g: int) -> str:
@@ -107,28 +98,28 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     closure_tol = PATH_CLOSURE_TOL
     if topo.kind == "degenerate":
         closure_tol = INPUT_CLOSURE_TOL  # the one configuration is straight: start and goal are it
-        pieces = _degenerate_pieces(n, S, G, sampling)
+        route = _degenerate_route(n, S, G, sampling)
     elif topo.kind == "two_components":
         c_s, c_g = int(linkage.components(S)), int(linkage.components(G))
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
-                              {"seconds": time.perf_counter() - began, "samples": 0, "segments": 0})
+                              {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
         Sp, Gp = unit.project(S), unit.project(G)
         seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), topo.long_links, Sp, Gp)
-        pieces = [Piece(sample_segment(seg, sampling), MoveKind.TORUS, tuple(range(n)))]
+        rows, _ = sample_segments(seg, 1, sampling)
+        route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
         Sp, Gp = unit.project(S), unit.project(G)
-        make = fast_pieces if strategy == "fast" else paper_pieces
-        pieces = make(L, Sp, Gp, sampling)
-    path, ranges = assemble(S, G, [p.samples for p in pieces])
+        route = fast_route(L, Sp, Gp, sampling) if strategy == "fast" else Route.of_pieces(paper_pieces(L, Sp, Gp, sampling))
+    path = assemble(S, G, route.rows)
     try:
         linkage.check_path(path, max_step, start=S, goal=G, closure_tol=closure_tol)
     except PathError as exc:
         raise ConstructionError(f"internal check: {exc}") from None
-    moves = tuple(Move(p.kind, first, last, p.links) for p, (first, last) in zip(pieces, ranges, strict=False))
     stats = {
         "seconds": time.perf_counter() - began,
         "samples": int(path.shape[0]),
-        "segments": len(pieces),
+        "samples_min": fewest_samples(path, [(m.start, m.end) for m in route.moves], max_step),
+        "segments": len(route.moves),
     }
-    return PlanResult(True, path, moves, None, topo, strategy, stats)
+    return PlanResult(True, path, route.moves, None, topo, strategy, stats)

@@ -1,8 +1,14 @@
-"""Adaptive sampling of one smooth segment, and assembly of segments into an unwrapped path.
+"""Sampling of smooth segments at about the fewest samples `max_step` allows, and the unwrapping
+of a sampled path.
 
-A segment is a map t in [0, 1] -> link angles; bad intervals (an angle changes by more than
-`max_step`) are split into several equal parts at once, and each round evaluates and measures
-only the new samples, so the cost stays proportional to the output.
+A segment is a map u in [0, 1] -> link angles. A coarse pilot (`PILOT` intervals per segment)
+is refined by bisection until each interval is short (at most `SETTLE` target steps) or moves
+smoothly (its halves' steps add up to its own, which also exposes an angle that turns by about
+a whole turn inside it). That measures how far the fastest angle moves along the segment; the
+samples are placed at equal steps of that measure, `SAFETY * max_step` each, and evaluated in
+order (the pilot's rows are dropped: they would be extra samples). Last, every step is checked:
+an interval whose step still exceeds `max_step` is split into equal parts and only the new
+samples are evaluated.
 """
 
 from __future__ import annotations
@@ -12,17 +18,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._geometry import TWO_PI, wrap
+from ._blocks import for_blocks, row_blocks
+from ._geometry import TWO_PI, largest_steps
 from .errors import ConstructionError, WorkLimitError
 
-Segment = Callable[[np.ndarray], np.ndarray]
-"""evaluate(t (K,)) -> link angles (K, n), on any 2 pi branch."""
+Segments = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""evaluate(which (K,), u (K,)) -> link angles (K, n): segment `which[k]` at `u[k]` in [0, 1],
+on any 2 pi branch (each segment's row must be continuous in u)."""
 
-#: Samples are spaced to this fraction of `max_step`, leaving room for rounding.
-SAFETY = 0.9
+#: Samples are spaced to this fraction of `max_step`, leaving room for the estimate.
+SAFETY = 0.95
+#: Pilot intervals per segment (Chebyshev-spaced: a leg's speed changes fastest near its ends).
+PILOT = 16
+#: A pilot interval whose largest step is at most this many target steps is not bisected.
+SETTLE = 8
+#: Bisection stops where the halves' steps add up to the whole within this (and the halves
+#: are at most `SMOOTH_MAX` target steps).
+ADDITIVE = 0.05
+SMOOTH_MAX = 64
+MAX_LEVELS = 40
 MAX_ROUNDS = 80
 MIN_WIDTH = 1e-15
 MAX_PARTS = 64
+#: Blocks of at most this many rows are unwrapped row by row (see `assemble`).
+SHORT_BLOCK = 32
 
 
 @dataclass
@@ -48,13 +67,13 @@ class _Rows:
     """Growable store of sample rows `(count, n)`, addressed by row id."""
 
     def __init__(self, first: np.ndarray) -> None:
-        self.data = np.array(first, dtype=float)
+        self.data = first
         self.count = first.shape[0]
 
     def add(self, rows: np.ndarray) -> np.ndarray:
         need = self.count + rows.shape[0]
         if need > self.data.shape[0]:
-            grown = np.empty((max(need, 2 * self.data.shape[0]), self.data.shape[1]))
+            grown = np.empty((max(need, self.data.shape[0] + self.data.shape[0] // 2), self.data.shape[1]))
             grown[: self.count] = self.data[: self.count]
             self.data = grown
         self.data[self.count : need] = rows
@@ -63,92 +82,239 @@ class _Rows:
         return ids
 
 
-def _steps(rows: np.ndarray) -> np.ndarray:
-    """Largest wrapped angle change between consecutive rows: `(K-1,)` for `(K, n)`."""
-    return np.abs(wrap(np.diff(rows, axis=0))).max(axis=1)
+def _steps(data: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Largest wrapped angle change from row `left[k]` to row `right[k]` of `data (R, n)`: `(K,)`."""
+    out = np.empty(left.size)
+
+    def block(lo: int, hi: int) -> None:
+        d = data[right[lo:hi]] - data[left[lo:hi]]
+        d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
+        np.abs(d, out=d)
+        d.max(axis=1, out=out[lo:hi])
+
+    for_blocks(left.size, data.shape[1], block)
+    return out
 
 
-def sample_segment(evaluate: Segment, sampling: Sampling) -> np.ndarray:
-    """Samples `(K, n)` of a segment, `K >= 2`, with every angle step at most `sampling.max_step`.
+class _Intervals:
+    """Intervals of segments: segment `seg`, parameters `a_u < b_u`, row ids `a_id`, `b_id` in
+    the store and the largest wrapped step `step` between those rows (all `(I,)`)."""
+
+    def __init__(self, seg: np.ndarray, a_u: np.ndarray, b_u: np.ndarray, a_id: np.ndarray,
+                 b_id: np.ndarray, step: np.ndarray) -> None:
+        self.seg, self.a_u, self.b_u, self.a_id, self.b_id, self.step = seg, a_u, b_u, a_id, b_id, step
+
+    def take(self, mask: np.ndarray) -> _Intervals:
+        return _Intervals(self.seg[mask], self.a_u[mask], self.b_u[mask], self.a_id[mask],
+                          self.b_id[mask], self.step[mask])
+
+    @staticmethod
+    def join(parts: list[_Intervals]) -> _Intervals:
+        return _Intervals(*(np.concatenate([getattr(p, f) for p in parts])
+                            for f in ("seg", "a_u", "b_u", "a_id", "b_id", "step")))
+
+    def split(self, parts: np.ndarray, store: _Rows, evaluate: Segments, sampling: Sampling) -> _Intervals:
+        """Each interval cut into `parts (I,)` equal parameter parts; the new inner samples are
+        evaluated (and counted) here."""
+        owner = np.repeat(np.arange(parts.size), parts)
+        first = np.cumsum(parts) - parts
+        k = np.arange(owner.size) - first[owner]
+        fresh = k > 0  # sub-intervals that start at a new sample
+        sampling.charge(int(fresh.sum()))
+        width = self.b_u - self.a_u
+        sub_a_u = self.a_u[owner] + width[owner] * (k / parts[owner])
+        sub_a_id = np.empty(owner.size, dtype=int)
+        sub_a_id[~fresh] = self.a_id
+        if fresh.any():
+            sub_a_id[fresh] = store.add(evaluate(self.seg[owner[fresh]], sub_a_u[fresh]))
+        last = first + parts - 1
+        sub_b_id = np.empty(owner.size, dtype=int)
+        sub_b_id[:-1] = sub_a_id[1:]
+        sub_b_id[last] = self.b_id
+        sub_b_u = np.empty(owner.size)
+        sub_b_u[:-1] = sub_a_u[1:]
+        sub_b_u[last] = self.b_u
+        step = self.step.copy() if not fresh.any() else _steps(store.data, sub_a_id, sub_b_id)
+        return _Intervals(self.seg[owner], sub_a_u, sub_b_u, sub_a_id, sub_b_id, step)
+
+
+def _pilot(evaluate: Segments, count: int, sampling: Sampling) -> tuple[_Rows, _Intervals]:
+    """The pilot's rows (`PILOT + 1` per segment) and its intervals."""
+    u = np.tile(0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, PILOT + 1)), count)  # denser at the ends
+    which = np.repeat(np.arange(count), PILOT + 1)
+    sampling.charge(u.size)
+    store = _Rows(evaluate(which, u))
+    inner = np.flatnonzero(which[1:] == which[:-1])
+    return store, _Intervals(which[inner], u[inner], u[inner + 1], inner, inner + 1,
+                             _steps(store.data, inner, inner + 1))
+
+
+def _settle(active: _Intervals, store: _Rows, evaluate: Segments, sampling: Sampling, target: float) -> _Intervals:
+    """Bisect the pilot's intervals until each is short or smooth (see the module docstring)."""
+    settled = []
+    for _ in range(MAX_LEVELS):
+        short = active.step <= SETTLE * target
+        settled.append(active.take(short))
+        active = active.take(~short)
+        if active.step.size == 0:
+            return _Intervals.join(settled)
+        if (active.b_u - active.a_u).min() < MIN_WIDTH:
+            break
+        halves = active.split(np.full(active.step.size, 2), store, evaluate, sampling)
+        left, right = halves.step[0::2], halves.step[1::2]
+        smooth = (left + right <= (1.0 + ADDITIVE) * active.step) & (np.maximum(left, right) <= SMOOTH_MAX * target)
+        both = np.repeat(smooth, 2)
+        settled.append(halves.take(both))
+        active = halves.take(~both)
+    settled.append(active)  # the final check refines what is left
+    return _Intervals.join(settled)
+
+
+def _placement(settled: _Intervals, count: int, target: float) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters `which (K,)`, `u (K,)` of the samples, in order, junctions once: each segment
+    at equal steps (at most `target`) of its settled intervals' cumulative largest step,
+    linear in u inside each interval."""
+    order = np.lexsort((settled.a_u, settled.seg))
+    seg, a_u, step = settled.seg[order], settled.a_u[order], settled.step[order]
+    ends = np.searchsorted(seg, np.arange(count + 1))
+    csum = np.cumsum(step + 1e-12 * target)  # strictly increasing, even where a segment rests
+    before = np.concatenate([[0.0], csum])
+    seg_base = before[ends[:-1]]
+    total = before[ends[1:]] - seg_base
+    node_s = np.insert(before[:-1] - seg_base[seg], ends[1:], total)
+    node_u = np.insert(a_u, ends[1:], 1.0)
+    node_seg = np.insert(seg, ends[1:], np.arange(count))
+    parts = np.maximum(np.ceil(total / target), 1).astype(int)
+    owner = np.repeat(np.arange(count), parts + 1)
+    first = np.cumsum(parts + 1) - (parts + 1)
+    k = np.arange(owner.size) - first[owner]
+    # one interpolation for all segments: segment s lives in [offset_s, offset_s + total_s]
+    offset = np.concatenate([[0.0], np.cumsum(total + 1.0)[:-1]])
+    u = _monotone_cubic(node_s + offset[node_seg], node_u + node_seg, node_seg,
+                        offset[owner] + total[owner] * (k / parts[owner])) - owner
+    u[first] = 0.0
+    u[first + parts] = 1.0
+    np.clip(u, 0.0, 1.0, out=u)
+    keep = (k > 0) | (owner == 0)  # a segment's first sample is the previous one's last
+    return owner[keep], u[keep]
+
+
+def _monotone_cubic(xs: np.ndarray, ys: np.ndarray, group: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Monotone piecewise-cubic interpolation (Fritsch-Butland slopes) of increasing nodes
+    `(xs, ys)` at `x`, each run of equal `group` interpolated on its own (no slope across runs).
+
+    The speed of a segment varies inside the pilot's intervals; a cubic in the cumulative step
+    follows it where linear interpolation would crowd or spread the samples (measured: a
+    refinement round in 2 of 3 six-bar plans with linear interpolation).
+    """
+    h = np.diff(xs)
+    secant = np.diff(ys) / h
+    inside = group[1:] == group[:-1]
+    left = np.concatenate([[0.0], np.where(inside, secant, 0.0)])  # secant before each node
+    right = np.concatenate([np.where(inside, secant, 0.0), [0.0]])  # secant after each node
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where((left > 0) & (right > 0), 2.0 * left * right / (left + right), np.maximum(left, right))
+    i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, xs.size - 2)
+    t = (x - xs[i]) / h[i]
+    t2 = t * t
+    t3 = t2 * t
+    return ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h[i] * slope[i]
+            + (3 * t2 - 2 * t3) * ys[i + 1] + (t3 - t2) * h[i] * slope[i + 1])
+
+
+def sample_segments(evaluate: Segments, count: int, sampling: Sampling) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of `count` consecutive segments joined into rows `(K, n)` (segment s ends where
+    s+1 begins: that junction row is kept once), every angle step at most `sampling.max_step`,
+    in about the fewest samples that allows; and `bounds (count+1,)`: segment s is rows
+    `bounds[s]..bounds[s+1]` inclusive.
 
     Raises `ConstructionError` if an interval cannot be refined (a jump: the segment is not
     continuous), so a discontinuous segment never becomes a path, and `WorkLimitError` past
-    `sampling.max_samples` (before evaluating the samples over the limit).
+    `sampling.max_samples` samples, pilot included (before evaluating the samples over it).
     """
-    target = SAFETY * sampling.max_step
-    ends = evaluate(np.array([0.0, 1.0]))
-    count = max(int(np.ceil(_steps(ends)[0] / target)) + 1, 2)
-    sampling.charge(count)
-    t0 = np.linspace(0.0, 1.0, count)
-    store = _Rows(evaluate(t0) if count > 2 else ends)
-    # intervals: left parameter, left row, right row, largest step
-    left_t = t0[:-1]
-    right_t = t0[1:]
-    left_id = np.arange(count - 1)
-    right_id = np.arange(1, count)
-    step = _steps(store.data[:count])
+    max_step = sampling.max_step
+    target = SAFETY * max_step
+    pilot_rows, pilot = _pilot(evaluate, count, sampling)
+    which, u = _placement(_settle(pilot, pilot_rows, evaluate, sampling, target), count, target)
+    del pilot_rows, pilot
+    sampling.charge(u.size)
+    store = _Rows(evaluate(which, u))
+    size = u.size
+    a_id = np.arange(size - 1)
+    a_u = np.where(which[:-1] == which[1:], u[:-1], 0.0)  # a junction starts the next segment at 0
+    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, _steps(store.data, a_id, a_id + 1))
     for _ in range(MAX_ROUNDS):
-        bad = np.flatnonzero(step > target)
-        if bad.size == 0:
-            order = np.argsort(left_t, kind="stable")
-            ids = np.concatenate([left_id[order], right_id[order][-1:]])
-            return store.data[ids]
-        width = right_t[bad] - left_t[bad]
+        bad = final.step > max_step
+        if not bad.any():
+            if store.count == size:  # nothing was inserted: the rows are in order
+                bounds = np.append(np.searchsorted(which, np.arange(count)), size) - 1
+                bounds[0] = 0
+                return store.data[:size], bounds
+            return _joined(store.data, final, count)
+        worse = final.take(bad)
+        width = worse.b_u - worse.a_u
         if width.min() < MIN_WIDTH:
             raise ConstructionError(
-                f"segment is discontinuous near t = {left_t[bad][np.argmin(width)]:.17g} "
-                f"(a step of {step[bad].max():.3g} rad cannot be refined)"
+                f"segment is discontinuous near u = {worse.a_u[np.argmin(width)]:.17g} "
+                f"(a step of {worse.step.max():.3g} rad cannot be refined)"
             )
-        parts = np.minimum(np.ceil(step[bad] / target), MAX_PARTS).astype(int)
-        # sub-interval k of bad interval b spans [k, k+1] / parts[b]
-        owner = np.repeat(np.arange(bad.size), parts)
-        first = np.cumsum(parts) - parts
-        k = np.arange(owner.size) - first[owner]
-        inner = k > 0  # sub-intervals that start at a new sample
-        sampling.charge(int(inner.sum()))
-        new_t = left_t[bad][owner[inner]] + width[owner[inner]] * k[inner] / parts[owner[inner]]
-        new_id = store.add(evaluate(new_t))
-        sub_left_id = np.empty(owner.size, dtype=int)
-        sub_left_id[~inner] = left_id[bad]
-        sub_left_id[inner] = new_id
-        sub_right_id = np.empty(owner.size, dtype=int)
-        sub_right_id[:-1] = sub_left_id[1:]
-        last = first + parts - 1
-        sub_right_id[last] = right_id[bad]
-        sub_left_t = left_t[bad][owner] + width[owner] * k / parts[owner]
-        sub_right_t = np.where(k == parts[owner] - 1, right_t[bad][owner],
-                               left_t[bad][owner] + width[owner] * (k + 1) / parts[owner])
-        d = store.data[sub_right_id] - store.data[sub_left_id]
-        sub_step = np.abs(wrap(d)).max(axis=1)
-        keep = np.ones(step.size, dtype=bool)
-        keep[bad] = False
-        left_t = np.concatenate([left_t[keep], sub_left_t])
-        right_t = np.concatenate([right_t[keep], sub_right_t])
-        left_id = np.concatenate([left_id[keep], sub_left_id])
-        right_id = np.concatenate([right_id[keep], sub_right_id])
-        step = np.concatenate([step[keep], sub_step])
+        split = worse.split(np.minimum(np.ceil(worse.step / target), MAX_PARTS).astype(int), store,
+                            evaluate, sampling)
+        final = _Intervals.join([final.take(~bad), split])
     raise ConstructionError("segment sampling did not converge")
 
 
-def assemble(start: np.ndarray, goal: np.ndarray, segments: list[np.ndarray]) -> tuple[np.ndarray, list[tuple[int, int]]]:
-    """Join segments into one path `(K, n)` that begins at `start` and ends at `goal` (mod 2 pi).
+def _joined(data: np.ndarray, final: _Intervals, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of all segments in order, junctions once, and each segment's first row."""
+    order = np.lexsort((final.a_u, final.seg))
+    seg = final.seg[order]
+    ids = np.append(final.a_id[order], final.b_id[order][-1])
+    # a segment's first interval starts at the previous segment's end: the same configuration
+    bounds = np.append(np.searchsorted(seg, np.arange(count)), seg.size)
+    rows = np.empty((ids.size, data.shape[1]))
 
-    Consecutive segments share their junction sample (kept once). The first sample is
-    replaced by `start` as given, angles are unwrapped from it (every step is below pi), and
-    the last sample is replaced by `goal` on the branch that continues the path. Returns the
-    path and each segment's inclusive sample range `(first, last)`.
+    def gather(lo: int, hi: int) -> None:
+        np.take(data, ids[lo:hi], axis=0, out=rows[lo:hi])
+
+    for_blocks(ids.size, data.shape[1], gather)
+    return rows, bounds
+
+
+def fewest_samples(path: np.ndarray, bounds: list[tuple[int, int]], max_step: float) -> int:
+    """A lower bound on the samples any sampling of these moves needs with steps of at most
+    `max_step`: each move's length in the largest-angle norm (the sum of its largest steps,
+    which no finer sampling makes shorter than this) over `max_step`, rounded up, plus one.
+    `path (K, n)` unwrapped, `bounds` each move's inclusive sample range."""
+    cum = np.concatenate([[0.0], np.cumsum(largest_steps(path))])
+    return 1 + sum(max(1, int(np.ceil((cum[end] - cum[first]) / max_step - 1e-9))) for first, end in bounds)
+
+
+def assemble(start: np.ndarray, goal: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Make sampled rows `path (K, n)` (changed in place and returned) a path that begins at
+    `start` and ends at `goal` (mod 2 pi): the first row is replaced by `start` as given,
+    angles are unwrapped from it (every step is below pi), and the last row is replaced by
+    `goal` on the branch that continues the path.
     """
-    ranges = []
-    first = 0
-    for seg in segments:
-        last = first + seg.shape[0] - 1
-        ranges.append((first, last))
-        first = last
-    path = np.concatenate([segments[0]] + [seg[1:] for seg in segments[1:]], axis=0)
     path[0] = start
-    jumps = np.diff(path, axis=0)
-    turns = np.rint(jumps / TWO_PI)
-    np.cumsum(turns, axis=0, out=turns)
-    path[1:] -= TWO_PI * turns
+    turns = np.zeros(path.shape[1])  # whole turns removed from the previous row so far
+    previous = path[0].copy()  # the previous row as sampled
+    for lo, hi in row_blocks(path.shape[0] - 1, path.shape[1]):
+        block = path[lo + 1 : hi + 1]
+        jumps = np.empty_like(block)
+        jumps[0] = block[0] - previous
+        np.subtract(block[1:], block[:-1], out=jumps[1:])
+        previous = block[-1].copy()
+        np.rint(jumps * (1.0 / TWO_PI), out=jumps)
+        if block.shape[0] > SHORT_BLOCK:
+            np.cumsum(jumps, axis=0, out=jumps)
+            jumps += turns
+            turns = jumps[-1].copy()
+            jumps *= TWO_PI
+            block -= jumps
+        else:  # a few wide rows: NumPy's cumsum over rows is several times slower than this
+            for r in range(block.shape[0]):
+                turns += jumps[r]
+                np.multiply(turns, TWO_PI, out=jumps[r])
+                block[r] -= jumps[r]
     path[-1] = goal + TWO_PI * np.rint((path[-1] - goal) / TWO_PI)
-    return path, ranges
+    return path

@@ -3,20 +3,32 @@
 With long units A, B, C the short units are independent cranks: their angles relative to A are
 interpolated linearly (shortest way round), and B, C follow by two-link inverse kinematics
 with the elbow sign of the component, which therefore never changes along the move.
+
+The gap that B and C must close, `A + sum_j l_j exp(i psi_j(t))`, is an entire function of t
+whose frequencies are at most pi (each `|delta_j| <= pi`). It is computed exactly at
+`GAP_NODES + 1` Chebyshev points and interpolated in between (barycentric formula): the
+interpolation error is below 1e-20 of the total length (the Chebyshev coefficients decay like
+`(pi/4)^k / k!`), far below the rounding of the sum itself, so a sample costs no
+trigonometric function per short link.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ._blocks import for_blocks
 from ._chart import Chart
-from ._geometry import triangle_angle, wrap
-from ._sampling import Segment
+from ._geometry import triangle_rotation, wrap
+from ._sampling import Segments
 from .errors import ConstructionError
 
+#: Chebyshev points (minus one) at which the gap is computed exactly.
+GAP_NODES = 24
 
-def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: np.ndarray) -> Segment:
-    """evaluate(t) from configuration `x (n,)` to `g (n,)` over the units of `chart`.
+
+def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: np.ndarray) -> Segments:
+    """evaluate(which, u) of the one segment from configuration `x (n,)` to `g (n,)` over the
+    units of `chart` (`which` is all 0).
 
     `long_units` are the chart positions of the three long units; x and g must lie in the
     same component.
@@ -44,22 +56,40 @@ def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: n
     la, lb, lc = unit_lengths[a], unit_lengths[b], unit_lengths[c]
     ls = unit_lengths[shorts]
 
-    def evaluate(t: np.ndarray) -> np.ndarray:
-        psi = psi_x[None, :] + t[:, None] * delta[None, :]
-        gx = -(la + np.cos(psi) @ ls)
-        gy = -(np.sin(psi) @ ls)
-        gap = np.hypot(gx, gy)
-        beta = triangle_angle(gap, lb, lc)
-        phi_b = np.arctan2(gy, gx) - elbow_x * beta
-        cx = gx - lb * np.cos(phi_b)
-        cy = gy - lb * np.sin(phi_b)
-        phi = np.empty((t.size, m))
-        phi[:, a] = 0.0
-        phi[:, shorts] = psi
-        phi[:, b] = phi_b
-        phi[:, c] = np.arctan2(cy, cx)
-        theta = phi[:, unit_of_link] + offsets
-        theta += base_angle - theta[:, :1]
+    nodes = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, GAP_NODES + 1))  # Chebyshev points on [0, 1]
+    psi_nodes = psi_x[None, :] + nodes[:, None] * delta[None, :]
+    gap_nodes = la + np.cos(psi_nodes) @ ls + 1j * (np.sin(psi_nodes) @ ls)
+    weights = np.ones(GAP_NODES + 1)
+    weights[1::2] = -1.0
+    weights[[0, -1]] *= 0.5
+    n = chart.link_lengths.size
+
+    def evaluate(which: np.ndarray, t: np.ndarray) -> np.ndarray:
+        # the far end of the short chain, A + sum of shorts: barycentric interpolation
+        diff = t[:, None] - nodes[None, :]
+        rows, cols = np.nonzero(diff == 0.0)
+        diff[rows] = 1.0
+        frac = weights / diff
+        frac[rows] = 0.0
+        frac[rows, cols] = 1.0  # at a node: its exact value
+        far = (frac @ gap_nodes) / frac.sum(axis=1)
+        gx, gy = -far.real, -far.imag
+        cos, sin = triangle_rotation(np.hypot(gx, gy), lb, lc)
+        phi_b = np.arctan2(gy, gx) - elbow_x * np.arctan2(sin, cos)
+        phi_c = np.arctan2(gy - lb * np.sin(phi_b), gx - lb * np.cos(phi_b))
+        theta = np.empty((t.size, n))
+
+        def block(lo: int, hi: int) -> None:
+            phi = np.empty((hi - lo, m))
+            phi[:, a] = 0.0
+            phi[:, shorts] = psi_x + t[lo:hi, None] * delta
+            phi[:, b] = phi_b[lo:hi]
+            phi[:, c] = phi_c[lo:hi]
+            out = theta[lo:hi]
+            np.add(phi if chart.identity else phi[:, unit_of_link], offsets, out=out)
+            out += base_angle - out[:, :1]
+
+        for_blocks(t.size, n, block)
         return theta
 
     return evaluate

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._geometry import closure_residual, project_closure, wrap
+from ._geometry import closure_residual, largest_steps, project_closure, wrap
 from ._topology import Topology, classify, component_sign
 from ._validate import as_configuration, as_lengths, check_closes
 from .contract import ANGLE_TOL, DEFAULT_MAX_STEP, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL, STEP_RTOL
@@ -133,7 +133,7 @@ class Linkage:
         if over.size:
             k = int(over[np.argmax(res[over])])
             raise PathError(f"`path[{k}]` does not close: relative closure residual {res[k]:.3e} > {tol[k]:.0e}")
-        steps = np.abs(np.diff(arr, axis=0)).max(axis=1)
+        steps = largest_steps(arr)
         k = int(np.argmax(steps))
         if steps[k] > max_step * (1 + STEP_RTOL):
             raise PathError(

@@ -31,8 +31,9 @@ from typing import Any
 import numpy as np
 
 from ._geometry import closure_residual, wrap
-from ._pieces import MoveKind
-from ._plan import Move, PlanResult, plan
+from ._pieces import Move, MoveKind
+from ._plan import PlanResult, plan
+from ._sampling import fewest_samples
 from .contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
 from .errors import ConfigurationError, PlannerError, WorkLimitError
 from .linkage import Linkage, check_path
@@ -279,7 +280,9 @@ class Mechanism:
         path = check_path(self.linkage.lengths, samples, max_step, start=theta, goal=samples[-1])
         move = Move(MoveKind.DRIVEN, 0, path.shape[0] - 1, tuple(range(self.n)))
         return PlanResult(True, path, (move,), None, self.linkage.topology, "driven",
-                          {"samples": int(path.shape[0]), "segments": 1, "seconds": time.perf_counter() - began})
+                          {"samples": int(path.shape[0]),
+                           "samples_min": fewest_samples(path, [(0, path.shape[0] - 1)], max_step),
+                           "segments": 1, "seconds": time.perf_counter() - began})
 
     def drive(self, start: np.ndarray, joints: dict[int, float], assembly: str = "start",
               max_step: float = DEFAULT_MAX_STEP, max_samples: int | None = None) -> np.ndarray:
