@@ -137,21 +137,23 @@ class Chart:
         return self._blocks(d.shape[0], lambda lo, hi: (d[lo:hi], sigma[lo:hi] if per_row else sigma))
 
     def line_angles(self, d_from: np.ndarray, delta: np.ndarray, sigma: np.ndarray, which: np.ndarray,
-                    t: np.ndarray) -> np.ndarray:
+                    t: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """`angles` at the points `d_from[which[k]] + t[k] delta[which[k]]` of straight lines in
         D with signs `sigma[which[k]]`: `d_from`, `delta` `(S, m-1)`, `sigma (S, m-2)`, `which`
-        and `t` `(K,)`; the points are made block by block, never all at once."""
+        and `t` `(K,)`; the points are made block by block, never all at once. Into `out`
+        `(K, n)` when given."""
         if d_from.shape[0] == 1:
-            return self._blocks(t.size, lambda lo, hi: (d_from[0] + t[lo:hi, None] * delta[0], sigma[0]))
+            return self._blocks(t.size, lambda lo, hi: (d_from[0] + t[lo:hi, None] * delta[0], sigma[0]), out)
 
         def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
             w = which[lo:hi]
             return d_from[w] + t[lo:hi, None] * delta[w], sigma[w]
 
-        return self._blocks(t.size, rows)
+        return self._blocks(t.size, rows, out)
 
-    def _blocks(self, count: int, rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-        theta = np.empty((count, self.link_lengths.size))
+    def _blocks(self, count: int, rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]],
+                out: np.ndarray | None = None) -> np.ndarray:
+        theta = np.empty((count, self.link_lengths.size)) if out is None else out
         for_blocks(count, self.m, lambda lo, hi: self._angles_into(*rows(lo, hi), theta[lo:hi]))
         return theta
 

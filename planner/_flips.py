@@ -125,7 +125,7 @@ def leg_segments(chart: Chart, legs: list[Leg]) -> Segments:
     delta = np.stack([leg.d_to for leg in legs]) - d_from
     sigma = np.stack([leg.sigma for leg in legs])
 
-    def evaluate(which: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return chart.line_angles(d_from, delta, sigma, which, u * u * (3.0 - 2.0 * u))
+    def evaluate(which: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return chart.line_angles(d_from, delta, sigma, which, u * u * (3.0 - 2.0 * u), out)
 
     return evaluate

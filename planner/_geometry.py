@@ -63,11 +63,11 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     x = np.empty(theta.shape[0])
     y = np.empty(theta.shape[0])
 
-    def block(lo: int, hi: int) -> None:
+    def block(lo: int, hi: int) -> None:  # einsum, not matmul: BLAS's own threads would serialise the blocks
         buf = np.cos(theta[lo:hi])
-        np.matmul(buf, lengths, out=x[lo:hi])
+        np.einsum("kn,n->k", buf, lengths, out=x[lo:hi])
         np.sin(theta[lo:hi], out=buf)
-        np.matmul(buf, lengths, out=y[lo:hi])
+        np.einsum("kn,n->k", buf, lengths, out=y[lo:hi])
 
     for_blocks(theta.shape[0], theta.shape[1], block)
     return np.hypot(x, y) / lengths.sum()

@@ -13,8 +13,8 @@ samples are evaluated.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -22,9 +22,13 @@ from ._blocks import for_blocks, row_blocks
 from ._geometry import TWO_PI, largest_steps
 from .errors import ConstructionError, WorkLimitError
 
-Segments = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""evaluate(which (K,), u (K,)) -> link angles (K, n): segment `which[k]` at `u[k]` in [0, 1],
-on any 2 pi branch (each segment's row must be continuous in u)."""
+
+class Segments(Protocol):
+    """evaluate(which (K,), u (K,), out) -> link angles (K, n): segment `which[k]` at `u[k]` in
+    [0, 1], on any 2 pi branch (each segment's row must be continuous in u), into `out (K, n)`
+    when given."""
+
+    def __call__(self, which: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray: ...
 
 #: Samples are spaced to this fraction of `max_step`, leaving room for the estimate.
 SAFETY = 0.95
@@ -64,35 +68,51 @@ class Sampling:
 
 
 class _Rows:
-    """Growable store of sample rows `(count, n)`, addressed by row id."""
+    """Sample rows addressed by id: the first evaluation `(R, n)` (a view of `buffer`, which may
+    have room for more rows), then the rows added later in a separate growable array (so a
+    refinement never copies the first rows)."""
 
-    def __init__(self, first: np.ndarray) -> None:
-        self.data = first
+    def __init__(self, first: np.ndarray, buffer: np.ndarray | None = None) -> None:
+        self.first = first
+        self.buffer = first if buffer is None else buffer
+        self.extra = np.empty((0, first.shape[1]))
         self.count = first.shape[0]
 
     def add(self, rows: np.ndarray) -> np.ndarray:
-        need = self.count + rows.shape[0]
-        if need > self.data.shape[0]:
-            grown = np.empty((max(need, self.data.shape[0] + self.data.shape[0] // 2), self.data.shape[1]))
-            grown[: self.count] = self.data[: self.count]
-            self.data = grown
-        self.data[self.count : need] = rows
-        ids = np.arange(self.count, need)
-        self.count = need
+        used = self.count - self.first.shape[0]
+        need = used + rows.shape[0]
+        if need > self.extra.shape[0]:
+            grown = np.empty((max(need, 2 * self.extra.shape[0]), self.first.shape[1]))
+            grown[:used] = self.extra[:used]
+            self.extra = grown
+        self.extra[used:need] = rows
+        ids = np.arange(self.count, self.count + rows.shape[0])
+        self.count += rows.shape[0]
         return ids
 
+    def take(self, ids: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Rows `ids (k,)` -> `(k, n)` (into `out` when given)."""
+        out = np.empty((ids.size, self.first.shape[1])) if out is None else out
+        later = ids >= self.first.shape[0]
+        if not later.any():
+            return np.take(self.first, ids, axis=0, out=out)
+        out[~later] = self.first[ids[~later]]
+        out[later] = self.extra[ids[later] - self.first.shape[0]]
+        return out
 
-def _steps(data: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """Largest wrapped angle change from row `left[k]` to row `right[k]` of `data (R, n)`: `(K,)`."""
+
+def _steps(store: _Rows, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Largest wrapped angle change from row `left[k]` to row `right[k]`: `(K,)`."""
     out = np.empty(left.size)
 
     def block(lo: int, hi: int) -> None:
-        d = data[right[lo:hi]] - data[left[lo:hi]]
+        d = store.take(right[lo:hi])
+        d -= store.take(left[lo:hi])
         d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
         np.abs(d, out=d)
         d.max(axis=1, out=out[lo:hi])
 
-    for_blocks(left.size, data.shape[1], block)
+    for_blocks(left.size, store.first.shape[1], block)
     return out
 
 
@@ -134,7 +154,7 @@ class _Intervals:
         sub_b_u = np.empty(owner.size)
         sub_b_u[:-1] = sub_a_u[1:]
         sub_b_u[last] = self.b_u
-        step = self.step.copy() if not fresh.any() else _steps(store.data, sub_a_id, sub_b_id)
+        step = self.step.copy() if not fresh.any() else _steps(store, sub_a_id, sub_b_id)
         return _Intervals(self.seg[owner], sub_a_u, sub_b_u, sub_a_id, sub_b_id, step)
 
 
@@ -146,7 +166,7 @@ def _pilot(evaluate: Segments, count: int, sampling: Sampling) -> tuple[_Rows, _
     store = _Rows(evaluate(which, u))
     inner = np.flatnonzero(which[1:] == which[:-1])
     return store, _Intervals(which[inner], u[inner], u[inner + 1], inner, inner + 1,
-                             _steps(store.data, inner, inner + 1))
+                             _steps(store, inner, inner + 1))
 
 
 def _settle(active: _Intervals, store: _Rows, evaluate: Segments, sampling: Sampling, target: float) -> _Intervals:
@@ -235,22 +255,25 @@ def sample_segments(evaluate: Segments, count: int, sampling: Sampling) -> tuple
     max_step = sampling.max_step
     target = SAFETY * max_step
     pilot_rows, pilot = _pilot(evaluate, count, sampling)
+    pilot_width = pilot_rows.first.shape[1]
     which, u = _placement(_settle(pilot, pilot_rows, evaluate, sampling, target), count, target)
     del pilot_rows, pilot
     sampling.charge(u.size)
-    store = _Rows(evaluate(which, u))
+    # room for refinement rows: untouched pages cost nothing, a second (K, n) array would
+    buffer = np.empty((u.size + u.size // 8 + 64, pilot_width))
+    store = _Rows(evaluate(which, u, buffer[: u.size]), buffer)
     size = u.size
     a_id = np.arange(size - 1)
     a_u = np.where(which[:-1] == which[1:], u[:-1], 0.0)  # a junction starts the next segment at 0
-    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, _steps(store.data, a_id, a_id + 1))
+    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, _steps(store, a_id, a_id + 1))
     for _ in range(MAX_ROUNDS):
         bad = final.step > max_step
         if not bad.any():
             if store.count == size:  # nothing was inserted: the rows are in order
                 bounds = np.append(np.searchsorted(which, np.arange(count)), size) - 1
                 bounds[0] = 0
-                return store.data[:size], bounds
-            return _joined(store.data, final, count)
+                return store.first, bounds
+            return _joined(store, final, count)
         worse = final.take(bad)
         width = worse.b_u - worse.a_u
         if width.min() < MIN_WIDTH:
@@ -264,19 +287,26 @@ def sample_segments(evaluate: Segments, count: int, sampling: Sampling) -> tuple
     raise ConstructionError("segment sampling did not converge")
 
 
-def _joined(data: np.ndarray, final: _Intervals, count: int) -> tuple[np.ndarray, np.ndarray]:
+def _joined(store: _Rows, final: _Intervals, count: int) -> tuple[np.ndarray, np.ndarray]:
     """The rows of all segments in order, junctions once, and each segment's first row."""
     order = np.lexsort((final.a_u, final.seg))
     seg = final.seg[order]
     ids = np.append(final.a_id[order], final.b_id[order][-1])
     # a segment's first interval starts at the previous segment's end: the same configuration
     bounds = np.append(np.searchsorted(seg, np.arange(count)), seg.size)
-    rows = np.empty((ids.size, data.shape[1]))
+    if ids.size > store.buffer.shape[0]:
+        rows = np.empty((ids.size, store.first.shape[1]))
 
-    def gather(lo: int, hi: int) -> None:
-        np.take(data, ids[lo:hi], axis=0, out=rows[lo:hi])
+        def gather(lo: int, hi: int) -> None:
+            store.take(ids[lo:hi], out=rows[lo:hi])
 
-    for_blocks(ids.size, data.shape[1], gather)
+        for_blocks(ids.size, rows.shape[1], gather)
+        return rows, bounds
+    # in place, from the end: the first rows keep their order and only move later, so a row is
+    # read (with its block) before the blocks below it overwrite its old place
+    rows = store.buffer[: ids.size]
+    for lo, hi in reversed(list(row_blocks(ids.size, rows.shape[1]))):
+        rows[lo:hi] = store.take(ids[lo:hi])
     return rows, bounds
 
 

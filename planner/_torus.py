@@ -64,9 +64,9 @@ def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: n
     weights[[0, -1]] *= 0.5
     n = chart.link_lengths.size
 
-    def evaluate(which: np.ndarray, t: np.ndarray) -> np.ndarray:
+    def evaluate(which: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         # the far end of the short chain, A + sum of shorts: barycentric interpolation
-        diff = t[:, None] - nodes[None, :]
+        diff = u[:, None] - nodes[None, :]
         rows, cols = np.nonzero(diff == 0.0)
         diff[rows] = 1.0
         frac = weights / diff
@@ -77,19 +77,19 @@ def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: n
         cos, sin = triangle_rotation(np.hypot(gx, gy), lb, lc)
         phi_b = np.arctan2(gy, gx) - elbow_x * np.arctan2(sin, cos)
         phi_c = np.arctan2(gy - lb * np.sin(phi_b), gx - lb * np.cos(phi_b))
-        theta = np.empty((t.size, n))
+        theta = np.empty((u.size, n)) if out is None else out
 
         def block(lo: int, hi: int) -> None:
             phi = np.empty((hi - lo, m))
             phi[:, a] = 0.0
-            phi[:, shorts] = psi_x + t[lo:hi, None] * delta
+            phi[:, shorts] = psi_x + u[lo:hi, None] * delta
             phi[:, b] = phi_b[lo:hi]
             phi[:, c] = phi_c[lo:hi]
             out = theta[lo:hi]
             np.add(phi if chart.identity else phi[:, unit_of_link], offsets, out=out)
             out += base_angle - out[:, :1]
 
-        for_blocks(t.size, n, block)
+        for_blocks(u.size, n, block)
         return theta
 
     return evaluate
