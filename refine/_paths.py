@@ -8,9 +8,18 @@ from __future__ import annotations
 import numpy as np
 
 
+#: Rows of `path` differenced at a time in `arc_length` (its temporaries stay in cache).
+_ROWS = 1 << 16
+
+
 def arc_length(path: np.ndarray) -> np.ndarray:
     """Cumulative arc length `(K,)` of `path (K, n)` in angle space, from 0."""
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    seg = np.empty(path.shape[0] - 1)
+    step = max(1, _ROWS // max(path.shape[1], 1))
+    for lo in range(0, seg.size, step):
+        hi = min(seg.size, lo + step)
+        d = path[lo + 1 : hi + 1] - path[lo:hi]
+        np.sqrt(np.einsum("kn,kn->k", d, d), out=seg[lo:hi])
     return np.concatenate([[0.0], np.cumsum(seg)])
 
 

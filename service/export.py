@@ -41,9 +41,10 @@ def csv_bytes(names: list[str], table: np.ndarray) -> bytes:
 def npy_bytes(table: np.ndarray) -> bytes:
     """The CSV's table as a NumPy .npy file: float64 `(K, c)`, the CSV's columns in its order;
     `numpy.load` reads it (no pickle)."""
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(table, dtype=float), allow_pickle=False)
-    return buf.getvalue()
+    arr = np.ascontiguousarray(table, dtype=float)
+    head = io.BytesIO()
+    np.lib.format.write_array_header_1_0(head, np.lib.format.header_data_from_array_1_0(arr))
+    return b"".join([head.getvalue(), memoryview(arr).cast("B")])  # one copy of the table
 
 
 def motor_csv_bytes(times: np.ndarray, values: np.ndarray) -> bytes:

@@ -47,10 +47,14 @@ class Problem:
         return np.pi / 180.0 if self.units == "deg" else 1.0
 
     def angle_in(self, value: object) -> np.ndarray:
-        return np.asarray(value, dtype=float) * self.scale
+        """`value` in radians (the array itself when the request's unit is radians: no copy)."""
+        arr = np.asarray(value, dtype=float)
+        return arr if self.scale == 1.0 else arr * self.scale
 
     def angle_out(self, value: object) -> np.ndarray:
-        return np.asarray(value, dtype=float) / self.scale
+        """`value` in the request's unit (the array itself when that is radians: no copy)."""
+        arr = np.asarray(value, dtype=float)
+        return arr if self.scale == 1.0 else arr / self.scale
 
     # --- the answer's parts -------------------------------------------------------------------
 
