@@ -38,7 +38,7 @@ def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
 
 
 def _route(chart: Chart, order: np.ndarray, legs: list[Leg], sampling: Sampling) -> Route:
-    rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), sampling)
+    rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)
     moves = tuple(Move(MoveKind.MULTI_ACCORDION, int(bounds[i]), int(bounds[i + 1]),
                        tuple(sorted(int(order[t + 1]) for t in leg.flips))) for i, leg in enumerate(legs))
     return Route(rows, moves)

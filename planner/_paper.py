@@ -82,7 +82,7 @@ def _fold_values(L: np.ndarray) -> list[float]:
 
 
 def _sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> np.ndarray:
-    return sample_segments(leg_segments(chart, legs), len(legs), sampling)[0]
+    return sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)[0]
 
 
 def _four_bar(units: _Units, lengths, x, goal, base, sampling: Sampling) -> Piece:
@@ -110,7 +110,7 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampl
         topo = classify(units.lengths)
         if topo.kind == "two_components":
             seg = torus_segment(units.chart(lengths, np.arange(m), base), topo.long_links, x, goal)
-            pieces.append(Piece(sample_segments(seg, 1, sampling)[0], MoveKind.TORUS, tuple(range(n))))
+            pieces.append(Piece(sample_segments(seg, 1, lengths.size, sampling)[0], MoveKind.TORUS, tuple(range(n))))
             return pieces
         if topo.kind in ("empty", "degenerate") or m < 4:
             raise ConstructionError(f"reduced linkage of {m} units is {topo.kind}")

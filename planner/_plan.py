@@ -106,7 +106,7 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
         Sp, Gp = unit.project(S), unit.project(G)
         seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), topo.long_links, Sp, Gp)
-        rows, _ = sample_segments(seg, 1, sampling)
+        rows, _ = sample_segments(seg, 1, n, sampling)
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
         Sp, Gp = unit.project(S), unit.project(G)

@@ -18,7 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ._blocks import for_blocks, row_blocks
+from ._blocks import BLOCK, for_blocks, row_blocks
 from ._geometry import TWO_PI, largest_steps
 from .errors import ConstructionError, WorkLimitError
 
@@ -32,8 +32,10 @@ class Segments(Protocol):
 
 #: Samples are spaced to this fraction of `max_step`, leaving room for the estimate.
 SAFETY = 0.95
-#: Pilot intervals per segment (Chebyshev-spaced: a leg's speed changes fastest near its ends).
+#: Pilot intervals per segment (Chebyshev-spaced: a leg's speed changes fastest near its ends),
+#: up to `PILOT_MAX` for narrow rows, where a row costs less than a bisection round's call.
 PILOT = 16
+PILOT_MAX = 64
 #: A pilot interval whose largest step is at most this many target steps is not bisected.
 SETTLE = 8
 #: Bisection stops where the halves' steps add up to the whole within this (and the halves
@@ -158,10 +160,11 @@ class _Intervals:
         return _Intervals(self.seg[owner], sub_a_u, sub_b_u, sub_a_id, sub_b_id, step)
 
 
-def _pilot(evaluate: Segments, count: int, sampling: Sampling) -> tuple[_Rows, _Intervals]:
-    """The pilot's rows (`PILOT + 1` per segment) and its intervals."""
-    u = np.tile(0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, PILOT + 1)), count)  # denser at the ends
-    which = np.repeat(np.arange(count), PILOT + 1)
+def _pilot(evaluate: Segments, count: int, width: int, sampling: Sampling) -> tuple[_Rows, _Intervals]:
+    """The pilot's rows (`PILOT + 1` or more per segment) and its intervals."""
+    per = int(np.clip(BLOCK // (8 * count * width), PILOT, PILOT_MAX))
+    u = np.tile(0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, per + 1)), count)  # denser at the ends
+    which = np.repeat(np.arange(count), per + 1)
     sampling.charge(u.size)
     store = _Rows(evaluate(which, u))
     inner = np.flatnonzero(which[1:] == which[:-1])
@@ -242,8 +245,8 @@ def _monotone_cubic(xs: np.ndarray, ys: np.ndarray, group: np.ndarray, x: np.nda
             + (3 * t2 - 2 * t3) * ys[i + 1] + (t3 - t2) * h[i] * slope[i + 1])
 
 
-def sample_segments(evaluate: Segments, count: int, sampling: Sampling) -> tuple[np.ndarray, np.ndarray]:
-    """Samples of `count` consecutive segments joined into rows `(K, n)` (segment s ends where
+def sample_segments(evaluate: Segments, count: int, width: int, sampling: Sampling) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of `count` consecutive segments (rows of `width` link angles) joined into rows `(K, n)` (segment s ends where
     s+1 begins: that junction row is kept once), every angle step at most `sampling.max_step`,
     in about the fewest samples that allows; and `bounds (count+1,)`: segment s is rows
     `bounds[s]..bounds[s+1]` inclusive.
@@ -254,13 +257,12 @@ def sample_segments(evaluate: Segments, count: int, sampling: Sampling) -> tuple
     """
     max_step = sampling.max_step
     target = SAFETY * max_step
-    pilot_rows, pilot = _pilot(evaluate, count, sampling)
-    pilot_width = pilot_rows.first.shape[1]
+    pilot_rows, pilot = _pilot(evaluate, count, width, sampling)
     which, u = _placement(_settle(pilot, pilot_rows, evaluate, sampling, target), count, target)
     del pilot_rows, pilot
     sampling.charge(u.size)
     # room for refinement rows: untouched pages cost nothing, a second (K, n) array would
-    buffer = np.empty((u.size + u.size // 8 + 64, pilot_width))
+    buffer = np.empty((u.size + u.size // 8 + 64, width))
     store = _Rows(evaluate(which, u, buffer[: u.size]), buffer)
     size = u.size
     a_id = np.arange(size - 1)
@@ -275,10 +277,10 @@ def sample_segments(evaluate: Segments, count: int, sampling: Sampling) -> tuple
                 return store.first, bounds
             return _joined(store, final, count)
         worse = final.take(bad)
-        width = worse.b_u - worse.a_u
-        if width.min() < MIN_WIDTH:
+        span = worse.b_u - worse.a_u
+        if span.min() < MIN_WIDTH:
             raise ConstructionError(
-                f"segment is discontinuous near u = {worse.a_u[np.argmin(width)]:.17g} "
+                f"segment is discontinuous near u = {worse.a_u[np.argmin(span)]:.17g} "
                 f"(a step of {worse.step.max():.3g} rad cannot be refined)"
             )
         split = worse.split(np.minimum(np.ceil(worse.step / target), MAX_PARTS).astype(int), store,

@@ -1,0 +1,147 @@
+"""The sampler and the chart evaluation at their seams: sample counts against the fewest any
+sampling could have, segments with a spinning or a sudden angle (the pilot's blind spots), the
+chart's angles against the triangle geometry they encode, and the row blocks on threads."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner
+import planner._blocks as blocks
+import planner._sampling as sampling
+from planner._chart import Chart
+from planner._sampling import Sampling, sample_segments
+from planner.errors import ConstructionError
+from planner.random import random_problem
+from tests.truth import check_path, residuals
+
+MAX_STEP = 0.05
+joined = sampling._joined
+
+
+def _fewest(path: np.ndarray, moves) -> int:
+    """Each move's length in the largest-angle norm over max_step, rounded up, plus one."""
+    steps = np.abs(np.diff(path, axis=0)).max(axis=1)
+    return 1 + sum(max(1, int(np.ceil(steps[m.start:m.end].sum() / MAX_STEP - 1e-9))) for m in moves)
+
+
+@pytest.mark.parametrize("n,family,strategy", [(4, "grashof", "fast"), (6, "connected", "fast"), (6, "three_long", "fast"),
+                                               (6, "connected", "paper"), (40, "connected", "fast"),
+                                               (40, "near_critical", "fast"), (300, "connected", "fast"),
+                                               (300, "three_long", "fast"), (40, "connected", "paper")])
+def test_samples_are_within_1_5_of_the_fewest(n, family, strategy, rng):
+    for _ in range(12 if n <= 40 else 3):
+        p = random_problem(n, family, rng)
+        res = planner.plan(p.lengths, p.start, p.goal, max_step=MAX_STEP, strategy=strategy)
+        if not res.exists:
+            assert res.stats["samples"] == res.stats["samples_min"] == 0
+            continue
+        check_path(p.lengths, p.start, p.goal, res.path, MAX_STEP)
+        fewest = _fewest(res.path, res.moves)
+        assert res.stats["samples_min"] == fewest
+        assert fewest <= res.stats["samples"] == res.path.shape[0] <= 1.5 * fewest
+
+
+def _spinning(turns: float, n: int = 5):
+    """A segment whose last angle turns `turns` times, fastest at the end (cubic in u); the
+    others move a little. Known length in the largest-angle norm: 2 pi turns."""
+    rates = np.linspace(0.1, 0.3, n - 1)
+
+    def evaluate(which, u, out=None):
+        rows = np.empty((u.size, n)) if out is None else out
+        rows[:, :-1] = u[:, None] * rates
+        rows[:, -1] = 2 * np.pi * turns * u ** 3
+        return rows
+
+    return evaluate
+
+
+@pytest.mark.parametrize("turns", [0.0, 0.3, 5.0, 40.0])
+def test_a_spinning_angle_is_sampled_at_its_own_speed(turns):
+    rows, bounds = sample_segments(_spinning(turns), 1, 5, Sampling(MAX_STEP))
+    unwrapped = np.unwrap(rows, axis=0)
+    assert np.abs(np.diff(unwrapped, axis=0)).max() <= MAX_STEP
+    assert unwrapped[-1, -1] == pytest.approx(2 * np.pi * turns, abs=1e-12)
+    fewest = int(np.ceil(max(2 * np.pi * turns, 0.3) / MAX_STEP)) + 1
+    assert list(bounds) == [0, rows.shape[0] - 1]
+    assert rows.shape[0] <= 1.5 * fewest + 1
+
+
+def test_a_sudden_angle_between_pilot_points_is_refined_in_order(monkeypatch):
+    """An angle that jumps by 3 rad within 1e-4 of u (between every pilot point): the final
+    check must refine it, and the rows merged in place must still be in parameter order."""
+    merged = []
+    monkeypatch.setattr(sampling, "_joined", lambda *a: merged.append(1) or joined(*a))
+
+    def evaluate(which, u, out=None):
+        rows = np.empty((u.size, 3)) if out is None else out
+        rows[:, 0] = u
+        rows[:, 1] = 1.5 * np.tanh((u - 0.5037) / 1e-4)
+        rows[:, 2] = 0.2 * u
+        return rows
+
+    rows, _ = sample_segments(evaluate, 1, 3, Sampling(MAX_STEP))
+    assert merged  # the refinement happened
+    assert np.all(np.diff(rows[:, 0]) > 0)  # in order of u
+    assert np.abs(np.diff(rows, axis=0)).max() <= MAX_STEP
+    np.testing.assert_allclose(rows[:, 1], 1.5 * np.tanh((rows[:, 0] - 0.5037) / 1e-4), atol=1e-12)
+
+
+def test_a_discontinuous_segment_is_refused():
+    def evaluate(which, u, out=None):
+        rows = np.zeros((u.size, 2)) if out is None else out
+        rows[:, 0] = np.where(u < 0.31, 0.0, 2.0)
+        rows[:, 1] = 0.0
+        return rows
+
+    with pytest.raises(ConstructionError, match="segment is discontinuous near u = 0.3"):
+        sample_segments(evaluate, 1, 2, Sampling(MAX_STEP))
+
+
+def test_the_work_limit_counts_every_evaluated_sample():
+    with pytest.raises(planner.WorkLimitError, match="more than 100 samples"):
+        sample_segments(_spinning(5.0), 1, 5, Sampling(MAX_STEP, 100))
+
+
+@pytest.mark.parametrize("n", [5, 60, 3000])
+def test_chart_angles_realise_their_diagonals_and_signs(n, rng):
+    """Law of cosines from first principles: the partial sums of the links' vectors have the
+    chart's diagonals as lengths, consecutive ones turn by the triangle's signed angle."""
+    p = random_problem(n, "connected", rng)
+    L = p.lengths / p.lengths.sum()
+    chart = Chart.of_links(L, rng.permutation(n), 0.7)
+    d_x, _ = chart.coordinates(p.start)
+    sigma = rng.choice(np.array([-1, 1], dtype=np.int8), size=n - 2)
+    theta = chart.angles(d_x[None, :], sigma)[0]
+    assert residuals(L, theta[None, :])[0] < 1e-13
+    assert theta[0] == pytest.approx(0.7, abs=1e-15)
+    order = np.argsort(chart.unit_of_link)
+    vec = np.stack([L[order] * np.cos(theta[order]), L[order] * np.sin(theta[order])], axis=1)
+    s = np.cumsum(vec, axis=0)[:-1]
+    np.testing.assert_allclose(np.hypot(s[:, 0], s[:, 1]), d_x, atol=1e-12)
+    cross = s[:-1, 0] * s[1:, 1] - s[:-1, 1] * s[1:, 0]
+    cos = (d_x[:-1] ** 2 + d_x[1:] ** 2 - chart.unit_lengths[1:-1] ** 2) / (2 * d_x[:-1] * d_x[1:])
+    clear = np.abs(cos) < 1 - 1e-6  # away from degenerate triangles the sign is well defined
+    assert np.array_equal(np.sign(cross[clear]), sigma[clear])
+
+
+def test_threads_change_nothing(monkeypatch):
+    p = random_problem(3000, "connected", np.random.default_rng(3))
+    one_thread = []
+    for threads in (1, 2):
+        monkeypatch.setattr(blocks, "THREADS", threads)
+        monkeypatch.setattr(blocks, "PARALLEL_FROM", 1)
+        one_thread.append(planner.plan(p.lengths, p.start, p.goal).path)
+    assert np.array_equal(one_thread[0], one_thread[1])
+
+
+def test_an_error_in_a_block_reaches_the_caller(monkeypatch):
+    monkeypatch.setattr(blocks, "PARALLEL_FROM", 1)
+
+    def work(lo: int, hi: int) -> None:
+        if lo > 0:
+            raise ValueError(f"block at {lo}")
+
+    with pytest.raises(ValueError, match="block at"):
+        blocks.for_blocks(100, 1 << 15, work)
