@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 #: Rows of `path` differenced at a time in `arc_length` (its temporaries stay in cache).
 _ROWS = 1 << 16
 
