@@ -160,7 +160,8 @@ def test_margins_are_added_only_where_the_margin_free_optimum_breaks_them():
 @pytest.mark.parametrize("solver", ["structured", "ipopt"])
 def test_the_time_limit_bounds_the_whole_call(solver):
     rng = np.random.default_rng(11)
-    p, path = _planned(300, "connected", rng)
+    # sizes whose solve takes well over the limit (structured: about 1 s at 1000 x 200)
+    p, path = _planned(300 if solver == "ipopt" else 1000, "connected", rng)
     if solver == "ipopt":  # a cached transcription: the deadline stops Ipopt itself
         refine.refine(p.lengths, path, knots=60, solver="ipopt")
     limit = 0.3
