@@ -9,7 +9,7 @@ import numpy as np
 
 from ._chart import Chart
 from ._fast import fast_route
-from ._geometry import wrap
+from ._geometry import project_closure, wrap
 from ._paper import paper_pieces
 from ._pieces import Move, MoveKind, Route
 from ._sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
@@ -92,8 +92,7 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     max_step = check_max_step(max_step)
     strategy = check_strategy(strategy)
     sampling = Sampling(max_step, None if max_samples is None else int(max_samples))
-    unit = Linkage(L / linkage.total)  # the geometry is scale-free: normalised, lengths of 1e-300 or 1e300 work too
-    L = unit.lengths
+    L = L / linkage.total  # the geometry is scale-free: normalised, lengths of 1e-300 or 1e300 work too
 
     closure_tol = PATH_CLOSURE_TOL
     if topo.kind == "degenerate":
@@ -104,12 +103,12 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
-        Sp, Gp = unit.project(S), unit.project(G)
+        Sp, Gp = project_closure(L, S), project_closure(L, G)
         seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), topo.long_links, Sp, Gp)
         rows, _ = sample_segments(seg, 1, n, sampling)
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
-        Sp, Gp = unit.project(S), unit.project(G)
+        Sp, Gp = project_closure(L, S), project_closure(L, G)
         route = fast_route(L, Sp, Gp, sampling) if strategy == "fast" else Route.of_pieces(paper_pieces(L, Sp, Gp, sampling))
     path = assemble(S, G, route.rows)
     try:

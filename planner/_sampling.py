@@ -14,6 +14,7 @@ samples are evaluated.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -118,13 +119,29 @@ def _steps(store: _Rows, left: np.ndarray, right: np.ndarray) -> np.ndarray:
     return out
 
 
+def _row_steps(rows: np.ndarray) -> np.ndarray:
+    """Largest wrapped angle change between consecutive rows of `rows (R, n)`: `(R-1,)`."""
+    out = np.empty(rows.shape[0] - 1)
+
+    def block(lo: int, hi: int) -> None:
+        d = rows[lo + 1 : hi + 1] - rows[lo:hi]
+        d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
+        np.abs(d, out=d)
+        d.max(axis=1, out=out[lo:hi])
+
+    for_blocks(out.size, rows.shape[1], block)
+    return out
+
+
 class _Intervals:
     """Intervals of segments: segment `seg`, parameters `a_u < b_u`, row ids `a_id`, `b_id` in
-    the store and the largest wrapped step `step` between those rows (all `(I,)`)."""
+    the store and the largest wrapped step `step` between those rows (all `(I,)`); `ordered`
+    when they are known to be in order of segment and parameter."""
 
     def __init__(self, seg: np.ndarray, a_u: np.ndarray, b_u: np.ndarray, a_id: np.ndarray,
-                 b_id: np.ndarray, step: np.ndarray) -> None:
+                 b_id: np.ndarray, step: np.ndarray, ordered: bool = False) -> None:
         self.seg, self.a_u, self.b_u, self.a_id, self.b_id, self.step = seg, a_u, b_u, a_id, b_id, step
+        self.ordered = ordered
 
     def take(self, mask: np.ndarray) -> _Intervals:
         return _Intervals(self.seg[mask], self.a_u[mask], self.b_u[mask], self.a_id[mask],
@@ -132,8 +149,9 @@ class _Intervals:
 
     @staticmethod
     def join(parts: list[_Intervals]) -> _Intervals:
-        return _Intervals(*(np.concatenate([getattr(p, f) for p in parts])
-                            for f in ("seg", "a_u", "b_u", "a_id", "b_id", "step")))
+        seg, a_u, b_u, a_id, b_id, step = (np.concatenate([getattr(p, f) for p in parts])
+                                           for f in ("seg", "a_u", "b_u", "a_id", "b_id", "step"))
+        return _Intervals(seg, a_u, b_u, a_id, b_id, step)
 
     def split(self, parts: np.ndarray, store: _Rows, evaluate: Segments, sampling: Sampling) -> _Intervals:
         """Each interval cut into `parts (I,)` equal parameter parts; the new inner samples are
@@ -160,23 +178,34 @@ class _Intervals:
         return _Intervals(self.seg[owner], sub_a_u, sub_b_u, sub_a_id, sub_b_id, step)
 
 
+@lru_cache(maxsize=64)
+def _pilot_grid(count: int, per: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`which`, `u` of the pilot's rows and the row ids `inner` that start an interval (read-only)."""
+    u = np.tile(0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, per + 1)), count)  # denser at the ends
+    which = np.repeat(np.arange(count), per + 1)
+    inner = np.flatnonzero(which[1:] == which[:-1])
+    for arr in (u, which, inner):
+        arr.setflags(write=False)
+    return which, u, inner
+
+
 def _pilot(evaluate: Segments, count: int, width: int, sampling: Sampling) -> tuple[_Rows, _Intervals]:
     """The pilot's rows (`PILOT + 1` or more per segment) and its intervals."""
     per = int(np.clip(BLOCK // (8 * count * width), PILOT, PILOT_MAX))
-    u = np.tile(0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, per + 1)), count)  # denser at the ends
-    which = np.repeat(np.arange(count), per + 1)
+    which, u, inner = _pilot_grid(count, per)
     sampling.charge(u.size)
     store = _Rows(evaluate(which, u))
-    inner = np.flatnonzero(which[1:] == which[:-1])
     return store, _Intervals(which[inner], u[inner], u[inner + 1], inner, inner + 1,
-                             _steps(store, inner, inner + 1))
+                             _row_steps(store.first)[inner], ordered=True)
 
 
 def _settle(active: _Intervals, store: _Rows, evaluate: Segments, sampling: Sampling, target: float) -> _Intervals:
     """Bisect the pilot's intervals until each is short or smooth (see the module docstring)."""
-    settled = []
+    settled: list[_Intervals] = []
     for _ in range(MAX_LEVELS):
         short = active.step <= SETTLE * target
+        if not settled and short.all():
+            return active  # the pilot is fine enough as it is
         settled.append(active.take(short))
         active = active.take(~short)
         if active.step.size == 0:
@@ -197,16 +226,23 @@ def _placement(settled: _Intervals, count: int, target: float) -> tuple[np.ndarr
     """Parameters `which (K,)`, `u (K,)` of the samples, in order, junctions once: each segment
     at equal steps (at most `target`) of its settled intervals' cumulative largest step,
     linear in u inside each interval."""
-    order = np.lexsort((settled.a_u, settled.seg))
-    seg, a_u, step = settled.seg[order], settled.a_u[order], settled.step[order]
+    seg, a_u, step = settled.seg, settled.a_u, settled.step
+    if not settled.ordered:
+        order = np.lexsort((a_u, seg))
+        seg, a_u, step = seg[order], a_u[order], step[order]
     ends = np.searchsorted(seg, np.arange(count + 1))
     csum = np.cumsum(step + 1e-12 * target)  # strictly increasing, even where a segment rests
     before = np.concatenate([[0.0], csum])
     seg_base = before[ends[:-1]]
     total = before[ends[1:]] - seg_base
-    node_s = np.insert(before[:-1] - seg_base[seg], ends[1:], total)
-    node_u = np.insert(a_u, ends[1:], 1.0)
-    node_seg = np.insert(seg, ends[1:], np.arange(count))
+    # nodes: each interval's start, and each segment's end after its last interval
+    at = np.arange(seg.size) + seg
+    tail = ends[1:] + np.arange(count)
+    node_s = np.empty(seg.size + count)
+    node_u = np.empty(seg.size + count)
+    node_seg = np.empty(seg.size + count, dtype=int)
+    node_s[at], node_u[at], node_seg[at] = before[:-1] - seg_base[seg], a_u, seg
+    node_s[tail], node_u[tail], node_seg[tail] = total, 1.0, np.arange(count)
     parts = np.maximum(np.ceil(total / target), 1).astype(int)
     owner = np.repeat(np.arange(count), parts + 1)
     first = np.cumsum(parts + 1) - (parts + 1)
@@ -267,7 +303,7 @@ def sample_segments(evaluate: Segments, count: int, width: int, sampling: Sampli
     size = u.size
     a_id = np.arange(size - 1)
     a_u = np.where(which[:-1] == which[1:], u[:-1], 0.0)  # a junction starts the next segment at 0
-    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, _steps(store, a_id, a_id + 1))
+    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, _row_steps(store.first))
     for _ in range(MAX_ROUNDS):
         bad = final.step > max_step
         if not bad.any():
