@@ -1,7 +1,8 @@
 """Load benchmark: `nbar serve` on a loopback port, bounded concurrent clients for a fixed time
 per scenario (it stops by itself): requests per second and p50/p99 latency for six-bar plans,
 100-link plans and six-bar refinements; then a 10,000-link plan over HTTP as JSON and as .npy,
-from request to parsed array, against the plan alone in process.
+from request to parsed array (httpx, and for npy also the standard library's http.client),
+against the plan alone in process.
 Run: `python -m bench.load` (`--quick` for a short run).
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import http.client
 import io
 import os
 import statistics
@@ -49,6 +51,23 @@ async def _scenario(url: str, route: str, body: dict, clients: int, seconds: flo
             "p99": float(np.percentile(lat, 99)), "non_200": sum(c != 200 for c in codes)}
 
 
+def _post(client: str, port: int, fmt: str, body: dict) -> bytes:
+    """POST /v1/plan?format=fmt with httpx or the standard library's http.client (httpx parses
+    a large body in Python: about 0.5 s for 165 MB, against 0.1 s); the body's bytes."""
+    if client == "httpx":
+        r = httpx.post(f"http://127.0.0.1:{port}/v1/plan", params={"format": fmt}, json=body, timeout=300)
+        status, content = r.status_code, r.content
+    else:
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=300)
+        conn.request("POST", f"/v1/plan?format={fmt}", body=orjson.dumps(body), headers={"content-type": "application/json"})
+        resp = conn.getresponse()
+        status, content = resp.status, resp.read()
+        conn.close()
+    if status != 200:
+        raise SystemExit(f"{fmt} ({client}): {status} {content[:200]!r}")
+    return content
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="1 s per scenario, 2,000 links for the big plan")
@@ -79,19 +98,19 @@ def main() -> None:
             alone.append(time.perf_counter() - began)
         alone = statistics.median(alone)
         print(f"\n{big_n}-link plan over HTTP, request to parsed array (plan alone, in process, median of 3: {alone:.2f} s)\n")
-        print(header("format", "size MB", "median s", "/ plan alone"))
-        for fmt, parse in (("json", lambda r: np.asarray(orjson.loads(r.content)["path"])),
-                           ("npy", lambda r: np.load(io.BytesIO(r.content), allow_pickle=False))):
+        print(header("format", "client", "size MB", "median s", "/ plan alone"))
+        for fmt, client in (("json", "httpx"), ("npy", "httpx"), ("npy", "http.client")):
             times = []
             for _ in range(3):
                 began = time.perf_counter()
-                r = httpx.post(f"{url}/v1/plan", params={"format": fmt}, json=_body(big), timeout=300)
-                if r.status_code != 200:
-                    raise SystemExit(f"{fmt}: {r.status_code} {r.text[:200]}")
-                parse(r)
+                content = _post(client, port, fmt, _body(big))
+                if fmt == "json":
+                    np.asarray(orjson.loads(content)["path"])
+                else:
+                    np.load(io.BytesIO(content), allow_pickle=False)
                 times.append(time.perf_counter() - began)
             med = statistics.median(times)
-            print(row(fmt, f"{len(r.content) / 1e6:.0f}", f"{med:.2f}", f"{med / alone:.1f}"))
+            print(row(fmt, client, f"{len(content) / 1e6:.0f}", f"{med:.2f}", f"{med / alone:.2f}"))
     finally:
         stop(proc)
 

@@ -19,6 +19,7 @@ from fastapi.openapi.utils import get_openapi
 
 from planner import ConstructionError, FieldError, WorkLimitError
 
+from . import spool
 from .api_key import ApiKey
 from .body import InvalidBody, register_models
 from .body_limit import BodyLimit
@@ -53,6 +54,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if getattr(app.state, "pool", None) is None:
             app.state.pool = WorkerPool(settings.workers, settings.queue, settings.refine_cache_size)
+        spool.sweep()  # answers a killed server left behind
         await app.state.pool.warm_up()
         app.state.jobs = job_backend(settings, lambda: app.state.pool)
         yield

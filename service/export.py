@@ -10,6 +10,8 @@ import io
 import numpy as np
 import orjson
 
+from . import spool
+
 JSON = "application/json"
 CSV = "text/csv"
 NPY = "application/x-npy"
@@ -38,13 +40,23 @@ def csv_bytes(names: list[str], table: np.ndarray) -> bytes:
     return buf.getvalue().encode()
 
 
+def _npy_header(arr: np.ndarray) -> bytes:
+    head = io.BytesIO()
+    np.lib.format.write_array_header_1_0(head, np.lib.format.header_data_from_array_1_0(arr))
+    return head.getvalue()
+
+
 def npy_bytes(table: np.ndarray) -> bytes:
     """The CSV's table as a NumPy .npy file: float64 `(K, c)`, the CSV's columns in its order;
     `numpy.load` reads it (no pickle)."""
     arr = np.ascontiguousarray(table, dtype=float)
-    head = io.BytesIO()
-    np.lib.format.write_array_header_1_0(head, np.lib.format.header_data_from_array_1_0(arr))
-    return b"".join([head.getvalue(), memoryview(arr).cast("B")])  # one copy of the table
+    return b"".join([_npy_header(arr), memoryview(arr).cast("B")])  # one copy of the table
+
+
+def npy_file(path: str, table: np.ndarray) -> int:
+    """`npy_bytes(table)` written to the file `path` (no copy in memory); its size in bytes."""
+    arr = np.ascontiguousarray(table, dtype=float)
+    return spool.write(path, _npy_header(arr), arr)
 
 
 def motor_csv_bytes(times: np.ndarray, values: np.ndarray) -> bytes:

@@ -22,15 +22,19 @@ from .body import validate
 from .caps import Caps
 from .mechanisms import Problem, limits_in_radians, link_angles_of, resolve
 from .models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
+from .spool import SPOOL_FROM, write
 
 
 @dataclass(frozen=True)
 class Answer:
-    """A job's answer: the body bytes, their media type, and for a refinement its status."""
+    """A job's answer: the body bytes, their media type, and for a refinement its status; or,
+    for a large export written to the file `spooled` (`service.spool`), no body and its size."""
 
     body: bytes
     media: str
     status: str = ""
+    spooled: str = ""
+    size: int = 0
 
 
 def ping(hold_s: float = 0.0) -> bool:
@@ -132,9 +136,10 @@ def _selected(problem: Problem, joints: str | None) -> list[int]:
 
 
 def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | None = None,
-           joint: str | None = None) -> Answer:
+           joint: str | None = None, spool: str | None = None) -> Answer:
     """`answer` (of `plan_answer` or `refine_answer`, or the same parsed back from its JSON) in
-    format `fmt`; without a path every format is the JSON answer."""
+    format `fmt`; without a path every format is the JSON answer. With `spool` (a file name), a
+    CSV or npy answer of `spool.SPOOL_FROM` bytes or more is written there instead."""
     status = answer.get("status", "")
     if kind == "plan":
         _no_times(fmt)
@@ -144,8 +149,13 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
     if fmt in ("csv", "npy"):
         param_name, param = ("s", refine.arc_parameter(path)) if kind == "plan" else ("t", np.asarray(answer["times"]))
         names, table = problem.columns(param_name, param, path)
+        media = export.CSV if fmt == "csv" else export.NPY
+        if fmt == "npy" and spool and table.nbytes >= SPOOL_FROM:
+            return Answer(b"", media, status, spool, export.npy_file(spool, table))
         body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
-        return Answer(body, export.CSV if fmt == "csv" else export.NPY, status)
+        if spool and len(body) >= SPOOL_FROM:
+            return Answer(b"", media, status, spool, write(spool, body))
+        return Answer(body, media, status)
     times = np.asarray(answer["times"], dtype=float)
     q = problem.angle_out(problem.mechanism.joint_angles(path))
     if fmt == "motor_csv":
@@ -159,18 +169,18 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
                   export.JSON, status)
 
 
-def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None) -> Answer:
+def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None, spool: str | None = None) -> Answer:
     """The answer of /v1/plan; past `max_samples` samples a `WorkLimitError` (413)."""
     _no_times(fmt)
     problem, answer = plan_answer(req, max_samples, described=fmt == "json")
-    return render("plan", problem, answer, fmt)
+    return render("plan", problem, answer, fmt, spool=spool)
 
 
 def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None,
-               joints: str | None = None, joint: str | None = None) -> Answer:
+               joints: str | None = None, joint: str | None = None, spool: str | None = None) -> Answer:
     """The answer of /v1/refine (planning first, within `max_samples`, without a path)."""
     problem, answer = refine_answer(req, time_limit_s, max_samples, described=fmt == "json")
-    return render("refine", problem, answer, fmt, joints, joint)
+    return render("refine", problem, answer, fmt, joints, joint, spool)
 
 
 def plot_job(req: PlotRequest, image: str, max_samples: int | None = None) -> Answer:
@@ -193,17 +203,18 @@ MODELS: dict[str, type[BaseModel]] = {"topology": TopologyRequest, "plan": PlanR
 
 
 def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps, joints: str | None = None,
-                joint: str | None = None) -> Answer:
+                joint: str | None = None, spool: str | None = None) -> Answer:
     """The answer of endpoint `kind` for `body`: a validated request, or the raw bytes of a large
     one (validated here, in the worker, so the main process never parses it); the caps are
-    applied either way. `joints` and `joint` select the joints of a refinement's timed exports."""
+    applied either way. `joints` and `joint` select the joints of a refinement's timed exports;
+    a large CSV or npy answer is written to the file `spool` when given."""
     req = body if isinstance(body, BaseModel) else validate(MODELS[kind], body)
     bounds = caps.admit(req)
     if isinstance(req, TopologyRequest):
         return topology_job(req)
     if isinstance(req, RefineRequest):
-        return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"], joints, joint)
+        return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"], joints, joint, spool)
     if isinstance(req, PlotRequest):
         return plot_job(req, fmt, bounds["max_samples"])
     assert isinstance(req, PlanRequest), type(req)
-    return plan_job(req, fmt, bounds["max_samples"])
+    return plan_job(req, fmt, bounds["max_samples"], spool)

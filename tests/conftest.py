@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from planner.examples import fig1_six_bars, grashof_four_bar, non_grashof_four_bar
+from planner.random import random_problem
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -40,3 +41,12 @@ def body(six_bars):
     """The connected Fig. 1 six-bar as a request body (lengths, start, goal)."""
     p = six_bars["connected"]
     return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
+
+
+@pytest.fixture
+def slow_body():
+    """A refinement of several seconds (1000 links, 600 knots, the structured solver: about 7 s
+    alone; with 100 knots about 1 s). Servers that take it raise the cell cap (`tests.test_faults.SLOW_ENV`)."""
+    p = random_problem(1000, "connected", np.random.default_rng(11))
+    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 600,
+            "solver": "structured"}

@@ -17,16 +17,6 @@ from bench.live_server import free_port, in_group, nbar, start, stop, workers
 from planner.random import random_problem
 from tests.truth import check_path
 
-
-@pytest.fixture
-def slow_body():
-    """A refinement of several seconds (1000 links, 600 knots, the structured solver: about 7 s
-    alone; with 100 knots about 1 s). Servers that take it raise the cell cap (`SLOW_ENV`)."""
-    p = random_problem(1000, "connected", np.random.default_rng(11))
-    return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 600,
-            "solver": "structured"}
-
-
 #: The cap on knots x links that admits `slow_body`.
 SLOW_ENV = {"NBAR_MAX_REFINE_CELLS": "1000000"}
 

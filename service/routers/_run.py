@@ -6,9 +6,9 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import HTTPException, Request
-from fastapi.responses import Response
+from fastapi.responses import Response, StreamingResponse
 
-from .. import jobs
+from .. import jobs, spool
 from ..body import INLINE_BYTES, validate
 from ..caps import Caps
 from ..deps import pool_of
@@ -26,14 +26,22 @@ async def answer(request: Request, kind: str, fmt: str, joints: str | None = Non
     if len(raw) <= INLINE_BYTES:
         body = validate(jobs.MODELS[kind], raw)
         caps.admit(body)
-    return await run(request, jobs.request_job, kind, body, fmt, caps, joints, joint)
+    path = spool.new_path()
+    try:
+        answer = await call(request, jobs.request_job, kind, body, fmt, caps, joints, joint, path)
+    except BaseException:
+        spool.remove(path)  # a worker that died or timed out may have begun writing it
+        raise
+    return respond(request, answer)
 
 
-async def run(request: Request, fn: Any, *args: Any) -> Response:
-    """`fn(*args)` (a job of `service.jobs`) in the app's pool within the request time limit."""
-    answer = await call(request, fn, *args)
+def respond(request: Request, answer: jobs.Answer) -> Response:
+    """A job's answer as the response: its body, or its spooled file streamed (then removed)."""
     if answer.status == "fallback":
         request.app.state.metrics.fallbacks.inc()
+    if answer.spooled:
+        return StreamingResponse(spool.chunks(answer.spooled), media_type=answer.media,
+                                 headers={"Content-Length": str(answer.size)})
     return Response(content=answer.body, media_type=answer.media)
 
 
