@@ -7,6 +7,7 @@ blocks run on `THREADS` threads (NumPy releases the GIL inside its loops).
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 
@@ -18,7 +19,9 @@ PARALLEL_FROM = 1 << 20
 #: Threads for large arrays: `NBAR_PLANNER_THREADS`, else the processors this process may use.
 THREADS = max(1, int(os.environ.get("NBAR_PLANNER_THREADS") or len(os.sched_getaffinity(0))))
 
+_PREFIX = "nbar-blocks"
 _pool: ThreadPoolExecutor | None = None
+_lock = threading.Lock()
 
 
 def row_blocks(rows: int, width: int) -> Iterator[tuple[int, int]]:
@@ -33,11 +36,23 @@ def for_blocks(rows: int, width: int, work: Callable[[int, int], None]) -> None:
     independent (each writes only its own rows). Large arrays use `THREADS` threads; the first
     exception is raised here."""
     global _pool
-    if THREADS == 1 or rows * width < PARALLEL_FROM:
+    nested = threading.current_thread().name.startswith(_PREFIX)  # a block's own blocks: no waiting on the pool
+    if THREADS == 1 or rows * width < PARALLEL_FROM or nested:
         for lo, hi in row_blocks(rows, width):
             work(lo, hi)
         return
-    if _pool is None:
-        _pool = ThreadPoolExecutor(THREADS, thread_name_prefix="nbar-blocks")
-    for _ in _pool.map(lambda block: work(*block), row_blocks(rows, width)):
+    with _lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(THREADS, thread_name_prefix=_PREFIX)
+        pool = _pool
+    for _ in pool.map(lambda block: work(*block), row_blocks(rows, width)):
         pass
+
+
+def _forget_pool() -> None:
+    """In a forked child the pool's threads do not exist: start a new pool when needed."""
+    global _pool, _lock
+    _pool, _lock = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_pool)

@@ -4,6 +4,8 @@ chart's angles against the triangle geometry they encode, and the row blocks on 
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -145,3 +147,28 @@ def test_an_error_in_a_block_reaches_the_caller(monkeypatch):
 
     with pytest.raises(ValueError, match="block at"):
         blocks.for_blocks(100, 1 << 15, work)
+
+
+def test_blocks_nested_in_a_block_and_after_fork_still_run(monkeypatch):
+    monkeypatch.setattr(blocks, "PARALLEL_FROM", 1)
+    monkeypatch.setattr(blocks, "THREADS", 2)
+    seen = []
+
+    def inner(lo: int, hi: int) -> None:
+        seen.append((lo, hi))
+
+    def outer(lo: int, hi: int) -> None:
+        blocks.for_blocks(4, 1 << 15, inner)  # would wait on the busy pool if it were not run in place
+
+    blocks.for_blocks(4, 1 << 15, outer)
+    assert len(seen) == 2 * 2  # two outer blocks, each with two inner ones
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the parent's pool threads are not here
+        try:
+            blocks.for_blocks(4, 1 << 15, inner)
+            os.write(write, b"ok")
+        finally:
+            os._exit(0)
+    os.waitpid(pid, 0)
+    assert os.read(read, 2) == b"ok"
