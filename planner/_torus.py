@@ -9,7 +9,8 @@ whose frequencies are at most pi (each `|delta_j| <= pi`). It is computed exactl
 `GAP_NODES + 1` Chebyshev points and interpolated in between (barycentric formula): the
 interpolation error is below 1e-20 of the total length (the Chebyshev coefficients decay like
 `(pi/4)^k / k!`), far below the rounding of the sum itself, so a sample costs no
-trigonometric function per short link.
+trigonometric function per short link. With at most `GAP_NODES` short units the sum itself is
+cheaper and is used.
 """
 
 from __future__ import annotations
@@ -56,23 +57,33 @@ def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: n
     la, lb, lc = unit_lengths[a], unit_lengths[b], unit_lengths[c]
     ls = unit_lengths[shorts]
 
+    def far_end(t: np.ndarray) -> np.ndarray:
+        """A + the short units at parameters `t (K,)`, exactly: `(K,)` complex."""
+        psi = psi_x[None, :] + t[:, None] * delta[None, :]
+        return la + np.einsum("kj,j->k", np.cos(psi), ls) + 1j * np.einsum("kj,j->k", np.sin(psi), ls)
+
     nodes = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, GAP_NODES + 1))  # Chebyshev points on [0, 1]
-    psi_nodes = psi_x[None, :] + nodes[:, None] * delta[None, :]
-    gap_nodes = la + np.cos(psi_nodes) @ ls + 1j * (np.sin(psi_nodes) @ ls)
+    far_nodes = far_end(nodes)
     weights = np.ones(GAP_NODES + 1)
     weights[1::2] = -1.0
     weights[[0, -1]] *= 0.5
     n = chart.link_lengths.size
 
-    def evaluate(which: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        # the far end of the short chain, A + sum of shorts: barycentric interpolation
+    def interpolated(u: np.ndarray) -> np.ndarray:
+        """`far_end(u)` by barycentric interpolation at the Chebyshev points."""
         diff = u[:, None] - nodes[None, :]
         rows, cols = np.nonzero(diff == 0.0)
         diff[rows] = 1.0
         frac = weights / diff
         frac[rows] = 0.0
         frac[rows, cols] = 1.0  # at a node: its exact value
-        far = (frac @ gap_nodes) / frac.sum(axis=1)
+        return (frac @ far_nodes) / frac.sum(axis=1)
+
+    # with fewer short units than points, the exact sum is the cheaper one
+    gap = far_end if shorts.size <= GAP_NODES else interpolated
+
+    def evaluate(which: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        far = gap(u)
         gx, gy = -far.real, -far.imag
         cos, sin = triangle_rotation(np.hypot(gx, gy), lb, lc)
         phi_b = np.arctan2(gy, gx) - elbow_x * np.arctan2(sin, cos)

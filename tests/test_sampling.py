@@ -172,3 +172,18 @@ def test_blocks_nested_in_a_block_and_after_fork_still_run(monkeypatch):
             os._exit(0)
     os.waitpid(pid, 0)
     assert os.read(read, 2) == b"ok"
+
+
+@pytest.mark.parametrize("n", [6, 2000])
+def test_the_torus_move_closes_to_rounding(n, rng):
+    """Six links: the gap is summed; 2,000: interpolated at Chebyshev points. Both close to
+    rounding (the contract allows 1e-9)."""
+    done = 0
+    while done < 3:
+        p = random_problem(n, "three_long", rng)
+        res = planner.plan(p.lengths, p.start, p.goal)
+        if not res.exists:
+            continue
+        assert res.moves[0].kind == planner.MoveKind.TORUS
+        assert residuals(p.lengths, res.path).max() < 1e-13
+        done += 1
