@@ -7,6 +7,7 @@ internal check) is answered 500.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -22,7 +23,7 @@ from .body import validate
 from .caps import Caps
 from .mechanisms import Problem, limits_in_radians, link_angles_of, resolve
 from .models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
-from .spool import SPOOL_FROM, write
+from .spool import SPOOL_FROM, remove, write
 
 
 @dataclass(frozen=True)
@@ -151,10 +152,14 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
         names, table = problem.columns(param_name, param, path)
         media = export.CSV if fmt == "csv" else export.NPY
         if fmt == "npy" and spool and table.nbytes >= SPOOL_FROM:
-            return Answer(b"", media, status, spool, export.npy_file(spool, table))
+            with contextlib.suppress(OSError):  # a full spool (a container's small /dev/shm): the pipe then
+                return Answer(b"", media, status, spool, export.npy_file(spool, table))
+            remove(spool)
         body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
         if spool and len(body) >= SPOOL_FROM:
-            return Answer(b"", media, status, spool, write(spool, body))
+            with contextlib.suppress(OSError):
+                return Answer(b"", media, status, spool, write(spool, body))
+            remove(spool)
         return Answer(body, media, status)
     times = np.asarray(answer["times"], dtype=float)
     q = problem.angle_out(problem.mechanism.joint_angles(path))

@@ -47,7 +47,8 @@ def write(path: str, *parts: object) -> int:
 
 
 def remove(path: str) -> None:
-    with contextlib.suppress(FileNotFoundError):
+    """Remove the file `path` if it is there (never raises: a leftover is swept later)."""
+    with contextlib.suppress(OSError):
         os.unlink(path)
 
 

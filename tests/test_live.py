@@ -71,7 +71,7 @@ def test_compose_file_is_loopback_limited_and_checks_readiness():
     text = (ROOT / "docker" / "compose.yaml").read_text()
     assert "dockerfile: docker/Dockerfile" in text and "healthcheck:" in text and "/readyz" in text
     assert '"127.0.0.1:8000:8000"' in text and "0.0.0.0" not in text  # not published on every interface
-    for limit in ("mem_limit:", "cpus:", "pids_limit:", "env_file:"):
+    for limit in ("mem_limit:", "cpus:", "pids_limit:", "env_file:", "shm_size:"):
         assert limit in text, limit
     assert "NBAR_API_KEY" in (ROOT / "docker" / "nbar.env.example").read_text()
     assert "docker/nbar.env" in (ROOT / ".gitignore").read_text()

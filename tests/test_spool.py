@@ -76,3 +76,15 @@ def test_sweep_removes_only_answers_of_servers_that_are_gone(tmp_path, monkeypat
         f.write_bytes(b"x")
     assert spool.sweep() == 1
     assert not dead.exists() and mine.exists() and other.exists()
+
+
+def test_a_full_spool_falls_back_to_the_pipe(big_body, tmp_path):
+    """A spool that cannot take the answer (here: a directory, not a file) still answers, with
+    the same bytes, and leaves nothing there."""
+    req = PlanRequest.model_validate(big_body)
+    blocked = tmp_path / "blocked"
+    blocked.mkdir()
+    answer = jobs.plan_job(req, "npy", spool=str(blocked))
+    assert not answer.spooled and answer.body == jobs.plan_job(req, "npy").body
+    spooled = jobs.plan_job(req, "npy", spool=str(tmp_path / "answer"))
+    assert spooled.spooled and spooled.body == b"" and spooled.size == (tmp_path / "answer").stat().st_size
