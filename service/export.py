@@ -6,6 +6,8 @@ shape, and a CAD motor's `time,value` table. The tables' columns come from
 from __future__ import annotations
 
 import io
+import itertools
+from collections.abc import Iterable
 
 import numpy as np
 import orjson
@@ -32,31 +34,45 @@ def json_bytes(obj) -> bytes:
     return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY, default=_default)
 
 
+#: How the CSV's numbers are written (17 significant digits: they read back exactly).
+_CSV_NUMBERS = {"delimiter": ",", "fmt": "%.17g"}
+
+
 def csv_bytes(names: list[str], table: np.ndarray) -> bytes:
     """Header `names`, then one row of `table (K, len(names))` per sample (17 significant digits)."""
     buf = io.StringIO()
     buf.write(",".join(names) + "\n")
-    np.savetxt(buf, table, delimiter=",", fmt="%.17g")
+    np.savetxt(buf, table, **_CSV_NUMBERS)
     return buf.getvalue().encode()
 
 
-def _npy_header(arr: np.ndarray) -> bytes:
+def csv_file(path: str, names: list[str], blocks: Iterable[np.ndarray]) -> int:
+    """`csv_bytes` of the table whose consecutive row blocks are `blocks`, written to the file
+    `path` block by block; its size in bytes."""
+    with open(path, "w") as f:
+        f.write(",".join(names) + "\n")
+        for block in blocks:
+            np.savetxt(f, block, **_CSV_NUMBERS)
+        return f.tell()
+
+
+def _npy_header(shape: tuple[int, int]) -> bytes:
     head = io.BytesIO()
-    np.lib.format.write_array_header_1_0(head, np.lib.format.header_data_from_array_1_0(arr))
+    np.lib.format.write_array_header_1_0(head, {"descr": "<f8", "fortran_order": False, "shape": shape})
     return head.getvalue()
 
 
 def npy_bytes(table: np.ndarray) -> bytes:
     """The CSV's table as a NumPy .npy file: float64 `(K, c)`, the CSV's columns in its order;
     `numpy.load` reads it (no pickle)."""
-    arr = np.ascontiguousarray(table, dtype=float)
-    return b"".join([_npy_header(arr), memoryview(arr).cast("B")])  # one copy of the table
+    arr = np.ascontiguousarray(table, dtype="<f8")
+    return b"".join([_npy_header(arr.shape), memoryview(arr).cast("B")])  # one copy of the table
 
 
-def npy_file(path: str, table: np.ndarray) -> int:
-    """`npy_bytes(table)` written to the file `path` (no copy in memory); its size in bytes."""
-    arr = np.ascontiguousarray(table, dtype=float)
-    return spool.write(path, _npy_header(arr), arr)
+def npy_file(path: str, shape: tuple[int, int], blocks: Iterable[np.ndarray]) -> int:
+    """`npy_bytes` of the table of `shape` whose consecutive row blocks are `blocks`, written to
+    the file `path` block by block (the whole table is never in memory); its size in bytes."""
+    return spool.write(path, itertools.chain([_npy_header(shape)], (np.ascontiguousarray(b, dtype="<f8") for b in blocks)))
 
 
 def motor_csv_bytes(times: np.ndarray, values: np.ndarray) -> bytes:

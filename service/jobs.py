@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +24,10 @@ from .body import validate
 from .caps import Caps
 from .mechanisms import Problem, limits_in_radians, link_angles_of, resolve
 from .models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
-from .spool import SPOOL_FROM, remove, write
+from .spool import SPOOL_FROM, remove
+
+#: Numbers per row block of a spooled table.
+TABLE_BLOCK = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -149,17 +153,17 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
     path = problem.angle_in(answer["path"])
     if fmt in ("csv", "npy"):
         param_name, param = ("s", refine.arc_parameter(path)) if kind == "plan" else ("t", np.asarray(answer["times"]))
-        names, table = problem.columns(param_name, param, path)
         media = export.CSV if fmt == "csv" else export.NPY
-        if fmt == "npy" and spool and table.nbytes >= SPOOL_FROM:
+        names = problem.column_names(param_name)
+        shape = (path.shape[0], len(names))
+        if spool and shape[0] * shape[1] * 8 >= SPOOL_FROM:
+            blocks = _table_blocks(problem, param, path, shape[1])
             with contextlib.suppress(OSError):  # a full spool (a container's small /dev/shm): the pipe then
-                return Answer(b"", media, status, spool, export.npy_file(spool, table))
+                size = export.npy_file(spool, shape, blocks) if fmt == "npy" else export.csv_file(spool, names, blocks)
+                return Answer(b"", media, status, spool, size)
             remove(spool)
+        table = problem.column_values(param, path)
         body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
-        if spool and len(body) >= SPOOL_FROM:
-            with contextlib.suppress(OSError):
-                return Answer(b"", media, status, spool, write(spool, body))
-            remove(spool)
         return Answer(body, media, status)
     times = np.asarray(answer["times"], dtype=float)
     q = problem.angle_out(problem.mechanism.joint_angles(path))
@@ -172,6 +176,17 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
     names = [problem.mechanism.joint_names[i] for i in cols]
     return Answer(export.json_bytes(export.joint_trajectory(names, times, q[:, cols], vel[:, cols], acc[:, cols])),
                   export.JSON, status)
+
+
+def _table_blocks(problem: Problem, param: np.ndarray, path: np.ndarray, width: int) -> Iterator[np.ndarray]:
+    """`problem.column_values(param, path)` in consecutive row blocks (about `TABLE_BLOCK`
+    numbers each). Each block is computed with the path's first row in front, which sets the
+    joint angles' 2 pi branch as for the whole path, and then dropped."""
+    step = max(1, TABLE_BLOCK // width)
+    for lo in range(0, path.shape[0], step):
+        hi = min(path.shape[0], lo + step)
+        rows = np.concatenate([path[:1], path[lo:hi]])
+        yield problem.column_values(np.concatenate([param[:1], param[lo:hi]]), rows)[1:]
 
 
 def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None, spool: str | None = None) -> Answer:

@@ -104,29 +104,44 @@ class Problem:
         (`t` or `s`), then per `include` in this order: link angles `theta_i`, joint angles (by
         name), pivots `p{i}.x, p{i}.y`, coupler points `{name}.x, {name}.y`. Headers carry units
         when the request used the designer's description (else the plain `t,theta_0,...`)."""
+        return self.column_names(param_name), self.column_values(param, path)
+
+    def _link_angles_shown(self) -> bool:
+        return "link_angles" in self.include or not self.named
+
+    def column_names(self, param_name: str) -> list[str]:
+        """The headers of `columns`."""
         unit = "deg" if self.units == "deg" else "rad"
 
         def head(name: str, u: str | None) -> str:
             return f"{name} [{u}]" if self.named and u else name
 
         names = [head(param_name, TIME_UNIT if param_name == "t" else None)]
-        blocks = [np.asarray(param, dtype=float)[:, None]]
         n = self.mechanism.n
-        if "link_angles" in self.include or not self.named:
+        if self._link_angles_shown():
             names += [head(f"theta_{i}", unit) for i in range(n)]
+        if "joint_angles" in self.include:
+            names += [head(name, unit) for name in self.mechanism.joint_names]
+        if "pivots" in self.include:
+            names += [f"p{i}.{axis}" for i in range(n) for axis in "xy"]
+        if "coupler_points" in self.include:
+            for point in self.mechanism.coupler_points:
+                names += [f"{point.name}.x", f"{point.name}.y"]
+        return names
+
+    def column_values(self, param: np.ndarray, path: np.ndarray) -> np.ndarray:
+        """The values `(K, c)` of `columns`."""
+        blocks = [np.asarray(param, dtype=float)[:, None]]
+        if self._link_angles_shown():
             blocks.append(self.angle_out(path))
         for key, block in self.series(path).items():
-            if key == "joint_angles":
-                names += [head(name, unit) for name in self.mechanism.joint_names]
-                blocks.append(block)
-            elif key == "pivots":
-                names += [f"p{i}.{axis}" for i in range(n) for axis in "xy"]
+            if key == "pivots":
                 blocks.append(block.reshape(block.shape[0], -1))
+            elif key == "coupler_points":
+                blocks.extend(block.values())
             else:
-                for name, xy in block.items():
-                    names += [f"{name}.x", f"{name}.y"]
-                    blocks.append(xy)
-        return names, np.column_stack(blocks)
+                blocks.append(block)
+        return np.column_stack(blocks)
 
 
 def link_angles_of(problem: Problem, form: object, name: str, base: float = 0.0, closed: bool = True) -> np.ndarray:

@@ -15,7 +15,7 @@ import contextlib
 import os
 import tempfile
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 #: Answers from this many bytes on are spooled.
 SPOOL_FROM = 8 << 20
@@ -35,8 +35,9 @@ def new_path() -> str:
     return os.path.join(directory(), f"{PREFIX}{os.getpid()}-{uuid.uuid4().hex}")
 
 
-def write(path: str, *parts: object) -> int:
-    """Write byte-like `parts` (bytes, memoryviews, C-contiguous arrays) to `path`; their size."""
+def write(path: str, parts: Iterable[object]) -> int:
+    """Write byte-like `parts` (bytes, memoryviews, C-contiguous arrays), taken one at a time,
+    to `path`; their size."""
     size = 0
     with open(path, "wb") as f:
         for part in parts:

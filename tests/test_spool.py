@@ -88,3 +88,13 @@ def test_a_full_spool_falls_back_to_the_pipe(big_body, tmp_path):
     assert not answer.spooled and answer.body == jobs.plan_job(req, "npy").body
     spooled = jobs.plan_job(req, "npy", spool=str(tmp_path / "answer"))
     assert spooled.spooled and spooled.body == b"" and spooled.size == (tmp_path / "answer").stat().st_size
+
+
+@pytest.mark.parametrize("fmt", ["npy", "csv"])
+def test_a_table_written_block_by_block_is_the_whole_table(big_body, tmp_path, fmt):
+    """Joint angles take their 2 pi branch from the path's first row: each block must too."""
+    body = {**big_body, "include": ["link_angles", "joint_angles", "pivots"]}
+    req = PlanRequest.model_validate(body)
+    direct = jobs.plan_job(req, fmt).body
+    spooled = jobs.plan_job(req, fmt, spool=str(tmp_path / "answer"))
+    assert spooled.spooled and (tmp_path / "answer").read_bytes() == direct
