@@ -104,6 +104,13 @@ class _Rows:
         return out
 
 
+def _largest_wrapped(d: np.ndarray, out: np.ndarray) -> None:
+    """Each row's largest angle change, wrapped to [-pi, pi]: `d (k, n)` (overwritten) -> `out (k,)`."""
+    d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
+    np.abs(d, out=d)
+    d.max(axis=1, out=out)
+
+
 def _steps(store: _Rows, left: np.ndarray, right: np.ndarray) -> np.ndarray:
     """Largest wrapped angle change from row `left[k]` to row `right[k]`: `(K,)`."""
     out = np.empty(left.size)
@@ -111,9 +118,7 @@ def _steps(store: _Rows, left: np.ndarray, right: np.ndarray) -> np.ndarray:
     def block(lo: int, hi: int) -> None:
         d = store.take(right[lo:hi])
         d -= store.take(left[lo:hi])
-        d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
-        np.abs(d, out=d)
-        d.max(axis=1, out=out[lo:hi])
+        _largest_wrapped(d, out[lo:hi])
 
     for_blocks(left.size, store.first.shape[1], block)
     return out
@@ -124,10 +129,7 @@ def _row_steps(rows: np.ndarray) -> np.ndarray:
     out = np.empty(rows.shape[0] - 1)
 
     def block(lo: int, hi: int) -> None:
-        d = rows[lo + 1 : hi + 1] - rows[lo:hi]
-        d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
-        np.abs(d, out=d)
-        d.max(axis=1, out=out[lo:hi])
+        _largest_wrapped(rows[lo + 1 : hi + 1] - rows[lo:hi], out[lo:hi])
 
     for_blocks(out.size, rows.shape[1], block)
     return out
