@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import accumulate
 from typing import Protocol
 
 import numpy as np
@@ -98,7 +99,7 @@ class Chart:
     def m(self) -> int:
         return self.unit_lengths.size
 
-    @property
+    @cached_property
     def total(self) -> float:
         return float(self.unit_lengths.sum())
 
@@ -109,18 +110,34 @@ class Chart:
         vy = np.bincount(self.unit_of_link, weights=w * np.sin(theta), minlength=self.m)
         return np.stack([vx, vy], axis=1)
 
+    @cached_property
+    def links_in_order(self) -> np.ndarray | None:
+        """The link at each chart position `(m,)` when every unit is a single link, else None."""
+        return np.argsort(self.unit_of_link) if self.m == self.link_lengths.size else None
+
     def coordinates(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Diagonals `d (m-1,)` and triangle signs `sigma (m-2,)` of a closed configuration."""
-        s = np.cumsum(self.unit_vectors(theta), axis=0)[:-1]
-        d = np.hypot(s[:, 0], s[:, 1])
-        d[0] = self.unit_lengths[0]
-        d[-1] = self.unit_lengths[-1]
-        cross = s[:-1, 0] * s[1:, 1] - s[:-1, 1] * s[1:, 0]
-        dot = s[:-1, 0] * s[1:, 0] + s[:-1, 1] * s[1:, 1]
+        """Diagonals `d (m-1,)` and triangle signs `sigma (m-2,)` of a closed configuration
+        `theta (n,)`; or of each row of a stack `theta (k, n)`: `(k, m-1)`, `(k, m-2)`."""
+        rows = np.atleast_2d(theta)
+        links = self.links_in_order
+        if links is None:  # fused units: each unit's vector sums its links'
+            vectors = np.stack([self.unit_vectors(row) for row in rows])
+            vx, vy = vectors[..., 0], vectors[..., 1]
+        else:
+            ordered = rows[:, links]
+            vx = self.unit_lengths * np.cos(ordered)
+            vy = self.unit_lengths * np.sin(ordered)
+        sx = np.add.accumulate(vx, axis=1)[:, :-1]
+        sy = np.add.accumulate(vy, axis=1)[:, :-1]
+        d = np.hypot(sx, sy)
+        d[:, 0] = self.unit_lengths[0]
+        d[:, -1] = self.unit_lengths[-1]
+        cross = sx[:, :-1] * sy[:, 1:] - sy[:, :-1] * sx[:, 1:]
+        dot = sx[:, :-1] * sx[:, 1:] + sy[:, :-1] * sy[:, 1:]
         alpha = np.arctan2(np.abs(cross), dot)
-        sigma = np.where(cross >= 0, 1, -1).astype(np.int8)
+        sigma = np.where(cross >= 0, np.int8(1), np.int8(-1))
         sigma[(alpha < DEGENERATE_ANGLE) | (alpha > np.pi - DEGENERATE_ANGLE)] = 0
-        return d, sigma
+        return (d, sigma) if np.ndim(theta) == 2 else (d[0], sigma[0])
 
     def angles(self, d: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """Link angles `(K, n)` of the configurations `(d[k], sigma[k])`: `d (K, m-1)`, `sigma`
@@ -134,7 +151,12 @@ class Chart:
         blocks (`row_blocks`), so the temporaries stay in cache.
         """
         per_row = sigma.ndim == 2
-        return self._blocks(d.shape[0], lambda lo, hi: (d[lo:hi], sigma[lo:hi] if per_row else sigma))
+
+        def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+            s = sigma[lo:hi].T if per_row else sigma[:, None]
+            return (np.ascontiguousarray(d[lo:hi].T), s) if hi - lo >= self.m else (d[lo:hi].T, s)
+
+        return self._blocks(d.shape[0], rows)
 
     def line_angles(self, d_from: np.ndarray, delta: np.ndarray, sigma: np.ndarray, which: np.ndarray,
                     t: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -142,14 +164,24 @@ class Chart:
         D with signs `sigma[which[k]]`: `d_from`, `delta` `(S, m-1)`, `sigma (S, m-2)`, `which`
         and `t` `(K,)`; the points are made block by block, never all at once. Into `out`
         `(K, n)` when given."""
+        m = self.m
         if d_from.shape[0] == 1:
-            return self._blocks(t.size, lambda lo, hi: (d_from[0] + t[lo:hi, None] * delta[0], sigma[0]), out)
+            start, step, signs = d_from[0][:, None], delta[0][:, None], sigma[0][:, None]
 
-        def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+            def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+                tt = t[lo:hi]
+                return (start + step * tt if hi - lo >= m else (d_from[0] + tt[:, None] * delta[0]).T), signs
+
+            return self._blocks(t.size, rows, out)
+        start_t, step_t, signs_t = d_from.T.copy(), delta.T.copy(), sigma.T.copy()
+
+        def rows_of(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
             w = which[lo:hi]
-            return d_from[w] + t[lo:hi, None] * delta[w], sigma[w]
+            if hi - lo >= m:  # many short rows: units on the outer axis
+                return np.take(start_t, w, axis=1) + np.take(step_t, w, axis=1) * t[lo:hi], np.take(signs_t, w, axis=1)
+            return (d_from[w] + t[lo:hi, None] * delta[w]).T, sigma[w].T
 
-        return self._blocks(t.size, rows, out)
+        return self._blocks(t.size, rows_of, out)
 
     def _blocks(self, count: int, rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]],
                 out: np.ndarray | None = None) -> np.ndarray:
@@ -158,32 +190,46 @@ class Chart:
         return theta
 
     def _angles_into(self, d: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> None:
+        """Link angles into `out (K, n)` from diagonals `d (m-1, K)` and signs `(m-2, K)` or
+        `(m-2, 1)`, units on the first axis. Either memory order works at full speed: a block of
+        many short rows comes with the units outer (C order), a few long rows as a transposed
+        view; every temporary follows `d`'s order, so NumPy's inner loops run along the long
+        axis (on `(K, m-1)` rows of six links they ran 4 entries at a time, 1.6x slower)."""
         L = self.unit_lengths
-        cos, sin = triangle_rotation(d[:, :-1], d[:, 1:], L[1:-1])
-        turn = np.empty((d.shape[0], self.m - 1), dtype=complex)
-        turn[:, 0] = 1.0
-        turn.real[:, 1:] = cos
-        np.multiply(sin, sigma, out=turn.imag[:, 1:])
-        np.cumprod(turn, axis=1, out=turn)
-        turn *= d  # the partial sums s_1 .. s_{m-1}
-        v = np.empty((d.shape[0], self.m), dtype=complex)
-        v[:, 0] = turn[:, 0]
-        np.subtract(turn[:, 1:], turn[:, :-1], out=v[:, 1:-1])
-        np.negative(turn[:, -1], out=v[:, -1])
-        phi = np.arctan2(v.imag, v.real)
-        if self.identity:
-            np.add(phi, self.offsets, out=out)
+        m, count = self.m, d.shape[1]
+        cos, sin = triangle_rotation(d[:-1], d[1:], L[1:-1, None])
+        units_outer = d.flags.c_contiguous
+
+        def like_d(rows: int) -> np.ndarray:
+            return np.empty((rows, count), complex) if units_outer else np.empty((count, rows), complex).T
+
+        turn = like_d(m - 1)
+        turn[0] = 1.0
+        turn.real[1:] = cos
+        np.multiply(sin, sigma, out=turn.imag[1:])
+        if units_outer:  # row by row: NumPy's complex cumprod is not vectorised (measured 2-4x slower)
+            for j in range(2, m - 1):
+                turn[j] *= turn[j - 1]
         else:
-            np.add(phi[:, self.unit_of_link], self.offsets, out=out)
-        out += self.base_angle - out[:, :1]
+            np.cumprod(turn, axis=0, out=turn)
+        turn *= d  # the partial sums s_1 .. s_{m-1}
+        v = like_d(m)
+        v[0] = turn[0]
+        np.subtract(turn[1:], turn[:-1], out=v[1:-1])
+        np.negative(turn[-1], out=v[-1])
+        phi = np.arctan2(v.imag, v.real)
+        theta = out.T
+        np.add(phi if self.identity else phi[self.unit_of_link], self.offsets[:, None], out=theta)
+        theta += self.base_angle - theta[0]
 
     def usable_coordinates(self, x: np.ndarray, g: np.ndarray) -> Coordinates | None:
         """Coordinates of configurations `x` and `g` `(n,)`, or None where a diagonal at either
         nearly vanishes (there the split into triangles loses an angle: use another order)."""
-        d_x, s_x = self.coordinates(x)
-        d_g, s_g = self.coordinates(g)
-        if min(d_x.min(), d_g.min()) < MIN_DIAGONAL * self.total:
+        d, s = self.coordinates(np.stack([x, g]))
+        if d.min() < MIN_DIAGONAL * self.total:
             return None
+        d_x, d_g = d
+        s_x, s_g = s
         return Coordinates(d_x, s_x, d_g, s_g)
 
     def degenerate(self, d: np.ndarray) -> np.ndarray:
@@ -219,7 +265,7 @@ def build_point(
         return np.asarray(d)
     fixed = dict(anchors or {})
     fixed[m - 1] = 0.0  # the chain closes: |s_m| = 0
-    prefix = np.concatenate([[0.0], np.cumsum(L)]).tolist()
+    prefix = [0.0, *accumulate(Ls)]  # the same sums as np.cumsum (both add in order)
     # seg_max[p] = max L[p..a] for the anchor a that closes the segment holding p
     seg_max = np.empty(m)
     nxt = np.empty(m, dtype=int)

@@ -11,6 +11,7 @@ A differing sign whose face is empty is a certificate that no path exists.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import accumulate
 
 import numpy as np
 
@@ -45,8 +46,9 @@ class EmptyFace(Exception):
 
 def resolve_signs(s_from: np.ndarray, s_to: np.ndarray) -> np.ndarray:
     """Signs to travel with: a degenerate (0) sign takes the other end's, both 0 give +1."""
-    out = np.where(s_from != 0, s_from, s_to)
-    return np.where(out != 0, out, 1).astype(np.int8)
+    out = np.where(s_from != 0, s_from, s_to).astype(np.int8)
+    out[out == 0] = 1
+    return out
 
 
 def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: float) -> Pick:
@@ -54,7 +56,7 @@ def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: f
     nearer the target diagonal; otherwise the target clamped. The tail fold (every later
     triangle straight) is taken when it flips more than folding this triangle would."""
     need_l = need.tolist()
-    cum = np.concatenate([[0], np.cumsum(need)]).tolist()  # cum[k] = need[0..k-1].sum()
+    cum = [0, *accumulate(need_l)]  # cum[k] = need[0..k-1].sum()
     last = len(need_l)
     target_l = target.tolist()
 

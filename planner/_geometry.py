@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._blocks import for_blocks
+from ._blocks import BLOCK, for_blocks
 
 TWO_PI = 2.0 * np.pi
 
@@ -58,7 +58,7 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     """
     lengths = np.asarray(lengths, dtype=float)
     theta = np.asarray(theta, dtype=float)
-    if theta.ndim < 2:
+    if theta.ndim < 2 or theta.size <= BLOCK:
         return np.hypot(np.cos(theta) @ lengths, np.sin(theta) @ lengths) / lengths.sum()
     x = np.empty(theta.shape[0])
     y = np.empty(theta.shape[0])
@@ -73,6 +73,22 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     return np.hypot(x, y) / lengths.sum()
 
 
+#: Rows at most this wide get their maximum column by column (see `row_max`).
+NARROW = 24
+
+
+def row_max(rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Each row's largest entry: `rows (K, n)` -> `out (K,)`. NumPy reduces a narrow row in
+    an inner loop of n entries (measured 5000 x 6: 217 us); up to `NARROW` columns one
+    `maximum` per column runs along K instead (14 us)."""
+    if rows.shape[1] > NARROW or rows.shape[1] < 2:
+        return rows.max(axis=1, out=out)
+    np.maximum(rows[:, 0], rows[:, 1], out=out)
+    for j in range(2, rows.shape[1]):
+        np.maximum(out, rows[:, j], out=out)
+    return out
+
+
 def largest_steps(path: np.ndarray) -> np.ndarray:
     """Largest change of any angle between consecutive rows of `path (K, n)` (not wrapped): `(K-1,)`."""
     out = np.empty(path.shape[0] - 1)
@@ -80,7 +96,7 @@ def largest_steps(path: np.ndarray) -> np.ndarray:
     def block(lo: int, hi: int) -> None:
         d = path[lo + 1 : hi + 1] - path[lo:hi]
         np.abs(d, out=d)
-        d.max(axis=1, out=out[lo:hi])
+        row_max(d, out[lo:hi])
 
     for_blocks(path.shape[0] - 1, path.shape[1], block)
     return out

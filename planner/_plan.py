@@ -103,12 +103,12 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
-        Sp, Gp = project_closure(L, S), project_closure(L, G)
+        Sp, Gp = project_closure(L, np.stack([S, G]))
         seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), topo.long_links, Sp, Gp)
         rows, _ = sample_segments(seg, 1, n, sampling)
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
-        Sp, Gp = project_closure(L, S), project_closure(L, G)
+        Sp, Gp = project_closure(L, np.stack([S, G]))
         route = fast_route(L, Sp, Gp, sampling) if strategy == "fast" else Route.of_pieces(paper_pieces(L, Sp, Gp, sampling))
     path = assemble(S, G, route.rows)
     try:

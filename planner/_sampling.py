@@ -13,6 +13,7 @@ samples are evaluated.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Protocol
@@ -20,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from ._blocks import BLOCK, for_blocks, row_blocks
-from ._geometry import TWO_PI, largest_steps
+from ._geometry import TWO_PI, largest_steps, row_max
 from .errors import ConstructionError, WorkLimitError
 
 
@@ -108,7 +109,7 @@ def _largest_wrapped(d: np.ndarray, out: np.ndarray) -> None:
     """Each row's largest angle change, wrapped to [-pi, pi]: `d (k, n)` (overwritten) -> `out (k,)`."""
     d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
     np.abs(d, out=d)
-    d.max(axis=1, out=out)
+    row_max(d, out)
 
 
 def _steps(store: _Rows, left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -193,7 +194,7 @@ def _pilot_grid(count: int, per: int) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 def _pilot(evaluate: Segments, count: int, width: int, sampling: Sampling) -> tuple[_Rows, _Intervals]:
     """The pilot's rows (`PILOT + 1` or more per segment) and its intervals."""
-    per = int(np.clip(BLOCK // (8 * count * width), PILOT, PILOT_MAX))
+    per = min(max(BLOCK // (8 * count * width), PILOT), PILOT_MAX)
     which, u, inner = _pilot_grid(count, per)
     sampling.charge(u.size)
     store = _Rows(evaluate(which, u))
@@ -224,63 +225,80 @@ def _settle(active: _Intervals, store: _Rows, evaluate: Segments, sampling: Samp
     return _Intervals.join(settled)
 
 
-def _placement(settled: _Intervals, count: int, target: float) -> tuple[np.ndarray, np.ndarray]:
+def _placement(settled: _Intervals, count: int, target: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Parameters `which (K,)`, `u (K,)` of the samples, in order, junctions once: each segment
-    at equal steps (at most `target`) of its settled intervals' cumulative largest step,
-    linear in u inside each interval."""
+    at equal steps (at most `target`) of its settled intervals' cumulative largest step; and
+    `bounds (count+1,)`, each segment's first sample and the last one.
+
+    The segments are laid end to end: `x`, the cumulative step over all intervals, maps
+    monotonically to `y = segment + u` (a segment's end and the next one's start are the same
+    node), interpolated by `_monotone_cubic`.
+    """
     seg, a_u, step = settled.seg, settled.a_u, settled.step
     if not settled.ordered:
         order = np.lexsort((a_u, seg))
         seg, a_u, step = seg[order], a_u[order], step[order]
-    ends = np.searchsorted(seg, np.arange(count + 1))
-    csum = np.cumsum(step + 1e-12 * target)  # strictly increasing, even where a segment rests
-    before = np.concatenate([[0.0], csum])
-    seg_base = before[ends[:-1]]
-    total = before[ends[1:]] - seg_base
-    # nodes: each interval's start, and each segment's end after its last interval
-    at = np.arange(seg.size) + seg
-    tail = ends[1:] + np.arange(count)
-    node_s = np.empty(seg.size + count)
-    node_u = np.empty(seg.size + count)
-    node_seg = np.empty(seg.size + count, dtype=int)
-    node_s[at], node_u[at], node_seg[at] = before[:-1] - seg_base[seg], a_u, seg
-    node_s[tail], node_u[tail], node_seg[tail] = total, 1.0, np.arange(count)
+    x = np.empty(seg.size + 1)
+    x[0] = 0.0
+    np.add.accumulate(step + 1e-12 * target, out=x[1:])  # strictly increasing, even where a segment rests
+    y = np.empty(seg.size + 1)
+    np.add(seg, a_u, out=y[:-1])
+    y[-1] = count
+    seg_x = x[np.searchsorted(seg, np.arange(count + 1))]  # where each segment starts (and the last ends)
+    total = seg_x[1:] - seg_x[:-1]
     parts = np.maximum(np.ceil(total / target), 1).astype(int)
-    owner = np.repeat(np.arange(count), parts + 1)
-    first = np.cumsum(parts + 1) - (parts + 1)
-    k = np.arange(owner.size) - first[owner]
-    # one interpolation for all segments: segment s lives in [offset_s, offset_s + total_s]
-    offset = np.concatenate([[0.0], np.cumsum(total + 1.0)[:-1]])
-    u = _monotone_cubic(node_s + offset[node_seg], node_u + node_seg, node_seg,
-                        offset[owner] + total[owner] * (k / parts[owner])) - owner
-    u[first] = 0.0
-    u[first + parts] = 1.0
-    np.clip(u, 0.0, 1.0, out=u)
-    keep = (k > 0) | (owner == 0)  # a segment's first sample is the previous one's last
-    return owner[keep], u[keep]
+    owner = np.repeat(np.arange(count), parts)
+    last = np.add.accumulate(parts)  # each segment's last sample (sample 0 is the first segment's start)
+    k = np.arange(1, owner.size + 1) - (last - parts)[owner]
+    which = np.empty(owner.size + 1, dtype=int)
+    which[0] = 0
+    which[1:] = owner
+    u = np.empty(owner.size + 1)
+    u[0] = 0.0
+    u[1:] = _monotone_cubic(x, y, seg_x[owner] + total[owner] * (k / parts[owner]))
+    u[1:] -= owner
+    u[last] = 1.0
+    np.minimum(u, 1.0, out=u)
+    np.maximum(u, 0.0, out=u)
+    bounds = np.empty(count + 1, dtype=int)
+    bounds[0] = 0
+    bounds[1:] = last
+    return which, u, bounds
 
 
-def _monotone_cubic(xs: np.ndarray, ys: np.ndarray, group: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Monotone piecewise-cubic interpolation (Fritsch-Butland slopes) of increasing nodes
-    `(xs, ys)` at `x`, each run of equal `group` interpolated on its own (no slope across runs).
+def _monotone_cubic(xs: np.ndarray, ys: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Monotone piecewise-cubic interpolation (Fritsch-Butland slopes) of strictly increasing
+    nodes `(xs, ys)` at `x`.
 
     The speed of a segment varies inside the pilot's intervals; a cubic in the cumulative step
     follows it where linear interpolation would crowd or spread the samples (measured: a
     refinement round in 2 of 3 six-bar plans with linear interpolation).
     """
-    h = np.diff(xs)
-    secant = np.diff(ys) / h
-    inside = group[1:] == group[:-1]
-    left = np.concatenate([[0.0], np.where(inside, secant, 0.0)])  # secant before each node
-    right = np.concatenate([np.where(inside, secant, 0.0), [0.0]])  # secant after each node
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where((left > 0) & (right > 0), 2.0 * left * right / (left + right), np.maximum(left, right))
-    i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, xs.size - 2)
-    t = (x - xs[i]) / h[i]
-    t2 = t * t
-    t3 = t2 * t
-    return ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h[i] * slope[i]
-            + (3 * t2 - 2 * t3) * ys[i + 1] + (t3 - t2) * h[i] * slope[i + 1])
+    h = xs[1:] - xs[:-1]
+    rise = ys[1:] - ys[:-1]
+    secant = rise / h
+    slope = np.empty(xs.size)  # harmonic means of the neighbouring secants (all positive)
+    slope[0], slope[-1] = secant[0], secant[-1]
+    np.multiply(secant[:-1], secant[1:], out=slope[1:-1])
+    slope[1:-1] *= 2.0
+    slope[1:-1] /= secant[:-1] + secant[1:]
+    # per interval: y = ys + t (c1 + t (c2 + t c3)), t in [0, 1]
+    c1 = h * slope[:-1]
+    c3 = h * slope[1:]
+    c2 = 3.0 * rise - 2.0 * c1 - c3
+    c3 += c1 - 2.0 * rise
+    i = np.searchsorted(xs, x, side="right") - 1
+    np.minimum(i, h.size - 1, out=i)
+    t = x - xs[i]
+    t /= h[i]
+    out = c3[i]
+    out *= t
+    out += c2[i]
+    out *= t
+    out += c1[i]
+    out *= t
+    out += ys[i]
+    return out
 
 
 def sample_segments(evaluate: Segments, count: int, width: int, sampling: Sampling) -> tuple[np.ndarray, np.ndarray]:
@@ -296,23 +314,21 @@ def sample_segments(evaluate: Segments, count: int, width: int, sampling: Sampli
     max_step = sampling.max_step
     target = SAFETY * max_step
     pilot_rows, pilot = _pilot(evaluate, count, width, sampling)
-    which, u = _placement(_settle(pilot, pilot_rows, evaluate, sampling, target), count, target)
+    which, u, bounds = _placement(_settle(pilot, pilot_rows, evaluate, sampling, target), count, target)
     del pilot_rows, pilot
     sampling.charge(u.size)
     # room for refinement rows: untouched pages cost nothing, a second (K, n) array would
     buffer = np.empty((u.size + u.size // 8 + 64, width))
     store = _Rows(evaluate(which, u, buffer[: u.size]), buffer)
-    size = u.size
-    a_id = np.arange(size - 1)
+    steps = _row_steps(store.first)
+    if steps.max() <= max_step:  # the placement was fine enough: the rows are in order
+        return store.first, bounds
+    a_id = np.arange(u.size - 1)
     a_u = np.where(which[:-1] == which[1:], u[:-1], 0.0)  # a junction starts the next segment at 0
-    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, _row_steps(store.first))
+    final = _Intervals(which[1:], a_u, u[1:], a_id, a_id + 1, steps)
     for _ in range(MAX_ROUNDS):
         bad = final.step > max_step
         if not bad.any():
-            if store.count == size:  # nothing was inserted: the rows are in order
-                bounds = np.append(np.searchsorted(which, np.arange(count)), size) - 1
-                bounds[0] = 0
-                return store.first, bounds
             return _joined(store, final, count)
         worse = final.take(bad)
         span = worse.b_u - worse.a_u
@@ -355,8 +371,11 @@ def fewest_samples(path: np.ndarray, bounds: list[tuple[int, int]], max_step: fl
     `max_step`: each move's length in the largest-angle norm (the sum of its largest steps,
     which no finer sampling makes shorter than this) over `max_step`, rounded up, plus one.
     `path (K, n)` unwrapped, `bounds` each move's inclusive sample range."""
-    cum = np.concatenate([[0.0], np.cumsum(largest_steps(path))])
-    return 1 + sum(max(1, int(np.ceil((cum[end] - cum[first]) / max_step - 1e-9))) for first, end in bounds)
+    cum = np.empty(path.shape[0])
+    cum[0] = 0.0
+    np.add.accumulate(largest_steps(path), out=cum[1:])
+    at = cum.tolist()
+    return 1 + sum(max(1, math.ceil((at[end] - at[first]) / max_step - 1e-9)) for first, end in bounds)
 
 
 def assemble(start: np.ndarray, goal: np.ndarray, path: np.ndarray) -> np.ndarray:

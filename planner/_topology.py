@@ -47,14 +47,14 @@ def classify(lengths: np.ndarray) -> Topology:
     """Topology of already validated lengths `(n,)` (no input checks)."""
     n = lengths.size
     norm = lengths / lengths.sum()
-    order = np.argsort(-norm, kind="stable")
-    l1, l2, l3 = norm[order[0]], norm[order[1]], norm[order[2]]
-    excess = float(l1 - 0.5)
-    margin = float(l2 + l3 - 0.5)
+    order = np.argsort(-norm, kind="stable")[:3].tolist()
+    l1, l2, l3 = norm[order].tolist()
+    excess = l1 - 0.5
+    margin = l2 + l3 - 0.5
     if l2 + l3 > 0.5 + TOPOLOGY_RTOL:
-        long_links = tuple(sorted(int(i) for i in order[:3]))
+        long_links = tuple(sorted(order))
     elif l1 + l2 > 0.5 + TOPOLOGY_RTOL:
-        long_links = tuple(sorted(int(i) for i in order[:2]))
+        long_links = tuple(sorted(order[:2]))
     else:
         long_links = ()
     if excess > TOPOLOGY_RTOL:

@@ -7,9 +7,11 @@ Each check converts once with `np.asarray(x, dtype=float)` and raises a narrow
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ._geometry import closure_residual, wrap
+from ._geometry import TWO_PI, closure_residual
 from .contract import ANGLE_TOL, INPUT_CLOSURE_TOL, MAX_STEP_RANGE, STRATEGIES
 from .errors import ConfigurationError, LengthsError, OptionError
 
@@ -24,13 +26,15 @@ def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
         raise LengthsError(f"expected `{name}` of shape (n,), got {arr.shape}", name)
     if arr.size < 3:
         raise LengthsError(f"`{name}` needs at least 3 links, got {arr.size}", name)
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be finite", name)
-    bad = np.flatnonzero(arr <= 0)
-    if bad.size:
-        raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive", name)
-    if not np.isfinite(arr.sum()) or arr.max() / arr.sum() == 0.0:
+    total = float(arr.sum())
+    if not math.isfinite(total) or not (arr > 0).all():  # one test on the way of good lengths
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be finite", name)
+        bad = np.flatnonzero(arr <= 0)
+        if bad.size:
+            raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive", name)
+    if not math.isfinite(total) or float(arr.max()) / total == 0.0:
         raise LengthsError(f"`{name}` span too many orders of magnitude: their sum is {arr.sum()!r}", name)
     return arr
 
@@ -43,8 +47,8 @@ def as_configuration(theta: object, n: int, name: str) -> np.ndarray:
         raise ConfigurationError(f"`{name}` must be a list of numbers: {exc}", name) from None
     if arr.shape != (n,):
         raise ConfigurationError(f"expected `{name}` of shape ({n},), got {arr.shape}", name)
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr))
         raise ConfigurationError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: angles must be finite", name)
     return arr
 
@@ -63,7 +67,7 @@ def check_closes(lengths: np.ndarray, theta: np.ndarray, name: str) -> float:
 
 def check_same_base(start: np.ndarray, goal: np.ndarray) -> None:
     """Raise unless start and goal share the base angle (link 0) modulo 2 pi (the goal is at fault)."""
-    diff = float(abs(wrap(goal[0] - start[0])))
+    diff = abs(math.remainder(float(goal[0]) - float(start[0]), TWO_PI))  # wrapped to [-pi, pi]
     if diff > ANGLE_TOL:
         raise ConfigurationError(
             f"`start[0]` = {float(start[0])!r} and `goal[0]` = {float(goal[0])!r} differ by {diff:.3e} rad: "

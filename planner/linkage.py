@@ -127,26 +127,28 @@ class Linkage:
             k, j = np.argwhere(~np.isfinite(arr))[0]
             raise PathError(f"`path[{k}][{j}]` is {arr[k, j]}: angles must be finite")
         res = self.residual(arr)
-        tol = np.full(arr.shape[0], float(closure_tol))
-        tol[[0, -1]] = INPUT_CLOSURE_TOL
-        over = np.flatnonzero(~(res <= tol))
-        if over.size:
+        if not (res[1:-1].max(initial=0.0) <= closure_tol and max(res[0], res[-1]) <= INPUT_CLOSURE_TOL):
+            tol = np.full(arr.shape[0], float(closure_tol))
+            tol[[0, -1]] = INPUT_CLOSURE_TOL
+            over = np.flatnonzero(~(res <= tol))
             k = int(over[np.argmax(res[over])])
             raise PathError(f"`path[{k}]` does not close: relative closure residual {res[k]:.3e} > {tol[k]:.0e}")
         steps = largest_steps(arr)
-        k = int(np.argmax(steps))
-        if steps[k] > max_step * (1 + STEP_RTOL):
+        if not steps.max() <= max_step * (1 + STEP_RTOL):
+            k = int(np.argmax(steps))
             raise PathError(
                 f"`path` jumps by {steps[k]:.4g} rad between samples {k} and {k + 1}, more than "
                 f"max_step = {max_step:g}: sample it more densely (angles must be unwrapped)"
             )
-        moved = float(np.abs(arr[:, 0] - arr[0, 0]).max())
+        base = arr[:, 0]
+        moved = max(float(base.max()) - float(base[0]), float(base[0]) - float(base.min()))
         if moved > ANGLE_TOL:
             raise PathError(f"the base angle `path[:, 0]` moves by {moved:.3e} rad: link 0 is fixed")
-        comp = self.components(arr)
-        changed = np.flatnonzero(comp != comp[0])
-        if changed.size:
-            raise PathError(f"`path` changes component at sample {int(changed[0])}: it is not a motion of the mechanism")
+        if self.topology.kind == "two_components":
+            comp = self.components(arr)
+            changed = np.flatnonzero(comp != comp[0])
+            if changed.size:
+                raise PathError(f"`path` changes component at sample {int(changed[0])}: it is not a motion of the mechanism")
         for name, end, row in (("start", start, arr[0]), ("goal", goal, arr[-1])):
             if end is None:
                 continue

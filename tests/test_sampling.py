@@ -13,6 +13,7 @@ import planner
 import planner._blocks as blocks
 import planner._sampling as sampling
 from planner._chart import Chart
+from planner._geometry import row_max
 from planner._sampling import Sampling, sample_segments
 from planner.errors import ConstructionError
 from planner.random import random_problem
@@ -106,26 +107,37 @@ def test_the_work_limit_counts_every_evaluated_sample():
         sample_segments(_spinning(5.0), 1, 5, Sampling(MAX_STEP, 100))
 
 
-@pytest.mark.parametrize("n", [5, 60, 3000])
-def test_chart_angles_realise_their_diagonals_and_signs(n, rng):
+@pytest.mark.parametrize("n,rows", [(5, 1), (5, 40), (60, 1), (60, 150), (3000, 2)])
+def test_chart_angles_realise_their_diagonals_and_signs(n, rows, rng):
     """Law of cosines from first principles: the partial sums of the links' vectors have the
-    chart's diagonals as lengths, consecutive ones turn by the triangle's signed angle."""
+    chart's diagonals as lengths, consecutive ones turn by the triangle's signed angle. One row
+    and more rows than units: the chart evaluates those in different memory layouts."""
     p = random_problem(n, "connected", rng)
     L = p.lengths / p.lengths.sum()
     chart = Chart.of_links(L, rng.permutation(n), 0.7)
-    d_x, _ = chart.coordinates(p.start)
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    d, _ = chart.coordinates(path[np.linspace(0, path.shape[0] - 1, rows).astype(int)])
     sigma = rng.choice(np.array([-1, 1], dtype=np.int8), size=n - 2)
-    theta = chart.angles(d_x[None, :], sigma)[0]
-    assert residuals(L, theta[None, :])[0] < 1e-13
-    assert theta[0] == pytest.approx(0.7, abs=1e-15)
+    theta = chart.angles(d, sigma)
+    assert residuals(L, theta).max() < 1e-13
+    np.testing.assert_allclose(theta[:, 0], 0.7, atol=1e-15)
     order = np.argsort(chart.unit_of_link)
-    vec = np.stack([L[order] * np.cos(theta[order]), L[order] * np.sin(theta[order])], axis=1)
-    s = np.cumsum(vec, axis=0)[:-1]
-    np.testing.assert_allclose(np.hypot(s[:, 0], s[:, 1]), d_x, atol=1e-12)
-    cross = s[:-1, 0] * s[1:, 1] - s[:-1, 1] * s[1:, 0]
-    cos = (d_x[:-1] ** 2 + d_x[1:] ** 2 - chart.unit_lengths[1:-1] ** 2) / (2 * d_x[:-1] * d_x[1:])
-    clear = np.abs(cos) < 1 - 1e-6  # away from degenerate triangles the sign is well defined
-    assert np.array_equal(np.sign(cross[clear]), sigma[clear])
+    for d_x, th in zip(d, theta, strict=True):
+        vec = np.stack([L[order] * np.cos(th[order]), L[order] * np.sin(th[order])], axis=1)
+        s = np.cumsum(vec, axis=0)[:-1]
+        np.testing.assert_allclose(np.hypot(s[:, 0], s[:, 1]), d_x, atol=1e-12)
+        cross = s[:-1, 0] * s[1:, 1] - s[:-1, 1] * s[1:, 0]
+        cos = (d_x[:-1] ** 2 + d_x[1:] ** 2 - chart.unit_lengths[1:-1] ** 2) / (2 * d_x[:-1] * d_x[1:])
+        clear = np.abs(cos) < 1 - 1e-6  # away from degenerate triangles the sign is well defined
+        assert np.array_equal(np.sign(cross[clear]), sigma[clear])
+
+
+@pytest.mark.parametrize("width", [1, 2, 6, 24, 25, 90])
+def test_row_max_is_each_rows_largest_entry(width, rng):
+    rows = rng.standard_normal((37, width))
+    out = np.empty(37)
+    assert row_max(rows, out) is out
+    assert np.array_equal(out, [max(r) for r in rows.tolist()])
 
 
 def test_threads_change_nothing(monkeypatch):
