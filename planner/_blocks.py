@@ -36,6 +36,10 @@ def for_blocks(rows: int, width: int, work: Callable[[int, int], None]) -> None:
     independent (each writes only its own rows). Large arrays use `THREADS` threads; the first
     exception is raised here."""
     global _pool
+    if rows * width <= BLOCK:  # one block (most calls on small linkages)
+        if rows:
+            work(0, rows)
+        return
     nested = threading.current_thread().name.startswith(_PREFIX)  # a block's own blocks: no waiting on the pool
     if THREADS == 1 or rows * width < PARALLEL_FROM or nested:
         for lo, hi in row_blocks(rows, width):

@@ -26,7 +26,7 @@ def joint_angles(path: object) -> np.ndarray:
 
 def triangle_rotation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cosine and sine (>= 0) of the angle opposite side `c` of the triangle with sides `a`,
-    `b`, `c` (broadcast), without trigonometric functions.
+    `b`, `c` (arrays, broadcast), without trigonometric functions.
 
     From the half-angle form `tan^2(C/2) = num / den` with `num = (c-a+b)(c+a-b)` and
     `den = (a+b-c)(a+b+c)`: `cos C = (den - num) / (den + num)` and
@@ -34,20 +34,23 @@ def triangle_rotation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.n
     of their inputs (the law of cosines loses half the digits). Side triples that violate the
     triangle inequality by rounding are clamped to the degenerate angle (0 or pi).
     """
+    num = (c - a) + b  # every temporary has the full broadcast shape: the rest is in place
+    other = (c + a) - b
+    num *= other
+    np.maximum(num, 0.0, out=num)
     ab = a + b
-    num = np.maximum(((c - a) + b) * ((c + a) - b), 0.0)
-    den = np.maximum((ab - c) * (ab + c), 0.0)
+    np.subtract(ab, c, out=other)
+    den = ab + c
+    den *= other
+    np.maximum(den, 0.0, out=den)
     total = num + den
-    cos = (den - num) / total
-    sin = 2.0 * np.sqrt(num * den) / total
+    cos = den - num
+    cos /= total
+    sin = np.multiply(num, den, out=num)
+    np.sqrt(sin, out=sin)
+    sin *= 2.0
+    sin /= total
     return cos, sin
-
-
-def triangle_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Angle in [0, pi] opposite side `c` of the triangle with sides `a`, `b`, `c` (broadcast):
-    `triangle_rotation` as an angle."""
-    cos, sin = triangle_rotation(a, b, c)
-    return np.arctan2(sin, cos)
 
 
 def closure_residual(lengths: object, theta: object) -> np.ndarray:
