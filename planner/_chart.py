@@ -198,7 +198,7 @@ class Chart:
         L = self.unit_lengths
         m, count = self.m, d.shape[1]
         cos, sin = triangle_rotation(d[:-1], d[1:], L[1:-1, None])
-        units_outer = d.flags.c_contiguous
+        units_outer = count >= m  # the layout the callers make (a single row is both C and F contiguous)
 
         def like_d(rows: int) -> np.ndarray:
             return np.empty((rows, count), complex) if units_outer else np.empty((count, rows), complex).T
