@@ -1,5 +1,6 @@
-"""Dense output: linear interpolation between knots, projected onto closure by vectorised
-Newton steps, with intervals split until no angle changes by more than `max_step`."""
+"""Dense output: samples at equal steps of the knots' chords (their largest angle change, summed
+along the path), linear between knots and projected onto closure by vectorised Newton steps;
+an interval whose step still exceeds `max_step` is split and its new samples projected."""
 
 from __future__ import annotations
 
@@ -7,21 +8,39 @@ import numpy as np
 
 import planner
 
-SAFETY = 0.9
+#: Samples are spaced to this fraction of `max_step`: projection bends the chords a little.
+SAFETY = 0.95
+
+
+def _largest_steps(path: np.ndarray) -> np.ndarray:
+    """Largest angle change between consecutive rows of `path (K, n)`: `(K-1,)`."""
+    return np.abs(path[1:] - path[:-1]).max(axis=1)
 
 
 def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int = 6) -> np.ndarray:
-    """Dense samples `(K, n)` through `knots (N, n)`; the knots themselves are kept.
+    """Dense samples `(K, n)` through `knots (N, n)` (exactly closed, unwrapped), from the
+    first knot to the last, every angle step at most `max_step`.
 
-    Raises ValueError if the projected samples still step more than `max_step` after
-    `rounds` refinements (the knots are not on one smooth sheet).
+    The samples are placed at equal steps (`SAFETY * max_step`) of the chords' cumulative
+    largest angle change, so their number is about the path's length in that norm over the
+    step, with no rounding per knot interval (keeping every knot cost up to 1.7 times that on
+    six-bars). Raises ValueError if the projected samples still step more than `max_step`
+    after `rounds` refinements (the knots are not on one smooth sheet).
     """
-    path = knots
+    chord = _largest_steps(knots)
+    at = np.concatenate([[0.0], np.cumsum(chord)])
+    count = max(1, int(np.ceil(at[-1] / (SAFETY * max_step))))
+    s = at[-1] * (np.arange(count + 1) / count)
+    i = np.minimum(np.searchsorted(at, s, side="right") - 1, knots.shape[0] - 2)
+    frac = np.clip((s - at[i]) / np.where(chord[i] > 0, chord[i], 1.0), 0.0, 1.0)  # a resting chord: its start
+    path = knots[i] + frac[:, None] * (knots[i + 1] - knots[i])
+    path[0], path[-1] = knots[0], knots[-1]
+    path[1:-1] = planner.project_closure(lengths, path[1:-1])
     for _ in range(rounds):
-        steps = np.abs(np.diff(path, axis=0)).max(axis=1)
-        parts = np.maximum(np.ceil(steps / (SAFETY * max_step)).astype(int), 1)
-        if np.all(parts == 1):
+        steps = _largest_steps(path)
+        if steps.max() <= max_step:
             return path
+        parts = np.where(steps > max_step, np.ceil(steps / (SAFETY * max_step)), 1).astype(int)
         owner = np.repeat(np.arange(parts.size), parts)
         first = np.cumsum(parts) - parts
         frac = (np.arange(owner.size) - first[owner]) / parts[owner]
@@ -29,7 +48,7 @@ def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int
         moved = frac > 0
         rows[moved] = planner.project_closure(lengths, rows[moved])
         path = np.vstack([rows, path[-1:]])
-    steps = np.abs(np.diff(path, axis=0)).max()
+    steps = _largest_steps(path).max()
     if steps > max_step:
         raise ValueError(f"dense samples still step {steps:.3g} rad after projection")
     return path

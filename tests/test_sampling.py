@@ -17,16 +17,10 @@ from planner._geometry import row_max
 from planner._sampling import Sampling, sample_segments
 from planner.errors import ConstructionError
 from planner.random import random_problem
-from tests.truth import check_path, residuals
+from tests.truth import check_path, fewest_samples, residuals
 
 MAX_STEP = 0.05
 joined = sampling._joined
-
-
-def _fewest(path: np.ndarray, moves) -> int:
-    """Each move's length in the largest-angle norm over max_step, rounded up, plus one."""
-    steps = np.abs(np.diff(path, axis=0)).max(axis=1)
-    return 1 + sum(max(1, int(np.ceil(steps[m.start:m.end].sum() / MAX_STEP - 1e-9))) for m in moves)
 
 
 @pytest.mark.parametrize("n,family,strategy", [(4, "grashof", "fast"), (6, "connected", "fast"), (6, "three_long", "fast"),
@@ -41,7 +35,7 @@ def test_samples_are_within_1_5_of_the_fewest(n, family, strategy, rng):
             assert res.stats["samples"] == res.stats["samples_min"] == 0
             continue
         check_path(p.lengths, p.start, p.goal, res.path, MAX_STEP)
-        fewest = _fewest(res.path, res.moves)
+        fewest = fewest_samples(res.path, [(m.start, m.end) for m in res.moves], MAX_STEP)
         assert res.stats["samples_min"] == fewest
         assert fewest <= res.stats["samples"] == res.path.shape[0] <= 1.5 * fewest
 

@@ -73,3 +73,12 @@ def check_path(lengths, start, goal, path, max_step, closure_tol=1e-9) -> None:
         comps = {truth_component(lengths, row) for row in path}
         if len(comps) != 1:
             raise AssertionError("the component sign changes along the path")
+
+
+def fewest_samples(path, ranges, max_step) -> int:
+    """The fewest samples any sampling of these pieces of `path (K, n)` could have with steps of
+    at most `max_step`: each piece's length in the largest-angle norm (summed over its steps)
+    over `max_step`, rounded up, plus one. `ranges`: each piece's inclusive sample range."""
+    steps = np.abs(np.diff(np.asarray(path, dtype=float), axis=0)).max(axis=1)
+    return 1 + sum(max(1, math.ceil(steps[a:b].sum() / max_step - 1e-9)) for a, b in ranges)
+
