@@ -154,7 +154,7 @@ class Chart:
 
         def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
             s = sigma[lo:hi].T if per_row else sigma[:, None]
-            return (np.ascontiguousarray(d[lo:hi].T), s) if hi - lo >= self.m else (d[lo:hi].T, s)
+            return (np.ascontiguousarray(d[lo:hi].T), s) if self.units_outer(hi - lo) else (d[lo:hi].T, s)
 
         return self._blocks(d.shape[0], rows)
 
@@ -164,24 +164,30 @@ class Chart:
         D with signs `sigma[which[k]]`: `d_from`, `delta` `(S, m-1)`, `sigma (S, m-2)`, `which`
         and `t` `(K,)`; the points are made block by block, never all at once. Into `out`
         `(K, n)` when given."""
-        m = self.m
         if d_from.shape[0] == 1:
             start, step, signs = d_from[0][:, None], delta[0][:, None], sigma[0][:, None]
 
             def rows(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
                 tt = t[lo:hi]
-                return (start + step * tt if hi - lo >= m else (d_from[0] + tt[:, None] * delta[0]).T), signs
+                return (start + step * tt if self.units_outer(hi - lo) else (d_from[0] + tt[:, None] * delta[0]).T), signs
 
             return self._blocks(t.size, rows, out)
         start_t, step_t, signs_t = d_from.T.copy(), delta.T.copy(), sigma.T.copy()
 
         def rows_of(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
             w = which[lo:hi]
-            if hi - lo >= m:  # many short rows: units on the outer axis
+            if self.units_outer(hi - lo):
                 return np.take(start_t, w, axis=1) + np.take(step_t, w, axis=1) * t[lo:hi], np.take(signs_t, w, axis=1)
             return (d_from[w] + t[lo:hi, None] * delta[w]).T, sigma[w].T
 
         return self._blocks(t.size, rows_of, out)
+
+    def units_outer(self, rows: int) -> bool:
+        """Whether a block of `rows` rows is evaluated with the units on the outer axis (C order
+        `(m-1, rows)`): when it has at least as many rows as units. The block's makers and
+        `_angles_into` both follow this (a block of one row is both C and F contiguous, so its
+        flags cannot tell)."""
+        return rows >= self.m
 
     def _blocks(self, count: int, rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]],
                 out: np.ndarray | None = None) -> np.ndarray:
@@ -192,13 +198,13 @@ class Chart:
     def _angles_into(self, d: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> None:
         """Link angles into `out (K, n)` from diagonals `d (m-1, K)` and signs `(m-2, K)` or
         `(m-2, 1)`, units on the first axis. Either memory order works at full speed: a block of
-        many short rows comes with the units outer (C order), a few long rows as a transposed
-        view; every temporary follows `d`'s order, so NumPy's inner loops run along the long
+        many short rows comes with the units outer (C order, see `units_outer`), a few long rows
+        as a transposed view; every temporary follows `d`'s order, so NumPy's inner loops run along the long
         axis (on `(K, m-1)` rows of six links they ran 4 entries at a time, 1.6x slower)."""
         L = self.unit_lengths
         m, count = self.m, d.shape[1]
         cos, sin = triangle_rotation(d[:-1], d[1:], L[1:-1, None])
-        units_outer = count >= m  # the layout the callers make (a single row is both C and F contiguous)
+        units_outer = self.units_outer(count)
 
         def like_d(rows: int) -> np.ndarray:
             return np.empty((rows, count), complex) if units_outer else np.empty((count, rows), complex).T
