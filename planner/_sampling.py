@@ -48,6 +48,8 @@ MAX_LEVELS = 40
 MAX_ROUNDS = 80
 MIN_WIDTH = 1e-15
 MAX_PARTS = 64
+#: The smallest positive float: a denominator that is never 0.
+TINY = float(np.finfo(float).tiny)
 #: Blocks of at most this many rows are unwrapped row by row (see `assemble`).
 SHORT_BLOCK = 32
 
@@ -277,11 +279,12 @@ def _monotone_cubic(xs: np.ndarray, ys: np.ndarray, x: np.ndarray) -> np.ndarray
     h = xs[1:] - xs[:-1]
     rise = ys[1:] - ys[:-1]
     secant = rise / h
-    slope = np.empty(xs.size)  # harmonic means of the neighbouring secants (all positive)
+    slope = np.empty(xs.size)  # harmonic means of the neighbouring secants
     slope[0], slope[-1] = secant[0], secant[-1]
     np.multiply(secant[:-1], secant[1:], out=slope[1:-1])
     slope[1:-1] *= 2.0
-    slope[1:-1] /= secant[:-1] + secant[1:]
+    # a secant is 0 only where ys repeat by rounding (intervals of 1e-15 beside a larger u): 0, not 0/0
+    slope[1:-1] /= np.maximum(secant[:-1] + secant[1:], TINY)
     # per interval: y = ys + t (c1 + t (c2 + t c3)), t in [0, 1]
     c1 = h * slope[:-1]
     c3 = h * slope[1:]

@@ -8,6 +8,8 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import planner
 import planner._blocks as blocks
@@ -193,3 +195,17 @@ def test_the_torus_move_closes_to_rounding(n, rng):
         assert res.moves[0].kind == planner.MoveKind.TORUS
         assert residuals(p.lengths, res.path).max() < 1e-13
         done += 1
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(0.0, 3.0), min_size=1, max_size=29), st.lists(st.floats(1e-9, 2.0), min_size=29, max_size=29))
+def test_the_placements_cubic_is_monotone_and_passes_through_its_nodes(rises, widths):
+    """The placement's interpolant: through every node, never decreasing, finite where the
+    values repeat (a rise of 0, as rounding makes next to intervals of 1e-15)."""
+    ys = np.concatenate([[0.0], np.cumsum(rises)])
+    xs = np.concatenate([[0.0], np.cumsum(widths[: len(rises)])])
+    x = np.linspace(0.0, xs[-1], 400)
+    y = sampling._monotone_cubic(xs, ys, x)
+    assert np.isfinite(y).all()
+    assert (np.diff(y) >= -1e-12 * max(1.0, ys[-1])).all()
+    np.testing.assert_allclose(sampling._monotone_cubic(xs, ys, xs), ys, atol=1e-12 * max(1.0, ys[-1]))
