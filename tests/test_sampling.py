@@ -103,11 +103,12 @@ def test_the_work_limit_counts_every_evaluated_sample():
         sample_segments(_spinning(5.0), 1, 5, Sampling(MAX_STEP, 100))
 
 
-@pytest.mark.parametrize("n,rows", [(5, 1), (5, 40), (60, 1), (60, 150), (3000, 2)])
+@pytest.mark.parametrize("n,rows", [(5, 1), (5, 40), (60, 1), (60, 150), (256, 300), (3000, 2)])
 def test_chart_angles_realise_their_diagonals_and_signs(n, rows, rng):
     """Law of cosines from first principles: the partial sums of the links' vectors have the
     chart's diagonals as lengths, consecutive ones turn by the triangle's signed angle. One row
-    and more rows than units: the chart evaluates those in different memory layouts."""
+    and more rows than units: the chart evaluates those in different memory layouts (256 links
+    in 300 rows: a block of 257 rows with the units outer, then 43 rows the other way)."""
     p = random_problem(n, "connected", rng)
     L = p.lengths / p.lengths.sum()
     chart = Chart.of_links(L, rng.permutation(n), 0.7)
