@@ -8,13 +8,10 @@ import numpy as np
 
 import planner
 
+from ._paths import largest_steps
+
 #: Samples are spaced to this fraction of `max_step`: projection bends the chords a little.
 SAFETY = 0.95
-
-
-def _largest_steps(path: np.ndarray) -> np.ndarray:
-    """Largest angle change between consecutive rows of `path (K, n)`: `(K-1,)`."""
-    return np.abs(path[1:] - path[:-1]).max(axis=1)
 
 
 def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int = 6) -> np.ndarray:
@@ -27,7 +24,7 @@ def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int
     six-bars). Raises ValueError if the projected samples still step more than `max_step`
     after `rounds` refinements (the knots are not on one smooth sheet).
     """
-    chord = _largest_steps(knots)
+    chord = largest_steps(knots)
     at = np.concatenate([[0.0], np.cumsum(chord)])
     count = max(1, int(np.ceil(at[-1] / (SAFETY * max_step))))
     s = at[-1] * (np.arange(count + 1) / count)
@@ -37,7 +34,7 @@ def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int
     path[0], path[-1] = knots[0], knots[-1]
     path[1:-1] = planner.project_closure(lengths, path[1:-1])
     for _ in range(rounds):
-        steps = _largest_steps(path)
+        steps = largest_steps(path)
         if steps.max() <= max_step:
             return path
         parts = np.where(steps > max_step, np.ceil(steps / (SAFETY * max_step)), 1).astype(int)
@@ -48,7 +45,7 @@ def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int
         moved = frac > 0
         rows[moved] = planner.project_closure(lengths, rows[moved])
         path = np.vstack([rows, path[-1:]])
-    steps = _largest_steps(path).max()
+    steps = largest_steps(path).max()
     if steps > max_step:
         raise ValueError(f"dense samples still step {steps:.3g} rad after projection")
     return path

@@ -1,4 +1,5 @@
-"""Paths as curves: arc length, its normalised parameter and arc-length resampling.
+"""Paths as curves: the largest step between rows, arc length, its normalised parameter and
+arc-length resampling.
 
 (Whether a path is a valid motion is the planner's contract, `planner.check_path`.)
 """
@@ -9,6 +10,11 @@ import numpy as np
 
 #: Rows of `path` differenced at a time in `arc_length` (its temporaries stay in cache).
 _ROWS = 1 << 16
+
+
+def largest_steps(path: np.ndarray) -> np.ndarray:
+    """Largest change of any angle between consecutive rows of `path (K, n)`: `(K-1,)`."""
+    return np.abs(path[1:] - path[:-1]).max(axis=1)
 
 
 def arc_length(path: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import planner
 from ._dense import densify
 from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
-from ._paths import resample
+from ._paths import largest_steps, resample
 from ._solve import solve_knots
 from ._timing import time_optimal, unit_duration
 from .errors import PathError, RefineError, RefineOptionError
@@ -236,7 +236,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
             timing = "unit_duration_after_failure"
     metrics.update(
         closure_residual_max=closure_max(L, final),
-        max_step=float(np.abs(np.diff(final, axis=0)).max()),
+        max_step=float(largest_steps(final).max()),
         smoothness_after=smoothness(final),
         max_kink_after=max_kink(final),
         samples=int(final.shape[0]),

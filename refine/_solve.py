@@ -26,7 +26,7 @@ import planner
 
 from . import _structured, _transcription
 from ._options import RefineOptions
-from ._paths import resample
+from ._paths import largest_steps, resample
 
 #: Ipopt endings whose iterate is kept when it passes the checks. "Search direction too
 #: small" is Ipopt at machine precision, typically on a path that is already smooth.
@@ -56,7 +56,7 @@ COARSE_MIN = 8
 def knot_step_bound(init: np.ndarray, opts: RefineOptions) -> float:
     """The bound on each angle's change between knots of `init (N, n)`: the option, or more
     when the initial guess itself steps further."""
-    return max(opts.knot_step, 1.25 * float(np.abs(np.diff(init, axis=0)).max()))
+    return max(opts.knot_step, 1.25 * float(largest_steps(init).max()))
 
 
 @dataclass(frozen=True)
@@ -189,7 +189,7 @@ def _coarse_guess(linkage: planner.Linkage, init: np.ndarray, opts: RefineOption
     fine = CubicSpline(np.linspace(0.0, 1.0, coarse.shape[0]), solved, axis=0)(np.linspace(0.0, 1.0, knots))
     fine[0], fine[-1] = init[0], init[-1]
     fine[1:-1] = linkage.project(fine[1:-1])
-    if not (np.all(np.isfinite(fine)) and np.abs(np.diff(fine[:, 1:], axis=0)).max() <= knot_step
+    if not (np.all(np.isfinite(fine)) and largest_steps(fine[:, 1:]).max() <= knot_step
             and linkage.residual(fine[1:-1]).max() <= planner.PATH_CLOSURE_TOL):
         return init[1:-1], spent
     return fine[1:-1], spent

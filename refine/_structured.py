@@ -47,6 +47,8 @@ import scipy.linalg
 
 import planner
 
+from ._paths import largest_steps
+
 #: Use batched dense inverses when links x knots^3 is at most this (no Python loop over knots).
 DENSE_FLOPS = 3e7
 #: Line search: halvings before the step is given up, and the sufficient-decrease constant.
@@ -411,7 +413,7 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
         return np.vstack([start[None, 1:], inner[:, 1:], goal[None, 1:]])
 
     def within_bound(free: np.ndarray) -> bool:
-        return bool(np.abs(np.diff(free, axis=0)).max() <= knot_step)
+        return bool(largest_steps(free).max() <= knot_step)
 
     free = free_of(x)
     f = objective(free, weight)
