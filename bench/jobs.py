@@ -19,9 +19,9 @@ import numpy as np
 import orjson
 
 from bench._table import header, row
-from bench.live_server import free_port, nbar, start, start_redis, start_worker, stop
 from planner.examples import fig1_six_bars
 from service.client import Client
+from tests.live_server import free_port, nbar, start, start_redis, start_worker, stop
 
 
 def _items(count: int) -> list[dict]:

@@ -24,10 +24,11 @@ from .api_key import ApiKey
 from .body import InvalidBody, register_models
 from .body_limit import BodyLimit
 from .caps import Caps, TooLarge
-from .errors import field_error, internal_error, invalid_body, too_large, validation_error, work_limit
+from .errors import field_error, internal_error, invalid_body, jobs_unavailable, too_large, validation_error, work_limit
+from .jobqueue.connection import JobsUnavailable
 from .logs import configure_logging
 from .metrics import Metrics
-from .models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
+from .models import JobSubmission, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 from .request_log import RequestLog
 from .routers import examples, health, jobs, plan, plot, topology, viewer
 from .routers import refine as refine_router
@@ -40,7 +41,7 @@ def job_backend(settings: Settings, pool: Callable[[], WorkerPool]):
     if settings.jobs_url:
         from .jobqueue.distributed import RedisJobs
 
-        return RedisJobs(settings.jobs_url, settings.jobs_ttl_s, settings.jobs_heartbeat_s)
+        return RedisJobs(settings.jobs_url, settings.jobs_ttl_s, settings.job_timeout_s, settings.jobs_heartbeat_s)
     from .jobqueue.embedded import EmbeddedJobs
 
     return EmbeddedJobs(pool, Caps.of(settings), settings.jobs_ttl_s, settings.job_timeout_s)
@@ -76,6 +77,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
     app.add_exception_handler(InvalidBody, invalid_body)  # type: ignore[arg-type]
     app.add_exception_handler(TooLarge, too_large)  # type: ignore[arg-type]
+    app.add_exception_handler(JobsUnavailable, jobs_unavailable)  # type: ignore[arg-type]
     app.add_exception_handler(FieldError, field_error)  # type: ignore[arg-type]
     app.add_exception_handler(WorkLimitError, work_limit)  # type: ignore[arg-type]  # more specific: wins
     app.add_exception_handler(ConstructionError, internal_error)  # more specific than FieldError: wins
@@ -83,13 +85,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def openapi() -> dict:
         if app.openapi_schema is None:
             schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
-            app.openapi_schema = register_models(schema, [TopologyRequest, PlanRequest, RefineRequest, PlotRequest])
+            app.openapi_schema = register_models(schema, [TopologyRequest, PlanRequest, RefineRequest, PlotRequest],
+                                                 {"JobSubmission": JobSubmission})
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
     if settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"], allow_headers=["*"])
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, read_timeout_s=settings.body_stall_s,
+                       max_stream_bytes=settings.max_batch_bytes)
     app.add_middleware(ApiKey, key=settings.api_key)
     app.add_middleware(RequestLog, metrics=app.state.metrics)
     return app

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any, TypeVar
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 
 #: Bodies up to this size are validated on the event loop (cheaper than a thread hop).
 INLINE_BYTES = 64 * 1024
@@ -65,12 +65,14 @@ def request_body(model: type[BaseModel]) -> dict[str, Any]:
         "schema": {"$ref": f"#/components/schemas/{model.__name__}"}}}}}
 
 
-def register_models(schema: dict, models: list[type[BaseModel]]) -> dict:
-    """Add `models` (and the models they use) to the OpenAPI `schema`'s components."""
+def register_models(schema: dict, models: list[type[BaseModel]], unions: dict[str, Any] | None = None) -> dict:
+    """Add `models` (and the models they use) to the OpenAPI `schema`'s components, and each of
+    `unions` (name -> an annotated union type) under its name."""
     components = schema.setdefault("components", {}).setdefault("schemas", {})
-    for model in models:
-        js = model.model_json_schema(ref_template="#/components/schemas/{model}")
+    named = [(m.__name__, TypeAdapter(m)) for m in models] + [(k, TypeAdapter(t)) for k, t in (unions or {}).items()]
+    for model_name, adapter in named:
+        js = adapter.json_schema(ref_template="#/components/schemas/{model}")
         for name, definition in js.pop("$defs", {}).items():
             components.setdefault(name, definition)
-        components[model.__name__] = js
+        components[model_name] = js
     return schema

@@ -8,8 +8,13 @@ from dataclasses import dataclass
 
 from pydantic import BaseModel
 
-from .models import RefineRequest
+import refine
+
+from .models import PlotRequest, RefineRequest
 from .settings import Settings
+
+#: The refinement a plot draws with `refine: true` (the refiner's defaults).
+_PLOT_REFINE = refine.RefineOptions()
 
 
 class TooLarge(Exception):
@@ -38,16 +43,22 @@ class Caps:
 
     def admit(self, req: BaseModel) -> dict:
         """Raise `TooLarge` past a cap; else the bounds of the work: `max_samples` of a path and,
-        for a refinement, its `time_limit_s`."""
+        for a refinement (a plot's with `refine: true` too), its `time_limit_s`."""
         n = self.links(req.links)  # type: ignore[attr-defined]
         bounds: dict = {"max_samples": self.max_plan_cells // n}
+        if isinstance(req, PlotRequest) and req.refine:
+            self._refine_cells(_PLOT_REFINE.knots, n, "the plot's refinement has ")
+            bounds["time_limit_s"] = min(_PLOT_REFINE.time_limit_s, self.refine_time_limit_s)
         if isinstance(req, RefineRequest):
-            cells = req.knots * n
-            if cells > self.max_refine_cells:
-                raise TooLarge(f"`knots` x links = {req.knots} x {n} = {cells}, more than the {self.max_refine_cells} "
-                               "allowed (NBAR_MAX_REFINE_CELLS): use fewer knots")
+            self._refine_cells(req.knots, n, "")
             if req.path is not None and len(req.path) * n > self.max_plan_cells:
                 raise TooLarge(f"`path` has {len(req.path)} x {n} = {len(req.path) * n} angles, more than the "
                                f"{self.max_plan_cells} allowed (NBAR_MAX_PLAN_CELLS)")
             bounds["time_limit_s"] = min(req.time_limit_s, self.refine_time_limit_s)
         return bounds
+
+    def _refine_cells(self, knots: int, n: int, what: str) -> None:
+        cells = knots * n
+        if cells > self.max_refine_cells:
+            raise TooLarge(f"{what}`knots` x links = {knots} x {n} = {cells}, more than the {self.max_refine_cells} "
+                           "allowed (NBAR_MAX_REFINE_CELLS): use fewer knots")

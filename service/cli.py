@@ -127,7 +127,7 @@ def _batch_items(path: str, operation: str | None) -> tuple[str, list]:
         except orjson.JSONDecodeError as exc:
             raise SystemExit(f"nbar: {path} is neither JSON nor JSON lines: {exc}") from None
     if isinstance(data, dict):
-        return operation or data.get("operation", "plan"), data.get("items", [])
+        return operation or data.get("operation", "plan"), data.get("items")
     if not isinstance(data, list):
         raise SystemExit(f"nbar: {path} must hold a list of request bodies, or {{\"operation\", \"items\"}}")
     return operation or "plan", data
@@ -152,31 +152,51 @@ def _batch(args: argparse.Namespace) -> int:
 
 
 def _run_batch_here(operation: str, items: list, workers: int | None, progress: ItemProgress) -> bytes:
-    """The batch's lines, run in a local pool of `workers` processes, chunk by chunk, in order."""
+    """The batch's lines, run in a local pool of `workers` processes, chunk by chunk, in order,
+    by the jobs' policy (`service.jobqueue.policy`: a chunk whose process dies runs again)."""
     import multiprocessing
 
     import orjson
     import pebble
 
-    from service.caps import Caps
-    from service.jobqueue import work
+    from service.body import InvalidBody
+    from service.caps import Caps, TooLarge
+    from service.jobqueue import policy, work
     from service.settings import Settings
 
     settings = Settings()
     caps = Caps.of(settings)
-    prepared = work.prepare(orjson.dumps({"operation": "batch", "request": {"operation": operation, "items": items}}),
-                            caps, settings.max_batch_items, settings.batch_chunk_items)
+    try:
+        prepared = work.prepare(orjson.dumps({"operation": "batch", "request": {"operation": operation, "items": items}}),
+                                caps, settings.max_batch_items, settings.batch_chunk_items)
+    except InvalidBody as exc:
+        where = "; ".join(f"{'.'.join(str(x) for x in e['loc'][2:]) or 'the batch'}: {e['msg']}" for e in exc.detail)
+        raise SystemExit(f"nbar: not a valid batch: {where}") from None
+    except TooLarge as exc:
+        raise SystemExit(f"nbar: {exc.args[0]}") from None
     out: list[bytes] = [b""] * len(prepared.chunks)
+    deaths = [0] * len(prepared.chunks)
     done = 0
     with pebble.ProcessPool(max_workers=workers or settings.workers, context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.schedule(work.run_chunk, args=(operation, chunk, k * prepared.chunk_size, True, caps)): k
-                   for k, chunk in enumerate(prepared.chunks)}
+        def schedule(k: int) -> concurrent.futures.Future:
+            return pool.schedule(work.run_chunk, args=(operation, prepared.chunks[k], k * prepared.chunk_size, True, caps))
+
+        futures = {schedule(k): k for k in range(len(prepared.chunks))}
         progress(0, prepared.total)
-        for future in concurrent.futures.as_completed(futures):
-            k = futures[future]
-            out[k] = future.result().body
-            done += min(prepared.chunk_size, prepared.total - k * prepared.chunk_size)
-            progress(done, prepared.total)
+        while futures:
+            finished, _ = concurrent.futures.wait(futures, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in finished:
+                k = futures.pop(future)
+                try:
+                    out[k] = work.unpacked(future.result().body)
+                except pebble.ProcessExpired:
+                    deaths[k] += 1
+                    if deaths[k] > policy.RETRIES:
+                        raise SystemExit(f"nbar: {policy.died()['detail']}") from None
+                    futures[schedule(k)] = k
+                    continue
+                done += policy.items_in(prepared.total, prepared.chunk_size, k)
+                progress(done, prepared.total)
     return b"".join(out)
 
 

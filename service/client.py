@@ -3,19 +3,23 @@ batch, follow its progress, fetch the result, cancel.
 
     client = Client("http://127.0.0.1:8000")
     lines = client.batch("plan", [body, ...], progress=lambda done, total: ...)  # one dict per item, in order
+
+`wait` long-polls (`GET /v1/jobs/{id}?wait=`), so a job's answer is fetched as soon as it is
+done; `batch` streams its items as ndjson lines, so no single JSON body holds them all.
 """
 
 from __future__ import annotations
 
 import json
-import time
 import urllib.error
 import urllib.request
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-#: Seconds between polls of a job's status.
-POLL_S = 0.2
+#: Seconds one long poll of a job's status may wait on the service.
+LONG_POLL_S = 20.0
+#: Items per piece of a batch's streamed ndjson body.
+STREAM_ITEMS = 500
 
 
 class JobError(RuntimeError):
@@ -32,15 +36,19 @@ class Client:
     def __init__(self, url: str, api_key: str | None = None, timeout_s: float = 60.0) -> None:
         self.url, self.api_key, self.timeout_s = url.rstrip("/"), api_key, timeout_s
 
-    def _call(self, method: str, path: str, body: Any = None) -> tuple[int, bytes]:
-        data = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(self.url + path, data=data, method=method)
-        if data is not None:
+    def _call(self, method: str, path: str, body: Any = None, lines: Iterable[bytes] | None = None,
+              timeout_s: float | None = None) -> tuple[int, bytes]:
+        """`body` as JSON, or `lines` streamed as an ndjson body (chunked)."""
+        data: Any = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.url + path, data=lines if lines is not None else data, method=method)
+        if lines is not None:
+            req.add_header("Content-Type", "application/x-ndjson")
+        elif data is not None:
             req.add_header("Content-Type", "application/json")
         if self.api_key:
             req.add_header("Authorization", f"Bearer {self.api_key}")
         try:
-            with urllib.request.urlopen(req, timeout=self.timeout_s) as res:
+            with urllib.request.urlopen(req, timeout=timeout_s or self.timeout_s) as res:
                 return res.status, res.read()
         except urllib.error.HTTPError as exc:
             raw = exc.read()
@@ -54,14 +62,30 @@ class Client:
         """The id of the job doing `operation` on `request` (a batch's request: `{"operation", "items"}`)."""
         return json.loads(self._call("POST", "/v1/jobs", {"operation": operation, "request": request})[1])["id"]
 
-    def status(self, job: str) -> dict:
-        return json.loads(self._call("GET", f"/v1/jobs/{job}")[1])
+    def submit_items(self, operation: str, items: Iterable[dict]) -> str:
+        """The id of the batch doing `operation` on `items`, streamed as ndjson lines."""
+        def pieces() -> Iterator[bytes]:
+            piece: list[bytes] = []
+            for item in items:
+                piece.append(json.dumps(item).encode() + b"\n")
+                if len(piece) == STREAM_ITEMS:
+                    yield b"".join(piece)
+                    piece = []
+            if piece:
+                yield b"".join(piece)
+
+        return json.loads(self._call("POST", f"/v1/jobs?operation={operation}", lines=pieces())[1])["id"]
+
+    def status(self, job: str, wait_s: float = 0.0) -> dict:
+        """The job's status; with `wait_s`, once it has finished or after that long (a long poll)."""
+        query = f"?wait={wait_s:g}" if wait_s else ""
+        return json.loads(self._call("GET", f"/v1/jobs/{job}{query}", timeout_s=self.timeout_s + wait_s)[1])
 
     def wait(self, job: str, progress: Callable[[int, int], None] | None = None) -> dict:
-        """Poll until the job finishes; `progress(done, total)` after each poll. Raises `JobError`
-        unless it is done."""
+        """Long-poll until the job finishes; `progress(done, total)` after each answer (at least
+        every `LONG_POLL_S`). Raises `JobError` unless it is done."""
         while True:
-            st = self.status(job)
+            st = self.status(job, LONG_POLL_S if progress is None else min(LONG_POLL_S, 1.0))
             if progress is not None:
                 progress(st["progress"]["done"], st["progress"]["total"])
             if st["status"] == "done":
@@ -69,7 +93,6 @@ class Client:
             if st["status"] in ("failed", "cancelled"):
                 raise JobError(500 if st["error"] is None else st["error"].get("status", 500),
                                st["error"] or f"the job was {st['status']}")
-            time.sleep(POLL_S)
 
     def result(self, job: str, format: str = "json") -> bytes:
         return self._call("GET", f"/v1/jobs/{job}/result?format={format}")[1]
@@ -79,6 +102,6 @@ class Client:
 
     def batch(self, operation: str, items: list[dict], progress: Callable[[int, int], None] | None = None) -> list[dict]:
         """Each item's line (`{"index", "status", "answer" | "error"}`), in item order."""
-        job = self.submit("batch", {"operation": operation, "items": items})
+        job = self.submit_items(operation, items)
         self.wait(job, progress)
         return [json.loads(line) for line in self.result(job, "ndjson").splitlines() if line]

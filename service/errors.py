@@ -16,6 +16,7 @@ from planner import ConstructionError, FieldError, WorkLimitError
 
 from .body import InvalidBody, bounded_errors
 from .caps import TooLarge
+from .jobqueue.connection import RETRY_AFTER_S
 
 log = logging.getLogger("nbar.service")
 
@@ -87,3 +88,8 @@ def work_limit(request: Request, exc: WorkLimitError) -> JSONResponse:
 def too_large(request: Request, exc: TooLarge) -> JSONResponse:
     """413 for a request past a cap on links, knots x links or path size."""
     return _answer(exc)
+
+
+def jobs_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    """503 with Retry-After while the jobs' Redis cannot be reached (the other endpoints serve on)."""
+    return JSONResponse(status_code=503, content={"detail": str(exc)}, headers={"Retry-After": str(RETRY_AFTER_S)})

@@ -54,8 +54,8 @@ def configure_worker(refine_cache_size: int) -> None:
     refine.set_cache_size(refine_cache_size)
 
 
-def topology_job(req: TopologyRequest) -> Answer:
-    """The answer of /v1/topology: the C-space's structure and a report per configuration."""
+def topology_answer(req: TopologyRequest) -> dict:
+    """/v1/topology's answer as a dict: the C-space's structure and a report per configuration."""
     problem = resolve(req)
     linkage = problem.mechanism.linkage
     topo = linkage.topology
@@ -65,9 +65,8 @@ def topology_job(req: TopologyRequest) -> Answer:
         residual = float(linkage.residual(theta))
         valid = residual <= planner.INPUT_CLOSURE_TOL and topo.kind != "empty"
         reports.append({"valid": valid, "residual": residual, "component": int(linkage.components(theta)) if valid else 0})
-    return Answer(export.json_bytes({"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
-                                     "dimension": topo.dimension, "note": topo.note, "configurations": reports,
-                                     **problem.describe(None)}), export.JSON)
+    return {"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
+            "dimension": topo.dimension, "note": topo.note, "configurations": reports, **problem.describe(None)}
 
 
 def _plan(problem: Problem, req: PlanRequest, max_samples: int | None) -> planner.PlanResult:
@@ -203,13 +202,15 @@ def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: i
     return render("refine", problem, answer, fmt, joints, joint, spool)
 
 
-def plot_job(req: PlotRequest, image: str, max_samples: int | None = None) -> Answer:
-    """The planned motion drawn (`planner.drawing.problem_figure`), refined first if asked."""
+def plot_job(req: PlotRequest, image: str, max_samples: int | None = None, time_limit_s: float | None = None) -> Answer:
+    """The planned motion drawn (`planner.drawing.problem_figure`), refined first if asked
+    (within `time_limit_s`, the caps' bound)."""
     problem = resolve(req)
     res = _plan(problem, req, max_samples)
     refined = None
     if res.path is not None and req.refine:
-        refined = refine.refine(problem.lengths, res.path, max_step=req.max_step)
+        limit = {} if time_limit_s is None else {"time_limit_s": time_limit_s}
+        refined = refine.refine(problem.lengths, res.path, options=refine.RefineOptions(max_step=req.max_step, **limit))
     goal = res.path[-1] if res.path is not None else problem.goal
     fig = drawing.problem_figure(problem.mechanism.linkage, problem.start, goal, res,
                                  None if refined is None else refined.path,
@@ -222,6 +223,21 @@ MODELS: dict[str, type[BaseModel]] = {"topology": TopologyRequest, "plan": PlanR
                                       "plot": PlotRequest}
 
 
+def answer_of(kind: str, body: BaseModel | bytes, caps: Caps) -> dict:
+    """The JSON answer of endpoint `kind` (plan, refine or topology) for `body` (a validated
+    request or its raw bytes) as a dict, arrays as numpy: what a job stores
+    (`service.jobqueue.packing`); `export.json_bytes` of it is the endpoint's JSON answer."""
+    req = body if isinstance(body, BaseModel) else validate(MODELS[kind], body)
+    bounds = caps.admit(req)
+    if isinstance(req, TopologyRequest):
+        return topology_answer(req)
+    if isinstance(req, RefineRequest):
+        return refine_answer(req, bounds["time_limit_s"], bounds["max_samples"])[1]
+    if not isinstance(req, PlanRequest) or isinstance(req, PlotRequest):
+        raise TypeError(f"no JSON answer for {type(req).__name__}")
+    return plan_answer(req, bounds["max_samples"])[1]
+
+
 def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps, joints: str | None = None,
                 joint: str | None = None, spool: str | None = None) -> Answer:
     """The answer of endpoint `kind` for `body`: a validated request, or the raw bytes of a large
@@ -231,10 +247,10 @@ def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps, joints
     req = body if isinstance(body, BaseModel) else validate(MODELS[kind], body)
     bounds = caps.admit(req)
     if isinstance(req, TopologyRequest):
-        return topology_job(req)
+        return Answer(export.json_bytes(topology_answer(req)), export.JSON)
     if isinstance(req, RefineRequest):
         return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"], joints, joint, spool)
     if isinstance(req, PlotRequest):
-        return plot_job(req, fmt, bounds["max_samples"])
+        return plot_job(req, fmt, bounds["max_samples"], bounds.get("time_limit_s"))
     assert isinstance(req, PlanRequest), type(req)
     return plan_job(req, fmt, bounds["max_samples"], spool)

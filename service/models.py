@@ -120,7 +120,45 @@ class ConfigurationReport(BaseModel):
     component: int
 
 
-class TopologyResponse(BaseModel):
+class LimitViolation(BaseModel):
+    joint: str
+    sample: int
+    value: float = Field(description="the joint's angle there (the request's units)")
+    limit: float = Field(description="the bound it passes (the request's units)")
+
+
+class LimitsReport(BaseModel):
+    ok: bool = Field(description="whether the path keeps every joint limit")
+    violations: list[LimitViolation] = Field(description="the first few samples outside a limit")
+
+
+class FourBarReport(BaseModel):
+    input_joint: str
+    transmission_joint: str = Field(description="the joint between coupler and output")
+    transmission_angle_min: float
+    transmission_angle_max: float
+    dead_points: list[int] = Field(description="samples where the transmission angle is within 1e-3 rad of 0 or pi")
+
+
+class PathReport(BaseModel):
+    singularity_distance_min: float = Field(description="0 at a singular configuration, 1 best conditioned")
+    four_bar: FourBarReport | None = Field(default=None, description="four-bars only")
+
+
+class DescribedAnswer(BaseModel):
+    """What every answer carries about its description, and with a path its series, limits and
+    report (`include` picks the series)."""
+
+    joint_names: list[str]
+    units: Units
+    joint_angles: list[list[float]] | None = Field(default=None, description="K x n, when `include` asks")
+    pivots: list[list[Point]] | None = Field(default=None, description="K x n x 2, when `include` asks")
+    coupler_points: dict[str, list[Point]] | None = Field(default=None, description="name -> K x 2, when `include` asks")
+    limits: LimitsReport | None = Field(default=None, description="with a path")
+    report: PathReport | None = Field(default=None, description="with a path")
+
+
+class TopologyResponse(DescribedAnswer):
     kind: Literal[planner.KINDS]  # type: ignore[valid-type]
     long_links: list[int]
     components: int
@@ -151,7 +189,7 @@ class TopologySummary(BaseModel):
     long_links: list[int]
 
 
-class PlanResponse(BaseModel):
+class PlanResponse(DescribedAnswer):
     exists: bool
     topology: TopologySummary
     path: list[list[float]] | None
@@ -183,7 +221,7 @@ class RefineRequest(Described):
         "limits": {"velocity": 1.0, "acceleration": 2.0}}]})
 
 
-class RefineResponse(BaseModel):
+class RefineResponse(DescribedAnswer):
     status: Literal[(*(s.value for s in refine.Status), "no_path")]  # type: ignore[valid-type]
     path: list[list[float]] | None
     times: list[float] | None
@@ -235,6 +273,51 @@ class RandomProblem(BaseModel):
 
 class ErrorMessage(BaseModel):
     detail: str
+
+
+class JobsReadiness(BaseModel):
+    ready: bool = Field(description="whether jobs can be served now (with Redis: whether it answers)")
+    backend: Literal["embedded", "redis"] | None = None
+    detail: str | None = Field(default=None, description="why not")
+
+
+class Readiness(BaseModel):
+    """GET /readyz: 200 while the pool can serve, else 503 with `status` saying why."""
+
+    status: Literal["ready", "starting", "shutting down", "recovering"]
+    jobs: JobsReadiness
+
+
+ItemOperation = Literal["plan", "refine", "topology"]
+
+
+class PlanJob(Strict):
+    operation: Literal["plan"]
+    request: PlanRequest
+
+
+class RefineJob(Strict):
+    operation: Literal["refine"]
+    request: RefineRequest
+
+
+class TopologyJob(Strict):
+    operation: Literal["topology"]
+    request: TopologyRequest
+
+
+class BatchRequest(Strict):
+    operation: ItemOperation = Field(description="the endpoint of every item")
+    items: list[dict[str, Any]] = Field(min_length=1, description="the endpoint's request bodies, validated as each runs")
+
+
+class BatchJob(Strict):
+    operation: Literal["batch"]
+    request: BatchRequest
+
+
+#: A `POST /v1/jobs` body (api.md, "Jobs"): one endpoint's request, or a batch of them.
+JobSubmission = Annotated[PlanJob | RefineJob | TopologyJob | BatchJob, Field(discriminator="operation")]
 
 
 class JobProgress(BaseModel):

@@ -12,9 +12,10 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 class Settings(BaseSettings):
     """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
     NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S, NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE,
-    NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY, NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL;
+    NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_BODY_STALL_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY,
+    NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL;
     jobs: NBAR_JOBS_URL, NBAR_JOBS_TTL_S, NBAR_JOB_TIMEOUT_S, NBAR_MAX_BATCH_ITEMS, NBAR_BATCH_CHUNK_ITEMS,
-    NBAR_JOBS_HEARTBEAT_S."""
+    NBAR_JOBS_HEARTBEAT_S, NBAR_JOBS_OUTAGE_S, NBAR_MAX_BATCH_BYTES."""
 
     model_config = SettingsConfigDict(env_prefix="NBAR_", extra="ignore")
 
@@ -32,6 +33,9 @@ class Settings(BaseSettings):
                                    description="Ipopt transcriptions kept per worker process (least recently used dropped)")
     max_connections: int = Field(default=200, ge=1, description="open connections before new ones get 503")
     header_timeout_s: float = Field(default=10.0, gt=0, le=600, description="time a client has to send a request's head")
+    body_stall_s: float = Field(default=30.0, gt=0, le=3600,
+                                description="longest pause between two pieces of a request body (408 past it); "
+                                            "answers are not timed: a slow reader gets them whole")
     shutdown_grace_s: float = Field(default=20.0, ge=0, le=600,
                                     description="on SIGTERM, how long in-flight requests may finish before workers stop")
     api_key: str | None = Field(default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'")
@@ -45,6 +49,10 @@ class Settings(BaseSettings):
     batch_chunk_items: int = Field(default=100, ge=1, le=100_000, description="items a worker takes at a time")
     jobs_heartbeat_s: float = Field(default=10.0, gt=0, le=3600,
                                     description="seconds without a worker's heartbeat before its chunks run elsewhere")
+    jobs_outage_s: float = Field(default=300.0, gt=0, le=86400,
+                                 description="how long a worker waits for an unreachable Redis to store a finished chunk")
+    max_batch_bytes: int = Field(default=2 * 2**30, ge=1024,
+                                 description="largest ndjson batch body (413 past it); each line at most NBAR_MAX_BODY_BYTES")
 
 
 @lru_cache

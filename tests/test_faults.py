@@ -13,8 +13,8 @@ import httpx
 import numpy as np
 import pytest
 
-from bench.live_server import free_port, in_group, nbar, start, stop, workers
 from planner.random import random_problem
+from tests.live_server import free_port, in_group, nbar, start, stop, workers
 from tests.truth import check_path
 
 #: The cap on knots x links that admits `slow_body`.
@@ -148,18 +148,19 @@ def test_work_caps_are_413_before_the_work(server, body):
 def test_error_answers_are_bounded_and_do_not_stall_the_service(server):
     bad = {"lengths": ["x"] * 200_000, "start": [0.0] * 3, "goal": [0.0] * 3, "y" * 10_000_000: 1}
     thread, box = _in_background(lambda: httpx.post(f"{server}/v1/plan", json=bad, timeout=60))
-    stalls = []
-    while thread.is_alive():
-        began = time.monotonic()
+    stalls = []  # (seconds, whether the bad request was still in flight)
+    while thread.is_alive() or len(stalls) < 3:
+        began, in_flight = time.monotonic(), thread.is_alive()
         assert httpx.get(f"{server}/healthz", timeout=10).status_code == 200
-        stalls.append(time.monotonic() - began)
+        stalls.append((time.monotonic() - began, in_flight))
         time.sleep(0.05)
     r = box["response"]
     assert r.status_code == 422 and len(r.content) < 10_000, len(r.content)
     detail = r.json()["detail"]
     assert len(detail) == 21 and detail[-1]["msg"].startswith("... and ") and detail[-1]["type"] == "too_many_errors"
     assert all(len(str(x)) < 100 for d in detail for x in d["loc"])
-    assert max(stalls or [0]) < 0.5, stalls
+    assert sum(in_flight for _, in_flight in stalls) >= 2, stalls  # measured while the bad body was handled
+    assert max(seconds for seconds, _ in stalls) < 0.5, stalls
 
 
 def test_bodies_over_the_limit_are_413_chunked_too():

@@ -9,18 +9,18 @@ import time
 import numpy as np
 import orjson
 import pytest
-from fastapi.testclient import TestClient
 
 from planner.random import random_problem
 from service.app import create_app
 from service.caps import Caps
 from service.jobs import request_job
 from service.settings import Settings
+from tests.strict import StrictClient
 
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(Settings(workers=2, max_batch_items=50, batch_chunk_items=4, jobs_ttl_s=600))) as c:
+    with StrictClient(create_app(Settings(workers=2, max_batch_items=50, batch_chunk_items=4, jobs_ttl_s=600))) as c:
         yield c
 
 
@@ -111,12 +111,17 @@ def test_a_batch_answers_every_item_in_order_with_its_own_errors(client, body):
 
 
 @pytest.mark.parametrize("submission, status, where, message", [
-    ({"operation": "fly", "request": {}}, 422, ["body", "operation"], "`operation` must be one of plan, refine, topology, batch"),
-    ({"operation": "plan"}, 422, ["body"], 'expected {"operation": ..., "request": {...}}'),
+    ({"operation": "fly", "request": {}}, 422, ["body", "operation"],
+     "`operation` must be one of plan, refine, topology, batch: got 'fly'"),
+    ({"request": {}}, 422, ["body", "operation"], "`operation` must be one of plan, refine, topology, batch: it is missing"),
+    ({"operation": "plan"}, 422, ["body", "request"], "Field required"),
     ({"operation": "plan", "request": {"lengths": [1, 1]}}, 422, ["body", "request", "lengths"], "at least 3 items"),
+    ({"operation": "topology", "request": {"lengths": [1, 1, 1]}, "extra": 1}, 422, ["body", "extra"], "Extra inputs are not permitted"),
     ({"operation": "batch", "request": {"operation": "plot", "items": [{}]}}, 422, ["body", "request", "operation"],
-     "a batch's `operation` must be one of plan, refine, topology"),
-    ({"operation": "batch", "request": {"operation": "plan", "items": []}}, 422, ["body", "request", "items"], "non-empty"),
+     "Input should be 'plan', 'refine' or 'topology'"),
+    ({"operation": "batch", "request": {"operation": "plan", "items": []}}, 422, ["body", "request", "items"], "at least 1 item"),
+    ({"operation": "batch", "request": {"operation": "plan", "items": [1]}}, 422, ["body", "request", "items", 0],
+     "Input should be a valid dictionary"),
 ])
 def test_bad_submissions_are_refused_at_the_field(client, submission, status, where, message):
     r = client.post("/v1/jobs", json=submission)
@@ -165,6 +170,7 @@ def test_cancel_stops_the_running_work_within_a_second(client):
     assert not set(_pids(pool)) >= before[1]
     assert client.get(f"/v1/jobs/{job}/result").status_code == 409
     assert client.delete(f"/v1/jobs/{job}").json()["status"] == "cancelled"  # again: still cancelled
+    assert pool.stats["timeouts"] == before[0]  # the worker was killed by the cancel, not by a time-out
 
 
 def _pids(pool) -> list[int]:
@@ -173,7 +179,7 @@ def _pids(pool) -> list[int]:
 
 
 def test_finished_jobs_expire_after_their_time(body):
-    with TestClient(create_app(Settings(workers=1, jobs_ttl_s=0.5))) as c:
+    with StrictClient(create_app(Settings(workers=1, jobs_ttl_s=0.5))) as c:
         job = c.post("/v1/jobs", json={"operation": "topology", "request": {"lengths": body["lengths"]}}).json()["id"]
         assert wait(c, job)["status"] == "done"
         assert c.get(f"/v1/jobs/{job}/result").json()["kind"] == "connected"

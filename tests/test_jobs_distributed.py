@@ -1,11 +1,14 @@
 """Jobs with the real thing: a `redis-server` of its own on a free port, two API processes and two
 `nbar worker`s (NBAR_JOBS_URL). A batch is submitted to one API and followed on the other, a
 worker is killed in the middle, and every item's answer must equal the direct call's; cancel
-and progress work across processes; the same request on both APIs is one job. The embedded
-default is tested the same way without Redis (a pool worker killed mid-batch).
+and progress work across processes; the same request on both APIs is one job. Redis itself is
+killed in the middle of a batch and started again seconds later (with AOF, as
+docker/compose.yaml runs it): the jobs endpoints answer 503 meanwhile, the synchronous ones
+200, the worker stays up, and the batch finishes with every item once. The embedded default is
+tested the same way without Redis (a pool worker killed mid-batch).
 
-Without `redis-server` (Debian's redis-server) these skip, unless NBAR_REQUIRE_REDIS=1 (as
-`.ci/run` sets), where they fail instead.
+Without `redis-server` (Debian's redis-server) the Redis tests skip, unless
+NBAR_REQUIRE_REDIS=1 (as `.ci/run` sets), where they fail instead.
 """
 
 from __future__ import annotations
@@ -16,21 +19,22 @@ import signal
 import subprocess
 import time
 
+import httpx
 import numpy as np
 import orjson
 import pytest
 
-from bench.live_server import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
 from planner.random import random_problem
 from service.caps import Caps
 from service.client import Client
 from service.jobs import request_job
 from service.settings import Settings
+from tests.live_server import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
 
 REDIS = shutil.which("redis-server")
 if REDIS is None and os.environ.get("NBAR_REQUIRE_REDIS") == "1":
     raise RuntimeError("NBAR_REQUIRE_REDIS=1 but there is no redis-server (apt-get install redis-server)")
-pytestmark = pytest.mark.skipif(REDIS is None, reason="no redis-server (apt-get install redis-server)")
+needs_redis = pytest.mark.skipif(REDIS is None, reason="no redis-server (apt-get install redis-server)")
 
 #: Seconds without a worker's heartbeat before its chunks run elsewhere (short for the test).
 HEARTBEAT_S = "2"
@@ -101,6 +105,7 @@ def _kill_worker(proc: subprocess.Popen) -> None:
     assert in_group(proc.pid) == []
 
 
+@needs_redis
 def test_a_batch_survives_a_killed_worker_and_equals_the_direct_answers(cluster, redis_url):
     (api1, api2), procs = cluster
     items = _items()
@@ -122,6 +127,7 @@ def test_a_batch_survives_a_killed_worker_and_equals_the_direct_answers(cluster,
     procs[0] = _worker(redis_url)  # back to two workers for the next test
 
 
+@needs_redis
 def test_cancel_and_progress_work_across_processes(cluster):
     (api1, api2), procs = cluster
     p = random_problem(1000, "connected", np.random.default_rng(9))
@@ -173,3 +179,58 @@ def test_the_embedded_default_survives_a_killed_pool_worker(tmp_path):
             [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
     finally:
         stop(proc)
+
+
+@needs_redis
+def test_redis_gone_for_seconds_mid_batch_loses_nothing(tmp_path, body):
+    """Redis killed (SIGKILL) in the middle of a batch and started again 3 s later on the same
+    port and AOF file: meanwhile every jobs endpoint answers 503 with Retry-After within 5 s,
+    /v1/plan answers 200 and /readyz says the jobs cannot be served; the worker stays up, and
+    the batch finishes with every item exactly once, each equal to the direct answer."""
+    port = free_port()
+    redis_proc, url = start_redis(port, aof_dir=tmp_path)
+    env = {"NBAR_JOBS_URL": url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
+    api_port = free_port()
+    api = start([nbar(), "serve", "--port", str(api_port), "--workers", "1"], api_port, env=env)
+    worker = _worker(url)
+    base = f"http://127.0.0.1:{api_port}"
+    try:
+        items = _items()
+        client = Client(base)
+        job = client.submit("batch", {"operation": "plan", "items": items})
+        deadline = time.monotonic() + 60
+        while client.status(job)["progress"]["done"] < 20 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert client.status(job)["status"] == "running"
+        redis_proc.kill()
+        redis_proc.wait(10)
+        down_at = time.monotonic()
+        calls = {"submit": ("POST", "/v1/jobs", {"operation": "plan", "request": body}),
+                 "status": ("GET", f"/v1/jobs/{job}", None), "long poll": ("GET", f"/v1/jobs/{job}?wait=10", None),
+                 "result": ("GET", f"/v1/jobs/{job}/result", None), "cancel": ("DELETE", f"/v1/jobs/{job}", None)}
+        for name, (method, path, payload) in calls.items():
+            began = time.monotonic()
+            r = httpx.request(method, base + path, json=payload, timeout=30)
+            assert r.status_code == 503 and r.headers.get("retry-after"), (name, r.status_code, r.text[:300])
+            assert "Redis cannot be reached" in r.json()["detail"] and time.monotonic() - began < 5, name
+        assert httpx.post(base + "/v1/plan", json=body, timeout=30).status_code == 200  # the synchronous API serves on
+        ready = httpx.get(base + "/readyz", timeout=10)
+        assert ready.status_code == 200 and ready.json()["jobs"]["ready"] is False
+        time.sleep(max(0.0, 3.0 - (time.monotonic() - down_at)))
+        assert worker.poll() is None, "nbar worker exited while Redis was away"
+        redis_proc, _ = start_redis(port, aof_dir=tmp_path)
+        assert httpx.get(base + "/readyz", timeout=10).json()["jobs"]["ready"] is True
+        st = client.status(job)
+        assert st["status"] in ("running", "done") and st["progress"]["done"] >= 20  # kept through the restart
+        client.wait(job)
+        lines = [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
+        assert [x["index"] for x in lines] == list(range(ITEMS)) and all(x["status"] == 200 for x in lines)
+        assert [_comparable(x["answer"]) for x in lines] == _direct(items)
+        assert worker.poll() is None
+    finally:
+        stop(api)
+        if worker.poll() is None:
+            os.killpg(worker.pid, signal.SIGTERM)
+            worker.wait(30)
+        redis_proc.kill()
+        redis_proc.wait(10)

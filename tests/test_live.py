@@ -12,7 +12,7 @@ from pathlib import Path
 
 import httpx
 
-from bench.live_server import ROOT, free_port, nbar, start, stop
+from tests.live_server import ROOT, dockerfile_sources, free_port, nbar, start, stop
 
 
 def test_nbar_serve_answers_over_http(body):
@@ -85,10 +85,7 @@ def test_compose_file_is_loopback_limited_and_checks_readiness():
 
 def test_the_docker_context_holds_only_what_the_image_copies():
     ignore = (ROOT / ".dockerignore").read_text().splitlines()
-    dockerfile = (ROOT / "docker" / "Dockerfile").read_text()
-    copied = {line.split()[1] for line in dockerfile.splitlines() if line.startswith("COPY ")}
-    copied |= {"README.md"}
+    copied = set(dockerfile_sources())
     assert ignore[[line.strip() for line in ignore].index("*")] == "*"  # everything is ignored first
     allowed = {line[1:].rstrip("/") for line in ignore if line.startswith("!")}
-    assert allowed == {"pyproject.toml", "README.md", "planner", "refine", "service"}
-    assert copied <= allowed | {"pyproject.toml"}
+    assert copied == allowed == {"pyproject.toml", "README.md", "planner", "refine", "service"}

@@ -163,4 +163,6 @@ def test_unknown_joints_and_mismatched_pivots_are_refused():
         mech.joint("E")
     with pytest.raises(planner.ConfigurationError, match=r"gives link 1 the length 2, not 1"):
         mech.link_angles_of_pivots([[0, 0], [1, 0], [1, 2], [0, 1]])
-    assert isinstance(CouplerPoint("p", 0, 0.5, 0.0), CouplerPoint)
+    # a coupler point halfway along link 2 and a quarter of its length to its left
+    square = Mechanism.from_pivots([[0, 0], [1, 0], [1, 1], [0, 1]], coupler_points=[CouplerPoint("p", 2, 0.5, 0.25)])
+    assert np.allclose(square.coupler(square.start)["p"], [0.5 - 0.0, 1.0 - 0.25])  # link 2 runs from (1, 1) to (0, 1)

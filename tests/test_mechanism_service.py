@@ -10,19 +10,19 @@ import io
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 from rosbags.typesys import Stores, get_typestore
 
 import planner
 from service.app import create_app
 from service.settings import Settings
+from tests.strict import StrictClient
 from tests.test_mechanism import FIRST_DEG, STEP_DEG, STEPS, _pylinkage
 from tests.truth import check_path
 
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(Settings(workers=1))) as c:
+    with StrictClient(create_app(Settings(workers=1))) as c:
         yield c
 
 

@@ -7,24 +7,24 @@ import io
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
 import planner
 from planner.random import random_problem
 from service.app import create_app
 from service.settings import Settings
+from tests.strict import StrictClient
 from tests.truth import check_path
 
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(Settings(workers=1, queue=16, max_links=500, max_body_bytes=2_000_000))) as c:
+    with StrictClient(create_app(Settings(workers=1, queue=16, max_links=500, max_body_bytes=2_000_000))) as c:
         yield c
 
 
 def test_health_ready_docs(client):
     assert client.get("/healthz").json() == {"status": "ok"}
-    assert client.get("/readyz").json() == {"status": "ready"}
+    assert client.get("/readyz").json() == {"status": "ready", "jobs": {"ready": True, "backend": "embedded", "detail": None}}
     schema = client.get("/openapi.json").json()
     assert {"/v1/plan", "/v1/refine", "/v1/topology", "/v1/plot"} <= set(schema["paths"])
     example = schema["components"]["schemas"]["PlanRequest"]["examples"][0]
@@ -199,7 +199,7 @@ def _metric_samples(text: str) -> dict:
 
 def test_api_key(body):
     settings = Settings(workers=1, api_key="sesame", cors_origins=["https://design.example.org"])
-    with TestClient(create_app(settings)) as c:
+    with StrictClient(create_app(settings)) as c:
         r = c.post("/v1/plan", json=body)
         assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
         assert c.post("/v1/plan", json=body, headers={"Authorization": "Bearer wrong"}).status_code == 401
@@ -223,7 +223,7 @@ def test_settings_from_environment(monkeypatch):
 def test_request_time_limit_is_504():
     p = random_problem(300, "connected", np.random.default_rng(11))  # about 0.8 s with 300 knots
     slow = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 300}
-    with TestClient(create_app(Settings(workers=1, request_timeout_s=0.05))) as c:
+    with StrictClient(create_app(Settings(workers=1, request_timeout_s=0.05))) as c:
         r = c.post("/v1/refine", json=slow)
         assert r.status_code == 504 and "longer than 0.05 s" in r.json()["detail"]
         assert c.get("/healthz").status_code == 200
@@ -232,24 +232,33 @@ def test_request_time_limit_is_504():
 def test_ready_only_after_warm_up():
     # without the lifespan (no warm-up) there is no pool: not ready; the lifespan warms one up
     app = create_app(Settings(workers=1))
-    assert TestClient(app).get("/readyz").status_code == 503
-    with TestClient(app) as c:
-        assert c.get("/readyz").json() == {"status": "ready"}
-    assert TestClient(app).get("/readyz").status_code == 503  # shut down again
+    assert StrictClient(app).get("/readyz").status_code == 503
+    with StrictClient(app) as c:
+        assert c.get("/readyz").json()["status"] == "ready"
+    assert StrictClient(app).get("/readyz").status_code == 503  # shut down again
 
 
 def test_a_pool_is_ready_only_once_its_workers_answered():
+    """Ready means every worker started and answered its ping: a worker whose start-up fails (an
+    initializer that raises) leaves the pool not ready, and warming up says so."""
     import asyncio
 
     from service.workers import WorkerPool
 
-    pool = WorkerPool(1, 0)
+    pool = WorkerPool(2, 0)
     try:
-        assert not pool.ready
+        assert not pool.ready and not pool.serving()
         asyncio.run(pool.warm_up())
-        assert pool.ready
+        assert pool.ready and pool.serving() and pool.alive_workers() == 2
     finally:
         pool.shutdown()
+    broken = WorkerPool(1, 0, refine_cache_size=0)  # its worker's initializer raises ValueError
+    try:
+        with pytest.raises(Exception):  # noqa: B017 - pebble reports the failed start-up its own way
+            asyncio.run(broken.warm_up(timeout_s=20))
+        assert not broken.ready and not broken.serving()
+    finally:
+        broken.shutdown(0)
 
 
 def test_internal_failures_are_500_json_with_the_request_id():
@@ -263,7 +272,7 @@ def test_internal_failures_are_500_json_with_the_request_id():
 
     app.add_api_route("/boom/construction", construction)
     app.add_api_route("/boom/unexpected", unexpected)
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with StrictClient(app, raise_server_exceptions=False) as c:
         r = c.get("/boom/construction", headers={"X-Request-ID": "abc123"})
         assert r.status_code == 500 and r.headers["content-type"] == "application/json"
         assert r.json() == {"detail": "internal check: a sample has closure residual 1e-3", "request_id": "abc123"}

@@ -13,10 +13,10 @@ import httpx
 import numpy as np
 import pytest
 
-from bench.live_server import free_port, nbar, start, stop
 from planner.random import random_problem
 from service import jobs, spool
 from service.models import PlanRequest
+from tests.live_server import free_port, nbar, start, stop
 from tests.test_faults import SLOW_ENV
 
 

@@ -1,23 +1,19 @@
 """The viewer's server side in-process: the page and its files (offline: no outside URL), the
-presets and the random problems it offers, and the wheel that the container installs."""
+presets and the random problems it offers (the wheel: tests/test_shipped.py)."""
 
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-import sys
-import zipfile
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
-from bench.live_server import ROOT
 from planner import OptionError
 from planner.examples import PRESETS, preset
 from service.app import create_app
 from service.settings import Settings
+from tests.live_server import ROOT
+from tests.strict import StrictClient
 from tests.truth import long_three, residuals, truth_exists
 
 STATIC = ROOT / "service" / "static"
@@ -25,7 +21,7 @@ STATIC = ROOT / "service" / "static"
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(Settings(workers=1, queue=4, max_links=2000))) as c:
+    with StrictClient(create_app(Settings(workers=1, queue=4, max_links=2000))) as c:
         yield c
 
 
@@ -91,20 +87,3 @@ def test_random_problem_errors_name_the_parameter(client, params, status, loc, m
         assert re.search(message, detail)
     else:
         assert detail[0]["loc"] == loc and re.search(message, detail[0]["msg"])
-
-
-def test_the_wheel_the_container_installs_carries_the_page_and_the_routers(tmp_path):
-    """Built from what docker/Dockerfile copies, in a fresh folder (no stale build/ to hide a gap)."""
-    src = tmp_path / "src"
-    src.mkdir()
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy(ROOT / name, src / name)
-    for name in ("planner", "refine", "service"):
-        shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(tmp_path), str(src)],
-                   check=True, capture_output=True)
-    wheel = next(tmp_path.glob("nbar-*.whl"))
-    names = set(zipfile.ZipFile(wheel).namelist())
-    static = [f"service/static/{p.name}" for p in STATIC.iterdir()]
-    for required in (*static, "service/routers/viewer.py", "service/routers/plan.py", "planner/local.py", "refine/_refine.py"):
-        assert required in names, f"{required} is missing from {wheel.name}"

@@ -2,30 +2,33 @@
 run in the service's own worker pool. `nbar serve` alone does all of it; nothing is shared
 between replicas and nothing survives a restart (use `NBAR_JOBS_URL` for that).
 
-At most one chunk per pool worker runs at a time, so jobs leave room for direct requests only
-when the pool has a queue; a chunk whose worker dies is run again (up to `RETRIES` times), so a
-killed worker loses nothing; cancelling a job cancels its chunks' futures, which kills the
-workers running them (pebble), so the work stops at once.
+Chunks run by the `policy`: at most one chunk per pool worker at a time, so jobs leave room for
+direct requests only when the pool has a queue; a full pool is waited for; a chunk whose worker
+dies runs again; cancelling a job cancels its chunks' futures, which kills the workers running
+them (pebble), so the work stops at once. Answers are kept packed (`packing`).
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import logging
 import time
 from collections.abc import AsyncIterator, Callable
 
 from ..caps import Caps
 from ..workers import Overloaded, ShuttingDown, TimedOut, WorkerDied, WorkerPool
-from . import work
+from . import policy, work
 from .records import FINAL, JobRecord, JobStatus
 
-#: Runs of one chunk after its worker died before the job fails.
-RETRIES = 3
+log = logging.getLogger("nbar.jobs")
 
 
 class EmbeddedJobs:
     """Jobs in memory, run by `pool()`; records are kept `ttl_s` after they finish; each chunk
     has `timeout_s` once a worker runs it."""
+
+    backend = "embedded"
 
     def __init__(self, pool: Callable[[], WorkerPool], caps: Caps, ttl_s: float, timeout_s: float) -> None:
         self.pool, self.caps, self.ttl_s, self.timeout_s = pool, caps, ttl_s, timeout_s
@@ -33,12 +36,13 @@ class EmbeddedJobs:
         self.chunks: dict[str, list[bytes]] = {}
         self.outputs: dict[str, list[bytes]] = {}
         self.tasks: dict[str, asyncio.Task] = {}
+        self.finished: dict[str, asyncio.Event] = {}
         self.expires: dict[str, float] = {}
 
     def _purge(self) -> None:
         now = time.time()
         for job in [j for j, t in self.expires.items() if t < now and self.records[j].status in FINAL]:
-            for table in (self.records, self.chunks, self.outputs, self.expires):
+            for table in (self.records, self.chunks, self.outputs, self.expires, self.finished):
                 table.pop(job, None)  # type: ignore[attr-defined]
 
     async def submit(self, prepared: work.Prepared) -> JobRecord:
@@ -51,6 +55,7 @@ class EmbeddedJobs:
         self.records[rec.id] = rec
         self.chunks[rec.id] = prepared.chunks
         self.outputs[rec.id] = [b""] * len(prepared.chunks)
+        self.finished[rec.id] = asyncio.Event()
         self.expires[rec.id] = rec.created + self.ttl_s
         self.tasks[rec.id] = asyncio.create_task(self._run(rec))
         return rec
@@ -59,14 +64,22 @@ class EmbeddedJobs:
         self._purge()
         return self.records.get(job)
 
+    async def wait(self, job: str, seconds: float) -> JobRecord | None:
+        """The record once the job has finished, or after `seconds` (a long poll)."""
+        done = self.finished.get(job)
+        if done is not None and seconds > 0:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(done.wait(), seconds)
+        return await self.get(job)
+
     async def stored(self, job: str) -> tuple[bytes, bytes]:
-        """A finished job's first chunk (its request, for a single job) and its answer or lines."""
-        return self.chunks[job][0], b"".join(self.outputs[job])
+        """A finished job's first chunk (its request, for a single job) and its answer (JSON)."""
+        return self.chunks[job][0], await asyncio.to_thread(work.unpacked, self.outputs[job][0])
 
     async def outputs_of(self, job: str) -> AsyncIterator[bytes]:
-        """A finished job's answer or lines, chunk by chunk."""
-        for out in self.outputs[job]:
-            yield out
+        """A finished job's lines, chunk by chunk (unpacked off the event loop)."""
+        for out in list(self.outputs.get(job, ())):
+            yield await asyncio.to_thread(work.unpacked, out)
 
     async def cancel(self, job: str) -> JobRecord | None:
         rec = self.records.get(job)
@@ -74,11 +87,12 @@ class EmbeddedJobs:
             task = self.tasks.get(job)
             if task is not None:
                 task.cancel()
-                try:
+                with contextlib.suppress(asyncio.CancelledError):
                     await task
-                except asyncio.CancelledError:
-                    pass
         return rec
+
+    async def ready(self) -> dict:
+        return {"ready": True, "backend": self.backend}
 
     async def close(self) -> None:
         for job in list(self.tasks):
@@ -86,24 +100,26 @@ class EmbeddedJobs:
 
     async def _chunk(self, rec: JobRecord, k: int, limit: asyncio.Semaphore) -> None:
         pool = self.pool()
+        args = (rec.item_operation, self.chunks[rec.id][k], k * rec.chunk_size, rec.batch, self.caps)
         async with limit:
-            for attempt in range(RETRIES + 1):
+            deaths = 0
+            while True:
                 try:
-                    out = await pool.run(self.timeout_s, work.run_chunk, rec.item_operation, self.chunks[rec.id][k],
-                                         k * rec.chunk_size, rec.batch, self.caps)
+                    out = await pool.run(self.timeout_s, work.run_chunk, *args)
                     break
-                except Overloaded:  # direct requests hold every slot: wait for one
-                    await asyncio.sleep(0.1)
+                except Overloaded:  # direct requests hold every slot: wait for one (not a try)
+                    await asyncio.sleep(policy.FULL_POOL_WAIT_S)
                 except WorkerDied:
-                    if attempt == RETRIES:
+                    deaths += 1
+                    if deaths > policy.RETRIES:
                         raise
         self.outputs[rec.id][k] = out.body
-        rec.done += min(rec.chunk_size, rec.total - k * rec.chunk_size)
+        rec.done += policy.items_in(rec.total, rec.chunk_size, k)
         if out.error is not None:
             rec.error = out.error
 
     async def _run(self, rec: JobRecord) -> None:
-        rec.status, rec.started, rec.stage = JobStatus.RUNNING, time.time(), "items" if rec.batch else rec.item_operation
+        rec.status, rec.started, rec.stage = JobStatus.RUNNING, time.time(), policy.running_stage(rec.batch, rec.item_operation)
         limit = asyncio.Semaphore(self.pool().workers)
         try:
             try:
@@ -114,7 +130,11 @@ class EmbeddedJobs:
             except* (TimedOut, WorkerDied, ShuttingDown) as failures:
                 exc = failures.exceptions[0]
                 rec.status = JobStatus.FAILED
-                rec.error = {"status": 504 if isinstance(exc, TimedOut) else 503, "detail": _why(exc, self.timeout_s)}
+                rec.error = (policy.timed_out(self.timeout_s) if isinstance(exc, TimedOut)
+                             else policy.died() if isinstance(exc, WorkerDied) else policy.shut_down())
+            except* Exception:  # noqa: BLE001 - a bug: the job fails rather than stay running forever
+                log.exception("job %s failed", rec.id)
+                rec.status, rec.error = JobStatus.FAILED, {"status": 500, "detail": "internal error"}
         except asyncio.CancelledError:
             rec.status = JobStatus.CANCELLED
         finally:
@@ -122,11 +142,4 @@ class EmbeddedJobs:
             rec.stage = str(rec.status)
             self.expires[rec.id] = rec.finished + self.ttl_s
             self.tasks.pop(rec.id, None)
-
-
-def _why(exc: Exception, timeout_s: float) -> str:
-    if isinstance(exc, TimedOut):
-        return f"a chunk ran longer than {timeout_s:g} s (NBAR_JOB_TIMEOUT_S); its work was stopped"
-    if isinstance(exc, WorkerDied):
-        return f"the workers running a chunk died {RETRIES + 1} times"
-    return "the service shut down while the job ran"
+            self.finished[rec.id].set()

@@ -7,11 +7,14 @@ import hashlib
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from enum import StrEnum
+from typing import get_args
 
+from ..models import ItemOperation
+
+#: The operations a batch's items may have (`models.ItemOperation`).
+ITEM_OPERATIONS: tuple[str, ...] = get_args(ItemOperation)
 #: What a job can do: an endpoint's work, or a batch of one endpoint's requests.
-OPERATIONS = ("plan", "refine", "topology", "batch")
-#: The operations a batch's items may have.
-ITEM_OPERATIONS = ("plan", "refine", "topology")
+OPERATIONS = (*ITEM_OPERATIONS, "batch")
 
 
 class JobStatus(StrEnum):

@@ -1,26 +1,33 @@
 """A job's work, run in a worker process (the service's pool, or an `nbar worker`'s): preparing a
 submission, running one chunk of its items, rendering a stored answer in another format.
 
-A submission is `{"operation": "plan" | "refine" | "topology", "request": body}` or
-`{"operation": "batch", "request": {"operation", "items": [body, ...]}}`. A single request is
-validated and checked against the caps when it is submitted (422 / 413 at once); a batch's items
-only when they run, each item's error in its own line, so one bad item fails nothing else.
-Items are split into chunks of `chunk_size`, the unit a worker takes.
+A submission is `models.JobSubmission`: `{"operation": "plan" | "refine" | "topology",
+"request": body}` or `{"operation": "batch", "request": {"operation", "items": [body, ...]}}`;
+a batch's items may also arrive as ndjson lines (`ItemStream`). A single request is validated
+and checked against the caps when it is submitted (422 / 413 at once); a batch's items only
+when they run, each item's error in its own line, so one bad item fails nothing else. Items are
+split into chunks of `chunk_size` (`policy`), and a chunk's answers are stored packed
+(`packing`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 import orjson
+from pydantic import TypeAdapter, ValidationError
 
 from .. import jobs
-from ..body import InvalidBody, validate
+from ..body import InvalidBody, bounded_errors, validate
 from ..caps import Caps, TooLarge
 from ..errors import described
 from ..export import JSON
 from ..jobs import Answer
 from ..mechanisms import resolve
+from ..models import BatchJob, JobSubmission
+from . import packing
 from .records import ITEM_OPERATIONS, OPERATIONS, job_id
 
 #: Media type of a batch's lines.
@@ -44,6 +51,45 @@ def _invalid(loc: list, msg: str) -> InvalidBody:
     return InvalidBody([{"loc": ["body", *loc], "msg": msg, "type": "value_error"}])
 
 
+SUBMISSION: TypeAdapter = TypeAdapter(JobSubmission)
+#: pydantic's errors for a missing or unknown `operation` (the union's tag).
+_TAG_ERRORS = ("union_tag_invalid", "union_tag_not_found")
+
+
+def _located(errors: list) -> list:
+    """pydantic's errors of a submission, located as the body's fields: without the union's
+    tag (`["plan", "request", ...]` is `["request", ...]`), a bad tag at `["operation"]`."""
+    out = []
+    for e in errors:
+        if e["type"] in _TAG_ERRORS:
+            tag = e.get("ctx", {}).get("tag")
+            got = "it is missing" if tag is None else f"got {tag!r}"
+            e = {**e, "loc": ("operation",), "msg": f"`operation` must be one of {', '.join(OPERATIONS)}: {got}"}
+        else:
+            e = {**e, "loc": tuple(e["loc"])[1:]}
+        out.append(e)
+    return out
+
+
+def canonical(value: object) -> bytes:
+    """`value` as canonical JSON (sorted keys): what a job's id is derived from."""
+    return orjson.dumps(value, option=orjson.OPT_SORT_KEYS)
+
+
+def batch_id(operation: str, items: Iterable[bytes]) -> str:
+    """The id of a batch of `operation` over `items` (each its canonical JSON): the same for a
+    JSON body and for the same items sent as ndjson lines."""
+    digest = hashlib.sha256(b"batch\n" + operation.encode() + b"\n")
+    for item in items:
+        digest.update(item + b"\n")
+    return job_id(digest.digest())
+
+
+def _chunks(items: list[bytes], chunk_size: int) -> list[bytes]:
+    """Canonical items joined into chunks: each a JSON array of `chunk_size` items."""
+    return [b"[" + b",".join(items[k:k + chunk_size]) + b"]" for k in range(0, len(items), chunk_size)]
+
+
 def prepare(raw: bytes, caps: Caps, max_items: int, chunk_size: int) -> Prepared:
     """The submission in `raw` made ready (its id from its canonical JSON), or `InvalidBody`
     (422) / `TooLarge` (413)."""
@@ -51,33 +97,83 @@ def prepare(raw: bytes, caps: Caps, max_items: int, chunk_size: int) -> Prepared
         envelope = orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
         raise _invalid([], f"the body is not JSON: {exc}") from None
-    if not isinstance(envelope, dict) or set(envelope) - {"operation", "request"} or "request" not in envelope:
-        raise _invalid([], 'expected {"operation": ..., "request": {...}}')
-    operation, request = envelope.get("operation"), envelope["request"]
-    if operation not in OPERATIONS:
-        raise _invalid(["operation"], f"`operation` must be one of {', '.join(OPERATIONS)}, got {operation!r}")
-    if not isinstance(request, dict):
-        raise _invalid(["request"], "`request` must be an object (the endpoint's body)")
-    canonical = orjson.dumps({"operation": operation, "request": request}, option=orjson.OPT_SORT_KEYS)
-    if operation != "batch":
-        try:
-            req = validate(jobs.MODELS[operation], orjson.dumps(request))
-        except InvalidBody as exc:  # located in the submission: under `request`
-            raise InvalidBody([{**e, "loc": ["body", "request", *e["loc"][1:]]} for e in exc.detail]) from None
-        caps.admit(req)
-        return Prepared(job_id(canonical), operation, operation, 1, 1, [orjson.dumps([request])])
-    if set(request) - {"operation", "items"}:
-        raise _invalid(["request"], 'a batch\'s request is {"operation": ..., "items": [...]}')
-    item_operation, items = request.get("operation"), request.get("items")
-    if item_operation not in ITEM_OPERATIONS:
-        raise _invalid(["request", "operation"], f"a batch's `operation` must be one of {', '.join(ITEM_OPERATIONS)}, "
-                                                 f"got {item_operation!r}")
-    if not isinstance(items, list) or not items:
-        raise _invalid(["request", "items"], "`items` must be a non-empty list of request bodies")
+    try:
+        submission = SUBMISSION.validate_python(envelope)
+    except ValidationError as exc:
+        raise InvalidBody(bounded_errors(_located(exc.errors(include_url=False, include_input=False)))) from None
+    operation = submission.operation
+    if not isinstance(submission, BatchJob):
+        caps.admit(submission.request)
+        return Prepared(job_id(canonical(envelope)), operation, operation, 1, 1, [orjson.dumps([envelope["request"]])])
+    items = envelope["request"]["items"]
     if len(items) > max_items:
         raise TooLarge(f"the batch has {len(items)} items, more than the {max_items} allowed (NBAR_MAX_BATCH_ITEMS)")
-    chunks = [orjson.dumps(items[k:k + chunk_size]) for k in range(0, len(items), chunk_size)]
-    return Prepared(job_id(canonical), operation, item_operation, len(items), chunk_size, chunks)
+    item_operation = submission.request.operation
+    canon = [canonical(item) for item in items]
+    return Prepared(batch_id(item_operation, canon), operation, item_operation, len(items), chunk_size,
+                    _chunks(canon, chunk_size))
+
+
+@dataclass
+class ItemStream:
+    """A batch's items arriving as ndjson (one request body per line, in order), chunked as they
+    come: `feed` the body's pieces, then `close` for the prepared job. A line that is not a
+    JSON object is a 422 naming its index; past `max_items` items, or a line of more than
+    `max_line_bytes`, a 413."""
+
+    operation: str
+    max_items: int
+    chunk_size: int
+    max_line_bytes: int
+    total: int = 0
+    rest: bytes = b""
+    chunks: list[bytes] = field(default_factory=list)
+    current: list[bytes] = field(default_factory=list)
+    digest: object = None
+
+    def __post_init__(self) -> None:
+        if self.operation not in ITEM_OPERATIONS:
+            raise InvalidBody([{"loc": ["query", "operation"], "msg": f"a batch's `operation` must be one of "
+                                f"{', '.join(ITEM_OPERATIONS)}, got {self.operation!r}", "type": "value_error"}])
+        self.digest = hashlib.sha256(b"batch\n" + self.operation.encode() + b"\n")
+
+    def _line(self, line: bytes) -> None:
+        if not line.strip():
+            return
+        try:
+            item = orjson.loads(line)
+        except orjson.JSONDecodeError as exc:
+            raise _invalid([self.total], f"line {self.total + 1} is not JSON: {exc}") from None
+        if not isinstance(item, dict):
+            raise _invalid([self.total], f"line {self.total + 1} must be an object (the endpoint's body)")
+        if self.total >= self.max_items:
+            raise TooLarge(f"the batch has more than the {self.max_items} items allowed (NBAR_MAX_BATCH_ITEMS)")
+        canon = canonical(item)
+        self.digest.update(canon + b"\n")  # type: ignore[attr-defined]
+        self.current.append(canon)
+        self.total += 1
+        if len(self.current) == self.chunk_size:
+            self.chunks.extend(_chunks(self.current, self.chunk_size))
+            self.current = []
+
+    def feed(self, data: bytes) -> None:
+        lines = (self.rest + data).split(b"\n")
+        self.rest = lines.pop()
+        if len(self.rest) > self.max_line_bytes:
+            raise TooLarge(f"line {self.total + 1} is longer than {self.max_line_bytes} bytes (NBAR_MAX_BODY_BYTES)")
+        for line in lines:
+            self._line(line)
+
+    def close(self) -> Prepared:
+        self._line(self.rest)
+        self.rest = b""
+        if self.current:
+            self.chunks.extend(_chunks(self.current, self.chunk_size))
+            self.current = []
+        if not self.total:
+            raise _invalid([], "the ndjson body holds no items (one request body per line)")
+        return Prepared(job_id(self.digest.digest()), "batch", self.operation, self.total,  # type: ignore[attr-defined]
+                        self.chunk_size, self.chunks)
 
 
 @dataclass(frozen=True)
@@ -90,32 +186,40 @@ class ChunkResult:
     error: dict | None = None
 
 
-def _answer(operation: str, item: object, caps: Caps) -> bytes:
+def _answer(operation: str, item: object, caps: Caps) -> dict:
     if not isinstance(item, dict):
         raise _invalid([], "an item must be an object (the endpoint's body)")
-    return jobs.request_job(operation, orjson.dumps(item), "json", caps).body
+    return jobs.answer_of(operation, orjson.dumps(item), caps)
 
 
 def run_chunk(operation: str, payload: bytes, start: int, batch: bool, caps: Caps) -> ChunkResult:
-    """Run the items of one chunk (`payload`, a JSON array; the first has index `start`). For a
-    batch, one line per item, in order: `{"index", "status": 200, "answer"}` or `{"index",
-    "status", "error"}` with the status and body its endpoint would have answered."""
+    """Run the items of one chunk (`payload`, a JSON array; the first has index `start`); the
+    answers packed (`packing`). For a batch, one line per item, in order: `{"index", "status":
+    200, "answer"}` or `{"index", "status", "error"}` with the status and body its endpoint
+    would have answered."""
     items = orjson.loads(payload)
+    packer = packing.Packer()
     if not batch:
         try:
-            return ChunkResult(_answer(operation, items[0], caps))
+            packer.add(_answer(operation, items[0], caps))
         except Exception as exc:  # noqa: BLE001 - every failure becomes the job's error
             status, body = described(exc)
             return ChunkResult(b"", 1, {"status": status, **body})
-    lines, failed = [], 0
+        return ChunkResult(packer.pack(lines=False))
+    failed = 0
     for k, item in enumerate(items):
         try:
-            lines.append(b'{"index":%d,"status":200,"answer":%s}\n' % (start + k, _answer(operation, item, caps)))
+            packer.add({"index": start + k, "status": 200, "answer": _answer(operation, item, caps)})
         except Exception as exc:  # noqa: BLE001 - one item's error, in its own line
             status, body = described(exc)
-            lines.append(orjson.dumps({"index": start + k, "status": status, "error": body}) + b"\n")
+            packer.add({"index": start + k, "status": status, "error": body})
             failed += 1
-    return ChunkResult(b"".join(lines), failed)
+    return ChunkResult(packer.pack(lines=True), failed)
+
+
+def unpacked(stored: bytes) -> bytes:
+    """A stored chunk's JSON (its lines, or a single job's answer); nothing for nothing."""
+    return packing.unpack(stored) if stored else b""
 
 
 def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fmt: str, joints: str | None,
@@ -137,4 +241,4 @@ def _invalid_format(fmt: str, why: str) -> InvalidBody:
     return InvalidBody([{"loc": ["query", "format"], "msg": f"`format={fmt}`: {why}", "type": "value_error"}])
 
 
-__all__ = ["NDJSON", "ChunkResult", "Prepared", "prepare", "render_stored", "run_chunk"]
+__all__ = ["NDJSON", "ChunkResult", "ItemStream", "Prepared", "batch_id", "prepare", "render_stored", "run_chunk", "unpacked"]

@@ -1,35 +1,86 @@
 """`nbar worker`: takes chunk messages from Redis (Dramatiq) and runs each in a child process, so
-that a cancel (the job's status in Redis, polled every `CANCEL_POLL_S`) stops the work at once by
-killing that child, and a child that dies is replaced. The children die with the worker
-(PR_SET_PDEATHSIG), so a killed worker leaves nothing computing; its unacknowledged messages
-go back to the queue once its heartbeat (sent every quarter of NBAR_JOBS_HEARTBEAT_S, also
-while every thread is busy) stops. SIGTERM stops taking messages and lets running chunks end.
+that a cancel (the job's status in Redis, looked at every `policy.CANCEL_POLL_S`) stops the work
+at once by killing that child, and a child that dies is replaced (`policy`). The children die
+with the worker (PR_SET_PDEATHSIG), so a killed worker leaves nothing computing; its
+unacknowledged messages go back to the queue once its heartbeat (sent every quarter of
+NBAR_JOBS_HEARTBEAT_S, also while every thread is busy) stops. SIGTERM stops taking messages
+and lets running chunks end.
+
+Redis may go away for a while: the worker stays up, its own calls wait for Redis
+(`connection.persist`, up to NBAR_JOBS_OUTAGE_S), so a chunk finished during an outage is
+stored once Redis is back, and Dramatiq's consumers reconnect by themselves.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import ctypes
+import logging
 import multiprocessing
 import signal
 import sys
 import threading
+import time
 from dataclasses import dataclass
 
+import orjson
 import pebble
 
 from .. import jobs
 from ..caps import Caps
 from ..settings import Settings
-from . import work
-from .distributed import QUEUE, WorkerStore
-from .records import FINAL, JobStatus
+from . import connection, policy, scripts, work
+from .records import FINAL, JobRecord, JobStatus
 
-#: Seconds between checks of a running chunk's job for a cancel.
-CANCEL_POLL_S = 0.2
-#: Runs of a chunk whose child process died before the job fails.
-RETRIES = 3
 PR_SET_PDEATHSIG = 1
+log = logging.getLogger("nbar.worker")
+
+
+class WorkerStore:
+    """The worker side of a job in Redis (synchronous): take a chunk, store its answer, look for
+    a cancel; every call waits out an outage of up to `outage_s`."""
+
+    def __init__(self, url: str, ttl_s: float, timeout_s: float, outage_s: float) -> None:
+        self.redis = connection.sync_client(url)
+        self.ttl_s, self.pending_s, self.outage_s = int(ttl_s), int(ttl_s + timeout_s), outage_s
+        self.start_script = self.redis.register_script(scripts.START)
+        self.finish_script = self.redis.register_script(scripts.FINISH)
+        self.end_script = self.redis.register_script(scripts.END)
+
+    def _persist(self, call):  # type: ignore[no-untyped-def]
+        return connection.persist(call, self.outage_s)
+
+    def record(self, job: str) -> JobRecord | None:
+        return scripts.decode(self._persist(lambda: self.redis.hgetall(scripts.keys(job)[0])))[0]
+
+    def start(self, rec: JobRecord) -> str | None:
+        args = [orjson.dumps(time.time()), orjson.dumps(policy.running_stage(rec.batch, rec.item_operation)), self.pending_s]
+        return scripts.status(self._persist(lambda: self.start_script(keys=scripts.keys(rec.id), args=args)))
+
+    def chunk(self, job: str, k: int) -> bytes | None:
+        """Chunk k's items, or None when it expired or was already counted (a message sent twice)."""
+        keys = scripts.keys(job)
+        if self._persist(lambda: self.redis.sismember(keys[3], str(k))):
+            return None
+        return self._persist(lambda: self.redis.hget(keys[1], str(k)))  # type: ignore[return-value]
+
+    def cancelled(self, job: str) -> bool:
+        """Whether the job was cancelled (or is gone); False while Redis cannot tell (keep working)."""
+        try:
+            raw = self.redis.hget(scripts.keys(job)[0], "status")
+        except connection.OUTAGE:
+            return False
+        return raw is None or orjson.loads(raw) == JobStatus.CANCELLED  # type: ignore[arg-type]
+
+    def finish(self, rec: JobRecord, k: int, out: work.ChunkResult) -> str | None:
+        error = b"" if out.error is None else orjson.dumps(out.error)
+        args = [k, out.body, policy.items_in(rec.total, rec.chunk_size, k), error, orjson.dumps(time.time()), self.ttl_s,
+                self.pending_s]
+        return scripts.status(self._persist(lambda: self.finish_script(keys=scripts.keys(rec.id), args=args)))
+
+    def fail(self, job: str, error: dict) -> None:
+        args = [orjson.dumps(JobStatus.FAILED), orjson.dumps(time.time()), self.ttl_s, orjson.dumps(error)]
+        self._persist(lambda: self.end_script(keys=scripts.keys(job), args=args))
 
 
 @dataclass
@@ -52,30 +103,32 @@ def _child_init(refine_cache_size: int) -> None:
     jobs.configure_worker(refine_cache_size)
 
 
-def _run(state: _State, job: str, rec, payload: bytes, k: int) -> work.ChunkResult | None:
+def _run(state: _State, rec: JobRecord, payload: bytes, k: int) -> work.ChunkResult | None:
     """Chunk k's result, or None when the job was cancelled (its child killed) or failed."""
-    for _ in range(RETRIES + 1):
+    deaths = 0
+    while True:
         future = state.pool.schedule(work.run_chunk, args=(rec.item_operation, payload, k * rec.chunk_size, rec.batch,
                                                            state.caps), timeout=state.timeout_s)
         while not future.done():
-            concurrent.futures.wait([future], timeout=CANCEL_POLL_S)
-            if not future.done() and state.store.cancelled(job):
+            concurrent.futures.wait([future], timeout=policy.CANCEL_POLL_S)
+            if not future.done() and state.store.cancelled(rec.id):
                 future.cancel()  # pebble kills the child running it
                 return None
         try:
             return future.result()
         except TimeoutError:
-            state.store.fail(job, {"status": 504, "detail": f"a chunk ran longer than {state.timeout_s:g} s "
-                                                            "(NBAR_JOB_TIMEOUT_S); its work was stopped"})
+            state.store.fail(rec.id, policy.timed_out(state.timeout_s))
             return None
-        except pebble.ProcessExpired:
-            continue  # the child died (out of memory, killed): run the chunk again
-    state.store.fail(job, {"status": 503, "detail": f"the processes running a chunk died {RETRIES + 1} times"})
-    return None
+        except pebble.ProcessExpired:  # the child died (out of memory, killed): run the chunk again
+            deaths += 1
+            if deaths > policy.RETRIES:
+                state.store.fail(rec.id, policy.died())
+                return None
 
 
 def run_chunk_message(job: str, k: int) -> None:
-    """The actor: run chunk `k` of `job` unless the job is gone, finished or cancelled."""
+    """The actor: run chunk `k` of `job` unless the job is gone, finished or cancelled, or the
+    chunk was already counted."""
     state = _STATE
     if state is None:  # pragma: no cover - only `main` runs actors
         raise RuntimeError("chunk messages run in `nbar worker`")
@@ -84,10 +137,18 @@ def run_chunk_message(job: str, k: int) -> None:
         return
     payload = state.store.chunk(job, k)
     if payload is None:
-        return  # expired
-    out = _run(state, job, rec, payload, k)
+        return
+    out = _run(state, rec, payload, k)
     if out is not None:
         state.store.finish(rec, k, out)
+
+
+def _heartbeat(broker) -> None:  # type: ignore[no-untyped-def]
+    """One broker call (the heartbeat, also while every thread is busy); an outage is waited out."""
+    try:
+        broker.do_qsize(connection.QUEUE)
+    except connection.OUTAGE as exc:
+        log.warning("Redis cannot be reached (%s); waiting for it", type(exc).__name__)
 
 
 def main(threads: int | None = None) -> int:
@@ -100,24 +161,24 @@ def main(threads: int | None = None) -> int:
     threads = threads or settings.workers
     import dramatiq  # its default prefetch (2 per thread) keeps the next chunk at hand while one runs
 
-    from .broker import chunk_actor
-
-    actor = chunk_actor(settings.jobs_url, settings.jobs_heartbeat_s)
+    broker = connection.make_broker(settings.jobs_url, settings.jobs_heartbeat_s)
+    dramatiq.actor(run_chunk_message, broker=broker, actor_name=connection.ACTOR, queue_name=connection.QUEUE, max_retries=0)
     pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=(settings.refine_cache_size,),
                               context=multiprocessing.get_context("spawn"))
     # start every child and import the packages in it before taking work (as `nbar serve` warms its pool)
     for future in [pool.schedule(jobs.ping, args=(0.2,)) for _ in range(threads)]:
         future.result(timeout=120)
-    _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s), pool, Caps.of(settings), settings.job_timeout_s)
-    worker = dramatiq.Worker(actor.broker, worker_threads=threads, queues={QUEUE})
+    _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s, settings.job_timeout_s, settings.jobs_outage_s),
+                    pool, Caps.of(settings), settings.job_timeout_s)
+    worker = dramatiq.Worker(broker, worker_threads=threads, queues={connection.QUEUE})
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     worker.start()
-    print(f"nbar worker: {threads} threads on {QUEUE!r} at {settings.jobs_url}", file=sys.stderr, flush=True)
+    print(f"nbar worker: {threads} threads on {connection.QUEUE!r} at {settings.jobs_url}", file=sys.stderr, flush=True)
     try:
         while not stop.wait(settings.jobs_heartbeat_s / 4):
-            actor.broker.do_qsize(QUEUE)  # a broker call is the heartbeat, also while every thread is busy
+            _heartbeat(broker)
     finally:
         worker.stop(timeout=int(settings.shutdown_grace_s * 1000))
         pool.stop()

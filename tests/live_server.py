@@ -1,6 +1,11 @@
 """Starting and stopping a real `nbar serve` on a free loopback port, and finding its processes
 (from /proc), for the live, fault, browser and job tests, `bench.load`, `bench.faults` and
-`bench.jobs`; and a `redis-server` and `nbar worker`s of their own for the distributed jobs."""
+`bench.jobs`; and a `redis-server` and `nbar worker`s of their own for the distributed jobs.
+
+What runs is what ships: with `NBAR_BIN` set (`.ci/run` sets it to the `nbar` script of a
+fresh environment where the built wheel, not the source tree, is installed), that script;
+else the `nbar` of the running interpreter's environment. Every process starts in `RUN_DIR`, a
+folder outside the tree, so nothing is imported from the checkout by accident."""
 
 from __future__ import annotations
 
@@ -10,12 +15,21 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Where the servers and workers run: outside the tree.
+RUN_DIR = Path(tempfile.gettempdir())
+
+
+def dockerfile_sources() -> list[str]:
+    """The sources `docker/Dockerfile` copies into the image (every `COPY` line's, in order)."""
+    lines = (ROOT / "docker" / "Dockerfile").read_text().splitlines()
+    return [src for line in lines if line.startswith("COPY ") for src in line.split()[1:-1]]
 
 
 def free_port() -> int:
@@ -26,7 +40,7 @@ def free_port() -> int:
 
 def start(cmd: list[str], port: int, env: dict | None = None, ready: str = "/readyz") -> subprocess.Popen:
     """Run `cmd` in its own process group and wait (up to 90 s) until `ready` answers 200."""
-    proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, **(env or {})},
+    proc = subprocess.Popen(cmd, cwd=RUN_DIR, env={**os.environ, **(env or {})},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
@@ -51,7 +65,11 @@ def stop(proc: subprocess.Popen) -> None:
 
 
 def nbar() -> str:
-    """The `nbar` script of the running interpreter's environment."""
+    """The `nbar` script under test: `NBAR_BIN` when set (the installed wheel's), else the
+    running interpreter's environment's."""
+    shipped = os.environ.get("NBAR_BIN")
+    if shipped:
+        return shipped
     return shutil.which("nbar", path=str(Path(sys.executable).parent)) or "nbar"
 
 
@@ -83,13 +101,17 @@ def workers(server: int) -> list[int]:
     return found
 
 
-def start_redis() -> tuple[subprocess.Popen, str]:
-    """A `redis-server` of its own on a free loopback port (no persistence), ready: (its process,
-    its URL). Stop it with `proc.terminate()`."""
+def start_redis(port: int | None = None, aof_dir: Path | None = None) -> tuple[subprocess.Popen, str]:
+    """A `redis-server` of its own on a free loopback port (or `port`), ready: (its process, its
+    URL). No persistence, or with `aof_dir` an append-only file there, written at every change
+    (a server started again on the same folder has every acknowledged write). Stop it with
+    `proc.terminate()`."""
     import redis
 
-    port = free_port()
-    proc = subprocess.Popen(["redis-server", "--port", str(port), "--bind", "127.0.0.1", "--save", "", "--appendonly", "no"],
+    port = port or free_port()
+    persist = ["--appendonly", "no", "--dir", tempfile.gettempdir()] if aof_dir is None else \
+        ["--appendonly", "yes", "--appendfsync", "always", "--dir", str(aof_dir)]
+    proc = subprocess.Popen(["redis-server", "--port", str(port), "--bind", "127.0.0.1", "--save", "", *persist],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     client = redis.Redis(port=port)
     deadline = time.monotonic() + 10
@@ -97,7 +119,7 @@ def start_redis() -> tuple[subprocess.Popen, str]:
         try:
             client.ping()
             return proc, f"redis://127.0.0.1:{port}/0"
-        except redis.ConnectionError:
+        except (redis.ConnectionError, redis.exceptions.BusyLoadingError):
             if time.monotonic() > deadline or proc.poll() is not None:
                 proc.kill()
                 raise RuntimeError("redis-server did not start") from None
@@ -106,7 +128,7 @@ def start_redis() -> tuple[subprocess.Popen, str]:
 
 def start_worker(url: str, threads: int = 1, env: dict | None = None) -> subprocess.Popen:
     """`nbar worker` on the Redis at `url`, in its own process group, once it says it runs."""
-    proc = subprocess.Popen([nbar(), "worker", "--threads", str(threads)], cwd=ROOT,
+    proc = subprocess.Popen([nbar(), "worker", "--threads", str(threads)], cwd=RUN_DIR,
                             env={**os.environ, "NBAR_JOBS_URL": url, **(env or {})}, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     line = proc.stderr.readline().decode()  # type: ignore[union-attr]
