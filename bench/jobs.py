@@ -1,11 +1,17 @@
-"""Jobs benchmark: a batch of six-bar plans (the paper's Fig. 1 connected six-bar with goals
-spread over its C-space) through the embedded default (`nbar serve --workers 2`) and through
-Redis with 1 and 2 `nbar worker`s (one thread each), side by side in one run; items per second
-from submission until the job is done (polled every 0.2 s), each against 1 Redis worker, and
-then the fetch of all its lines (ndjson, parsed) on its own. Then the overhead
-of one job against the direct call: a six-bar plan as a job (submit, poll every 50 ms, fetch)
-against `POST /v1/plan` on the same server, medians of 20.
-Run: `python -m bench.jobs` (10,000 items; `--quick`: 1,000, as CI runs it).
+"""Jobs benchmark, side by side in one run on the same items: a batch of six-bar plans (the
+paper's Fig. 1 connected six-bar, goals along a random walk in its component)
+
+- directly: `planner.plan` in a loop in this process (the baseline);
+- the cost per item by stage, in this process: parsing and validating the body, resolving the
+  description, the plan, the answer's series and report, packing it for the store;
+- through the embedded default (`nbar serve --workers 1`: one worker process) and through
+  Redis with one `nbar worker` (one thread, one child process), then two: items per second from
+  submission until done (long polls), against the direct loop, and the fetch of all its lines;
+- the stored answers' bytes against their ndjson (Redis's memory before and after the batch);
+- one small job against the direct call on the same server: submit, a long poll
+  (`GET /v1/jobs/{id}?wait=`), fetch; medians of 30.
+
+Run: `python -m bench.jobs` (10,000 items; `--quick`: 1,000, as CI runs it; `--items N`).
 """
 
 from __future__ import annotations
@@ -17,17 +23,25 @@ import time
 import httpx
 import numpy as np
 import orjson
+import redis as redis_lib
 
+import planner
 from bench._table import header, row
 from planner.examples import fig1_six_bars
+from service.body import validate
+from service.caps import Caps
 from service.client import Client
+from service.jobqueue import scripts
+from service.jobqueue.packing import Packer
+from service.jobs import _plan, plan_answer
+from service.mechanisms import resolve
+from service.models import PlanRequest
+from service.settings import Settings
 from tests.live_server import free_port, nbar, start, start_redis, start_worker, stop
 
 
 def _items(count: int) -> list[dict]:
     """`count` six-bar plan requests: the same start, goals along a closed random walk."""
-    import planner
-
     p = fig1_six_bars()["connected"]
     linkage = planner.Linkage(p.lengths)
     rng = np.random.default_rng(7)
@@ -41,6 +55,41 @@ def _items(count: int) -> list[dict]:
     return items
 
 
+def _direct(items: list[dict]) -> float:
+    """Items per second of `planner.plan` in a loop (arrays made beforehand)."""
+    arrays = [(np.array(i["lengths"]), np.array(i["start"]), np.array(i["goal"])) for i in items]
+    began = time.perf_counter()
+    for lengths, start_, goal in arrays:
+        planner.plan(lengths, start_, goal)
+    return len(items) / (time.perf_counter() - began)
+
+
+def _stages(items: list[dict]) -> dict[str, float]:
+    """Milliseconds per item of each stage of a batch item, in this process."""
+    caps = Caps.of(Settings())
+    raws = [orjson.dumps(i) for i in items]
+    t0 = time.perf_counter()
+    reqs = [validate(PlanRequest, raw) for raw in raws]
+    t1 = time.perf_counter()
+    problems = [(caps.admit(r), resolve(r)) for r in reqs]
+    t2 = time.perf_counter()
+    paths = [_plan(problem, req, bounds["max_samples"]).path for req, (bounds, problem) in zip(reqs, problems, strict=True)]
+    t3 = time.perf_counter()
+    for (_, problem), path in zip(problems, paths, strict=True):
+        problem.describe(path)
+    t4 = time.perf_counter()
+    answers = [plan_answer(r)[1] for r in reqs]
+    packer = Packer()
+    t5 = time.perf_counter()
+    for k, answer in enumerate(answers):
+        packer.add({"index": k, "status": 200, "answer": answer})
+    packer.pack(lines=True)
+    t6 = time.perf_counter()
+    per = 1e3 / len(items)
+    return {"parse and validate": (t1 - t0) * per, "caps and resolve": (t2 - t1) * per, "plan": (t3 - t2) * per,
+            "series, limits, report": (t4 - t3) * per, "pack": (t6 - t5) * per}
+
+
 def _throughput(url: str, items: list[dict]) -> dict:
     client = Client(url, timeout_s=600)
     began = time.perf_counter()
@@ -51,11 +100,11 @@ def _throughput(url: str, items: list[dict]) -> dict:
     lines = [orjson.loads(line) for line in body.splitlines()]
     fetched = time.perf_counter()
     return {"rate": len(items) / (done - began), "ok": sum(line["status"] == 200 for line in lines),
-            "fetch_s": fetched - done, "mb": len(body) / 1e6}
+            "fetch_s": fetched - done, "ndjson": len(body), "job": job}
 
 
-def _overhead(url: str, items: list[dict], runs: int = 20) -> tuple[float, float]:
-    """Medians (s) of a plan as a job and as a direct POST on the same server."""
+def _overhead(url: str, items: list[dict], runs: int = 30) -> tuple[float, float]:
+    """Medians (s) of a plan as a job (submit, long poll, fetch) and as a direct POST."""
     direct, job = [], []
     with httpx.Client(base_url=url, timeout=60) as http:
         for k in range(runs):
@@ -64,21 +113,34 @@ def _overhead(url: str, items: list[dict], runs: int = 20) -> tuple[float, float
             assert http.post("/v1/plan", json=body).status_code == 200
             direct.append(time.perf_counter() - t)
             t = time.perf_counter()
-            jid = http.post("/v1/jobs", json={"operation": "plan", "request": {**body, "max_step": body["max_step"] - 5e-5}}).json()["id"]
-            while http.get(f"/v1/jobs/{jid}").json()["status"] != "done":
-                time.sleep(0.05)
-            assert http.get(f"/v1/jobs/{jid}/result").status_code == 200
+            accepted = http.post("/v1/jobs", json={"operation": "plan", "request": {**body, "max_step": body["max_step"] - 5e-5}})
+            url_ = accepted.json()["url"]
+            assert http.get(url_, params={"wait": 30}).json()["status"] == "done"
+            assert http.get(url_ + "/result").status_code == 200
             job.append(time.perf_counter() - t)
     return statistics.median(job), statistics.median(direct)
 
 
-def run(count: int) -> list[dict]:
+def _redis_bytes(url: str) -> int:
+    return int(redis_lib.Redis.from_url(url).info("memory")["used_memory"])
+
+
+def _stored_answers(url: str, job: str) -> int:
+    """Bytes of a job's packed answers in Redis."""
+    client = redis_lib.Redis.from_url(url)
+    outs = scripts.keys(job)[2]
+    return sum(client.hstrlen(outs, k) for k in client.hkeys(outs))
+
+
+def run(count: int) -> dict:
     items = _items(count)
+    direct = max(_direct(items) for _ in range(2))
+    stages = _stages(items[: min(count, 2000)])
     rows = []
     port = free_port()
-    server = start([nbar(), "serve", "--port", str(port), "--workers", "2"], port)
+    server = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port)
     try:
-        rows.append({"setup": "embedded (nbar serve, 2 pool workers)", **_throughput(f"http://127.0.0.1:{port}", items)})
+        rows.append({"setup": "embedded (nbar serve, 1 pool worker)", **_throughput(f"http://127.0.0.1:{port}", items)})
         job_s, direct_s = _overhead(f"http://127.0.0.1:{port}", items)
     finally:
         stop(server)
@@ -92,7 +154,10 @@ def run(count: int) -> list[dict]:
                 try:
                     # a fresh id per run: the same items as another batch would be the same job
                     varied = [{**item, "max_step": 0.05 - 1e-6 * count_workers} for item in items]
+                    before = _redis_bytes(url)
                     measured = _throughput(f"http://127.0.0.1:{port}", varied)
+                    measured["grew"] = _redis_bytes(url) - before
+                    measured["stored"] = _stored_answers(url, measured["job"])
                 finally:
                     for proc in procs:
                         proc.terminate()
@@ -103,32 +168,38 @@ def run(count: int) -> list[dict]:
     finally:
         redis.terminate()
         redis.wait(10)
-    one = next(r["rate"] for r in rows if r["setup"] == "Redis, 1 nbar worker")
     for r in rows:
-        r["ratio"] = r["rate"] / one
-    return [{"count": count, "rows": rows, "job_s": job_s, "direct_s": direct_s}]
+        r["ratio"] = r["rate"] / direct
+    return {"count": count, "direct": direct, "stages": stages, "rows": rows, "job_s": job_s, "direct_s": direct_s}
 
 
-def table(result: list[dict]) -> str:
-    res = result[0]
-    lines = [f"{res['count']} six-bar plans in one batch", "",
-             header("setup", "items per second (until done)", "against 1 Redis worker", "answered 200",
-                    "fetching the lines, s", "lines, MB")]
+def table(res: dict) -> str:
+    lines = [f"{res['count']} six-bar plans in one batch; the direct loop: {res['direct']:.0f} items/s", "",
+             header("setup", "items per second (until done)", "against the direct loop", "answered 200",
+                    "fetching the lines, s", "lines, MB", "answers in Redis, MB (x the lines)", "Redis grew, MB")]
     for r in res["rows"]:
+        stored = f"{r['stored'] / 1e6:.1f} ({r['stored'] / r['ndjson']:.2f}x)" if "stored" in r else "-"
+        grew = f"{r['grew'] / 1e6:.1f}" if "grew" in r else "-"
         lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['ratio']:.2f}", f"{r['ok']}/{res['count']}",
-                         f"{r['fetch_s']:.2f}", f"{r['mb']:.0f}"))
-    lines += ["", header("one six-bar plan (embedded server)", "median s"),
-              row("POST /v1/plan", f"{res['direct_s']:.4f}"),
-              row("as a job (submit, poll every 50 ms, fetch)", f"{res['job_s']:.4f}"),
-              row("overhead of the job", f"{res['job_s'] - res['direct_s']:.4f}")]
+                         f"{r['fetch_s']:.2f}", f"{r['ndjson'] / 1e6:.0f}", stored, grew))
+    total = sum(res["stages"].values())
+    lines += ["", header("stage of one item (in one process)", "ms per item", "share")]
+    for name, ms in res["stages"].items():
+        lines.append(row(name, f"{ms:.3f}", f"{ms / total:.0%}"))
+    lines.append(row("all stages", f"{total:.3f}", "100%"))
+    lines += ["", header("one six-bar plan (embedded server)", "median ms"),
+              row("POST /v1/plan", f"{res['direct_s'] * 1e3:.1f}"),
+              row("as a job (submit, long poll, fetch)", f"{res['job_s'] * 1e3:.1f}"),
+              row("overhead of the job", f"{(res['job_s'] - res['direct_s']) * 1e3:.1f}")]
     return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="1,000 items (as CI runs it)")
+    parser.add_argument("--items", type=int, default=None, help="items in the batch (default 10,000)")
     args = parser.parse_args()
-    print(table(run(1000 if args.quick else 10_000)))
+    print(table(run(args.items or (1000 if args.quick else 10_000))))
 
 
 if __name__ == "__main__":

@@ -5,7 +5,11 @@
 services:
   redis:
     image: redis:7-alpine
-    command: ["redis-server", "--save", "60", "1000", "--appendonly", "no"]
+    # AOF, fsync every second: a restart keeps the jobs, their answers and the queued chunks
+    # (docs/jobs.md says what a Redis without persistence loses)
+    command: ["redis-server", "--appendonly", "yes", "--appendfsync", "everysec", "--save", "60", "1000"]
+    volumes:
+      - redis-data:/data
     mem_limit: 2g
     cpus: 1.0
     healthcheck:
@@ -66,3 +70,6 @@ services:
       retries: 3
       start_period: 20s
     restart: unless-stopped
+
+volumes:
+  redis-data:

@@ -77,7 +77,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
     app.add_exception_handler(InvalidBody, invalid_body)  # type: ignore[arg-type]
     app.add_exception_handler(TooLarge, too_large)  # type: ignore[arg-type]
-    app.add_exception_handler(JobsUnavailable, jobs_unavailable)  # type: ignore[arg-type]
+    app.add_exception_handler(JobsUnavailable, jobs_unavailable)
     app.add_exception_handler(FieldError, field_error)  # type: ignore[arg-type]
     app.add_exception_handler(WorkLimitError, work_limit)  # type: ignore[arg-type]  # more specific: wins
     app.add_exception_handler(ConstructionError, internal_error)  # more specific than FieldError: wins

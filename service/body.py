@@ -9,6 +9,7 @@ documents it, and `register_models` adds the models to the OpenAPI components.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, TypeAdapter, ValidationError
@@ -39,7 +40,7 @@ def _cut(value: object, limit: int) -> object:
     return value
 
 
-def bounded_errors(errors: list[dict], where: str | None = "body") -> list[dict]:
+def bounded_errors(errors: Sequence[Mapping[str, Any]], where: str | None = "body") -> list[dict]:
     """FastAPI's error shape for pydantic `errors` (locations prefixed with `where` unless None):
     at most `MAX_ERRORS`, no input echoed."""
     prefix = [] if where is None else [where]

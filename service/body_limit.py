@@ -14,6 +14,8 @@ from typing import Any
 
 import orjson
 
+#: A body cut short leaves the connection unusable: answer and close it.
+CLOSE = [(b"connection", b"close")]
 #: Where a batch's items may stream as ndjson (up to `max_stream_bytes`).
 STREAM_PATH = "/v1/jobs"
 
@@ -62,13 +64,13 @@ class BodyLimit:
                 message = await asyncio.wait_for(receive(), self.read_timeout_s)
             except TimeoutError:
                 refused = True
-                await send_json(send, 408, {"detail": f"the request body stalled for {self.read_timeout_s:g} s"})
+                await send_json(send, 408, {"detail": f"the request body stalled for {self.read_timeout_s:g} s"}, CLOSE)
                 return {"type": "http.disconnect"}
             received = message["type"] != "http.request" or not message.get("more_body", False)
             seen += len(message.get("body", b""))
             if seen > limit and not refused:
                 refused = True
-                await send_json(send, 413, too_big)
+                await send_json(send, 413, too_big, CLOSE)
                 return {"type": "http.disconnect"}
             return message
 

@@ -111,7 +111,7 @@ def _refine(args: argparse.Namespace) -> int:
     return 0
 
 
-def _batch_items(path: str, operation: str | None) -> tuple[str, list]:
+def _batch_items(path: str, operation: str | None) -> tuple[str, Any]:
     """A batch file: a JSON list of request bodies, `{"operation", "items"}`, or JSON lines."""
     try:
         text = Path(path).read_bytes()
@@ -223,7 +223,7 @@ def _serve(args: argparse.Namespace) -> int:
         ones have the grace period; uvicorn waits a little longer for their answers, then the
         lifespan stops every worker."""
 
-        def handle_exit(self, sig, frame) -> None:  # type: ignore[no-untyped-def]
+        def handle_exit(self, sig, frame) -> None:
             pool = app.state.pool
             if pool is not None:
                 pool.begin_shutdown(settings.shutdown_grace_s)
@@ -262,6 +262,7 @@ def _demo(args: argparse.Namespace) -> int:
             if not res.exists:
                 out.write(f"   [{strategy}] NO PATH ({seconds * 1e3:.2f} ms): {res.reason}\n")
                 break
+            assert res.path is not None  # a path exists
             out.write(f"   [{strategy}] path found: {res.path.shape[0]} samples, {len(res.moves)} move(s), "
                       f"{seconds * 1e3:.2f} ms\n")
             for move in res.moves:

@@ -66,7 +66,7 @@ def npy_bytes(table: np.ndarray) -> bytes:
     """The CSV's table as a NumPy .npy file: float64 `(K, c)`, the CSV's columns in its order;
     `numpy.load` reads it (no pickle)."""
     arr = np.ascontiguousarray(table, dtype="<f8")
-    return b"".join([_npy_header(arr.shape), memoryview(arr).cast("B")])  # one copy of the table
+    return b"".join([_npy_header(arr.shape), memoryview(arr).cast("B")])  # type: ignore[arg-type]  # one copy of the table
 
 
 def npy_file(path: str, shape: tuple[int, int], blocks: Iterable[np.ndarray]) -> int:

@@ -29,7 +29,7 @@ class HeaderTimeoutProtocol(H11Protocol):
         if not self.transport.is_closing():
             self.transport.close()
 
-    def connection_made(self, transport) -> None:  # type: ignore[no-untyped-def, override]
+    def connection_made(self, transport) -> None:
         super().connection_made(transport)
         self._arm()
 

@@ -11,6 +11,7 @@ import contextlib
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel
@@ -74,7 +75,7 @@ def _plan(problem: Problem, req: PlanRequest, max_samples: int | None) -> planne
     if isinstance(goal, DrivenGoal):
         joints = {problem.mechanism.joint(key): float(v) * problem.scale for key, v in goal.joints.items()}
         return problem.mechanism.plan_to_joints(problem.start, joints, goal.assembly, req.max_step, req.strategy, max_samples)
-    return planner.plan(problem.lengths, problem.start, problem.goal, max_step=req.max_step, strategy=req.strategy,
+    return planner.plan(problem.mechanism.linkage, problem.start, problem.goal, max_step=req.max_step, strategy=req.strategy,
                         max_samples=max_samples)
 
 
@@ -112,7 +113,8 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     options = _refine_options(req, time_limit_s)
     problem = resolve(req)
     limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
-    keep = {"joint_limits": list(problem.mechanism.joint_limits), "joint_names": list(problem.mechanism.joint_names)}
+    keep: dict[str, Any] = {"joint_limits": list(problem.mechanism.joint_limits),
+                            "joint_names": list(problem.mechanism.joint_names)}
     if req.path is not None:
         out = refine.refine(problem.lengths, problem.angle_in(req.path), options=options, limits=limits,
                             start=None if req.start is None else problem.start,
@@ -209,7 +211,7 @@ def plot_job(req: PlotRequest, image: str, max_samples: int | None = None, time_
     res = _plan(problem, req, max_samples)
     refined = None
     if res.path is not None and req.refine:
-        limit = {} if time_limit_s is None else {"time_limit_s": time_limit_s}
+        limit: dict[str, Any] = {} if time_limit_s is None else {"time_limit_s": time_limit_s}
         refined = refine.refine(problem.lengths, res.path, options=refine.RefineOptions(max_step=req.max_step, **limit))
     goal = res.path[-1] if res.path is not None else problem.goal
     fig = drawing.problem_figure(problem.mechanism.linkage, problem.start, goal, res,

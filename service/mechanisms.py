@@ -182,7 +182,7 @@ def resolve(req: Described) -> Problem:
     start = mech.start
     if start_form is not None:
         start = link_angles_of(problem, start_form, "start", 0.0 if mech.start is None else float(mech.start[0]))
-    goal, driven = None, ()
+    goal, driven = None, tuple[int, ...]()
     if isinstance(goal_form, DrivenGoal):
         driven = tuple(sorted(mech.joint(key) for key in goal_form.joints))
     elif goal_form is not None:

@@ -8,6 +8,7 @@ refinements that fell back.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
@@ -48,7 +49,7 @@ class Metrics:
 class _PoolCollector:
     """The worker pool's gauges and counters, read when scraped."""
 
-    def __init__(self, pool: Callable[[], object]) -> None:
+    def __init__(self, pool: Callable[[], Any]) -> None:
         self.pool = pool
 
     def collect(self):  # prometheus_client's collector protocol

@@ -39,7 +39,7 @@ def strategy_field() -> Any:
 def _refine_field(name: str, description: str) -> Any:
     lo, hi, _, open_low = refine.RANGES[name]
     low = {"gt": lo} if open_low else {"ge": lo}
-    return Field(default=getattr(_REFINE, name), le=hi, description=description, **low)
+    return Field(default=getattr(_REFINE, name), le=hi, description=description, **low)  # type: ignore[call-overload]
 
 
 class Strict(BaseModel):
@@ -95,7 +95,8 @@ class Described(Strict):
     lengths: Lengths | None = Field(default=None, min_length=3, description="n positive link lengths, loop order, link 0 the base")
     mechanism: MechanismModel | None = None
     units: Units = Field(default="rad", description="of every angle in and out of this request")
-    include: list[Series] = Field(default_factory=lambda: ["link_angles"], description="the series returned with a path")
+    include: list[Series] = Field(default_factory=lambda: ["link_angles"],  # type: ignore[arg-type]
+                                  description="the series returned with a path")
 
     @model_validator(mode="after")
     def _one_description(self) -> Described:
@@ -366,7 +367,10 @@ class InternalError(BaseModel):
     request_id: str = Field(description="the request's X-Request-ID, also in the service's logs")
 
 
-ERRORS = {
+#: OpenAPI `responses` of a route (status -> model and description).
+Responses = dict[int | str, dict[str, Any]]
+
+ERRORS: Responses = {
     400: {"model": ErrorMessage, "description": "the body is not JSON"},
     401: {"model": ErrorMessage, "description": "missing or wrong API key (when NBAR_API_KEY is set)"},
     413: {"model": ErrorMessage | WorkLimit, "description": "request body, number of links or work past a cap"},

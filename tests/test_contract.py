@@ -35,13 +35,13 @@ def _mutations(path: np.ndarray, lengths: np.ndarray) -> dict[str, tuple[np.ndar
 
 @pytest.mark.parametrize("family, n", [("connected", 6), ("three_long", 7), ("non_grashof", 4), ("connected", 40)])
 def test_check_path_agrees_with_the_independent_validator(family, n, rng):
-    checked = 0
+    with_path = 0
     for _ in range(5):
         p = random_problem(n, family, rng)
         res = planner.plan(p.lengths, p.start, p.goal)
         if not res.exists:
             continue
-        checked += 1
+        with_path += 1
         truth_check(p.lengths, p.start, p.goal, res.path, 0.05)
         checked = planner.check_path(p.lengths, res.path, start=p.start, goal=p.goal)
         assert np.array_equal(checked, res.path)
@@ -53,7 +53,7 @@ def test_check_path_agrees_with_the_independent_validator(family, n, rng):
             assert exc.value.field == "path", name
         with pytest.raises(planner.PathError, match=r"`path` does not end at `goal`: off by"):
             planner.check_path(p.lengths, res.path, start=p.start, goal=p.start + 0.1)
-    assert checked >= 2, f"only {checked} of 5 {family} problems had a path: the test checked too little"
+    assert with_path >= 2, f"only {with_path} of 5 {family} problems had a path: the test checked too little"
 
 
 def test_check_path_refuses_a_change_of_component():

@@ -78,6 +78,9 @@ def test_compose_file_is_loopback_limited_and_checks_readiness():
     # the jobs: Redis, and workers on it, the API on the same URL (tests/test_jobs_distributed.py
     # runs that command here against a redis-server of its own)
     assert "\n  redis:\n    image: redis:7" in text and "\n  worker:\n" in text
+    redis_command = json.loads(next(line for line in text.splitlines() if "redis-server" in line).split("command:", 1)[1])
+    assert redis_command[redis_command.index("--appendonly") + 1] == "yes"  # the jobs survive a restart
+    assert "redis-data:/data" in text
     command = next(line for line in text.splitlines() if line.strip().startswith("command: [\"nbar\""))
     assert json.loads(command.split("command:", 1)[1]) == ["nbar", "worker", "--threads", "2"]
     assert text.count('NBAR_JOBS_URL: "redis://redis:6379/0"') == 2

@@ -120,7 +120,9 @@ def test_a_request_body_that_stalls_is_still_answered_408(server):
     sock = socket.create_connection(("127.0.0.1", server), timeout=10)
     sock.sendall(b"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100\r\n\r\n{\"len")
     began = time.monotonic()
-    answer = sock.recv(65536)
+    answer = b""
+    while piece := sock.recv(65536):
+        answer += piece
     sock.close()
     assert answer.startswith(b"HTTP/1.1 408") and b"stalled for 1 s" in answer, answer[:200]
     assert time.monotonic() - began < 5 * STALL_S

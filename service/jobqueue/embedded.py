@@ -43,7 +43,7 @@ class EmbeddedJobs:
         now = time.time()
         for job in [j for j, t in self.expires.items() if t < now and self.records[j].status in FINAL]:
             for table in (self.records, self.chunks, self.outputs, self.expires, self.finished):
-                table.pop(job, None)  # type: ignore[attr-defined]
+                table.pop(job, None)
 
     async def submit(self, prepared: work.Prepared) -> JobRecord:
         """The job of `prepared`: the kept one with its id, or a new one started now."""

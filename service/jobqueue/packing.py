@@ -40,6 +40,8 @@ MAGIC = b"NBP2"
 #: Zstandard levels of the skeleton and of the arrays (1: about 300 MB/s on the planes).
 SKELETON_LEVEL, ARRAY_LEVEL = 3, 1
 _SIZES = struct.Struct("<II")
+#: What may hold an array (everything else is a JSON scalar, kept as it is).
+_CONTAINERS = (dict, list, tuple, np.ndarray)
 
 
 def _xor_rows(arr: np.ndarray) -> np.ndarray:
@@ -58,13 +60,16 @@ class Packer:
         self.bits: list[np.ndarray] = []
 
     def _extract(self, node: Any, path: list, places: list) -> Any:
-        if isinstance(node, dict):
-            return {k: self._extract(v, [*path, k], places) for k, v in node.items()}
-        if isinstance(node, np.ndarray) and node.dtype == np.float64 and node.ndim >= 1 and node.size:
+        kind = type(node)
+        if kind is dict:
+            return {k: self._extract(v, [*path, k], places) if type(v) in _CONTAINERS else v for k, v in node.items()}
+        if kind is np.ndarray:
+            if node.dtype != np.float64 or node.ndim == 0 or not node.size:
+                return node
             places.append([path, list(node.shape)])
             self.bits.append(_xor_rows(node))
             return None
-        if isinstance(node, list | tuple) and any(isinstance(v, dict | np.ndarray) for v in node):
+        if node and type(node[0]) in _CONTAINERS:  # a list or tuple of dicts, arrays or lists
             return [self._extract(v, [*path, i], places) for i, v in enumerate(node)]
         return node
 

@@ -12,6 +12,9 @@ made progress, so a job nobody runs goes away.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import orjson
 
 from .records import JobRecord
@@ -29,11 +32,16 @@ def encode(rec: JobRecord) -> dict[str, bytes]:
     return {name: orjson.dumps(value) for name, value in rec.fields().items()}
 
 
-def decode(fields: dict[bytes, bytes]) -> tuple[JobRecord | None, int]:
+def raw(value: bytes | str | None) -> bytes:
+    """A value read from Redis as bytes (nothing for a missing one)."""
+    return b"" if value is None else value.encode() if isinstance(value, str) else value
+
+
+def decode(fields: Mapping[Any, Any]) -> tuple[JobRecord | None, int]:
     """The record and how many of its chunks were sent as messages (None when there is none)."""
-    if not fields or b"total" not in fields:
+    values = {raw(name).decode(): orjson.loads(value) for name, value in fields.items()}
+    if "total" not in values:
         return None, 0
-    values = {name.decode(): orjson.loads(value) for name, value in fields.items()}
     sent = int(values.pop("sent", 0))
     return JobRecord(**values), sent
 
@@ -106,4 +114,4 @@ end
 return status
 """
 
-__all__ = ["CREATE", "END", "FINISH", "PREFIX", "START", "decode", "encode", "keys", "status"]
+__all__ = ["CREATE", "END", "FINISH", "PREFIX", "START", "decode", "encode", "keys", "raw", "status"]

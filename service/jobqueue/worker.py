@@ -21,10 +21,13 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import orjson
 import pebble
+from dramatiq.brokers.redis import RedisBroker
 
 from .. import jobs
 from ..caps import Caps
@@ -33,6 +36,7 @@ from . import connection, policy, scripts, work
 from .records import FINAL, JobRecord, JobStatus
 
 PR_SET_PDEATHSIG = 1
+T = TypeVar("T")
 log = logging.getLogger("nbar.worker")
 
 
@@ -47,14 +51,14 @@ class WorkerStore:
         self.finish_script = self.redis.register_script(scripts.FINISH)
         self.end_script = self.redis.register_script(scripts.END)
 
-    def _persist(self, call):  # type: ignore[no-untyped-def]
+    def _persist(self, call: Callable[[], T]) -> T:
         return connection.persist(call, self.outage_s)
 
     def record(self, job: str) -> JobRecord | None:
-        return scripts.decode(self._persist(lambda: self.redis.hgetall(scripts.keys(job)[0])))[0]
+        return scripts.decode(self._persist(lambda: dict(self.redis.hgetall(scripts.keys(job)[0]))))[0]
 
     def start(self, rec: JobRecord) -> str | None:
-        args = [orjson.dumps(time.time()), orjson.dumps(policy.running_stage(rec.batch, rec.item_operation)), self.pending_s]
+        args: list[Any] = [orjson.dumps(time.time()), orjson.dumps(policy.running_stage(rec.batch, rec.item_operation)), self.pending_s]
         return scripts.status(self._persist(lambda: self.start_script(keys=scripts.keys(rec.id), args=args)))
 
     def chunk(self, job: str, k: int) -> bytes | None:
@@ -62,7 +66,8 @@ class WorkerStore:
         keys = scripts.keys(job)
         if self._persist(lambda: self.redis.sismember(keys[3], str(k))):
             return None
-        return self._persist(lambda: self.redis.hget(keys[1], str(k)))  # type: ignore[return-value]
+        payload = self._persist(lambda: self.redis.hget(keys[1], str(k)))
+        return None if payload is None else scripts.raw(payload)
 
     def cancelled(self, job: str) -> bool:
         """Whether the job was cancelled (or is gone); False while Redis cannot tell (keep working)."""
@@ -70,16 +75,16 @@ class WorkerStore:
             raw = self.redis.hget(scripts.keys(job)[0], "status")
         except connection.OUTAGE:
             return False
-        return raw is None or orjson.loads(raw) == JobStatus.CANCELLED  # type: ignore[arg-type]
+        return raw is None or orjson.loads(raw) == JobStatus.CANCELLED
 
     def finish(self, rec: JobRecord, k: int, out: work.ChunkResult) -> str | None:
         error = b"" if out.error is None else orjson.dumps(out.error)
-        args = [k, out.body, policy.items_in(rec.total, rec.chunk_size, k), error, orjson.dumps(time.time()), self.ttl_s,
+        args: list[Any] = [k, out.body, policy.items_in(rec.total, rec.chunk_size, k), error, orjson.dumps(time.time()), self.ttl_s,
                 self.pending_s]
         return scripts.status(self._persist(lambda: self.finish_script(keys=scripts.keys(rec.id), args=args)))
 
     def fail(self, job: str, error: dict) -> None:
-        args = [orjson.dumps(JobStatus.FAILED), orjson.dumps(time.time()), self.ttl_s, orjson.dumps(error)]
+        args: list[Any] = [orjson.dumps(JobStatus.FAILED), orjson.dumps(time.time()), self.ttl_s, orjson.dumps(error)]
         self._persist(lambda: self.end_script(keys=scripts.keys(job), args=args))
 
 
@@ -143,7 +148,7 @@ def run_chunk_message(job: str, k: int) -> None:
         state.store.finish(rec, k, out)
 
 
-def _heartbeat(broker) -> None:  # type: ignore[no-untyped-def]
+def _heartbeat(broker: RedisBroker) -> None:
     """One broker call (the heartbeat, also while every thread is busy); an outage is waited out."""
     try:
         broker.do_qsize(connection.QUEUE)
@@ -162,7 +167,7 @@ def main(threads: int | None = None) -> int:
     import dramatiq  # its default prefetch (2 per thread) keeps the next chunk at hand while one runs
 
     broker = connection.make_broker(settings.jobs_url, settings.jobs_heartbeat_s)
-    dramatiq.actor(run_chunk_message, broker=broker, actor_name=connection.ACTOR, queue_name=connection.QUEUE, max_retries=0)
+    dramatiq.actor(broker=broker, actor_name=connection.ACTOR, queue_name=connection.QUEUE, max_retries=0)(run_chunk_message)
     pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=(settings.refine_cache_size,),
                               context=multiprocessing.get_context("spawn"))
     # start every child and import the packages in it before taking work (as `nbar serve` warms its pool)

@@ -34,7 +34,7 @@ def examples() -> dict:
 @router.get("/random", response_model=RandomProblem, responses={k: ERRORS[k] for k in (401, 413, 422)})
 def random(settings: SettingsDep,
            n: Annotated[int, Query(ge=3, description="number of links")] = 8,
-           family: Annotated[Family, Query(description="length family (planner.random.FAMILIES)")] = "uniform",
+           family: Annotated[Family, Query(description="length family (planner.random.FAMILIES)")] = "uniform",  # type: ignore[valid-type]
            seed: Annotated[int | None, Query(ge=0, lt=2**63, description="seed; drawn and returned when absent")] = None) -> dict:
     Caps.of(settings).links(n)
     seed = secrets.randbits(32) if seed is None else seed

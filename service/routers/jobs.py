@@ -16,16 +16,16 @@ from ..deps import Joint, Joints
 from ..export import FORMATS
 from ..jobqueue import work
 from ..jobqueue.records import FINAL, JobRecord, JobStatus
-from ..models import ERRORS, ErrorMessage, ItemOperation, JobAccepted, JobSubmission, JobView
+from ..models import ERRORS, ErrorMessage, ItemOperation, JobAccepted, JobSubmission, JobView, Responses
 from ._run import call
 
 router = APIRouter(prefix="/v1", tags=["jobs"])
 ID = re.compile(r"^[0-9a-f]{32}$")
 #: The longest long poll (seconds).
 MAX_WAIT_S = 60.0
-NOT_FOUND = {404: {"model": ErrorMessage, "description": "no such job, or its answer has expired"}}
-NOT_DONE = {409: {"model": ErrorMessage, "description": "the job is not done (or, to cancel, already finished)"}}
-UNAVAILABLE = {503: {"model": ErrorMessage, "description": "overloaded, or the jobs' Redis cannot be reached now "
+NOT_FOUND: Responses = {404: {"model": ErrorMessage, "description": "no such job, or its answer has expired"}}
+NOT_DONE: Responses = {409: {"model": ErrorMessage, "description": "the job is not done (or, to cancel, already finished)"}}
+UNAVAILABLE: Responses = {503: {"model": ErrorMessage, "description": "overloaded, or the jobs' Redis cannot be reached now "
                                                           "(see Retry-After)"}}
 JobFormat = Annotated[Literal[(*FORMATS, "ndjson")],  # type: ignore[valid-type]
                       Query(description="an endpoint's formats; a batch's result: ndjson (one line per item) or json")]
