@@ -6,7 +6,7 @@ loopback (2 workers).
   again, and until a six-bar plan succeeds.
 - Shutdown with work in flight: SIGTERM while a refinement of about a second runs; the time
   until the server exits, the status that request got, and the processes of its group left.
-- Peak memory per request: each request runs as the worker runs it (`service.jobs.request_job`,
+- Peak memory per request: each request runs as the worker runs it (`service.endpoints.answers.request_job`,
   serialisation included) in a fresh process; the table gives its peak RSS above the process's
   RSS after the imports, and the answer's size.
 Run: `python -m bench.faults` (`--quick`: smaller memory cases, as CI runs it).
@@ -89,14 +89,14 @@ def shutdown() -> dict:
 
 
 def _measure(kind: str, body: bytes, fmt: str, out) -> None:
-    from service import jobs
     from service.caps import Caps
+    from service.endpoints import answers
     from service.settings import Settings
 
     caps = Caps.of(Settings())
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     began = time.perf_counter()
-    answer = jobs.request_job(kind, body, fmt, caps)
+    answer = answers.request_job(kind, body, fmt, caps)
     seconds = time.perf_counter() - began
     out.send((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base, len(answer.body), seconds))
 

@@ -30,11 +30,11 @@ from bench._table import header, row
 from planner.examples import fig1_six_bars
 from service.body import validate
 from service.caps import Caps
-from service.client import Client
+from service.cli.client import Client
+from service.endpoints.answers import _plan, plan_answer
+from service.endpoints.mechanisms import resolve
 from service.jobqueue import scripts
 from service.jobqueue.packing import Packer
-from service.jobs import _plan, plan_answer
-from service.mechanisms import resolve
 from service.models import PlanRequest
 from service.settings import Settings
 from tests.live_server import free_port, nbar, start, start_redis, start_worker, stop

@@ -60,7 +60,7 @@ services:
         condition: service_healthy
     stop_grace_period: 30s
     mem_limit: 6g
-    shm_size: 1g  # large CSV/npy answers pass from the workers through /dev/shm (service/spool.py)
+    shm_size: 1g  # large CSV/npy answers pass from the workers through /dev/shm (service/endpoints/spool.py)
     cpus: 2.0
     pids_limit: 64
     healthcheck:

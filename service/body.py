@@ -1,7 +1,7 @@
 """Request bodies: validated by the endpoint's pydantic model with a bounded list of errors that
 echoes no input (at most `MAX_ERRORS`, locations and messages cut short). A body up to
 `INLINE_BYTES` is validated in the main process; a larger one goes to a worker process as bytes
-(`service.jobs.request_job`), since validation holds the GIL and would stall every other request.
+(`service.endpoints.answers.request_job`), since validation holds the GIL and would stall every other request.
 
 The routers read the body themselves, so `request_body` gives the OpenAPI `requestBody` that
 documents it, and `register_models` adds the models to the OpenAPI components.

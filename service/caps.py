@@ -9,9 +9,8 @@ from dataclasses import dataclass
 from pydantic import BaseModel
 
 import refine
-
-from .models import PlotRequest, RefineRequest
-from .settings import Settings
+from service.models import PlotRequest, RefineRequest
+from service.settings import Settings
 
 #: The refinement a plot draws with `refine: true` (the refiner's defaults).
 _PLOT_REFINE = refine.RefineOptions()

@@ -11,9 +11,9 @@ import orjson
 import pytest
 
 from planner.random import random_problem
-from service.app import create_app
 from service.caps import Caps
-from service.jobs import request_job
+from service.endpoints.answers import request_job
+from service.http.app import create_app
 from service.settings import Settings
 from tests.strict import StrictClient
 

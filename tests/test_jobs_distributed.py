@@ -26,8 +26,8 @@ import pytest
 
 from planner.random import random_problem
 from service.caps import Caps
-from service.client import Client
-from service.jobs import request_job
+from service.cli.client import Client
+from service.endpoints.answers import request_job
 from service.settings import Settings
 from tests.live_server import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
 

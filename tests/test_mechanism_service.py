@@ -13,7 +13,7 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 import planner
-from service.app import create_app
+from service.http.app import create_app
 from service.settings import Settings
 from tests.strict import StrictClient
 from tests.test_mechanism import FIRST_DEG, STEP_DEG, STEPS, _pylinkage

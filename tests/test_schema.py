@@ -12,7 +12,7 @@ from schemathesis.checks import (
     status_code_conformance,
 )
 
-from service.app import create_app
+from service.http.app import create_app
 from service.settings import Settings
 
 app = create_app(Settings(workers=1, queue=64, max_links=64, request_timeout_s=60))

@@ -10,7 +10,7 @@ import pytest
 
 import planner
 from planner.random import random_problem
-from service.app import create_app
+from service.http.app import create_app
 from service.settings import Settings
 from tests.strict import StrictClient
 from tests.truth import check_path
@@ -243,7 +243,7 @@ def test_a_pool_is_ready_only_once_its_workers_answered():
     initializer that raises) leaves the pool not ready, and warming up says so."""
     import asyncio
 
-    from service.workers import WorkerPool
+    from service.pool import WorkerPool
 
     pool = WorkerPool(2, 0)
     try:

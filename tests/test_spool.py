@@ -1,4 +1,4 @@
-"""Large answers spooled from the worker through a RAM-backed file (`service.spool`): the same
+"""Large answers spooled from the worker through a RAM-backed file (`service.endpoints.spool`): the same
 bytes as the in-process answer, nothing left behind after an answer, a timeout or a killed
 server, and a client that leaves mid-stream."""
 

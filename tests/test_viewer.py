@@ -10,7 +10,7 @@ import pytest
 
 from planner import OptionError
 from planner.examples import PRESETS, preset
-from service.app import create_app
+from service.http.app import create_app
 from service.settings import Settings
 from tests.live_server import ROOT
 from tests.strict import StrictClient

@@ -14,6 +14,6 @@ actor's name).
 
 from __future__ import annotations
 
-from .records import OPERATIONS, JobRecord, JobStatus
+from service.jobqueue.records import OPERATIONS, JobRecord, JobStatus
 
 __all__ = ["JobRecord", "JobStatus", "OPERATIONS"]

@@ -17,8 +17,8 @@ from collections.abc import AsyncIterator
 
 import orjson
 
-from . import connection, scripts, work
-from .records import FINAL, JobRecord, JobStatus
+from service.jobqueue import connection, scripts, work
+from service.jobqueue.records import FINAL, JobRecord, JobStatus
 
 #: Seconds after which a record whose messages were not all sent has them sent again by a
 #: submission of the same request (a replica that is sending them now is given this long).

@@ -16,10 +16,10 @@ import logging
 import time
 from collections.abc import AsyncIterator, Callable
 
-from ..caps import Caps
-from ..workers import Overloaded, ShuttingDown, TimedOut, WorkerDied, WorkerPool
-from . import policy, work
-from .records import FINAL, JobRecord, JobStatus
+from service.caps import Caps
+from service.jobqueue import policy, work
+from service.jobqueue.records import FINAL, JobRecord, JobStatus
+from service.pool import Overloaded, ShuttingDown, TimedOut, WorkerDied, WorkerPool
 
 log = logging.getLogger("nbar.jobs")
 

@@ -1,6 +1,6 @@
 """Stored answers, compact: a chunk's answers (a batch's lines, or a single job's answer) kept as
 their float arrays in binary and the rest as compressed JSON, and rebuilt when fetched into the
-very bytes `service.export.json_bytes` writes.
+very bytes `service.endpoints.export.json_bytes` writes.
 
 A path's angles are most of an answer, and as JSON text each float64 takes about 19 bytes. The
 answers are packed straight from the dicts the endpoints build, before any JSON is written:
@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import orjson
 
-from ..export import json_bytes
+from service.endpoints.export import json_bytes
 
 if sys.version_info >= (3, 14):
     from compression import zstd

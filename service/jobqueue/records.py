@@ -9,7 +9,7 @@ from datetime import UTC, datetime
 from enum import StrEnum
 from typing import get_args
 
-from ..models import ItemOperation
+from service.models import ItemOperation
 
 #: The operations a batch's items may have (`models.ItemOperation`).
 ITEM_OPERATIONS: tuple[str, ...] = get_args(ItemOperation)

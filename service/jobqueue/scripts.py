@@ -17,7 +17,7 @@ from typing import Any
 
 import orjson
 
-from .records import JobRecord
+from service.jobqueue.records import JobRecord
 
 PREFIX = "nbar:job:"
 

@@ -19,16 +19,16 @@ from dataclasses import dataclass, field
 import orjson
 from pydantic import TypeAdapter, ValidationError
 
-from .. import jobs
-from ..body import InvalidBody, bounded_errors, validate
-from ..caps import Caps, TooLarge
-from ..errors import described
-from ..export import JSON
-from ..jobs import Answer
-from ..mechanisms import resolve
-from ..models import BatchJob, JobSubmission
-from . import packing
-from .records import ITEM_OPERATIONS, OPERATIONS, job_id
+from service.body import InvalidBody, bounded_errors, validate
+from service.caps import Caps, TooLarge
+from service.endpoints import answers
+from service.endpoints.answers import Answer
+from service.endpoints.export import JSON
+from service.endpoints.mechanisms import resolve
+from service.errors import described
+from service.jobqueue import packing
+from service.jobqueue.records import ITEM_OPERATIONS, OPERATIONS, job_id
+from service.models import BatchJob, JobSubmission
 
 #: Media type of a batch's lines.
 NDJSON = "application/x-ndjson"
@@ -189,7 +189,7 @@ class ChunkResult:
 def _answer(operation: str, item: object, caps: Caps) -> dict:
     if not isinstance(item, dict):
         raise _invalid([], "an item must be an object (the endpoint's body)")
-    return jobs.answer_of(operation, orjson.dumps(item), caps)
+    return answers.answer_of(operation, orjson.dumps(item), caps)
 
 
 def run_chunk(operation: str, payload: bytes, start: int, batch: bool, caps: Caps) -> ChunkResult:
@@ -233,8 +233,8 @@ def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fm
         return Answer(stored, JSON)
     if operation == "topology":
         raise _invalid_format(fmt, "a topology answer is `json` only")
-    req = validate(jobs.MODELS[operation], orjson.dumps(orjson.loads(payload)[0]))
-    return jobs.render(operation, resolve(req), orjson.loads(stored), fmt, joints, joint)  # type: ignore[arg-type]
+    req = validate(answers.MODELS[operation], orjson.dumps(orjson.loads(payload)[0]))
+    return answers.render(operation, resolve(req), orjson.loads(stored), fmt, joints, joint)  # type: ignore[arg-type]
 
 
 def _invalid_format(fmt: str, why: str) -> InvalidBody:

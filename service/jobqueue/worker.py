@@ -29,11 +29,11 @@ import orjson
 import pebble
 from dramatiq.brokers.redis import RedisBroker
 
-from .. import jobs
-from ..caps import Caps
-from ..settings import Settings
-from . import connection, policy, scripts, work
-from .records import FINAL, JobRecord, JobStatus
+from service.caps import Caps
+from service.endpoints import answers
+from service.jobqueue import connection, policy, scripts, work
+from service.jobqueue.records import FINAL, JobRecord, JobStatus
+from service.settings import Settings
 
 PR_SET_PDEATHSIG = 1
 T = TypeVar("T")
@@ -105,7 +105,7 @@ def _child_init(refine_cache_size: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):  # not Linux: the child ends when its pipe breaks instead
         pass
-    jobs.configure_worker(refine_cache_size)
+    answers.configure_worker(refine_cache_size)
 
 
 def _run(state: _State, rec: JobRecord, payload: bytes, k: int) -> work.ChunkResult | None:
@@ -171,7 +171,7 @@ def main(threads: int | None = None) -> int:
     pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=(settings.refine_cache_size,),
                               context=multiprocessing.get_context("spawn"))
     # start every child and import the packages in it before taking work (as `nbar serve` warms its pool)
-    for future in [pool.schedule(jobs.ping, args=(0.2,)) for _ in range(threads)]:
+    for future in [pool.schedule(answers.ping, args=(0.2,)) for _ in range(threads)]:
         future.result(timeout=120)
     _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s, settings.job_timeout_s, settings.jobs_outage_s),
                     pool, Caps.of(settings), settings.job_timeout_s)

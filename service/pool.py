@@ -30,7 +30,7 @@ from typing import Any
 
 import pebble
 
-from . import jobs
+from service.endpoints import answers
 
 #: Seconds a worker may take to start (spawn and imports) in the bound on a job's whole wait.
 WORKER_START_S = 30.0
@@ -68,7 +68,7 @@ class WorkerPool:
         self.pool = self._new_pool()
 
     def _new_pool(self) -> pebble.ProcessPool:
-        return pebble.ProcessPool(max_workers=self.workers, initializer=jobs.configure_worker,
+        return pebble.ProcessPool(max_workers=self.workers, initializer=answers.configure_worker,
                                   initargs=(self.refine_cache_size,), context=multiprocessing.get_context("spawn"))
 
     def _revive(self) -> None:
@@ -95,7 +95,7 @@ class WorkerPool:
         """Start every worker and import the packages in it (each ping holds a worker briefly)."""
         self.loop = asyncio.get_running_loop()
         self.drained = asyncio.Event()
-        await asyncio.wait_for(asyncio.gather(*(asyncio.wrap_future(self.pool.schedule(jobs.ping, args=(0.2,)))
+        await asyncio.wait_for(asyncio.gather(*(asyncio.wrap_future(self.pool.schedule(answers.ping, args=(0.2,)))
                                                 for _ in range(self.workers))), timeout_s)
         self.ready = True
 

@@ -11,9 +11,9 @@ import time
 import uuid
 from typing import Any
 
-from .body_limit import send_json
-from .logs import log
-from .metrics import Metrics
+from service.http.body_limit import send_json
+from service.http.metrics import Metrics
+from service.logs import log
 
 #: A client's X-Request-ID is kept when it is 1-128 of these characters; otherwise a new id is made.
 _REQUEST_ID = re.compile(rb"[A-Za-z0-9._:-]{1,128}")

@@ -5,8 +5,8 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, Response
 
-from ..metrics import CONTENT_TYPE
-from ..models import Readiness
+from service.http.metrics import CONTENT_TYPE
+from service.models import Readiness
 
 router = APIRouter(tags=["health"])
 

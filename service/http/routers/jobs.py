@@ -11,13 +11,13 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
-from ..caps import Caps
-from ..deps import Joint, Joints
-from ..export import FORMATS
-from ..jobqueue import work
-from ..jobqueue.records import FINAL, JobRecord, JobStatus
-from ..models import ERRORS, ErrorMessage, ItemOperation, JobAccepted, JobSubmission, JobView, Responses
-from ._run import call
+from service.caps import Caps
+from service.endpoints.export import FORMATS
+from service.http.deps import Joint, Joints
+from service.http.routers._run import call
+from service.jobqueue import work
+from service.jobqueue.records import FINAL, JobRecord, JobStatus
+from service.models import ERRORS, ErrorMessage, ItemOperation, JobAccepted, JobSubmission, JobView, Responses
 
 router = APIRouter(prefix="/v1", tags=["jobs"])
 ID = re.compile(r"^[0-9a-f]{32}$")

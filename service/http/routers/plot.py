@@ -7,10 +7,10 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
-from ..body import request_body
-from ..export import IMAGES
-from ..models import ERRORS, PlotRequest
-from ._run import answer
+from service.body import request_body
+from service.endpoints.export import IMAGES
+from service.http.routers._run import answer
+from service.models import ERRORS, PlotRequest
 
 router = APIRouter(prefix="/v1", tags=["plot"])
 

@@ -6,9 +6,9 @@ from typing import Annotated, Literal
 
 from fastapi import Depends, Query, Request
 
-from .export import FORMATS
-from .settings import Settings
-from .workers import WorkerPool
+from service.endpoints.export import FORMATS
+from service.pool import WorkerPool
+from service.settings import Settings
 
 
 def settings(request: Request) -> Settings:

@@ -8,15 +8,15 @@ from typing import Any
 from fastapi import HTTPException, Request
 from fastapi.responses import Response, StreamingResponse
 
-from .. import jobs, spool
-from ..body import INLINE_BYTES, validate
-from ..caps import Caps
-from ..deps import pool_of
-from ..workers import Overloaded, ShuttingDown, TimedOut, WorkerDied
+from service.body import INLINE_BYTES, validate
+from service.caps import Caps
+from service.endpoints import answers, spool
+from service.http.deps import pool_of
+from service.pool import Overloaded, ShuttingDown, TimedOut, WorkerDied
 
 
 async def answer(request: Request, kind: str, fmt: str, joints: str | None = None, joint: str | None = None) -> Response:
-    """The answer of endpoint `kind` (a key of `jobs.MODELS`) in format `fmt` (`joints`, `joint`:
+    """The answer of endpoint `kind` (a key of `answers.MODELS`) in format `fmt` (`joints`, `joint`:
     the joints of a timed export). A small body is
     validated and checked against the caps here (no worker is used for a bad or oversized
     request); a large one goes to the worker as bytes."""
@@ -24,18 +24,18 @@ async def answer(request: Request, kind: str, fmt: str, joints: str | None = Non
     caps = Caps.of(request.app.state.settings)
     body: Any = raw
     if len(raw) <= INLINE_BYTES:
-        body = validate(jobs.MODELS[kind], raw)
+        body = validate(answers.MODELS[kind], raw)
         caps.admit(body)
     path = spool.new_path()
     try:
-        answer = await call(request, jobs.request_job, kind, body, fmt, caps, joints, joint, path)
+        answer = await call(request, answers.request_job, kind, body, fmt, caps, joints, joint, path)
     except BaseException:
         spool.remove(path)  # a worker that died or timed out may have begun writing it
         raise
     return respond(request, answer)
 
 
-def respond(request: Request, answer: jobs.Answer) -> Response:
+def respond(request: Request, answer: answers.Answer) -> Response:
     """A job's answer as the response: its body, or its spooled file streamed (then removed)."""
     if answer.status == "fallback":
         request.app.state.metrics.fallbacks.inc()

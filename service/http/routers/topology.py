@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
-from ..body import request_body
-from ..models import ERRORS, TopologyRequest, TopologyResponse
-from ._run import answer
+from service.body import request_body
+from service.http.routers._run import answer
+from service.models import ERRORS, TopologyRequest, TopologyResponse
 
 router = APIRouter(prefix="/v1", tags=["topology"])
 

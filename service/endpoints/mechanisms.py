@@ -15,8 +15,7 @@ import numpy as np
 
 import planner
 from planner.mechanism import four_bar_report, singularity_distance
-
-from .models import Described, DrivenGoal, JointAnglesForm, LinkAnglesForm, PivotsForm
+from service.models import Described, DrivenGoal, JointAnglesForm, LinkAnglesForm, PivotsForm
 
 #: Column units of the CSV headers.
 TIME_UNIT = "s"

@@ -19,13 +19,12 @@ from pydantic import BaseModel
 import planner
 import refine
 from planner import drawing
-
-from . import export
-from .body import validate
-from .caps import Caps
-from .mechanisms import Problem, limits_in_radians, link_angles_of, resolve
-from .models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
-from .spool import SPOOL_FROM, remove
+from service.body import validate
+from service.caps import Caps
+from service.endpoints import export
+from service.endpoints.mechanisms import Problem, limits_in_radians, link_angles_of, resolve
+from service.endpoints.spool import SPOOL_FROM, remove
+from service.models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 
 #: Numbers per row block of a spooled table.
 TABLE_BLOCK = 1 << 16
@@ -34,7 +33,7 @@ TABLE_BLOCK = 1 << 16
 @dataclass(frozen=True)
 class Answer:
     """A job's answer: the body bytes, their media type, and for a refinement its status; or,
-    for a large export written to the file `spooled` (`service.spool`), no body and its size."""
+    for a large export written to the file `spooled` (`service.endpoints.spool`), no body and its size."""
 
     body: bytes
     media: str

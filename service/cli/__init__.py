@@ -21,7 +21,7 @@ from pydantic import BaseModel, ValidationError
 
 import planner
 import refine
-from service.export import FORMATS
+from service.endpoints.export import FORMATS
 from service.models import PlanRequest, PlotRequest, RefineRequest
 
 
@@ -92,7 +92,7 @@ def _write(args: argparse.Namespace, body: bytes) -> None:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from service.jobs import plan_job
+    from service.endpoints.answers import plan_job
 
     req = _read(args.file, PlanRequest)
     with Progress("planning"):
@@ -102,7 +102,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _refine(args: argparse.Namespace) -> int:
-    from service.jobs import refine_job
+    from service.endpoints.answers import refine_job
 
     req = _read(args.file, RefineRequest)
     with Progress("planning and refining" if req.path is None else "refining"):
@@ -137,7 +137,7 @@ def _batch(args: argparse.Namespace) -> int:
     operation, items = _batch_items(args.file, args.operation)
     progress = ItemProgress(f"{operation} batch")
     if args.url:
-        from service.client import Client, JobError
+        from service.cli.client import Client, JobError
 
         try:
             lines = Client(args.url, args.api_key).batch(operation, items, progress)
@@ -209,8 +209,8 @@ def _worker(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from service.app import create_app
-    from service.http_protocol import HeaderTimeoutProtocol
+    from service.http.app import create_app
+    from service.http.protocol import HeaderTimeoutProtocol
     from service.settings import Settings
 
     overrides = {"workers": args.workers} if args.workers else {}
@@ -241,9 +241,9 @@ def _serve(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     from planner.examples import fig1_six_bars
-    from service.export import csv_bytes
-    from service.jobs import plot_job
-    from service.mechanisms import resolve
+    from service.endpoints.answers import plot_job
+    from service.endpoints.export import csv_bytes
+    from service.endpoints.mechanisms import resolve
 
     out = sys.stdout
     folder = Path(args.out)

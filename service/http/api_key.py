@@ -6,7 +6,7 @@ from __future__ import annotations
 import hmac
 from typing import Any
 
-from .body_limit import send_json
+from service.http.body_limit import send_json
 
 PROTECTED = "/v1/"
 

@@ -1,7 +1,7 @@
 """Serialisation of answers: fast JSON (orjson, numpy arrays natively), CSV, NumPy .npy (the
 CSV's table in binary, for paths too big for text), the ROS `trajectory_msgs/JointTrajectory`
 shape, and a CAD motor's `time,value` table. The tables' columns come from
-`service.mechanisms.Problem.columns`."""
+`service.endpoints.mechanisms.Problem.columns`."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from collections.abc import Iterable
 import numpy as np
 import orjson
 
-from . import spool
+from service.endpoints import spool
 
 JSON = "application/json"
 CSV = "text/csv"

@@ -11,10 +11,9 @@ from fastapi import APIRouter, Query
 
 from planner.examples import PRESETS, preset
 from planner.random import FAMILIES, random_problem
-
-from ..caps import Caps
-from ..deps import SettingsDep
-from ..models import ERRORS, Defaults, ExampleProblem, ExamplesResponse, RandomProblem
+from service.caps import Caps
+from service.http.deps import SettingsDep
+from service.models import ERRORS, Defaults, ExampleProblem, ExamplesResponse, RandomProblem
 
 router = APIRouter(prefix="/v1", tags=["examples"])
 

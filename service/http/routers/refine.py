@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
-from ..body import request_body
-from ..deps import Format, Joint, Joints
-from ..models import ERRORS, JointTrajectory, RefineRequest, RefineResponse
-from ._run import answer
+from service.body import request_body
+from service.http.deps import Format, Joint, Joints
+from service.http.routers._run import answer
+from service.models import ERRORS, JointTrajectory, RefineRequest, RefineResponse
 
 router = APIRouter(prefix="/v1", tags=["refine"])
 
