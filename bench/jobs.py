@@ -8,8 +8,9 @@ paper's Fig. 1 connected six-bar, goals along a random walk in its component)
   Redis with one `nbar worker` (one thread, one child process), then two: items per second from
   submission until done (long polls), against the direct loop, and the fetch of all its lines;
 - the stored answers' bytes against their ndjson (Redis's memory before and after the batch);
-- one small job against the direct call on the same server: submit, a long poll
-  (`GET /v1/jobs/{id}?wait=`), fetch; medians of 30.
+- one small job against the direct call on the same server, both with the standard-library
+  client of `service.cli.client`: submit, a long poll (`GET /v1/jobs/{id}?wait=`), fetch;
+  medians of 30.
 
 Run: `python -m bench.jobs` (10,000 items; `--quick`: 1,000, as CI runs it; `--items N`).
 """
@@ -20,7 +21,6 @@ import argparse
 import statistics
 import time
 
-import httpx
 import numpy as np
 import orjson
 import redis as redis_lib
@@ -104,20 +104,20 @@ def _throughput(url: str, items: list[dict]) -> dict:
 
 
 def _overhead(url: str, items: list[dict], runs: int = 30) -> tuple[float, float]:
-    """Medians (s) of a plan as a job (submit, long poll, fetch) and as a direct POST."""
+    """Medians (s) of a plan as a job through `service.cli.client.Client` (submit, a long poll,
+    fetch) and as a direct POST /v1/plan with the same standard-library client."""
+    client = Client(url, timeout_s=60)
     direct, job = [], []
-    with httpx.Client(base_url=url, timeout=60) as http:
-        for k in range(runs):
-            body = {**items[k], "max_step": 0.05 - 1e-4 * k}  # a new job id each time
-            t = time.perf_counter()
-            assert http.post("/v1/plan", json=body).status_code == 200
-            direct.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            accepted = http.post("/v1/jobs", json={"operation": "plan", "request": {**body, "max_step": body["max_step"] - 5e-5}})
-            url_ = accepted.json()["url"]
-            assert http.get(url_, params={"wait": 30}).json()["status"] == "done"
-            assert http.get(url_ + "/result").status_code == 200
-            job.append(time.perf_counter() - t)
+    for k in range(runs):
+        body = {**items[k], "max_step": 0.05 - 1e-4 * k}  # a new job id each time
+        t = time.perf_counter()
+        client.request("POST", "/v1/plan", body)
+        direct.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        jid = client.submit("plan", {**body, "max_step": body["max_step"] - 5e-5})
+        client.wait(jid)
+        client.result(jid)
+        job.append(time.perf_counter() - t)
     return statistics.median(job), statistics.median(direct)
 
 
@@ -189,7 +189,7 @@ def table(res: dict) -> str:
     lines.append(row("all stages", f"{total:.3f}", "100%"))
     lines += ["", header("one six-bar plan (embedded server)", "median ms"),
               row("POST /v1/plan", f"{res['direct_s'] * 1e3:.1f}"),
-              row("as a job (submit, long poll, fetch)", f"{res['job_s'] * 1e3:.1f}"),
+              row("as a job (service.cli.client: submit, long poll, fetch)", f"{res['job_s'] * 1e3:.1f}"),
               row("overhead of the job", f"{(res['job_s'] - res['direct_s']) * 1e3:.1f}")]
     return "\n".join(lines)
 

@@ -36,9 +36,10 @@ class Client:
     def __init__(self, url: str, api_key: str | None = None, timeout_s: float = 60.0) -> None:
         self.url, self.api_key, self.timeout_s = url.rstrip("/"), api_key, timeout_s
 
-    def _call(self, method: str, path: str, body: Any = None, lines: Iterable[bytes] | None = None,
+    def request(self, method: str, path: str, body: Any = None, lines: Iterable[bytes] | None = None,
               timeout_s: float | None = None) -> tuple[int, bytes]:
-        """`body` as JSON, or `lines` streamed as an ndjson body (chunked)."""
+        """`method path` on the service: (status, body bytes); `body` sent as JSON, or `lines` streamed
+        as an ndjson body (chunked). Raises `JobError` for an error status."""
         data: Any = None if body is None else json.dumps(body).encode()
         req = urllib.request.Request(self.url + path, data=lines if lines is not None else data, method=method)
         if lines is not None:
@@ -60,7 +61,7 @@ class Client:
 
     def submit(self, operation: str, request: dict) -> str:
         """The id of the job doing `operation` on `request` (a batch's request: `{"operation", "items"}`)."""
-        return json.loads(self._call("POST", "/v1/jobs", {"operation": operation, "request": request})[1])["id"]
+        return json.loads(self.request("POST", "/v1/jobs", {"operation": operation, "request": request})[1])["id"]
 
     def submit_items(self, operation: str, items: Iterable[dict]) -> str:
         """The id of the batch doing `operation` on `items`, streamed as ndjson lines."""
@@ -74,12 +75,12 @@ class Client:
             if piece:
                 yield b"".join(piece)
 
-        return json.loads(self._call("POST", f"/v1/jobs?operation={operation}", lines=pieces())[1])["id"]
+        return json.loads(self.request("POST", f"/v1/jobs?operation={operation}", lines=pieces())[1])["id"]
 
     def status(self, job: str, wait_s: float = 0.0) -> dict:
         """The job's status; with `wait_s`, once it has finished or after that long (a long poll)."""
         query = f"?wait={wait_s:g}" if wait_s else ""
-        return json.loads(self._call("GET", f"/v1/jobs/{job}{query}", timeout_s=self.timeout_s + wait_s)[1])
+        return json.loads(self.request("GET", f"/v1/jobs/{job}{query}", timeout_s=self.timeout_s + wait_s)[1])
 
     def wait(self, job: str, progress: Callable[[int, int], None] | None = None) -> dict:
         """Long-poll until the job finishes; `progress(done, total)` after each answer (at least
@@ -95,10 +96,10 @@ class Client:
                                st["error"] or f"the job was {st['status']}")
 
     def result(self, job: str, format: str = "json") -> bytes:
-        return self._call("GET", f"/v1/jobs/{job}/result?format={format}")[1]
+        return self.request("GET", f"/v1/jobs/{job}/result?format={format}")[1]
 
     def cancel(self, job: str) -> dict:
-        return json.loads(self._call("DELETE", f"/v1/jobs/{job}")[1])
+        return json.loads(self.request("DELETE", f"/v1/jobs/{job}")[1])
 
     def batch(self, operation: str, items: list[dict], progress: Callable[[int, int], None] | None = None) -> list[dict]:
         """Each item's line (`{"index", "status", "answer" | "error"}`), in item order."""

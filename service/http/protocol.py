@@ -1,4 +1,5 @@
-"""uvicorn's h11 protocol with a header timeout: a connection that has not sent a complete
+"""uvicorn's httptools protocol (the C parser: a request costs about a third of the pure-Python
+h11's) with a header timeout: a connection that has not sent a complete
 request head within `header_timeout_s` (NBAR_HEADER_TIMEOUT_S, set by `nbar serve`) of
 connecting, or of its previous answer, is closed. uvicorn times out only idle keep-alive
 connections, so slow clients could otherwise hold connections open forever."""
@@ -7,10 +8,10 @@ from __future__ import annotations
 
 import asyncio
 
-from uvicorn.protocols.http.h11_impl import H11Protocol
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 
-class HeaderTimeoutProtocol(H11Protocol):
+class HeaderTimeoutProtocol(HttpToolsProtocol):
     #: seconds a client has to send a request's head
     header_timeout_s = 10.0
     _head_timer: asyncio.TimerHandle | None = None
@@ -33,11 +34,9 @@ class HeaderTimeoutProtocol(H11Protocol):
         super().connection_made(transport)
         self._arm()
 
-    def handle_events(self) -> None:
-        cycle = self.cycle
-        super().handle_events()
-        if self.cycle is not cycle:  # a request head arrived: the app has it now
-            self._disarm()
+    def on_headers_complete(self) -> None:
+        self._disarm()  # a request head arrived: the app has it now
+        super().on_headers_complete()
 
     def on_response_complete(self) -> None:
         super().on_response_complete()

@@ -11,6 +11,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
+from service.body import INLINE_BYTES
 from service.caps import Caps
 from service.endpoints.export import FORMATS
 from service.http.deps import Joint, Joints
@@ -76,8 +77,9 @@ async def submit(request: Request, operation: BatchOperation = None):
         prepared = await _streamed(request, operation)
     else:
         raw = await request.body()
-        prepared = await call(request, work.prepare, raw, Caps.of(settings), settings.max_batch_items,
-                              settings.batch_chunk_items)
+        args = (raw, Caps.of(settings), settings.max_batch_items, settings.batch_chunk_items)
+        # a small body is prepared here (cheaper than a worker's round trip), a large one in a worker
+        prepared = work.prepare(*args) if len(raw) <= INLINE_BYTES else await call(request, work.prepare, *args)
     rec = await _jobs(request).submit(prepared)
     url = f"/v1/jobs/{rec.id}"
     return JSONResponse({"id": rec.id, "status": str(rec.status), "url": url}, status_code=202, headers={"Location": url})
