@@ -13,6 +13,8 @@ paper's Fig. 1 connected six-bar, goals along a random walk in its component)
   medians of 30.
 
 Run: `python -m bench.jobs` (10,000 items; `--quick`: 1,000, as CI runs it; `--items N`).
+`python -m bench.jobs --large 100000`: one 100,000-item batch through Redis on two workers, its
+items streamed as ndjson, with Redis's and the API's peak memory while its lines are fetched.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import urllib.request
 
 import numpy as np
 import orjson
@@ -194,11 +197,88 @@ def table(res: dict) -> str:
     return "\n".join(lines)
 
 
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith("VmRSS:")) / 1024
+
+
+def run_large(count: int, workers: int = 2) -> dict:
+    """A batch of `count` six-bar plans through Redis with `workers` `nbar worker`s, its items
+    streamed as ndjson; the time to done, Redis's memory once done, and the API's and Redis's
+    peak resident memory while the lines are fetched (sampled every 50 ms)."""
+    import threading
+
+    items = _items(count)
+    redis, url = start_redis()
+    port = free_port()
+    api = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port, env={"NBAR_JOBS_URL": url})
+    procs = [start_worker(url, 1) for _ in range(workers)]
+    try:
+        client = Client(f"http://127.0.0.1:{port}", timeout_s=600)
+        began = time.perf_counter()
+        job = client.submit_items("plan", items)
+        submitted = time.perf_counter()
+        client.wait(job)
+        done = time.perf_counter()
+        info = redis_lib.Redis.from_url(url).info("memory")
+        peaks = {"api": _rss_mb(api.pid), "redis": _rss_mb(redis.pid)}
+        stop_sampling = threading.Event()
+
+        def sample() -> None:
+            while not stop_sampling.wait(0.05):
+                for name, pid in (("api", api.pid), ("redis", redis.pid)):
+                    peaks[name] = max(peaks[name], _rss_mb(pid))
+
+        sampler = threading.Thread(target=sample)
+        sampler.start()
+        t = time.perf_counter()
+        size, lines, ok = 0, 0, 0
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/v1/jobs/{job}/result?format=ndjson", timeout=600) as res:
+            for line in res:
+                size += len(line)
+                lines += 1
+                ok += line.startswith(b'{"index":') and b'"status":200' in line[:40]
+        fetched = time.perf_counter() - t
+        stop_sampling.set()
+        sampler.join()
+        return {"count": count, "workers": workers, "submit_s": submitted - began, "run_s": done - submitted,
+                "rate": count / (done - began), "lines": lines, "ok": ok, "ndjson": size, "fetch_s": fetched,
+                "redis_used": info["used_memory"], "redis_peak_rss": peaks["redis"], "api_peak_rss": peaks["api"],
+                "stored": _stored_answers(url, job)}
+    finally:
+        for proc in procs:
+            proc.terminate()
+            proc.wait(30)
+        stop(api)
+        redis.terminate()
+        redis.wait(10)
+
+
+def table_large(r: dict) -> str:
+    return "\n".join([
+        f"{r['count']} six-bar plans through Redis, {r['workers']} nbar workers, items streamed as ndjson", "",
+        header("measure", "value"),
+        row("submitting (ndjson stream), s", f"{r['submit_s']:.1f}"),
+        row("running to done, s", f"{r['run_s']:.1f}"),
+        row("items per second (submission to done)", f"{r['rate']:.0f}"),
+        row("lines fetched, answered 200", f"{r['lines']}, {r['ok']}"),
+        row("ndjson fetched, MB; seconds", f"{r['ndjson'] / 1e6:.0f}; {r['fetch_s']:.1f}"),
+        row("answers stored in Redis, MB (x the ndjson)", f"{r['stored'] / 1e6:.0f} ({r['stored'] / r['ndjson']:.2f}x)"),
+        row("Redis used_memory once done, MB", f"{r['redis_used'] / 1e6:.0f}"),
+        row("peak RSS while fetched: Redis, MB", f"{r['redis_peak_rss']:.0f}"),
+        row("peak RSS while fetched: the API, MB", f"{r['api_peak_rss']:.0f}")])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="1,000 items (as CI runs it)")
     parser.add_argument("--items", type=int, default=None, help="items in the batch (default 10,000)")
+    parser.add_argument("--large", type=int, default=None, metavar="N",
+                        help="instead: one batch of N items through Redis on 2 workers, with memory while fetched")
     args = parser.parse_args()
+    if args.large:
+        print(table_large(run_large(args.large)))
+        return
     print(table(run(args.items or (1000 if args.quick else 10_000))))
 
 

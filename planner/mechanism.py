@@ -212,6 +212,49 @@ class Mechanism:
         assert other.start is not None
         return other.start
 
+    def configuration_of(self, form: object, name: str = "configuration", base: float | None = None,
+                         scale: float = 1.0, closed: bool = True) -> np.ndarray:
+        """The link angles `(n,)` (radians) of a configuration in any of the designer's forms:
+        link angles (`n` numbers, or `{"link_angles": [...]}`), `{"joint_angles": [...]}` (link 0
+        at `base`, default the start's base angle or 0) or `{"pivots": [[x, y], ...]}` (which must
+        give this mechanism's lengths); angles in units of `scale` radians. With `closed` it must
+        close to `INPUT_CLOSURE_TOL` (a `ConfigurationError` naming `name`)."""
+        if isinstance(form, dict):
+            if set(form) == {"pivots"}:
+                return self.link_angles_of_pivots(form["pivots"], f"{name}.pivots")  # pivots always close
+            if set(form) == {"joint_angles"}:
+                q = np.asarray(form["joint_angles"], dtype=float) * scale
+                if q.shape != (self.n,):
+                    raise ConfigurationError(f"expected `{name}.joint_angles` of shape ({self.n},), got {q.shape}", name)
+                first = (0.0 if self.start is None else float(self.start[0])) if base is None else base
+                theta = first + np.concatenate([[0.0], np.cumsum(q[1:])])
+                return self.linkage.configuration(theta, name) if closed else theta
+            if set(form) != {"link_angles"}:
+                raise ConfigurationError(f"`{name}` must be link angles, {{\"link_angles\"}}, {{\"joint_angles\"}} or "
+                                         f"{{\"pivots\"}}, got keys {sorted(form)}", name)
+            form = form["link_angles"]
+        theta = np.asarray(form, dtype=float) * scale
+        if theta.shape != (self.n,):
+            raise ConfigurationError(f"expected `{name}` of shape ({self.n},), got {theta.shape}", name)
+        return self.linkage.configuration(theta, name) if closed else theta
+
+    def plan(self, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP, strategy: str = DEFAULT_STRATEGY,
+             max_samples: int | None = None, scale: float = 1.0) -> PlanResult:
+        """A plan from `start` (a form of `configuration_of`, or None: the pivots this mechanism
+        was made from) to `goal`: a form, or driven joints `{"joints": {joint: angle, ...},
+        "assembly": "start" | "other"}` (`plan_to_joints`); angles in units of `scale` radians."""
+        if start is None:
+            if self.start is None:
+                raise ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
+            theta = self.start
+        else:
+            theta = self.configuration_of(start, "start", scale=scale)
+        if isinstance(goal, dict) and "joints" in goal:
+            joints = {self.joint(key): float(v) * scale for key, v in goal["joints"].items()}
+            return self.plan_to_joints(theta, joints, goal.get("assembly", "start"), max_step, strategy, max_samples)
+        target = self.configuration_of(goal, "goal", base=float(theta[0]), scale=scale)
+        return plan(self.linkage, theta, target, max_step=max_step, strategy=strategy, max_samples=max_samples)
+
     # --- series -------------------------------------------------------------------------------
 
     def pivots(self, path: object) -> np.ndarray:

@@ -166,3 +166,27 @@ def test_unknown_joints_and_mismatched_pivots_are_refused():
     # a coupler point halfway along link 2 and a quarter of its length to its left
     square = Mechanism.from_pivots([[0, 0], [1, 0], [1, 1], [0, 1]], coupler_points=[CouplerPoint("p", 2, 0.5, 0.25)])
     assert np.allclose(square.coupler(square.start)["p"], [0.5 - 0.0, 1.0 - 0.25])  # link 2 runs from (1, 1) to (0, 1)
+
+
+def test_the_mechanism_resolves_every_form_of_a_configuration():
+    """Link angles, joint angles and pivots of one configuration give the same link angles (the
+    pivots recomputed from first principles), and `Mechanism.plan` takes any form of start and
+    goal, driven joints included (in degrees with `scale`)."""
+    pivots = np.array([[0, 0], [3, 0], [3.49, 1.94], [0.82, 0.57]])
+    mech = Mechanism.from_pivots(pivots, joint_names=["crank", "O2", "B", "A"])
+    theta = mech.start
+    chords = np.roll(pivots, -1, axis=0) - pivots
+    assert np.allclose(np.arctan2(chords[:, 1], chords[:, 0]) % (2 * np.pi), theta % (2 * np.pi))
+    q = mech.joint_angles(theta)
+    for form in (theta.tolist(), {"link_angles": theta.tolist()}, {"joint_angles": q.tolist()}, {"pivots": pivots.tolist()}):
+        assert np.allclose(np.exp(1j * mech.configuration_of(form, "start")), np.exp(1j * theta), atol=1e-12), form
+    assert np.allclose(mech.configuration_of({"joint_angles": np.degrees(q).tolist()}, scale=np.pi / 180), theta)
+    with pytest.raises(planner.ConfigurationError, match=r"`goal` must be link angles, .* got keys \['angles'\]"):
+        mech.configuration_of({"angles": [0, 0, 0, 0]}, "goal")
+    with pytest.raises(planner.ConfigurationError, match=r"expected `start.joint_angles` of shape \(4,\), got \(3,\)"):
+        mech.configuration_of({"joint_angles": [0, 1, 2]}, "start")
+    driven = mech.plan(None, {"joints": {"crank": -60}}, scale=np.pi / 180)
+    same = mech.plan_to_joints(theta, {0: np.radians(-60)})
+    assert np.array_equal(driven.path, same.path)
+    back = mech.plan({"joint_angles": mech.joint_angles(driven.path[-1]).tolist()}, {"pivots": pivots.tolist()})
+    assert back.exists and np.allclose(mech.pivots(back.path[-1])[0], pivots, atol=1e-9)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from planner.random import random_problem
-from service import jobs, spool
+from service.endpoints import answers, spool
 from service.models import PlanRequest
 from tests.live_server import free_port, nbar, start, stop
 from tests.test_faults import SLOW_ENV
@@ -32,7 +32,7 @@ def big_body():
 
 
 def test_a_spooled_answer_is_the_in_process_answer_and_leaves_nothing(big_body):
-    direct = {fmt: jobs.plan_job(PlanRequest.model_validate(big_body), fmt).body for fmt in ("npy", "csv")}
+    direct = {fmt: answers.plan_job(PlanRequest.model_validate(big_body), fmt).body for fmt in ("npy", "csv")}
     assert len(direct["npy"]) >= spool.SPOOL_FROM
     port = free_port()
     proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1"})
@@ -84,9 +84,9 @@ def test_a_full_spool_falls_back_to_the_pipe(big_body, tmp_path):
     req = PlanRequest.model_validate(big_body)
     blocked = tmp_path / "blocked"
     blocked.mkdir()
-    answer = jobs.plan_job(req, "npy", spool=str(blocked))
-    assert not answer.spooled and answer.body == jobs.plan_job(req, "npy").body
-    spooled = jobs.plan_job(req, "npy", spool=str(tmp_path / "answer"))
+    answer = answers.plan_job(req, "npy", spool=str(blocked))
+    assert not answer.spooled and answer.body == answers.plan_job(req, "npy").body
+    spooled = answers.plan_job(req, "npy", spool=str(tmp_path / "answer"))
     assert spooled.spooled and spooled.body == b"" and spooled.size == (tmp_path / "answer").stat().st_size
 
 
@@ -95,6 +95,6 @@ def test_a_table_written_block_by_block_is_the_whole_table(big_body, tmp_path, f
     """Joint angles take their 2 pi branch from the path's first row: each block must too."""
     body = {**big_body, "include": ["link_angles", "joint_angles", "pivots"]}
     req = PlanRequest.model_validate(body)
-    direct = jobs.plan_job(req, fmt).body
-    spooled = jobs.plan_job(req, fmt, spool=str(tmp_path / "answer"))
+    direct = answers.plan_job(req, fmt).body
+    spooled = answers.plan_job(req, fmt, spool=str(tmp_path / "answer"))
     assert spooled.spooled and (tmp_path / "answer").read_bytes() == direct

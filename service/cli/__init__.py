@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import json
 import sys
 import threading
 import time
@@ -140,11 +139,10 @@ def _batch(args: argparse.Namespace) -> int:
         from service.cli.client import Client, JobError
 
         try:
-            lines = Client(args.url, args.api_key).batch(operation, items, progress)
+            body = Client(args.url, args.api_key).batch_ndjson(operation, items, progress)
         except JobError as exc:
             print(f"nbar: error: {exc}", file=sys.stderr)
             return 2
-        body = b"".join(json.dumps(line).encode() + b"\n" for line in lines)
     else:
         body = _run_batch_here(operation, items, args.workers, progress)
     _write(args, body)

@@ -103,6 +103,10 @@ class Client:
 
     def batch(self, operation: str, items: list[dict], progress: Callable[[int, int], None] | None = None) -> list[dict]:
         """Each item's line (`{"index", "status", "answer" | "error"}`), in item order."""
+        return [json.loads(line) for line in self.batch_ndjson(operation, items, progress).splitlines() if line]
+
+    def batch_ndjson(self, operation: str, items: list[dict], progress: Callable[[int, int], None] | None = None) -> bytes:
+        """The batch's lines as the service sends them (ndjson, in item order), unparsed."""
         job = self.submit_items(operation, items)
         self.wait(job, progress)
-        return [json.loads(line) for line in self.result(job, "ndjson").splitlines() if line]
+        return self.result(job, "ndjson")

@@ -24,7 +24,7 @@ from service.caps import Caps
 from service.endpoints import export
 from service.endpoints.mechanisms import Problem, limits_in_radians, link_angles_of, resolve
 from service.endpoints.spool import SPOOL_FROM, remove
-from service.models import DrivenGoal, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
+from service.models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 
 #: Numbers per row block of a spooled table.
 TABLE_BLOCK = 1 << 16
@@ -70,12 +70,8 @@ def topology_answer(req: TopologyRequest) -> dict:
 
 
 def _plan(problem: Problem, req: PlanRequest, max_samples: int | None) -> planner.PlanResult:
-    goal = req.goal
-    if isinstance(goal, DrivenGoal):
-        joints = {problem.mechanism.joint(key): float(v) * problem.scale for key, v in goal.joints.items()}
-        return problem.mechanism.plan_to_joints(problem.start, joints, goal.assembly, req.max_step, req.strategy, max_samples)
-    return planner.plan(problem.mechanism.linkage, problem.start, problem.goal, max_step=req.max_step, strategy=req.strategy,
-                        max_samples=max_samples)
+    """The plan of a resolved request: to its goal configuration or by its driven joints."""
+    return problem.mechanism.plan(problem.start, problem.goal, req.max_step, req.strategy, max_samples)
 
 
 def _refine_options(req: RefineRequest, time_limit_s: float) -> refine.RefineOptions:
@@ -117,7 +113,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     if req.path is not None:
         out = refine.refine(problem.lengths, problem.angle_in(req.path), options=options, limits=limits,
                             start=None if req.start is None else problem.start,
-                            goal=None if req.goal is None else problem.goal, **keep)
+                            goal=problem.goal if isinstance(problem.goal, np.ndarray) else None, **keep)
     else:
         if problem.start is None or req.goal is None:
             raise refine.PathError("give `path`, or both `start` and `goal` (the service plans first)")
@@ -212,7 +208,7 @@ def plot_job(req: PlotRequest, image: str, max_samples: int | None = None, time_
     if res.path is not None and req.refine:
         limit: dict[str, Any] = {} if time_limit_s is None else {"time_limit_s": time_limit_s}
         refined = refine.refine(problem.lengths, res.path, options=refine.RefineOptions(max_step=req.max_step, **limit))
-    goal = res.path[-1] if res.path is not None else problem.goal
+    goal = res.path[-1] if res.path is not None else problem.goal if isinstance(problem.goal, np.ndarray) else None
     fig = drawing.problem_figure(problem.mechanism.linkage, problem.start, goal, res,
                                  None if refined is None else refined.path,
                                  "" if refined is None else refined.status.value)

@@ -12,10 +12,11 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import BaseModel
 
 import planner
 from planner.mechanism import four_bar_report, singularity_distance
-from service.models import Described, DrivenGoal, JointAnglesForm, LinkAnglesForm, PivotsForm
+from service.models import Described, DrivenGoal
 
 #: Column units of the CSV headers.
 TIME_UNIT = "s"
@@ -23,18 +24,23 @@ TIME_UNIT = "s"
 
 @dataclass(frozen=True)
 class Problem:
-    """A request resolved: `mechanism`, `start` and `goal` `(n,)` link angles in radians (None when
-    absent or, for the goal, given by driven joints), `driven_joints` the indices of a driven
-    goal's joints, `units`, `include`, and whether the request used the designer's description
-    (`named`: names and units in CSV headers)."""
+    """A request resolved by its mechanism: `mechanism`, `start` `(n,)` link angles in radians
+    (None when absent), `goal` `(n,)` link angles or driven joints `{"joints": {index: radians},
+    "assembly"}` (None when absent), as `planner.Mechanism.plan` takes them, `units`, `include`,
+    and whether the request used the designer's description (`named`: names and units in CSV
+    headers)."""
 
     mechanism: planner.Mechanism
     start: np.ndarray | None
-    goal: np.ndarray | None
-    driven_joints: tuple[int, ...]
+    goal: np.ndarray | dict | None
     units: str
     include: tuple[str, ...]
     named: bool
+
+    @property
+    def driven_joints(self) -> tuple[int, ...]:
+        """The joints a driven goal drives (none for a goal configuration)."""
+        return tuple(sorted(self.goal["joints"])) if isinstance(self.goal, dict) else ()
 
     @property
     def lengths(self) -> np.ndarray:
@@ -82,7 +88,7 @@ class Problem:
         dead points, for the driven ground joint (0 or 1; joint 1 otherwise)."""
         out: dict = {"singularity_distance_min": float(singularity_distance(self.mechanism.linkage, path).min())}
         if self.mechanism.n == 4:
-            ground = [j for j in self.driven_joints if j in (0, 1)]
+            ground = [j for j in sorted(self.driven_joints) if j in (0, 1)]
             four = four_bar_report(self.mechanism, path, ground[0] if ground else 1)
             for key in ("transmission_angle_min", "transmission_angle_max"):
                 four[key] = float(self.angle_out(four[key]))
@@ -143,22 +149,11 @@ class Problem:
         return np.column_stack(blocks)
 
 
-def link_angles_of(problem: Problem, form: object, name: str, base: float = 0.0, closed: bool = True) -> np.ndarray:
-    """Link angles `(n,)` (radians) of a configuration in any form (`base`: link 0's angle for
-    joint angles); `closed` requires closure to `INPUT_CLOSURE_TOL` (a `ConfigurationError`)."""
-    mech = problem.mechanism
-    if isinstance(form, PivotsForm):
-        return mech.link_angles_of_pivots(form.pivots, f"{name}.pivots")  # pivots always close
-    if isinstance(form, JointAnglesForm):
-        q = problem.angle_in(form.joint_angles)
-        if q.shape != (mech.n,):
-            raise planner.ConfigurationError(f"expected `{name}.joint_angles` of shape ({mech.n},), got {q.shape}", name)
-        theta = base + np.concatenate([[0.0], np.cumsum(q[1:])])
-    else:
-        theta = problem.angle_in(form.link_angles if isinstance(form, LinkAnglesForm) else form)
-        if theta.shape != (mech.n,):
-            raise planner.ConfigurationError(f"expected `{name}` of shape ({mech.n},), got {theta.shape}", name)
-    return mech.linkage.configuration(theta, name) if closed else theta
+def link_angles_of(problem: Problem, form: object, name: str, base: float | None = None, closed: bool = True) -> np.ndarray:
+    """Link angles `(n,)` (radians) of a request's configuration in any form, resolved by the
+    mechanism itself (`planner.Mechanism.configuration_of`); `closed` requires closure."""
+    plain = form.model_dump() if isinstance(form, BaseModel) else form
+    return problem.mechanism.configuration_of(plain, name, base, problem.scale, closed)
 
 
 def _mechanism(req: Described) -> planner.Mechanism:
@@ -176,19 +171,18 @@ def resolve(req: Described) -> Problem:
     description or form."""
     mech = _mechanism(req)
     named = req.mechanism is not None or req.units != "rad" or list(req.include) != ["link_angles"]
-    problem = Problem(mech, mech.start, None, (), req.units, tuple(req.include), named)
+    problem = Problem(mech, mech.start, None, req.units, tuple(req.include), named)
     start_form, goal_form = getattr(req, "start", None), getattr(req, "goal", None)
-    start = mech.start
-    if start_form is not None:
-        start = link_angles_of(problem, start_form, "start", 0.0 if mech.start is None else float(mech.start[0]))
-    goal, driven = None, tuple[int, ...]()
-    if isinstance(goal_form, DrivenGoal):
-        driven = tuple(sorted(mech.joint(key) for key in goal_form.joints))
-    elif goal_form is not None:
-        goal = link_angles_of(problem, goal_form, "goal", 0.0 if start is None else float(start[0]))
+    start = mech.start if start_form is None else link_angles_of(problem, start_form, "start")
     if goal_form is not None and start is None:
         raise planner.ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
-    return dataclasses.replace(problem, start=start, goal=goal, driven_joints=driven)
+    goal: np.ndarray | dict | None = None
+    if isinstance(goal_form, DrivenGoal):
+        goal = {"joints": {mech.joint(key): float(v) * problem.scale for key, v in goal_form.joints.items()},
+                "assembly": goal_form.assembly}
+    elif goal_form is not None:
+        goal = link_angles_of(problem, goal_form, "goal", float(start[0]))  # type: ignore[index]
+    return dataclasses.replace(problem, start=start, goal=goal)
 
 
 def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:
