@@ -1,7 +1,8 @@
 """Jobs benchmark, side by side in one run on the same items: a batch of six-bar plans (the
 paper's Fig. 1 connected six-bar, goals along a random walk in its component)
 
-- directly: `planner.plan` in a loop in this process (the baseline);
+- directly: `planner.plan` in a loop in this process on the same items (the baseline, measured
+  just before each row, since a shared machine's speed drifts);
 - the cost per item by stage, in this process: parsing and validating the body, resolving the
   description, the plan, the answer's series and report, packing it for the store;
 - through the embedded default (`nbar serve --workers 1`: one worker process) and through
@@ -40,7 +41,7 @@ from service.jobqueue import scripts
 from service.jobqueue.packing import Packer
 from service.models import PlanRequest
 from service.settings import Settings
-from tests.live_server import free_port, nbar, start, start_redis, start_worker, stop
+from tests.live_server import free_port, group_cpu_s, nbar, start, start_redis, start_worker, stop
 
 
 def _items(count: int) -> list[dict]:
@@ -58,13 +59,14 @@ def _items(count: int) -> list[dict]:
     return items
 
 
-def _direct(items: list[dict]) -> float:
-    """Items per second of `planner.plan` in a loop (arrays made beforehand)."""
+def _direct(items: list[dict]) -> tuple[float, float]:
+    """Items per second of `planner.plan` in a loop (arrays made beforehand), and its CPU
+    milliseconds per item."""
     arrays = [(np.array(i["lengths"]), np.array(i["start"]), np.array(i["goal"])) for i in items]
-    began = time.perf_counter()
+    began, cpu = time.perf_counter(), time.process_time()
     for lengths, start_, goal in arrays:
         planner.plan(lengths, start_, goal)
-    return len(items) / (time.perf_counter() - began)
+    return len(items) / (time.perf_counter() - began), (time.process_time() - cpu) * 1e3 / len(items)
 
 
 def _stages(items: list[dict]) -> dict[str, float]:
@@ -93,17 +95,21 @@ def _stages(items: list[dict]) -> dict[str, float]:
             "series, limits, report": (t4 - t3) * per, "pack": (t6 - t5) * per}
 
 
-def _throughput(url: str, items: list[dict]) -> dict:
+def _throughput(url: str, items: list[dict], groups: list[int]) -> dict:
+    """The batch's rate, and the CPU milliseconds per item its service used (every process of
+    the process groups `groups`: the API, its pool or the workers and their children, Redis)."""
     client = Client(url, timeout_s=600)
+    cpu = sum(group_cpu_s(g) for g in groups)
     began = time.perf_counter()
     job = client.submit("batch", {"operation": "plan", "items": items})
     client.wait(job)
     done = time.perf_counter()
+    cpu_ms = (sum(group_cpu_s(g) for g in groups) - cpu) * 1e3 / len(items)
     body = client.result(job, "ndjson")
     lines = [orjson.loads(line) for line in body.splitlines()]
     fetched = time.perf_counter()
     return {"rate": len(items) / (done - began), "ok": sum(line["status"] == 200 for line in lines),
-            "fetch_s": fetched - done, "ndjson": len(body), "job": job}
+            "fetch_s": fetched - done, "ndjson": len(body), "job": job, "cpu_ms": cpu_ms}
 
 
 def _overhead(url: str, items: list[dict], runs: int = 30) -> tuple[float, float]:
@@ -137,13 +143,14 @@ def _stored_answers(url: str, job: str) -> int:
 
 def run(count: int) -> dict:
     items = _items(count)
-    direct = max(_direct(items) for _ in range(2))
     stages = _stages(items[: min(count, 2000)])
     rows = []
     port = free_port()
     server = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port)
     try:
-        rows.append({"setup": "embedded (nbar serve, 1 pool worker)", **_throughput(f"http://127.0.0.1:{port}", items)})
+        direct, direct_cpu = _direct(items)  # measured next to each row: this machine's speed drifts
+        rows.append({"setup": "embedded (nbar serve, 1 pool worker)", "direct": direct, "direct_cpu": direct_cpu,
+                     **_throughput(f"http://127.0.0.1:{port}", items, [server.pid])})
         job_s, direct_s = _overhead(f"http://127.0.0.1:{port}", items)
     finally:
         stop(server)
@@ -157,33 +164,38 @@ def run(count: int) -> dict:
                 try:
                     # a fresh id per run: the same items as another batch would be the same job
                     varied = [{**item, "max_step": 0.05 - 1e-6 * count_workers} for item in items]
+                    direct, direct_cpu = _direct(varied)
                     before = _redis_bytes(url)
-                    measured = _throughput(f"http://127.0.0.1:{port}", varied)
+                    measured = _throughput(f"http://127.0.0.1:{port}", varied,
+                                           [api.pid, redis.pid, *(proc.pid for proc in procs)])
                     measured["grew"] = _redis_bytes(url) - before
                     measured["stored"] = _stored_answers(url, measured["job"])
                 finally:
                     for proc in procs:
                         proc.terminate()
                         proc.wait(30)
-                rows.append({"setup": f"Redis, {count_workers} nbar worker{'s' if count_workers > 1 else ''}", **measured})
+                rows.append({"setup": f"Redis, {count_workers} nbar worker{'s' if count_workers > 1 else ''}",
+                             "direct": direct, "direct_cpu": direct_cpu, **measured})
         finally:
             stop(api)
     finally:
         redis.terminate()
         redis.wait(10)
     for r in rows:
-        r["ratio"] = r["rate"] / direct
-    return {"count": count, "direct": direct, "stages": stages, "rows": rows, "job_s": job_s, "direct_s": direct_s}
+        r["ratio"] = r["rate"] / r["direct"]
+    return {"count": count, "stages": stages, "rows": rows, "job_s": job_s, "direct_s": direct_s}
 
 
 def table(res: dict) -> str:
-    lines = [f"{res['count']} six-bar plans in one batch; the direct loop: {res['direct']:.0f} items/s", "",
-             header("setup", "items per second (until done)", "against the direct loop", "answered 200",
+    lines = [f"{res['count']} six-bar plans in one batch; the direct loop measured just before each row", "",
+             header("setup", "items per second (until done)", "direct loop, items/s", "against the direct loop",
+                    "CPU ms per item: direct loop / service (ratio)", "answered 200",
                     "fetching the lines, s", "lines, MB", "answers in Redis, MB (x the lines)", "Redis grew, MB")]
     for r in res["rows"]:
         stored = f"{r['stored'] / 1e6:.1f} ({r['stored'] / r['ndjson']:.2f}x)" if "stored" in r else "-"
         grew = f"{r['grew'] / 1e6:.1f}" if "grew" in r else "-"
-        lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['ratio']:.2f}", f"{r['ok']}/{res['count']}",
+        cpu = f"{r['direct_cpu']:.2f} / {r['cpu_ms']:.2f} ({r['direct_cpu'] / r['cpu_ms']:.2f})"
+        lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['direct']:.0f}", f"{r['ratio']:.2f}", cpu, f"{r['ok']}/{res['count']}",
                          f"{r['fetch_s']:.2f}", f"{r['ndjson'] / 1e6:.0f}", stored, grew))
     total = sum(res["stages"].values())
     lines += ["", header("stage of one item (in one process)", "ms per item", "share")]

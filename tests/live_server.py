@@ -88,6 +88,17 @@ def in_group(pgid: int) -> list[int]:
             and (f := _stat(p)) is not None and int(f[2]) == pgid and f[0] != "Z"]
 
 
+def group_cpu_s(pgid: int) -> float:
+    """CPU seconds (user and system) used so far by the live processes of process group `pgid`."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in in_group(pgid):
+        fields = _stat(str(pid))
+        if fields is not None:
+            total += int(fields[11]) + int(fields[12])
+    return total / ticks
+
+
 def workers(server: int) -> list[int]:
     """The worker processes of the server with pid `server` (its spawned children)."""
     found = []
@@ -112,7 +123,7 @@ def start_redis(port: int | None = None, aof_dir: Path | None = None) -> tuple[s
     persist = ["--appendonly", "no", "--dir", tempfile.gettempdir()] if aof_dir is None else \
         ["--appendonly", "yes", "--appendfsync", "always", "--dir", str(aof_dir)]
     proc = subprocess.Popen(["redis-server", "--port", str(port), "--bind", "127.0.0.1", "--save", "", *persist],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     client = redis.Redis(port=port)
     deadline = time.monotonic() + 10
     while True:

@@ -69,8 +69,8 @@ class Packer:
             places.append([path, list(node.shape)])
             self.bits.append(_xor_rows(node))
             return None
-        if node and type(node[0]) in _CONTAINERS:  # a list or tuple of dicts, arrays or lists
-            return [self._extract(v, [*path, i], places) for i, v in enumerate(node)]
+        if kind in (list, tuple) and node and type(node[0]) in _CONTAINERS:  # of dicts, arrays or lists
+            return [self._extract(v, [*path, i], places) if type(v) in _CONTAINERS else v for i, v in enumerate(node)]
         return node
 
     def add(self, answer: dict) -> None:
