@@ -12,7 +12,8 @@ answers are packed straight from the dicts the endpoints build, before any JSON 
 - what is left (the JSON skeleton, with `null` where an array was, and each array's key path
   and shape) is written once with `json_bytes` and compressed too.
 
-A six-bar plan batch packs to about 0.31x its ndjson bytes, at about 40 us an item. Rebuilding
+A six-bar plan batch packs to about 0.19x its ndjson bytes, at about 0.1 ms an item
+(`python -m bench.jobs`). Rebuilding
 undoes the XOR exactly (bits, not arithmetic), puts each array back and writes the line again:
 the same bytes, since orjson writes a float64 the same shortest way each time.
 
