@@ -62,9 +62,10 @@ def _python() -> Path:
 
 @shipped
 def test_the_installed_package_is_the_wheel_not_the_tree():
-    """Every module of the tree imports from the installed environment, from another folder."""
+    """Every module of the tree imports from the installed environment, from another folder
+    (a `__main__` module runs its command when imported: it is checked as a file)."""
     modules = sorted({p.removesuffix(".py").removesuffix("/__init__").replace("/", ".")
-                      for p in _tree_files() if p.endswith(".py")})
+                      for p in _tree_files() if p.endswith(".py") and not p.endswith("/__main__.py")})
     code = ("import importlib, json, sys\n"
             f"print(json.dumps({{m: importlib.import_module(m).__file__ for m in {modules!r}}}))")
     out = subprocess.run([str(_python()), "-c", code], cwd=RUN_DIR, capture_output=True, text=True, timeout=300,
