@@ -247,12 +247,12 @@ class Mechanism:
             if self.start is None:
                 raise ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
             theta = self.start
-        else:
-            theta = self.configuration_of(start, "start", scale=scale)
+        else:  # closure is checked where it is planned from (`plan`, `plan_to_joints`)
+            theta = self.configuration_of(start, "start", scale=scale, closed=False)
         if isinstance(goal, dict) and "joints" in goal:
             joints = {self.joint(key): float(v) * scale for key, v in goal["joints"].items()}
             return self.plan_to_joints(theta, joints, goal.get("assembly", "start"), max_step, strategy, max_samples)
-        target = self.configuration_of(goal, "goal", base=float(theta[0]), scale=scale)
+        target = self.configuration_of(goal, "goal", base=float(theta[0]), scale=scale, closed=False)
         return plan(self.linkage, theta, target, max_step=max_step, strategy=strategy, max_samples=max_samples)
 
     # --- series -------------------------------------------------------------------------------
@@ -279,6 +279,8 @@ class Mechanism:
     def limit_violations(self, path: object, first: int = MAX_VIOLATIONS) -> list[dict]:
         """The first `first` samples of `path (K, n)` where a joint leaves its limits, ordered by
         sample: `{"joint" (name), "sample", "value", "limit"}` (radians)."""
+        if all(lim is None for lim in self.joint_limits):
+            return []
         q = np.atleast_2d(self.joint_angles(path))
         found = []
         for i, lim in enumerate(self.joint_limits):
