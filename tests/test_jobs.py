@@ -187,3 +187,42 @@ def test_finished_jobs_expire_after_their_time(body):
         time.sleep(0.7)
         r = c.get(f"/v1/jobs/{job}")
         assert r.status_code == 404 and "has expired" in r.json()["detail"]
+
+
+NDJSON = {"content-type": "application/x-ndjson"}
+
+
+def test_a_batch_streamed_as_ndjson_is_the_same_job_as_its_json_body(client, body):
+    """The items as ndjson lines (blank lines skipped, no newline at the end) give the same job
+    id and the same lines as the JSON body; the long poll answers once the job is done."""
+    items = [{**body, "max_step": 0.05 - 0.002 * k} for k in range(9)]
+    as_json = client.post("/v1/jobs", json={"operation": "batch", "request": {"operation": "plan", "items": items}})
+    lines = b"\n".join(orjson.dumps(x) for x in items[:5]) + b"\n\n" + b"\n".join(orjson.dumps(x) for x in items[5:])
+    streamed = client.post("/v1/jobs?operation=plan", content=lines, headers=NDJSON)
+    assert as_json.status_code == streamed.status_code == 202
+    assert streamed.json()["id"] == as_json.json()["id"]
+    began = time.monotonic()
+    st = client.get(streamed.json()["url"], params={"wait": 30}).json()
+    assert st["status"] == "done" and st["progress"] == {"done": 9, "total": 9, "stage": "done"}
+    assert time.monotonic() - began < 30
+    out = [orjson.loads(x) for x in client.get(streamed.json()["url"] + "/result?format=ndjson").content.splitlines()]
+    assert [x["index"] for x in out] == list(range(9))
+    assert [_drop_times(x["answer"]) for x in out] == [direct("plan", item) for item in items]
+
+
+@pytest.mark.parametrize("query, content, status, where, message", [
+    ("", b'{"lengths": [1, 1, 1]}\n', 422, ["query", "operation"], "give `?operation=plan`"),
+    ("?operation=plot", b'{"lengths": [1, 1, 1]}\n', 422, ["query", "operation"], "Input should be 'plan', 'refine' or 'topology'"),
+    ("?operation=topology", b'{"lengths": [1, 1, 1]}\n[1, 2]\n', 422, ["body", 1], "line 2 must be an object"),
+    ("?operation=topology", b'{"lengths": [1, 1, 1]}\n{"lengths": \n', 422, ["body", 1], "line 2 is not JSON"),
+    ("?operation=topology", b"\n\n", 422, ["body"], "the ndjson body holds no items"),
+    ("?operation=topology", b'{"lengths": [1, 1, 1]}\n' * 51, 413, None, "more than the 50 items allowed (NBAR_MAX_BATCH_ITEMS)"),
+])
+def test_a_bad_ndjson_batch_is_refused_at_its_line(client, query, content, status, where, message):
+    r = client.post("/v1/jobs" + query, content=content, headers=NDJSON)
+    assert r.status_code == status, r.text
+    detail = r.json()["detail"]
+    if where is None:
+        assert message in (detail if isinstance(detail, str) else detail[0]["msg"])
+    else:
+        assert detail[0]["loc"] == where and message in detail[0]["msg"], detail

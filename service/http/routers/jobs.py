@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
-from service.body import INLINE_BYTES
+from service.body import INLINE_BYTES, InvalidBody
 from service.caps import Caps
 from service.endpoints.export import FORMATS
 from service.http.deps import Joint, Joints
@@ -58,7 +58,8 @@ async def _streamed(request: Request, operation: str | None) -> work.Prepared:
     """A batch whose items arrive as ndjson lines, chunked as they come."""
     settings = request.app.state.settings
     if operation is None:
-        raise HTTPException(422, "an ndjson body is a batch's items: give `?operation=plan` (or refine, topology)")
+        raise InvalidBody([{"loc": ["query", "operation"], "type": "missing",
+                            "msg": "an ndjson body is a batch's items: give `?operation=plan` (or refine, topology)"}])
     stream = work.ItemStream(operation, settings.max_batch_items, settings.batch_chunk_items, settings.max_body_bytes)
     async for piece in request.stream():
         stream.feed(piece)
