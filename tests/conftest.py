@@ -9,6 +9,7 @@ import pytest
 
 from planner.examples import fig1_six_bars, grashof_four_bar, non_grashof_four_bar
 from planner.random import random_problem
+from tests.live_server import start_redis
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -41,6 +42,17 @@ def body(six_bars):
     """The connected Fig. 1 six-bar as a request body (lengths, start, goal)."""
     p = six_bars["connected"]
     return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
+
+
+@pytest.fixture(scope="module")
+def redis_url():
+    """A `redis-server` of its own on a free port for the module's tests (`tests.live_server.start_redis`)."""
+    proc, url = start_redis()
+    try:
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(10)
 
 
 @pytest.fixture

@@ -24,7 +24,6 @@ from service.jobqueue.worker import WorkerStore
 from service.models import PlotRequest
 from service.pool import Overloaded
 from service.settings import Settings
-from tests.live_server import start_redis
 from tests.strict import StrictClient
 
 needs_redis = pytest.mark.skipif(shutil.which("redis-server") is None, reason="no redis-server (apt-get install redis-server)")
@@ -98,16 +97,6 @@ def test_cancelling_a_job_that_expires_meanwhile_is_404_not_500():
     assert r.status_code == 404 and "has expired" in r.json()["detail"]
 
 
-@pytest.fixture
-def redis_url():
-    proc, url = start_redis()
-    try:
-        yield url
-    finally:
-        proc.terminate()
-        proc.wait(10)
-
-
 def _batch(count: int, chunk: int) -> work.Prepared:
     items = [{"lengths": [1.0, 1.0, 1.0 + 0.01 * k]} for k in range(count)]
     return work.prepare(orjson.dumps({"operation": "batch", "request": {"operation": "topology", "items": items}}),
@@ -120,8 +109,6 @@ def _messages(url: str) -> int:
 
 @needs_redis
 def test_two_replicas_racing_to_submit_one_job_send_its_chunks_once(redis_url):
-    prepared = _batch(40, 5)
-
     async def race() -> list[JobRecord]:
         replicas = [RedisJobs(redis_url, 100, 50, 10) for _ in range(2)]
         try:
@@ -130,11 +117,12 @@ def test_two_replicas_racing_to_submit_one_job_send_its_chunks_once(redis_url):
             for r in replicas:
                 await r.close()
 
+    before = _messages(redis_url)
     for _ in range(5):  # the race, several times over (a fresh job each time)
         prepared = _batch(40 + _, 5)
         first, second = asyncio.run(race())
         assert first.id == second.id and first.total == second.total == prepared.total
-    assert _messages(redis_url) == sum(len(_batch(40 + k, 5).chunks) for k in range(5))
+    assert _messages(redis_url) - before == sum(len(_batch(40 + k, 5).chunks) for k in range(5))
 
 
 @needs_redis

@@ -61,16 +61,6 @@ def _direct(items: list[dict]) -> list[dict]:
     return [_comparable(orjson.loads(request_job("plan", orjson.dumps(item), "json", caps).body)) for item in items]
 
 
-@pytest.fixture(scope="module")
-def redis_url():
-    proc, url = start_redis()
-    try:
-        yield url
-    finally:
-        proc.terminate()
-        proc.wait(10)
-
-
 def _worker(url: str) -> subprocess.Popen:
     return start_worker(url, 1, {"NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S})
 
