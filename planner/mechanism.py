@@ -187,15 +187,15 @@ class Mechanism:
         first = q if q.ndim == 1 else q[0]
         return q + (wrap_joint(first) - first)
 
-    def link_angles(self, joint_angles: object, base: float = 0.0, name: str = "joint_angles") -> np.ndarray:
-        """The link angles `(n,)` with link 0 at `base` and these joint angles `(n,)`; a
-        `ConfigurationError` unless they close (to `INPUT_CLOSURE_TOL`)."""
+    def link_angles(self, joint_angles: object, base: float = 0.0, name: str = "joint_angles",
+                    closed: bool = True) -> np.ndarray:
+        """The link angles `(n,)` with link 0 at `base` and these joint angles `(n,)`; with
+        `closed`, a `ConfigurationError` unless they close (to `INPUT_CLOSURE_TOL`)."""
         q = np.asarray(joint_angles, dtype=float)
         if q.shape != (self.n,) or not np.all(np.isfinite(q)):
             raise ConfigurationError(f"expected `{name}` as {self.n} finite angles, got shape {q.shape}", name)
         theta = base + np.concatenate([[0.0], np.cumsum(q[1:])])
-        self.linkage.configuration(theta, name)
-        return theta
+        return self.linkage.configuration(theta, name) if closed else theta
 
     def link_angles_of_pivots(self, pivots: object, name: str = "pivots") -> np.ndarray:
         """The link angles `(n,)` of pivot positions `(n, 2)`, which must give this mechanism's
@@ -223,12 +223,9 @@ class Mechanism:
             if set(form) == {"pivots"}:
                 return self.link_angles_of_pivots(form["pivots"], f"{name}.pivots")  # pivots always close
             if set(form) == {"joint_angles"}:
-                q = np.asarray(form["joint_angles"], dtype=float) * scale
-                if q.shape != (self.n,):
-                    raise ConfigurationError(f"expected `{name}.joint_angles` of shape ({self.n},), got {q.shape}", name)
                 first = (0.0 if self.start is None else float(self.start[0])) if base is None else base
-                theta = first + np.concatenate([[0.0], np.cumsum(q[1:])])
-                return self.linkage.configuration(theta, name) if closed else theta
+                return self.link_angles(np.asarray(form["joint_angles"], dtype=float) * scale, first,
+                                        f"{name}.joint_angles", closed)
             if set(form) != {"link_angles"}:
                 raise ConfigurationError(f"`{name}` must be link angles, {{\"link_angles\"}}, {{\"joint_angles\"}} or "
                                          f"{{\"pivots\"}}, got keys {sorted(form)}", name)

@@ -183,7 +183,7 @@ def test_the_mechanism_resolves_every_form_of_a_configuration():
     assert np.allclose(mech.configuration_of({"joint_angles": np.degrees(q).tolist()}, scale=np.pi / 180), theta)
     with pytest.raises(planner.ConfigurationError, match=r"`goal` must be link angles, .* got keys \['angles'\]"):
         mech.configuration_of({"angles": [0, 0, 0, 0]}, "goal")
-    with pytest.raises(planner.ConfigurationError, match=r"expected `start.joint_angles` of shape \(4,\), got \(3,\)"):
+    with pytest.raises(planner.ConfigurationError, match=r"expected `start.joint_angles` as 4 finite angles, got shape \(3,\)"):
         mech.configuration_of({"joint_angles": [0, 1, 2]}, "start")
     driven = mech.plan(None, {"joints": {"crank": -60}}, scale=np.pi / 180)
     same = mech.plan_to_joints(theta, {0: np.radians(-60)})
