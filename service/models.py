@@ -380,6 +380,10 @@ ERRORS: Responses = {
     504: {"model": ErrorMessage, "description": "the request exceeded its time limit"},
 }
 
+#: The responses of an endpoint with exports (plan, refine): the errors, and its 200 in every format.
+EXPORT_RESPONSES: Responses = {**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
+                                           "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}}
+
 
 class Duration(BaseModel):
     sec: int

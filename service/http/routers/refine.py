@@ -7,13 +7,12 @@ from fastapi import APIRouter, Request
 from service.body import request_body
 from service.http.deps import Format, Joint, Joints
 from service.http.routers._run import answer
-from service.models import ERRORS, JointTrajectory, RefineRequest, RefineResponse
+from service.models import EXPORT_RESPONSES, JointTrajectory, RefineRequest, RefineResponse
 
 router = APIRouter(prefix="/v1", tags=["refine"])
 
 
 @router.post("/refine", response_model=RefineResponse | JointTrajectory, openapi_extra=request_body(RefineRequest),
-             responses={**ERRORS, 200: {"content": {"text/csv": {}, "application/x-npy": {}},
-                                    "description": "the answer; CSV with ?format=csv, a .npy file with ?format=npy"}})
+             responses=EXPORT_RESPONSES)
 async def refine(request: Request, format: Format = "json", joints: Joints = None, joint: Joint = None):
     return await answer(request, "refine", format, joints, joint)
