@@ -1,6 +1,8 @@
 """Dense output: samples at equal steps of the knots' chords (their largest angle change, summed
 along the path), linear between knots and projected onto closure by vectorised Newton steps;
-an interval whose step still exceeds `max_step` is split and its new samples projected."""
+an interval whose step still exceeds `max_step` is split and its new samples projected. The same
+splitting makes a user's path (closed to the input tolerance) into one that meets the path
+contract (`closed_path`), for the answers that return it."""
 
 from __future__ import annotations
 
@@ -33,9 +35,16 @@ def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int
     path = knots[i] + frac[:, None] * (knots[i + 1] - knots[i])
     path[0], path[-1] = knots[0], knots[-1]
     path[1:-1] = planner.project_closure(lengths, path[1:-1])
+    return split_long_steps(lengths, path, max_step, rounds)
+
+
+def split_long_steps(lengths: np.ndarray, path: np.ndarray, max_step: float, rounds: int = 6) -> np.ndarray:
+    """`path (K, n)` (closed between its ends) with every step longer than `max_step` split
+    into equal parts whose new samples are projected onto closure: `(K', n)`, K' >= K. Raises
+    ValueError if steps still exceed `max_step` after `rounds` splits."""
     for _ in range(rounds):
         steps = largest_steps(path)
-        if steps.max() <= max_step:
+        if steps.max(initial=0.0) <= max_step:
             return path
         parts = np.where(steps > max_step, np.ceil(steps / (SAFETY * max_step)), 1).astype(int)
         owner = np.repeat(np.arange(parts.size), parts)
@@ -45,7 +54,20 @@ def densify(lengths: np.ndarray, knots: np.ndarray, max_step: float, rounds: int
         moved = frac > 0
         rows[moved] = planner.project_closure(lengths, rows[moved])
         path = np.vstack([rows, path[-1:]])
-    steps = largest_steps(path).max()
+    steps = largest_steps(path).max(initial=0.0)
     if steps > max_step:
         raise ValueError(f"dense samples still step {steps:.3g} rad after projection")
     return path
+
+
+def closed_path(lengths: np.ndarray, path: np.ndarray, max_step: float) -> np.ndarray:
+    """`path (K, n)`, a valid input path (closed to `planner.INPUT_CLOSURE_TOL`), meeting the path
+    contract: its interior samples that do not close to `planner.PATH_CLOSURE_TOL` projected
+    onto closure, then its steps past `max_step` split (`split_long_steps`). A path that meets
+    the contract already is returned as it is. `(K', n)`."""
+    out = path.copy()
+    inner = out[1:-1]
+    loose = planner.closure_residual(lengths, inner) > planner.PATH_CLOSURE_TOL
+    if loose.any():
+        inner[loose] = planner.project_closure(lengths, inner[loose])
+    return split_long_steps(lengths, out, max_step)

@@ -1,11 +1,14 @@
 """`refine()`: smooth a valid path under loop closure, sample it densely and exactly, time it.
 
-Steps: check the input path; resample it to `knots` by arc length (the initial guess, projected
-onto closure); solve for the knots (`_solve.solve_knots`: the structured Newton solver or
-Ipopt, margins added only where needed); sample densely; check every sample against the path
-contract (`planner.check_path`). Any failure, or no convergence before the deadline
-(`time_limit_s` bounds the whole call), gives `status="fallback"` with the input path: nothing
-the planner found is lost. The final path is then timed.
+Steps: check the input path and take off its whole turns; resample it to `knots` by arc length
+(the initial guess, projected onto closure); solve for the knots (`_solve.solve_knots`: the
+structured Newton solver or Ipopt, margins added only where needed); sample densely; check every
+sample against the path contract (`planner.check_path`), the margins and the joint limits
+(`_margins`), solving again with the knots further in where a sample broke one. Any failure, or
+no convergence before the deadline (`time_limit_s` bounds the whole call), gives
+`status="fallback"` with the input path made to meet the contract (`_dense.closed_path`):
+nothing the planner found is lost. The final path is then timed, or left at unit duration when
+the limit leaves no time for TOPP-RA.
 """
 
 from __future__ import annotations
@@ -19,20 +22,24 @@ import numpy as np
 
 import planner
 
-from ._dense import densify
+from ._dense import closed_path, densify
+from ._margins import Margins, Shortfall, Tightening, singularity_distance
 from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
 from ._paths import largest_steps, resample
 from ._solve import solve_knots
-from ._timing import time_optimal, unit_duration
+from ._timing import time_optimal, time_optimal_seconds, unit_duration
 from .errors import PathError, RefineError, RefineOptionError
 
-#: Radians inside the joint limits that the knots keep at first, and how many solves may widen
-#: it (the dense samples between knots bulge by about the square of a knot step times the
-#: curvature: measured 2e-3 rad on the six-bar at 40 knots; each further solve keeps the knots
-#: 3 times the last excess further in, and the third kept them there).
-JOINT_LIMIT_SLACK = 1e-4
-JOINT_LIMIT_ATTEMPTS = 5
+#: Solves per refinement: each further one holds the knots further in where the dense samples
+#: between them broke a margin or a joint limit (`_margins.Tightening`; the third kept the
+#: six-bar's joint limits).
+SOLVES = 5
+TWO_PI = 2.0 * np.pi
+#: Whole turns given back to the answer's angles up to this many (an angle of 2^16 turns is
+#: known to 6e-11 rad, well inside the closure tolerance); past it the answer keeps the turns
+#: taken off, since a float of that size cannot hold a configuration closed to 1e-9.
+MAX_TURNS_KEPT = 2**16
 #: Share of `time_limit_s` kept for dense sampling and timing after the solve.
 TIMING_SHARE = 0.15
 
@@ -51,14 +58,17 @@ class RefineResult:
 
     status: OPTIMAL, ACCEPTABLE (Ipopt's acceptable level) or FALLBACK (the input path,
         valid, returned because the solve or a check failed; `message` says which).
-    path: `(K, n)` link angles, unwrapped, base fixed; same guarantees as a planner path.
+    path: `(K, n)` link angles, unwrapped, base fixed, from the input's first sample (see
+        `refine` for angles of more than `MAX_TURNS_KEPT` turns); same guarantees as a planner
+        path (the fallback's too).
     times: `(K,)` seconds from the start (unit duration by arc length without limits).
     velocities, accelerations: `(K, n)` of the joint angles (joint i between links i-1 and i).
     metrics: closure_residual_max, max_step, smoothness_before/after, max_kink_before/after
         (radians), solver ("structured", "ipopt", "ipopt with margins" or "none"), iterations
         (of all solvers), structured_iterations, ipopt_iterations, build_seconds (building
         Ipopt's NLP, or looking it up when `cached`), solve_seconds, ipopt_status, margins,
-        seconds (the whole call), ...
+        solves, singularity_min and singularity_required (over the dense samples, `_margins`),
+        singular_floor ("kept", "not needed" or "given up"), seconds (the whole call), ...
     message: what happened, in a sentence.
     knots: `(knots, n)` the last iterate (closed), or None if no solve ran.
     """
@@ -119,14 +129,16 @@ def _joint_bounds(mech: planner.Mechanism, path: np.ndarray, slack: float) -> tu
     return lo, hi
 
 
-def _limit_excess(mech: planner.Mechanism, path: np.ndarray) -> float:
-    """How far (radians) `path (K, n)` goes past its joint limits at worst (0 when it keeps them)."""
+def _joint_shortfall(mech: planner.Mechanism | None, path: np.ndarray) -> Shortfall | None:
+    """The sample of `path (K, n)` furthest past a joint limit (radians), or None."""
+    if mech is None:
+        return None
     q = mech.joint_angles(path)
-    worst = 0.0
-    for i, lim in enumerate(mech.joint_limits):
-        if lim is not None:
-            worst = max(worst, float(np.max(lim[0] - q[:, i])), float(np.max(q[:, i] - lim[1])))
-    return worst
+    lo = np.array([-np.inf if lim is None else lim[0] for lim in mech.joint_limits])
+    hi = np.array([np.inf if lim is None else lim[1] for lim in mech.joint_limits])
+    excess = np.maximum(lo - q, q - hi).max(axis=1)
+    k = int(np.argmax(excess))
+    return Shortfall("joint", k, float(excess[k]), 0.0) if excess[k] > 0 else None
 
 
 def _first_violation(mech: planner.Mechanism, path: np.ndarray) -> str | None:
@@ -138,18 +150,86 @@ def _first_violation(mech: planner.Mechanism, path: np.ndarray) -> str | None:
     return f"joint {v['joint']} at sample {v['sample']}: {v['value']:.6g} past {v['limit']:.6g}"
 
 
-def _keep_joint_limits(mech: planner.Mechanism, original: np.ndarray, final: np.ndarray, status: Status,
-                       message: str) -> tuple[np.ndarray, Status, str]:
-    """The path to return under joint limits, its status and message (see `refine`)."""
-    before = _first_violation(mech, original)
-    if before:
-        return original, Status.FALLBACK, (f"the input path already leaves the joint limits ({before}); plan a path that "
-                                           "keeps them (the planner's completeness is for the mechanism without limits)")
-    after = None if final is original else _first_violation(mech, final)
-    if after:
-        return original, Status.FALLBACK, (f"the smoothed path leaves the joint limits ({after}); the input path, which "
-                                           "keeps them, is returned")
-    return final, status, message + "; it keeps the joint limits"
+def whole_turns(path: np.ndarray) -> np.ndarray:
+    """The whole turns `(n,)` of each angle of `path[0]` (multiples of 2 pi): `path` less them
+    starts in [-pi, pi], where angles carry their full precision."""
+    return TWO_PI * np.round(path[0] / TWO_PI)
+
+
+@dataclass
+class _Attempt:
+    """What a series of solves gave: the dense `path` (None: fall back), status, message, the last
+    `knots`, and whether the singularity floor (not the relative margin) bound the samples."""
+
+    path: np.ndarray | None
+    status: Status
+    message: str
+    knots: np.ndarray | None
+    floor_active: bool = False
+
+
+def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, init: np.ndarray,
+            opts: RefineOptions, mech: planner.Mechanism | None, floor: float, deadline: float, limit_at: float,
+            metrics: dict) -> _Attempt:
+    """Solve for the knots of `init (N, n)`, sample densely and check every sample against the
+    path contract and the margins; a sample inside a margin or past a joint limit holds the
+    knots further in for the next solve, up to `SOLVES` solves."""
+    L = unit.lengths
+    tightening = Tightening()
+    reason, floor_active, solved = "", False, None
+    for attempt in range(1, SOLVES + 1):
+        metrics["solves"] = metrics.get("solves", 0) + 1
+        bounds = Margins.of(unit, init, original, knot_step=opts.knot_step, singular_margin=opts.singular_margin,
+                            component_margin=opts.component_margin, singular_floor=floor, tightening=tightening,
+                            joint_bounds=None if mech is None else _joint_bounds(mech, original, tightening.joint))
+        floor_active = bounds.floor_active
+        result = solve_knots(unit, init, opts, deadline, bounds, tightening.margin_rows)
+        metrics.update(result.metrics)
+        solved = result.knots
+        if not result.accepted or solved is None:
+            return _Attempt(None, Status.FALLBACK, result.message, solved, floor_active)
+        try:
+            dense = densify(L, solved, opts.max_step)
+            problem = _contract_violation(linkage, dense, opts.max_step, original[[0, -1]])
+        except ValueError as exc:
+            problem = str(exc)
+        if problem is not None:
+            return _Attempt(None, Status.FALLBACK, f"the refined path failed its check ({problem})", solved, floor_active)
+        if time.perf_counter() > limit_at:
+            return _Attempt(None, Status.FALLBACK, f"the time limit of {opts.time_limit_s:g} s ran out while the "
+                            "refined path was sampled densely", solved, floor_active)
+        short = bounds.shortfall(L, dense) or _joint_shortfall(mech, dense)
+        metrics.update(singularity_min=float(singularity_distance(L, dense).min()),
+                       singularity_required=bounds.singular_min)
+        if short is None:
+            status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
+            kept = "" if mech is None else "; it keeps the joint limits"
+            return _Attempt(dense, status, f"refined: {result.message}{kept}", solved, floor_active)
+        reason = f"the refined path breaks {short.describe()}"
+        if time.perf_counter() > deadline:
+            reason += f", and the time limit of {opts.time_limit_s:g} s left no time to solve again"
+            break
+        tightening = bounds.tightened(tightening, short)
+    else:
+        reason += f" after {SOLVES} solves, each holding the knots further in"
+    return _Attempt(None, Status.FALLBACK, reason, solved, floor_active)
+
+
+def _smooth(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, opts: RefineOptions,
+            mech: planner.Mechanism | None, deadline: float, limit_at: float, metrics: dict) -> _Attempt:
+    """`_solves` with the singularity floor, then, where the floor bound and could not be kept
+    (the C-space does not allow it), with the relative margin alone, saying so."""
+    init = resample(original, opts.knots)
+    init[1:-1] = unit.project(init[1:-1])
+    out = _solves(linkage, unit, original, init, opts, mech, opts.singular_floor, deadline, limit_at, metrics)
+    if out.path is None and out.floor_active and time.perf_counter() < deadline:
+        given_up = f"the singularity floor of {opts.singular_floor:g} could not be kept ({out.message})"
+        out = _solves(linkage, unit, original, init, opts, mech, 0.0, deadline, limit_at, metrics)
+        out.message += f"; {given_up}" if out.path is None else f" ({given_up})"
+        metrics["singular_floor"] = "given up"
+    else:
+        metrics["singular_floor"] = "kept" if out.floor_active else "not needed"
+    return out
 
 
 def refine(lengths: object, path: object, knots: int | None = None, max_step: float | None = None, *,
@@ -166,66 +246,70 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     start, goal: when given, the path must begin and end there (modulo 2 pi).
     joint_limits: n entries `(lo, hi)` or None on the joint angles (radians, wrapped to
         (-pi, pi] at the path's first sample, `planner.Mechanism`'s convention), with
-        `joint_names` for messages. The refined path is returned only if it keeps them; else the
-        input path, if it keeps them, as `fallback` with the joint and sample that broke; an input
-        path that breaks them is returned as `fallback` saying so.
+        `joint_names` for messages. The refined path is returned only if every dense sample
+        keeps them; else the input path, as `fallback` with the joint and sample that broke; an
+        input path that breaks them is returned as `fallback` saying so.
+    The solve works on the input less its whole turns, so adding 2 pi k to the input changes
+    nothing but the turns of the answer: given back up to `MAX_TURNS_KEPT` (the answer starts at
+    the input's first sample exactly), beyond kept off (it starts there modulo 2 pi, each angle
+    in [-pi, pi]; metrics["turns"] says which). Every answer's path meets the
+    path contract: a fallback's is the input, projected onto closure where a sample does not
+    close to `planner.PATH_CLOSURE_TOL` and resampled to `max_step`.
     Raises a `RefineError` (a ValueError) naming the field for bad input.
     """
     began = time.perf_counter()
     linkage = _linkage(lengths)
     unit = planner.Linkage(linkage.lengths / linkage.total)  # the solvers work on normalised lengths
-    L, n = unit.lengths, linkage.n
+    n = linkage.n
     opts = (options or RefineOptions()).replace(knots=knots, max_step=max_step, velocity_weight=velocity_weight,
                                                 time_limit_s=time_limit_s, max_iter=max_iter, solver=solver)
     bounds = Limits.of(limits).broadcast(n)
-    original = _input_path(linkage, path, opts.max_step, start, goal)
+    given = _input_path(linkage, path, opts.max_step, start, goal)
+    turns = whole_turns(given)
+    original = given - turns  # exact: each angle less its nearest whole turns
     mech = _mechanism(linkage, joint_limits, joint_names)
-    N = opts.knots
     metrics: dict = {"smoothness_before": smoothness(original), "max_kink_before": max_kink(original),
-                     "knots": N, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False,
-                     "solver": "none"}
-
-    final, status, message, solved = original, Status.FALLBACK, "", None
-    init = resample(original, N)
-    init[1:-1] = unit.project(init[1:-1])
-    if n < 4 or np.allclose(original, original[:1]):
-        message = "nothing to smooth: the C-space has dimension 0 here or the path does not move"
+                     "knots": opts.knots, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0,
+                     "cached": False, "solver": "none"}
+    limit_at = began + opts.time_limit_s
+    before = None if mech is None else _first_violation(mech, original)
+    if n < 4 or np.abs(original - original[0]).max() <= planner.ANGLE_TOL:
+        attempt = _Attempt(None, Status.FALLBACK, "nothing to smooth: the C-space has dimension 0 here or the path "
+                           "does not move", None)
+    elif before:
+        attempt = _Attempt(None, Status.FALLBACK, f"the input path already leaves the joint limits ({before}); plan a "
+                           "path that keeps them (the planner's completeness is for the mechanism without limits)", None)
     else:
-        # the solve may use what is left of the limit but a share kept for sampling and timing
+        # the solves may use what is left of the limit but a share kept for sampling and timing
         deadline = began + (1.0 - TIMING_SHARE) * opts.time_limit_s
-        slack = JOINT_LIMIT_SLACK
-        for attempt in range(1, JOINT_LIMIT_ATTEMPTS + 1):
-            metrics["solves"] = attempt
-            result = solve_knots(unit, init, opts, deadline, None if mech is None else _joint_bounds(mech, original, slack))
-            metrics.update(result.metrics)
-            solved = result.knots
-            if not result.accepted or solved is None:
-                message = result.message
-                break
-            try:
-                dense = densify(L, solved, opts.max_step)
-                problem = _contract_violation(linkage, dense, opts.max_step, original[[0, -1]])
-            except ValueError as exc:
-                problem = str(exc)
-            if problem is not None:
-                message = f"the refined path failed its check ({problem}); the input path is returned"
-                break
-            final = dense
-            status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
-            message = f"refined: {result.message}"
-            excess = 0.0 if mech is None else _limit_excess(mech, dense)
-            if excess == 0.0 or time.perf_counter() > deadline:
-                break
-            slack += 3.0 * excess  # the dense samples bulged past a limit between knots: keep the knots further in
+        attempt = _smooth(linkage, unit, original, opts, mech, deadline, limit_at, metrics)
+    status, message = attempt.status, attempt.message
+    keep_turns = bool(np.abs(turns).max() <= MAX_TURNS_KEPT * TWO_PI)
+    metrics["turns"] = ("none" if not turns.any() else "kept" if keep_turns else
+                        f"taken off (past {MAX_TURNS_KEPT} turns an angle cannot hold the closure tolerance)")
+    if attempt.path is not None:
+        final = attempt.path + turns if keep_turns and turns.any() else attempt.path
+    else:
+        kept = given if keep_turns else original  # the input as given, or less its turns
+        final = closed_path(unit.lengths, kept, opts.max_step)
+        changed = final.shape != kept.shape or not np.array_equal(final, kept)
+        adjusted = (f", projected onto closure to {planner.PATH_CLOSURE_TOL:g} and resampled to max_step = "
+                    f"{opts.max_step:g}" if changed else "")
+        if not message.startswith("nothing"):
+            message = f"fallback: {message}; the input path is returned{adjusted}"
+        elif changed:
+            message += f"; the input path is returned{adjusted}"
     if mech is not None:
-        final, status, message = _keep_joint_limits(mech, original, final, status, message)
         metrics["joint_limits"] = "kept" if not mech.limit_violations(final, 1) else "broken by the input path"
-    if status == Status.FALLBACK and not message.startswith("nothing"):
-        message = f"fallback: {message}"
 
     timing = "unit_duration"
     if bounds is None:
         times, vel, acc = unit_duration(final)
+    elif time.perf_counter() + time_optimal_seconds(final.shape[0], n) > limit_at:
+        times, vel, acc = unit_duration(final)
+        message += (f"; the time limit of {opts.time_limit_s:g} s leaves no time for TOPP-RA on {final.shape[0]} "
+                    "samples: unit-duration times given, untimed")
+        timing = "unit_duration_after_time_limit"
     else:
         try:
             times, vel, acc = time_optimal(final, *bounds)
@@ -235,7 +319,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
             message += f"; timing failed ({exc}), unit-duration times given"
             timing = "unit_duration_after_failure"
     metrics.update(
-        closure_residual_max=closure_max(L, final),
+        closure_residual_max=closure_max(unit.lengths, final),
         max_step=float(largest_steps(final).max()),
         smoothness_after=smoothness(final),
         max_kink_after=max_kink(final),
@@ -245,7 +329,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         status=status.value,
         seconds=time.perf_counter() - began,
     )
-    return RefineResult(status, final, times, vel, acc, metrics, message, solved)
+    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots)
 
 
 def plan_and_refine(lengths: object, start: object, goal: object, max_step: float | None = None,

@@ -25,6 +25,7 @@ from scipy.interpolate import CubicSpline
 import planner
 
 from . import _structured, _transcription
+from ._margins import Margins, knot_step_bound
 from ._options import RefineOptions
 from ._paths import largest_steps, resample
 
@@ -36,9 +37,6 @@ ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_B
 #: (0.5-0.8x at 4 x 20 to 40 x 20, 0.24-0.3x at 50 x 100 and 100 x 30, 5-15x at 100 x 100 and
 #: beyond), so Ipopt is the reference and the fallback.
 AUTO_STRUCTURED = ("auto", "structured")
-#: Relative slack of the margin checks (the cross product is in [-1, 1]; the spread relative to
-#: W^2), above what Ipopt leaves with `constr_viol_tol = tol`.
-MARGIN_TOL = 1e-6
 #: Seconds per link x knot that building Ipopt's transcription takes (measured: 0.96 s at
 #: 1000 x 50, 3.1 s at 1000 x 200); a build that cannot finish before the deadline is skipped.
 BUILD_SECONDS_PER_ENTRY = 2.5e-5
@@ -51,70 +49,6 @@ COARSE_FROM = 20
 COARSE_FROM_VARIABLES = 500
 COARSE_RATIO = 4
 COARSE_MIN = 8
-
-
-def knot_step_bound(init: np.ndarray, opts: RefineOptions) -> float:
-    """The bound on each angle's change between knots of `init (N, n)`: the option, or more
-    when the initial guess itself steps further."""
-    return max(opts.knot_step, 1.25 * float(largest_steps(init).max()))
-
-
-@dataclass(frozen=True)
-class Margins:
-    """The per-request bounds: `knot_step` (rad), and with three long links the selectors of
-    long links a, b `(n,)`, the component `sign` and `cross_min`; `spread_max` bounds P^2 + Q^2;
-    `joint_lo, joint_hi (n,)` bound the knots' `theta_i - theta_{i-1}` (None: no joint limits)."""
-
-    knot_step: float
-    sel_a: np.ndarray
-    sel_b: np.ndarray
-    sign: float
-    cross_min: float
-    spread_max: float
-    joint_lo: np.ndarray | None = None
-    joint_hi: np.ndarray | None = None
-
-    @classmethod
-    def of(cls, linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
-           joint_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Margins:
-        n = linkage.n
-        knot_step = knot_step_bound(init, opts)
-        sel_a, sel_b, sign, cross_min = np.zeros(n), np.zeros(n), 0.0, -1.0
-        if linkage.topology.kind == "two_components":
-            a, b, _ = linkage.topology.long_links
-            sel_a[a], sel_b[b] = 1.0, 1.0
-            cross = np.sin(init[:, b] - init[:, a])
-            sign = float(np.sign(cross[0]))
-            cross_min = opts.component_margin * float((sign * cross).min())
-        # det(J J^T) >= margin * its smallest initial value, as P^2 + Q^2 <= W^2 - 4 det_min
-        w_total = float((linkage.lengths[1:] ** 2).sum())
-        det_init = (w_total**2 - _transcription.spread(init[1:-1], linkage.lengths)) / 4.0
-        spread_max = w_total**2 - 4.0 * opts.singular_margin * float(det_init.min())
-        lo, hi = (None, None) if joint_bounds is None else joint_bounds
-        return cls(knot_step, sel_a, sel_b, sign, cross_min, spread_max, lo, hi)
-
-    def broken(self, lengths: np.ndarray, inner: np.ndarray) -> str | None:
-        """Which margin the interior knots `inner (N-2, n)` break (beyond `MARGIN_TOL`, what a
-        converged Ipopt may leave), or None."""
-        cross = self.sign * np.sin(inner @ self.sel_b - inner @ self.sel_a)
-        if self.sign != 0 and cross.min() < self.cross_min - MARGIN_TOL:
-            return f"the component margin (cross product {cross.min():.3g} < {self.cross_min:.3g})"
-        spread = _transcription.spread(inner, lengths)
-        scale = float((lengths[1:] ** 2).sum()) ** 2
-        if spread.max() > self.spread_max + MARGIN_TOL * scale:
-            return "the singularity margin"
-        return self.joint_broken(inner)
-
-    def joint_broken(self, inner: np.ndarray) -> str | None:
-        """Which joint limit the knots `inner (N-2, n)` break, or None."""
-        if self.joint_lo is None or self.joint_hi is None:
-            return None
-        q = inner - np.roll(inner, 1, axis=1)
-        out = (q < self.joint_lo - MARGIN_TOL) | (q > self.joint_hi + MARGIN_TOL)
-        if not out.any():
-            return None
-        k, i = np.argwhere(out)[0]
-        return f"the limits of joint {i} (at knot {k + 1})"
 
 
 @dataclass
@@ -164,6 +98,8 @@ def _ipopt(linkage: planner.Linkage, init: np.ndarray, start_inner: np.ndarray, 
 def _ipopt_failure(status: str, opts: RefineOptions) -> str:
     if status == "User_Requested_Stop":
         return f"Ipopt stopped at the time limit of {opts.time_limit_s:g} s"
+    if status == _transcription.WAIT_TIMEOUT:
+        return f"the time limit of {opts.time_limit_s:g} s ran out waiting for Ipopt's transcription (another thread had it)"
     return f"Ipopt did not converge ({status}) within {opts.max_iter} iterations"
 
 
@@ -178,7 +114,7 @@ def _coarse_guess(linkage: planner.Linkage, init: np.ndarray, opts: RefineOption
         return init[1:-1], 0
     coarse = resample(init, max(COARSE_MIN, round(knots / COARSE_RATIO)))
     coarse[1:-1] = linkage.project(coarse[1:-1])
-    coarse_step = knot_step_bound(coarse, opts)
+    coarse_step = knot_step_bound(coarse, opts.knot_step)
     guess, spent = _coarse_guess(linkage, coarse, opts, deadline, coarse_step)
     res = _structured.solve(linkage.lengths, coarse[0], coarse[-1], guess, opts.velocity_weight, coarse_step,
                             opts.tol, opts.max_iter, deadline)
@@ -196,25 +132,29 @@ def _coarse_guess(linkage: planner.Linkage, init: np.ndarray, opts: RefineOption
 
 
 def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float,
-                joint_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Solved:
+                bounds: Margins, margin_rows: bool = False) -> Solved:
     """Smooth knots from `init (N, n)` (ends fixed, interior closed) before `deadline`, keeping
-    `joint_bounds` (`lo, hi (n,)` on the knots' `theta_i - theta_{i-1}`) when given: like the
-    margins, by Ipopt's joint rows only when the margin-free optimum breaks them."""
+    `bounds` at the knots: the margins and joint limits by Ipopt's margin (and joint) rows, only
+    where the margin-free optimum breaks one, unless `margin_rows` or `opts.margins == "always"`
+    asks for them from the start."""
     out = Solved(metrics={"solver": "", "iterations": 0, "structured_iterations": 0, "ipopt_iterations": 0,
                           "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False, "margins": "not needed"})
     L = linkage.lengths
-    bounds = Margins.of(linkage, init, opts, joint_bounds)
     start_inner = init[1:-1]
     notes: list[str] = []
-    if opts.margins == "always":
+    if opts.margins == "always" or margin_rows:
         status = _ipopt(linkage, init, start_inner, opts, bounds, True, deadline, out)
-        out.metrics.update(solver="ipopt with margins", margins="always")
+        out.metrics.update(solver="ipopt with margins", margins=opts.margins if not margin_rows else
+                           "enforced: a margin-free optimum's samples broke a margin")
         if status is None:
             out.message = f"no time was left within the time limit of {opts.time_limit_s:g} s to build Ipopt's transcription"
-        elif out.accepted:
-            out.message = f"Ipopt with margin rows: {status} in {out.metrics['ipopt_iterations']} iterations"
-        else:
+        elif not out.accepted:
             out.message = _ipopt_failure(status, opts)
+        elif (broken := bounds.broken(L, out.knots[1:-1])) is not None:  # type: ignore[index]
+            out.accepted = out.optimal = False
+            out.message = f"Ipopt with margin rows ended ({status}) with knots that break {broken}"
+        else:
+            out.message = f"Ipopt with margin rows: {status} in {out.metrics['ipopt_iterations']} iterations"
         return _finish(out, opts)
     if opts.solver in AUTO_STRUCTURED:
         began = time.perf_counter()

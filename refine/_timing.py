@@ -4,6 +4,7 @@ both ends; without limits, a unit-duration parameterisation by arc length."""
 from __future__ import annotations
 
 import logging
+import sys
 
 import numpy as np
 
@@ -14,6 +15,18 @@ from ._paths import arc_length, arc_parameter
 logging.getLogger("toppra").setLevel(logging.WARNING)
 #: An unlimited joint's bound, relative to the largest finite one.
 UNLIMITED = 1e6
+#: TOPP-RA's cost, measured (six-bar to 1000 links, 80 to 2,600 samples): about 60 us per
+#: sample plus 2.5 us per sample and joint, and 1 s to import toppra the first time; the
+#: estimate is twice that.
+TOPP_SECONDS_PER_SAMPLE = 1.2e-4
+TOPP_SECONDS_PER_ENTRY = 5e-6
+TOPP_IMPORT_SECONDS = 2.0
+
+
+def time_optimal_seconds(samples: int, joints: int) -> float:
+    """A generous estimate of `time_optimal`'s seconds on `samples` x `joints`."""
+    first = 0.0 if "toppra" in sys.modules else TOPP_IMPORT_SECONDS
+    return first + samples * (TOPP_SECONDS_PER_SAMPLE + joints * TOPP_SECONDS_PER_ENTRY)
 
 
 def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -40,6 +40,8 @@ import numpy as np
 #: Transcriptions kept per process (least recently used dropped first); NBAR_REFINE_CACHE_SIZE,
 #: or `refine.set_cache_size` (the service's workers call it with their setting).
 DEFAULT_CACHE_SIZE = int(os.environ.get("NBAR_REFINE_CACHE_SIZE", "8"))
+#: `Transcription.solve`'s status when another thread held the transcription until the deadline.
+WAIT_TIMEOUT = "Waited_For_Transcription"
 
 
 @dataclass(frozen=True)
@@ -77,13 +79,19 @@ class Layout:
 
 
 class _Deadline(ca.Callback):
-    """Ipopt's iteration callback: asks it to stop (User_Requested_Stop) past `deadline`."""
+    """Ipopt's iteration callback: asks it to stop (User_Requested_Stop) when the next iteration,
+    taking as long as the last one did, would end past `deadline` (so a solve overshoots its
+    deadline by less than one iteration's misestimate, not by a whole iteration)."""
 
     def __init__(self, nx: int, ng: int, np_: int) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.np_ = nx, ng, np_
-        self.deadline = float("inf")
+        self.deadline = self.last = float("inf")
         self.construct("deadline", {})
+
+    def arm(self, deadline: float) -> None:
+        """Time the solve that starts now against `deadline` (`inf` disarms)."""
+        self.deadline, self.last = deadline, time.perf_counter()
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -103,7 +111,9 @@ class _Deadline(ca.Callback):
         return ca.Sparsity.dense(size[name], 1) if name in size else ca.Sparsity(0, 0)
 
     def eval(self, arg):  # casadi types it Sequence[DM]
-        return [1 if time.perf_counter() > self.deadline else 0]
+        now = time.perf_counter()
+        iteration, self.last = now - self.last, now
+        return [1 if now + iteration > self.deadline else 0]
 
 
 @dataclass(frozen=True)
@@ -120,17 +130,26 @@ class Transcription:
     variables: Layout
     rows: Layout
     deadline: _Deadline = field(repr=False)
+    #: One solve at a time: the deadline callback and the solver's stats are the transcription's own.
+    busy: Lock = field(default_factory=Lock, repr=False, compare=False)
 
     def solve(self, x0: np.ndarray, p: np.ndarray, lbg: np.ndarray, ubg: np.ndarray,
               deadline: float) -> tuple[np.ndarray, str, int]:
-        """Run Ipopt until it ends or `deadline` (a `time.perf_counter()` value) passes: the last
-        iterate, Ipopt's return status and its iteration count."""
-        self.deadline.deadline = deadline
+        """Run Ipopt until it ends or its next iteration would pass `deadline` (a
+        `time.perf_counter()` value): the last iterate, Ipopt's return status and its iteration
+        count. Concurrent calls (threads) take turns; one that cannot start before `deadline`
+        returns `x0` with status `WAIT_TIMEOUT`."""
+        if not self.busy.acquire(timeout=max(0.0, deadline - time.perf_counter())):
+            return np.asarray(x0, dtype=float), WAIT_TIMEOUT, 0
         try:
-            sol = self.solver(x0=x0, p=p, lbg=lbg, ubg=ubg)
+            self.deadline.arm(deadline)
+            try:
+                sol = self.solver(x0=x0, p=p, lbg=lbg, ubg=ubg)
+            finally:
+                self.deadline.arm(float("inf"))
+            stats = self.solver.stats()
         finally:
-            self.deadline.deadline = float("inf")
-        stats = self.solver.stats()
+            self.busy.release()
         return np.asarray(sol["x"]).ravel(), str(stats.get("return_status")), int(stats.get("iter_count", 0))
 
     def parameters(self, lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, weight: float,
@@ -281,8 +300,3 @@ def get(n: int, knots: int, margins: bool, max_iter: int, tol: float, joints: bo
     Joint rows come only with margin rows (`joints` implies `margins`)."""
     return _CACHE.get((int(n), int(knots), bool(margins or joints), bool(joints), int(max_iter), float(tol)))
 
-
-def spread(inner: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """P^2 + Q^2 `(N-2,)` at interior knots `inner (N-2, n)` (W^2 - 4 det(J J^T))."""
-    w2 = (lengths * lengths)[1:]
-    return (np.cos(2 * inner[:, 1:]) @ w2) ** 2 + (np.sin(2 * inner[:, 1:]) @ w2) ** 2

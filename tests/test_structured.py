@@ -13,6 +13,7 @@ import planner
 import refine
 from planner.random import random_problem
 from refine import _structured
+from tests import truth
 from tests.truth import check_path
 
 #: (n, knots, family) x problems each: 60 seeded problems in all
@@ -134,26 +135,21 @@ def test_when_every_solver_fails_the_input_path_comes_back(solver, six_bars):
 
 
 def test_margins_are_added_only_where_the_margin_free_optimum_breaks_them():
-    from refine import _transcription
-
     rng = np.random.default_rng(3)
     enforced = 0
-    for _ in range(4):
+    for _ in range(8):
         p, path = _planned(8, "connected", rng)
         out = refine.refine(p.lengths, path, knots=30, options=refine.RefineOptions(singular_margin=0.9))
         check_path(p.lengths, p.start, p.goal, out.path, 0.05)
         assert out.status != refine.Status.FALLBACK, out.message
-        if out.metrics["margins"].startswith("enforced: the margin-free optimum broke the singularity margin"):
+        if out.metrics["margins"].startswith("enforced"):
             enforced += 1
             assert out.metrics["solver"] == "ipopt with margins"
         else:
             assert out.metrics["margins"] == "not needed"
-        # every interior knot keeps 0.9 of the initial guess's smallest det(J J^T), from first principles
-        init = refine._refine.resample(path, 30)
-        init[1:-1] = planner.project_closure(p.lengths, init[1:-1])
-        w2 = p.lengths[1:] ** 2
-        det = lambda inner: ((w2.sum()) ** 2 - _transcription.spread(inner, p.lengths)) / 4  # noqa: E731
-        assert det(out.knots[1:-1]).min() >= 0.9 * det(init[1:-1]).min() * (1 - 1e-6)
+        # every dense sample keeps 0.9 of the input's smallest singularity distance, from first principles
+        reference = truth.singularity_distance(p.lengths, path).min()
+        assert truth.singularity_distance(p.lengths, out.path).min() >= 0.9 * reference * (1 - 1e-6)
     assert enforced >= 1  # a margin this tight is broken by some margin-free optimum
 
 

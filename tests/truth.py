@@ -82,3 +82,24 @@ def fewest_samples(path, ranges, max_step) -> int:
     steps = np.abs(np.diff(np.asarray(path, dtype=float), axis=0)).max(axis=1)
     return 1 + sum(max(1, math.ceil(steps[a:b].sum() / max_step - 1e-9)) for a, b in ranges)
 
+
+
+def singularity_distance(lengths, path) -> np.ndarray:
+    """`4 det(J J^T) / W^2` `(K,)` of each row of `path (K, n)`, from the closure Jacobian itself:
+    `J (2, n-1)` has columns `l_i (-sin, cos) theta_i` (the base excluded) and `W = sum l_i^2`
+    over those links; 0 exactly at singular configurations, 1 at most."""
+    lengths = np.asarray(lengths, dtype=float)
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    jx = -lengths[1:] * np.sin(path[:, 1:])
+    jy = lengths[1:] * np.cos(path[:, 1:])
+    gram = np.stack([np.stack([(jx * jx).sum(1), (jx * jy).sum(1)], -1),
+                     np.stack([(jx * jy).sum(1), (jy * jy).sum(1)], -1)], -2)
+    w = float((lengths[1:] ** 2).sum())
+    return 4.0 * np.linalg.det(gram) / w**2
+
+
+def cross_product(lengths, path) -> np.ndarray:
+    """`sin(theta_b - theta_a)` `(K,)` for the first two long links a < b (three long links)."""
+    a, b, _ = long_three(lengths)
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    return np.cos(path[:, a]) * np.sin(path[:, b]) - np.sin(path[:, a]) * np.cos(path[:, b])
