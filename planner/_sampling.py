@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
 
 from ._blocks import BLOCK, for_blocks, row_blocks
+from ._cache import bytes_lru
 from ._geometry import TWO_PI, largest_steps, row_max
 from .errors import ConstructionError, WorkLimitError
 
@@ -183,7 +183,7 @@ class _Intervals:
         return _Intervals(self.seg[owner], sub_a_u, sub_b_u, sub_a_id, sub_b_id, step)
 
 
-@lru_cache(maxsize=64)
+@bytes_lru(16 << 20)
 def _pilot_grid(count: int, per: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`which`, `u` of the pilot's rows and the row ids `inner` that start an interval (read-only)."""
     u = np.tile(0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, per + 1)), count)  # denser at the ends

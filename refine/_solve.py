@@ -171,6 +171,10 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
             out.accepted = out.optimal = True
             out.metrics["solver"] = "structured"
             out.message = f"structured Newton converged in {res.iterations} iterations"
+        elif res.outcome == _structured.Outcome.TOO_LARGE:
+            need = _structured.step_bytes(linkage.n - 1, init.shape[0] - 2, _structured.use_reduced(linkage.n - 1, init.shape[0] - 2))
+            notes.append(f"the structured solver's Newton step would hold {need / 2**20:.0f} MiB, past its cap of "
+                         f"{_structured.MAX_STEP_BYTES / 2**20:.0f} MiB (NBAR_REFINE_STEP_BYTES)")
         elif res.outcome == _structured.Outcome.TIME_LIMIT:
             notes.append(f"the time limit of {opts.time_limit_s:g} s ran out in the structured solver after "
                          f"{res.iterations} iterations")

@@ -37,20 +37,24 @@ the right inertia), O(m (n'-2)^3) per step instead of O(n' m^2 + m^3).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from enum import StrEnum
-from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
 
 import planner
+from planner._cache import bytes_lru
 
 from ._paths import largest_steps
 
 #: Use batched dense inverses when links x knots^3 is at most this (no Python loop over knots).
 DENSE_FLOPS = 3e7
+#: The most bytes a Newton step may hold (`step_bytes`); past it the solve does not start
+#: (Outcome.TOO_LARGE, and Ipopt answers). NBAR_REFINE_STEP_BYTES.
+MAX_STEP_BYTES = int(os.environ.get("NBAR_REFINE_STEP_BYTES", str(512 << 20)))
 #: Line search: halvings before the step is given up, and the sufficient-decrease constant.
 MAX_HALVINGS = 30
 ARMIJO = 1e-4
@@ -63,6 +67,7 @@ class Outcome(StrEnum):
     MAX_ITER = "max_iter"
     TIME_LIMIT = "time_limit"
     STALLED = "stalled"
+    TOO_LARGE = "too_large"
 
 
 @dataclass(frozen=True)
@@ -79,14 +84,21 @@ class StructuredResult:
     shifts: int
 
 
-@lru_cache(maxsize=32)
+@bytes_lru(64 << 20)
 def _hessian(knots: int, weight: float) -> np.ndarray:
-    """`Q (m, m)`: the objective's Hessian with respect to one link's interior angles."""
-    s = knots - 1
-    eye = np.eye(knots)
-    d1 = np.diff(eye, axis=0)[:, 1:-1]  # (N-1, m)
-    d2 = np.diff(eye, n=2, axis=0)[:, 1:-1]  # (N-2, m)
-    q = 2.0 * s**3 * (d2.T @ d2) + 2.0 * weight * s * (d1.T @ d1)
+    """`Q (m, m)`: the objective's Hessian with respect to one link's interior angles
+    (pentadiagonal, written band by band: no temporaries of its size)."""
+    s, m = knots - 1, knots - 2
+    a, b = 2.0 * s**3, 2.0 * weight * s  # Q = a D2^T D2 + b D1^T D1 on the interior columns
+    q = np.zeros((m, m))
+    i = np.arange(m)
+    q[i, i] = 6.0 * a + 2.0 * b
+    if m >= 1:  # the first and last rows see fewer second differences
+        q[0, 0] = q[-1, -1] = 5.0 * a + 2.0 * b
+    if m == 1:
+        q[0, 0] = 4.0 * a + 2.0 * b
+    q[i[:-1], i[1:]] = q[i[1:], i[:-1]] = -4.0 * a - b
+    q[i[:-2], i[2:]] = q[i[2:], i[:-2]] = a
     q.setflags(write=False)
     return q
 
@@ -242,27 +254,49 @@ class _Blocks:
         return np.block([[sxx, sxy], [sxy.T, syy]])
 
 
-@lru_cache(maxsize=32)
-def _band_layout(m: int, r: int) -> tuple[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], ...]:
-    """Where the upper triangle of a block-pentadiagonal `(m r, m r)` matrix goes in LAPACK's
-    upper band storage (half-bandwidth `3 r - 1`): per block offset `e` (0, 1, 2), the block
-    index `k`, the entry `(a, b)` within block `(k, k + e)`, and its band row and column."""
+def _banded(blocks: list[np.ndarray], m: int, r: int) -> np.ndarray:
+    """The upper triangle of the block-pentadiagonal `(m r, m r)` matrix whose block `(k, k + e)`
+    is `blocks[e][k]` (`(m - e, r, r)`, e = 0, 1, 2) in LAPACK's upper band storage
+    `(3 r, m r)` (half-bandwidth `3 r - 1`: entry (i, j) at row `3 r - 1 + i - j`, column j),
+    written column by column of the blocks: no index arrays beyond `(r, m)`."""
     width = 3 * r - 1
-    layout = []
-    for e in range(min(3, m)):
-        k, a, b = (x.ravel() for x in np.meshgrid(np.arange(m - e), np.arange(r), np.arange(r), indexing="ij"))
-        i, j = k * r + a, (k + e) * r + b
-        keep = i <= j
-        layout.append((e, k[keep], a[keep], b[keep], (width + i - j)[keep], j[keep]))
-    return tuple(layout)
+    band = np.zeros((width + 1, m * r))
+    knots = np.arange(m)
+    for e, block in enumerate(blocks):
+        cols = (knots[: m - e] + e) * r
+        for b in range(r):
+            a = np.arange(r if e else b + 1)  # the diagonal blocks: their upper triangle only
+            band[(width + a - b - e * r)[:, None], (cols + b)[None, :]] = block[:, a, b].T
+    return band
+
+
+def step_bytes(links: int, m: int, reduced: bool) -> int:
+    """Bytes a Newton step holds at most for `links` non-base angles over `m` interior knots:
+    `Q` (8 m^2), about twenty `(m, n')` iterates, gradients and Jacobians (160 per link x knot)
+    and, by the Schur complement, its four `(m, m)` blocks, `S` and a copy (96 m^2; with batched
+    dense inverses also 16 links m^2), or by the null space (`_Reduced`), per knot the bases
+    `(n', n')` and QR workspace, the reduced blocks and the band and its factor (8 (2 n'^2 +
+    11 r^2), r = n' - 2): about 100 n' bytes per link x knot, the cells times the band width.
+    Measured peaks (tracemalloc, 12 x 2000 to 1000 x 200) are 0.8-1.2 times this."""
+    q = 8 * m * m + 160 * m * links
+    if reduced:
+        r = max(links - 2, 1)
+        return q + 8 * m * (2 * links * links + 11 * r * r)
+    dense = links * m**3 <= DENSE_FLOPS
+    return q + 96 * m * m + (16 * links * m * m if dense else 0)
 
 
 def use_reduced(links: int, m: int) -> bool:
     """Whether the null-space system (`_Reduced`) is the cheaper step for `links` non-base angles
     over `m` interior knots: its banded Cholesky costs about `9 m r^3` (`r = links - 2`), the
-    Schur path `links m^2 + m^3` (bench: crossover near r = 4 at 18 knots, r = 12 at 98)."""
+    Schur path `links m^2 + m^3` (bench: crossover near r = 4 at 18 knots, r = 12 at 98), and
+    it is taken only when it fits `MAX_STEP_BYTES` where the Schur path does not."""
     r = links - 2
-    return r >= 1 and 9 * r**3 <= links * m + m * m
+    if r < 1:
+        return False
+    cheaper = 9 * r**3 <= links * m + m * m
+    fits, schur_fits = (step_bytes(links, m, True) <= MAX_STEP_BYTES, step_bytes(links, m, False) <= MAX_STEP_BYTES)
+    return (cheaper and fits) or (fits and not schur_fits)
 
 
 class _Reduced:
@@ -293,13 +327,10 @@ class _Reduced:
         curv = h + shift
         hd = q @ self.range + curv * self.range
         rhs = -np.einsum("kir,ki->kr", z, g + hd).ravel()
-        width = 3 * r - 1
-        band = np.zeros((width + 1, m * r))
         diag = np.einsum("kia,ki,kib->kab", z, curv, z)
         diag[:, np.arange(r), np.arange(r)] += np.diag(q)[:, None]
         blocks = [diag] + [np.diag(q, e)[:, None, None] * self.cross[e - 1] for e in (1, 2) if e < m]
-        for e, k, a, b, row, col in _band_layout(m, r):
-            band[row, col] = blocks[e][k, a, b]
+        band = _banded(blocks, m, r)
         try:
             factor = scipy.linalg.cholesky_banded(band, check_finite=False)
         except scipy.linalg.LinAlgError:
@@ -399,10 +430,15 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
           knot_step: float, tol: float, max_iter: int, deadline: float) -> StructuredResult:
     """Newton-SQP from the interior knots `init (m, n)` (closed) between `start` and `goal` `(n,)`.
 
-    Stops at `deadline` (a `time.perf_counter()` value) with `Outcome.TIME_LIMIT`; the iterate
-    returned is always closed and within the knot-step bound.
+    Stops before an iteration that, costing what the last one did, would end past `deadline` (a
+    `time.perf_counter()` value), with `Outcome.TIME_LIMIT`; does not start when a step would
+    hold more than `MAX_STEP_BYTES` (`Outcome.TOO_LARGE`). The iterate returned is always closed
+    and within the knot-step bound.
     """
     m = init.shape[0]
+    links = lengths.size - 1
+    if step_bytes(links, m, use_reduced(links, m)) > MAX_STEP_BYTES:
+        return StructuredResult(np.array(init, dtype=float), Outcome.TOO_LARGE, 0, np.nan, np.inf, 0)
     ell = lengths[1:]
     q = _hessian(m + 2, float(weight))
     q_norm = float(np.abs(q).sum(axis=1).max())  # how far the gradient moves per unit of angle
@@ -419,7 +455,10 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
     f = objective(free, weight)
     shifts, shift = 0, 0.0
     stationarity = np.inf
+    last = time.perf_counter()
     for it in range(max_iter + 1):
+        now = time.perf_counter()
+        iteration, last = now - last, now  # the next one is taken to cost as much
         g = _gradient(free, weight)  # (m, n')
         c, s = np.cos(x[:, 1:]), np.sin(x[:, 1:])
         ax, ay = -ell * s, ell * c  # d closure / d theta, (m, n')
@@ -432,7 +471,7 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
             return StructuredResult(x, Outcome.CONVERGED, it, f, stationarity, shifts)
         if it == max_iter:
             return StructuredResult(x, Outcome.MAX_ITER, it, f, stationarity, shifts)
-        if time.perf_counter() > deadline:
+        if now + (iteration if it else 0.0) > deadline:
             return StructuredResult(x, Outcome.TIME_LIMIT, it, f, stationarity, shifts)
         h = -ell * (lam[:, :1] * c + lam[:, 1:] * s)  # curvature of lam . c, (m, n')
         closure = np.stack([np.cos(x) @ lengths, np.sin(x) @ lengths])  # (2, m), ~0 on the manifold

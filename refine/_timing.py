@@ -15,18 +15,19 @@ from ._paths import arc_length, arc_parameter
 logging.getLogger("toppra").setLevel(logging.WARNING)
 #: An unlimited joint's bound, relative to the largest finite one.
 UNLIMITED = 1e6
-#: TOPP-RA's cost, measured (six-bar to 1000 links, 80 to 2,600 samples): about 60 us per
-#: sample plus 2.5 us per sample and joint, and 1 s to import toppra the first time; the
-#: estimate is twice that.
-TOPP_SECONDS_PER_SAMPLE = 1.2e-4
-TOPP_SECONDS_PER_ENTRY = 5e-6
-TOPP_IMPORT_SECONDS = 2.0
+#: TOPP-RA's cost, measured (six-bar to 1000 links, 240 to 1,800 samples): about 10 ms, 45 us per
+#: sample and 2.3 us per sample and joint, and 1 s to import toppra the first time. The
+#: estimate is about 1.3 times that.
+TOPP_SECONDS_FIXED = 0.01
+TOPP_SECONDS_PER_SAMPLE = 6e-5
+TOPP_SECONDS_PER_ENTRY = 3e-6
+TOPP_IMPORT_SECONDS = 1.5
 
 
 def time_optimal_seconds(samples: int, joints: int) -> float:
-    """A generous estimate of `time_optimal`'s seconds on `samples` x `joints`."""
+    """An estimate, on the safe side, of `time_optimal`'s seconds on `samples` x `joints`."""
     first = 0.0 if "toppra" in sys.modules else TOPP_IMPORT_SECONDS
-    return first + samples * (TOPP_SECONDS_PER_SAMPLE + joints * TOPP_SECONDS_PER_ENTRY)
+    return first + TOPP_SECONDS_FIXED + samples * (TOPP_SECONDS_PER_SAMPLE + joints * TOPP_SECONDS_PER_ENTRY)
 
 
 def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

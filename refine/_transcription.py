@@ -1,5 +1,5 @@
-"""The smoothing NLP for Ipopt: CasADi MX matrix expressions, built once per shape and kept in a
-bounded LRU cache.
+"""The smoothing NLP for Ipopt: CasADi MX matrix expressions, built once per shape and kept in an
+LRU cache bounded in entries and in bytes.
 
 Two formulations share one objective (squared second differences plus a small weight on squared
 first differences, scaled to approximate integrals over unit time) and the closure and
@@ -30,16 +30,20 @@ from __future__ import annotations
 
 import os
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from threading import Lock
+from typing import cast
 
 import casadi as ca
 import numpy as np
 
+from planner._cache import BytesLRU
+
 #: Transcriptions kept per process (least recently used dropped first); NBAR_REFINE_CACHE_SIZE,
 #: or `refine.set_cache_size` (the service's workers call it with their setting).
 DEFAULT_CACHE_SIZE = int(os.environ.get("NBAR_REFINE_CACHE_SIZE", "8"))
+#: ... and at most this many bytes of them (`transcription_bytes`); NBAR_REFINE_CACHE_BYTES.
+DEFAULT_CACHE_BYTES = int(os.environ.get("NBAR_REFINE_CACHE_BYTES", str(256 << 20)))
 #: `Transcription.solve`'s status when another thread held the transcription until the deadline.
 WAIT_TIMEOUT = "Waited_For_Transcription"
 
@@ -254,44 +258,57 @@ def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: 
     return Transcription(n, knots, margins, joints, solver, params, variables, rows, deadline)
 
 
-class _Cache:
-    """Transcriptions by key, least recently used dropped first past `size`."""
+#: Bytes a built transcription holds per link x knot, and at least (measured: 0.6-1.0 kB per
+#: cell from 6 x 64 to 1000 x 50; casadi's first build also loads about 9 MB of its own).
+BYTES_PER_CELL = 1024
+BYTES_MIN = 1 << 20
 
-    def __init__(self, size: int) -> None:
+
+def transcription_bytes(tr: Transcription) -> int:
+    """The bytes `tr` is estimated to hold (`BYTES_PER_CELL` per link x knot)."""
+    return max(BYTES_MIN, BYTES_PER_CELL * tr.n * tr.knots)
+
+
+class _Cache:
+    """Transcriptions by key, least recently used dropped first past `size` entries or
+    `max_bytes` (`transcription_bytes`)."""
+
+    def __init__(self, size: int, max_bytes: int) -> None:
         self.size = size
-        self.items: OrderedDict[tuple, Transcription] = OrderedDict()
-        self.lock = Lock()
+        self.entries: BytesLRU[Transcription] = BytesLRU(max_bytes)
 
     def get(self, key: tuple) -> tuple[Transcription, bool]:
-        with self.lock:
-            if key in self.items:
-                self.items.move_to_end(key)
-                return self.items[key], True
-            tr = _build(*key)
-            self.items[key] = tr
-            while len(self.items) > self.size:
-                self.items.popitem(last=False)
-            return tr, False
+        with self.entries.lock:
+            tr, cached = self.entries.get(key, lambda: _build(*key), transcription_bytes)
+            self.trim()
+            return tr, cached
+
+    def trim(self) -> None:
+        with self.entries.lock:
+            while len(self.entries.items) > self.size:
+                _, (_, cost) = self.entries.items.popitem(last=False)
+                self.entries.bytes -= cost
 
 
-_CACHE = _Cache(DEFAULT_CACHE_SIZE)
+_CACHE = _Cache(DEFAULT_CACHE_SIZE, DEFAULT_CACHE_BYTES)
 
 
-def set_cache_size(size: int) -> None:
-    """Keep at most `size` (>= 1) transcriptions per process (NBAR_REFINE_CACHE_SIZE sets the
-    default at import)."""
+def set_cache_size(size: int, max_bytes: int | None = None) -> None:
+    """Keep at most `size` (>= 1) transcriptions per process, and at most `max_bytes` of them
+    when given (NBAR_REFINE_CACHE_SIZE and NBAR_REFINE_CACHE_BYTES set the defaults at import)."""
     if int(size) < 1:
         raise ValueError(f"the cache size must be at least 1, got {size!r}")
-    with _CACHE.lock:
+    if max_bytes is not None and int(max_bytes) < 0:
+        raise ValueError(f"the cache's bytes must be at least 0, got {max_bytes!r}")
+    with _CACHE.entries.lock:
         _CACHE.size = int(size)
-        while len(_CACHE.items) > _CACHE.size:
-            _CACHE.items.popitem(last=False)
+        _CACHE.trim()
+        _CACHE.entries.shrink(_CACHE.entries.max_bytes if max_bytes is None else int(max_bytes))
 
 
 def cached_keys() -> list[tuple]:
     """The keys `(n, knots, margins, joints, max_iter, tol)` in the cache, least recently used first."""
-    with _CACHE.lock:
-        return list(_CACHE.items)
+    return [cast(tuple, key) for key in _CACHE.entries.keys()]
 
 
 def get(n: int, knots: int, margins: bool, max_iter: int, tol: float, joints: bool = False) -> tuple[Transcription, bool]:

@@ -4,6 +4,7 @@ needed, and the time limit of the whole call."""
 
 from __future__ import annotations
 
+import re
 import time
 
 import numpy as np
@@ -167,3 +168,68 @@ def test_the_time_limit_bounds_the_whole_call(solver):
     assert out.status == refine.Status.FALLBACK and "time limit of 0.3 s" in out.message
     assert np.array_equal(out.path, path)
     assert elapsed <= 1.2 * limit + 0.2, elapsed
+
+
+def test_the_hessian_is_the_difference_matrices_product():
+    for knots in (3, 4, 5, 9, 40):
+        for weight in (0.0, 1e-3, 2.0):
+            s = knots - 1
+            eye = np.eye(knots)
+            d1 = np.diff(eye, axis=0)[:, 1:-1]
+            d2 = np.diff(eye, n=2, axis=0)[:, 1:-1]
+            expected = 2.0 * s**3 * (d2.T @ d2) + 2.0 * weight * s * (d1.T @ d1)
+            assert np.allclose(_structured._hessian(knots, weight), expected, rtol=1e-14, atol=0.0)
+
+
+@pytest.mark.parametrize("links, knots", [(12, 600), (30, 300), (200, 60)])
+def test_a_newton_steps_memory_is_what_step_bytes_states(links, knots):
+    import tracemalloc
+
+    p, path = _planned(links, "connected", np.random.default_rng(links))
+    unit = p.lengths / p.lengths.sum()
+    init = refine._refine.resample(path, knots)
+    init[1:-1] = planner.project_closure(unit, init[1:-1])
+    _structured._hessian.cache.shrink(0)  # Q is part of the step: build it inside the measurement
+    _structured._hessian.cache.shrink(64 << 20)
+    tracemalloc.start()
+    try:
+        _structured.solve(unit, init[0], init[-1], init[1:-1], 1e-3, 0.3, 1e-9, 2, np.inf)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    m = knots - 2
+    stated = _structured.step_bytes(links - 1, m, _structured.use_reduced(links - 1, m))
+    assert 0.6 * stated <= peak <= 1.4 * stated, (peak, stated)
+
+
+def test_a_step_past_the_byte_cap_is_not_started_and_ipopt_answers(monkeypatch):
+    p, path = _planned(12, "connected", np.random.default_rng(8))
+    monkeypatch.setattr(_structured, "MAX_STEP_BYTES", 1 << 10)
+    out = refine.refine(p.lengths, path, knots=40)
+    assert out.status != "fallback" and out.metrics["solver"] == "ipopt"
+    assert re.search(r"Newton step would hold \d+ MiB, past its cap of 0 MiB \(NBAR_REFINE_STEP_BYTES\)", out.message)
+    assert out.metrics["structured_outcome"] == "too_large"
+
+
+def test_caches_are_bounded_in_bytes():
+    from planner._cache import BytesLRU
+
+    cache: BytesLRU[np.ndarray] = BytesLRU(1000)
+    for key in range(5):
+        cache.get(key, lambda: np.zeros(40))  # 320 bytes each: three fit
+    assert cache.keys() == [2, 3, 4] and cache.bytes == 960
+    value, cached = cache.get(9, lambda: np.zeros(200))  # larger than the bound: made, not kept
+    assert not cached and value.size == 200 and cache.keys() == [2, 3, 4]
+    assert cache.get(3, lambda: np.ones(1))[1] and cache.keys() == [2, 4, 3]
+    from refine import _transcription
+
+    before = (_transcription._CACHE.size, _transcription._CACHE.entries.max_bytes)
+    try:
+        _transcription.set_cache_size(8, 3 << 20)  # 4 x 50 and 4 x 60 hold 1 MiB each (the floor)
+        for knots in (50, 51, 52, 53):
+            _transcription.get(4, knots, False, 10, 1e-9)
+        assert [k[1] for k in _transcription.cached_keys()] == [51, 52, 53]
+        with pytest.raises(ValueError, match="the cache's bytes must be at least 0, got -1"):
+            _transcription.set_cache_size(8, -1)
+    finally:
+        _transcription.set_cache_size(*before)
