@@ -12,6 +12,7 @@ from planner import joint_angles
 from ._options import MARGINS, RANGES, SOLVERS, Limits, RefineOptions
 from ._paths import arc_parameter
 from ._refine import RefineResult, Status, plan_and_refine, refine
+from ._structured import set_step_bytes
 from ._timing import unit_duration
 from ._transcription import set_cache_size
 from .errors import PathError, RefineError, RefineOptionError
@@ -32,5 +33,6 @@ __all__ = [
     "plan_and_refine",
     "refine",
     "set_cache_size",
+    "set_step_bytes",
     "unit_duration",
 ]

@@ -270,6 +270,15 @@ def _banded(blocks: list[np.ndarray], m: int, r: int) -> np.ndarray:
     return band
 
 
+def set_step_bytes(max_bytes: int) -> None:
+    """Let a Newton step hold at most `max_bytes` (>= 1 MiB; NBAR_REFINE_STEP_BYTES sets the
+    default at import)."""
+    global MAX_STEP_BYTES
+    if int(max_bytes) < 1 << 20:
+        raise ValueError(f"a Newton step's bytes must be at least 1 MiB (1048576), got {max_bytes!r}")
+    MAX_STEP_BYTES = int(max_bytes)
+
+
 def step_bytes(links: int, m: int, reduced: bool) -> int:
     """Bytes a Newton step holds at most for `links` non-base angles over `m` interior knots:
     `Q` (8 m^2), about twenty `(m, n')` iterates, gradients and Jacobians (160 per link x knot)

@@ -31,6 +31,7 @@ from typing import Any
 import pebble
 
 from service.endpoints import answers
+from service.settings import Settings
 
 #: Seconds a worker may take to start (spawn and imports) in the bound on a job's whole wait.
 WORKER_START_S = 30.0
@@ -55,7 +56,8 @@ class ShuttingDown(Exception):
 class WorkerPool:
     """`run(timeout_s, fn, *args)` in a worker process; counts in `stats` for the metrics."""
 
-    def __init__(self, workers: int, queue: int, refine_cache_size: int = 8) -> None:
+    def __init__(self, workers: int, queue: int, refine_cache_size: int = 8, refine_cache_bytes: int = 256 << 20,
+                 refine_step_bytes: int = 512 << 20) -> None:
         self.workers = workers
         self.capacity = workers + queue
         self.in_flight = 0
@@ -63,13 +65,18 @@ class WorkerPool:
         self.closing = False
         self.drained: asyncio.Event | None = None  # set when the grace period after SIGTERM ends
         self.loop: asyncio.AbstractEventLoop | None = None
-        self.refine_cache_size = refine_cache_size
+        self.worker_settings = (refine_cache_size, refine_cache_bytes, refine_step_bytes)
         self.stats = {"timeouts": 0, "worker_deaths": 0, "overloaded": 0, "pool_restarts": 0}
         self.pool = self._new_pool()
 
+    @classmethod
+    def of(cls, settings: Settings) -> WorkerPool:
+        """The pool the settings describe."""
+        return cls(settings.workers, settings.queue, *answers.worker_args(settings))
+
     def _new_pool(self) -> pebble.ProcessPool:
         return pebble.ProcessPool(max_workers=self.workers, initializer=answers.configure_worker,
-                                  initargs=(self.refine_cache_size,), context=multiprocessing.get_context("spawn"))
+                                  initargs=self.worker_settings, context=multiprocessing.get_context("spawn"))
 
     def _revive(self) -> None:
         """Replace pebble's pool when it broke (its status ERROR); the old one is stopped aside."""

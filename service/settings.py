@@ -12,6 +12,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 class Settings(BaseSettings):
     """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
     NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S, NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE,
+    NBAR_REFINE_CACHE_BYTES, NBAR_REFINE_STEP_BYTES,
     NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_BODY_STALL_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY,
     NBAR_CORS_ORIGINS (JSON list), NBAR_LOG_LEVEL;
     jobs: NBAR_JOBS_URL, NBAR_JOBS_TTL_S, NBAR_JOB_TIMEOUT_S, NBAR_MAX_BATCH_ITEMS, NBAR_BATCH_CHUNK_ITEMS,
@@ -31,6 +32,12 @@ class Settings(BaseSettings):
     refine_time_limit_s: float = Field(default=30.0, gt=0, description="largest time limit of a refinement")
     refine_cache_size: int = Field(default=8, ge=1, le=1000,
                                    description="Ipopt transcriptions kept per worker process (least recently used dropped)")
+    refine_cache_bytes: int = Field(default=256 * 2**20, ge=0,
+                                    description="bytes of Ipopt transcriptions kept per worker process (about 1 kB per "
+                                                "link x knot)")
+    refine_step_bytes: int = Field(default=512 * 2**20, ge=2**20,
+                                   description="most bytes one Newton step of the structured solver may hold (Ipopt "
+                                               "answers past it)")
     max_connections: int = Field(default=200, ge=1, description="open connections before new ones get 503")
     header_timeout_s: float = Field(default=10.0, gt=0, le=600, description="time a client has to send a request's head")
     body_stall_s: float = Field(default=30.0, gt=0, le=3600,

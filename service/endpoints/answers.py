@@ -25,6 +25,7 @@ from service.endpoints import export
 from service.endpoints.mechanisms import Problem, limits_in_radians, link_angles_of, resolve
 from service.endpoints.spool import SPOOL_FROM, remove
 from service.models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
+from service.settings import Settings
 
 #: Numbers per row block of a spooled table.
 TABLE_BLOCK = 1 << 16
@@ -49,9 +50,15 @@ def ping(hold_s: float = 0.0) -> bool:
     return True
 
 
-def configure_worker(refine_cache_size: int) -> None:
+def worker_args(settings: Settings) -> tuple[int, int, int]:
+    """`configure_worker`'s arguments from the settings."""
+    return settings.refine_cache_size, settings.refine_cache_bytes, settings.refine_step_bytes
+
+
+def configure_worker(refine_cache_size: int, refine_cache_bytes: int, refine_step_bytes: int) -> None:
     """A worker process's initializer: the settings that live in the worker."""
-    refine.set_cache_size(refine_cache_size)
+    refine.set_cache_size(refine_cache_size, refine_cache_bytes)
+    refine.set_step_bytes(refine_step_bytes)
 
 
 def topology_answer(req: TopologyRequest) -> dict:

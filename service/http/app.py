@@ -53,7 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if getattr(app.state, "pool", None) is None:
-            app.state.pool = WorkerPool(settings.workers, settings.queue, settings.refine_cache_size)
+            app.state.pool = WorkerPool.of(settings)
         spool.sweep()  # answers a killed server left behind
         await app.state.pool.warm_up()
         app.state.jobs = job_backend(settings, lambda: app.state.pool)

@@ -19,7 +19,7 @@ def pool_of(request: Request) -> WorkerPool:
     """The app's pool; created here on first use when no lifespan ran (in-process clients)."""
     state = request.app.state
     if getattr(state, "pool", None) is None:
-        state.pool = WorkerPool(state.settings.workers, state.settings.queue, state.settings.refine_cache_size)
+        state.pool = WorkerPool.of(state.settings)
     return state.pool
 
 

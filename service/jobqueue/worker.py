@@ -99,13 +99,13 @@ class _State:
 _STATE: _State | None = None
 
 
-def _child_init(refine_cache_size: int) -> None:
+def _child_init(refine_cache_size: int, refine_cache_bytes: int, refine_step_bytes: int) -> None:
     """A child's initializer: die with the worker (Linux), and the worker settings."""
     try:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):  # not Linux: the child ends when its pipe breaks instead
         pass
-    answers.configure_worker(refine_cache_size)
+    answers.configure_worker(refine_cache_size, refine_cache_bytes, refine_step_bytes)
 
 
 def _run(state: _State, rec: JobRecord, payload: bytes, k: int) -> work.ChunkResult | None:
@@ -168,7 +168,7 @@ def main(threads: int | None = None) -> int:
 
     broker = connection.make_broker(settings.jobs_url, settings.jobs_heartbeat_s)
     dramatiq.actor(broker=broker, actor_name=connection.ACTOR, queue_name=connection.QUEUE, max_retries=0)(run_chunk_message)
-    pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=(settings.refine_cache_size,),
+    pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=answers.worker_args(settings),
                               context=multiprocessing.get_context("spawn"))
     # start every child and import the packages in it before taking work (as `nbar serve` warms its pool)
     for future in [pool.schedule(answers.ping, args=(0.2,)) for _ in range(threads)]:
