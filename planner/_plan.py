@@ -13,11 +13,11 @@ from ._geometry import project_closure, wrap
 from ._paper import paper_pieces
 from ._pieces import Move, MoveKind, Route
 from ._sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
-from ._topology import Topology
+from ._topology import TOPOLOGY_RTOL, Topology
 from ._torus import torus_segment
 from ._validate import check_max_step, check_same_base, check_strategy
 from .contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
-from .errors import ConstructionError, PathError
+from .errors import ConstructionError, LengthsError, PathError
 from .linkage import Linkage
 
 
@@ -67,6 +67,19 @@ def _no_path_reason(linkage: Linkage, c_s: int, c_g: int) -> str:
     )
 
 
+def _band_error(topo: Topology, long_links: tuple[int, ...]) -> LengthsError:
+    """The 422 for start and goal in different components of lengths inside the non-manifold band
+    (within `TOPOLOGY_RTOL` of L2 + L3 = 1/2, on the far side): counted as the boundary, whose
+    C-space is connected, but two components as given; the message states the margin."""
+    a, b, _ = long_links
+    return LengthsError(
+        f"L2 + L3 is {topo.margin:.3g} of the total above 1/2, inside the band of {TOPOLOGY_RTOL:g} where lengths "
+        f"count as the boundary (connected, not a manifold); as given, though, the C-space has two components and "
+        f"start and goal lie in different ones (the cross product of links {a} and {b} has opposite signs): no path "
+        f"joins them unless the lengths are exactly on the boundary; move the lengths further than "
+        f"{TOPOLOGY_RTOL:g} from it, to either side", "lengths")
+
+
 def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
          strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None) -> PlanResult:
     """Decide whether `start` and `goal` are connected and, if so, return a path between them.
@@ -98,13 +111,16 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     if topo.kind == "degenerate":
         closure_tol = INPUT_CLOSURE_TOL  # the one configuration is straight: start and goal are it
         route = _degenerate_route(n, S, G, sampling)
-    elif topo.kind == "two_components":
+    elif topo.component_links:  # two components, or the far side of the non-manifold band
+        long_links = topo.component_links
         c_s, c_g = int(linkage.components(S)), int(linkage.components(G))
+        if c_s != c_g and topo.kind != "two_components":
+            raise _band_error(topo, long_links)
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
         Sp, Gp = project_closure(L, np.stack([S, G]))
-        seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), topo.long_links, Sp, Gp)
+        seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), long_links, Sp, Gp)
         rows, _ = sample_segments(seg, 1, n, sampling)
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:

@@ -32,6 +32,9 @@ class Topology:
     margin: `L2 + L3 - 1/2` of the normalised lengths (positive: two components).
     excess: `L1 - 1/2` of the normalised lengths (positive: empty).
     note: a sentence for lengths on or near a boundary, else "".
+    component_links: the three longest links whenever L2 + L3 > 1/2 as given (two components,
+        and the far side of the non-manifold band too), whose cross product tells the
+        components apart; () otherwise. Paths keep to one component wherever it is set.
     """
 
     kind: str
@@ -41,6 +44,7 @@ class Topology:
     margin: float
     excess: float
     note: str = ""
+    component_links: tuple[int, ...] = ()
 
 
 def classify(lengths: np.ndarray) -> Topology:
@@ -63,12 +67,14 @@ def classify(lengths: np.ndarray) -> Topology:
     if excess >= -TOPOLOGY_RTOL:
         return Topology("degenerate", long_links, 1, 0, margin, excess,
                         "the longest link is half the total (within tolerance): the only configuration is straight")
+    separating = tuple(sorted(order)) if margin > 0 else ()
     if margin > TOPOLOGY_RTOL:
-        return Topology("two_components", long_links, 2, n - 3, margin, excess)
+        return Topology("two_components", long_links, 2, n - 3, margin, excess, component_links=separating)
     if margin >= -TOPOLOGY_RTOL:
+        far = " (as given, just past it: two components that paths keep to)" if separating else ""
         return Topology("non_manifold", long_links, 1, n - 3, margin, excess,
                         "L2 + L3 equals half the total (within tolerance): C-space is connected "
-                        "but has singular (straight) configurations")
+                        f"but has singular (straight) configurations{far}", separating)
     return Topology("connected", long_links, 1, n - 3, margin, excess)
 
 

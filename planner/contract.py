@@ -11,6 +11,7 @@ __all__ = [
     "DEFAULT_STRATEGY",
     "INPUT_CLOSURE_TOL",
     "MAX_STEP_RANGE",
+    "MIN_LINK_RATIO",
     "PATH_CLOSURE_TOL",
     "STEP_RTOL",
     "STRATEGIES",
@@ -26,6 +27,11 @@ PATH_CLOSURE_TOL = 1e-9
 ANGLE_TOL = 1e-9
 #: Relative slack on `max_step` when a path's steps are checked (rounding of the samples).
 STEP_RTOL = 1e-9
+#: The shortest link accepted, relative to the longest. A shorter link's triangle is thinner than
+#: the chart's diagonals can be placed in floating point (its angle turns by up to pi while a
+#: diagonal moves by twice its length): at 1e-9 of the longest, 34 of 50 six-bar plans failed
+#: the planner's own check; at 1e-6 none of 200 (six- to 50-bars, tests/test_odd_lengths.py).
+MIN_LINK_RATIO = 1e-6
 #: Largest change of any angle between consecutive samples (radians): default and range.
 DEFAULT_MAX_STEP = 0.05
 MAX_STEP_RANGE = (1e-4, 1.0)

@@ -83,9 +83,9 @@ class Linkage:
         """Component labels of `theta` `(n,)` or `(K, n)` (no checks): +1/-1 with three long
         links, 0 otherwise; an int array of shape `()` or `(K,)`."""
         th = np.asarray(theta, dtype=float)
-        if self.topology.kind != "two_components":
+        if not self.topology.component_links:
             return np.zeros(th.shape[:-1], dtype=int)
-        return component_sign(self.topology.long_links, th)
+        return component_sign(self.topology.component_links, th)
 
     def component(self, theta: object, name: str = "theta") -> int:
         """Component of the closed configuration `theta (n,)` (validated): +1/-1 or 0."""
@@ -144,7 +144,7 @@ class Linkage:
         moved = max(float(base.max()) - float(base[0]), float(base[0]) - float(base.min()))
         if moved > ANGLE_TOL:
             raise PathError(f"the base angle `path[:, 0]` moves by {moved:.3e} rad: link 0 is fixed")
-        if self.topology.kind == "two_components":
+        if self.topology.component_links:
             comp = self.components(arr)
             changed = np.flatnonzero(comp != comp[0])
             if changed.size:

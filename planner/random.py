@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chart import Chart, build_point
-from ._topology import classify
+from ._topology import TOPOLOGY_RTOL, classify
 from ._validate import as_lengths
+from .contract import MIN_LINK_RATIO
 from .errors import LengthsError
 
 __all__ = ["FAMILIES", "Problem", "random_configuration", "random_lengths", "random_problem"]
@@ -29,6 +30,10 @@ FAMILIES: dict[str, tuple[int, str]] = {
     "non_grashof": (4, "four-bar with L1 + L4 > L2 + L3 (one circle); n must be 4"),
     "equal": (5, "all lengths equal (a regular polygon): connected, exact zero partial sums"),
     "log_uniform": (4, "lengths log-uniform over three decades, connected"),
+    "tiny_link": (4, "uniform lengths with one link at 1 to 10 times MIN_LINK_RATIO of the longest"),
+    "boundary_band": (4, "L2 + L3 within TOPOLOGY_RTOL of 1/2, either side: counted as the boundary (non_manifold)"),
+    "non_generic": (5, "a pair of links sums to exactly half the total, L2 + L3 < 1/2: connected, with singular "
+                       "straight configurations (Fig. 1's six-bars)"),
 }
 
 
@@ -42,13 +47,15 @@ class Problem:
     family: str
 
 
-def _near_critical(n: int, rng: np.random.Generator) -> np.ndarray | None:
-    """L1 >= L2 >= L3 (+ shorts) with L2 + L3 = 1/2 + eps; None if this draw fails.
+def _near_critical(n: int, rng: np.random.Generator, eps: float | None = None) -> np.ndarray | None:
+    """L1 >= L2 >= L3 (+ shorts) with L2 + L3 = 1/2 + eps (default: 1e-5..1e-3, either side);
+    None if this draw fails.
 
     A triangle (n = 3) always has three long links, so only eps > 0 exists there.
     """
-    sign = 1.0 if n == 3 else rng.choice([-1.0, 1.0])
-    eps = sign * 10.0 ** rng.uniform(-5, -3)
+    if eps is None:
+        sign = 1.0 if n == 3 else rng.choice([-1.0, 1.0])
+        eps = sign * 10.0 ** rng.uniform(-5, -3)
     pair = 0.5 + eps  # L2 + L3
     l2 = rng.uniform(pair / 2, min(pair, 0.5 - abs(eps)) * 0.999)
     l3 = pair - l2
@@ -62,6 +69,18 @@ def _near_critical(n: int, rng: np.random.Generator) -> np.ndarray | None:
     w = rng.uniform(0.2, 1.0, n - 3)
     shorts = shorts_total * w / w.sum()
     return np.concatenate([[l1, l2, l3], shorts]) if shorts.max() < l3 else None
+
+
+def _non_generic(n: int, rng: np.random.Generator) -> np.ndarray | None:
+    """Lengths (total 1) where links 0 and 1 sum to exactly 1/2, in binary fractions so that the
+    sum is exact in floating point, with L2 + L3 < 1/2; None if this draw fails."""
+    grid = 1 << 20
+    a = int(rng.integers(grid // 8, grid // 3))  # links 0 and 1: a and 1/2 - a, neither half or more
+    rest = rng.uniform(0.2, 1.0, n - 2)
+    rest = np.floor(rest / rest.sum() * (grid // 2)).astype(np.int64)
+    rest[-1] += grid // 2 - rest.sum()
+    lengths = np.concatenate([[a, grid // 2 - a], rest]).astype(float) / grid
+    return lengths if lengths.min() > 0 and classify(lengths).kind == "connected" else None
 
 
 def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
@@ -87,6 +106,19 @@ def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
             lengths = np.ones(n)
         elif family == "log_uniform":
             lengths = 10.0 ** rng.uniform(-3, 0, n)
+        elif family == "tiny_link":
+            lengths = rng.uniform(0.1, 1.0, n)
+            lengths[0] = MIN_LINK_RATIO * 10.0 ** rng.uniform(0.01, 1.0) * lengths[1:].max()
+        elif family == "boundary_band":
+            drawn = _near_critical(n, rng, eps=rng.choice([-1.0, 1.0]) * TOPOLOGY_RTOL * 10.0 ** rng.uniform(-3, -0.3))
+            if drawn is None:
+                continue
+            lengths = drawn
+        elif family == "non_generic":
+            drawn = _non_generic(n, rng)
+            if drawn is None:
+                continue
+            lengths = drawn
         else:
             lengths = rng.uniform(0.1, 1.0, n)
         kind = classify(lengths).kind
@@ -99,6 +131,9 @@ def random_lengths(n: int, family: str, rng: np.random.Generator) -> np.ndarray:
             "uniform": kind in ("connected", "two_components"),
             "near_critical": kind in ("connected", "two_components"),
             "equal": True,
+            "tiny_link": kind in ("connected", "two_components"),
+            "boundary_band": kind == "non_manifold",
+            "non_generic": kind == "connected",
         }[family]
         if wanted:
             return rng.permutation(lengths / lengths.sum())

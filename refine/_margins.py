@@ -118,8 +118,8 @@ class Margins:
         """Bounds for knots started from `init (N, n)` of the input path `reference (K, n)`."""
         n, L = linkage.n, linkage.lengths
         sel_a, sel_b, sign, cross_min = np.zeros(n), np.zeros(n), 0.0, -1.0
-        if linkage.topology.kind == "two_components":
-            a, b, _ = linkage.topology.long_links
+        if linkage.topology.component_links:
+            a, b, _ = linkage.topology.component_links
             sel_a[a], sel_b[b] = 1.0, 1.0
             cross = np.sin(reference[:, b] - reference[:, a])
             sign = float(np.sign(cross[0]))

@@ -56,6 +56,10 @@ def test_random_topologies_match_the_table(rng):
             lengths = random_lengths(n, family, rng)
             three = long_three(lengths)
             topo = planner.topology(lengths)
+            assert topo.component_links == (three or ())  # whichever side of the band
+            if family == "boundary_band":  # within 1e-9 of L2 + L3 = 1/2: counted as the boundary
+                assert topo.kind == "non_manifold"
+                continue
             assert (topo.kind == "two_components") == (three is not None)
             if three is not None:
                 assert topo.long_links == three
