@@ -2,17 +2,19 @@
 from the other component (three long links), and the joint limits; as bounds on the knots and
 as checks of every dense sample.
 
-The singularity distance of a configuration is `s = 4 det(J J^T) / W^2 = 1 - (P^2 + Q^2) / W^2`
-in [0, 1], with `J` the closure Jacobian in the non-base angles, `P = sum w cos 2 theta`,
-`Q = sum w sin 2 theta`, `w = l^2` and `W = sum w` (base excluded): 0 exactly at a singular
-configuration, independent of the lengths' scale. Every sample of a refined path keeps
+The singularity distance `d` is the mechanism report's (`planner.mechanism.singularity_distance`):
+`d^2 = 4 det(J J^T) / W^2 = 1 - (P^2 + Q^2) / W^2` in [0, 1], with `J` the closure Jacobian in the
+non-base angles, `P = sum w cos 2 theta`, `Q = sum w sin 2 theta`, `w = l^2` and `W = sum w`
+(base excluded): 0 exactly at a singular configuration, independent of the lengths' scale.
+Every sample of a refined path keeps `det(J J^T)` at `singular_margin` of its smallest value over
+the input, and at least the floor, as far as the ends allow:
 
-    s >= max(singular_margin * min s over the input, min(singular_floor, s at start, s at goal))
+    d >= max(sqrt(singular_margin) * min d over the input, min(singular_floor, d at start, d at goal))
 
 so the relative margin keeps the input's distance from the singular set, and the absolute floor
 moves a path that touches the set (non-generic lengths, like the Fig. 1 six-bars' flat
-configuration) away from it as far as its ends allow. With three long links the component cross
-product keeps `component_margin` of its smallest value over the input likewise.
+configurations) away from it. With three long links the component cross product keeps
+`component_margin` of its smallest value over the input likewise.
 
 The knots may be held to more than the samples (`Tightening`): the samples between knots bulge
 by about the square of a knot step times the curvature, so a solve whose samples broke a margin
@@ -26,26 +28,25 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 import planner
+from planner.mechanism import singularity_distance
 
 from ._paths import largest_steps
 
-#: Relative slack of the margin checks (the cross product is in [-1, 1], the distance `s` in
-#: [0, 1]), above what Ipopt leaves with `constr_viol_tol = tol`.
+#: Relative slack of the margin checks (and radians for the joint limits), above what Ipopt
+#: leaves with `constr_viol_tol = tol` (plus 1e-12 for a bound of 0).
 MARGIN_TOL = 1e-6
+
+
+def below(value: float, bound: float) -> bool:
+    """Whether `value` is inside a lower `bound` beyond the checks' slack (`MARGIN_TOL`)."""
+    return value < bound - MARGIN_TOL * abs(bound) - 1e-12
 #: Each further solve keeps the knots this many times the samples' last shortfall further in.
 TIGHTEN = 3.0
 
 
-def spread(inner: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """P^2 + Q^2 `(K,)` at configurations `inner (K, n)` (W^2 - 4 det(J J^T))."""
-    w2 = (lengths * lengths)[1:]
-    return (np.cos(2 * inner[:, 1:]) @ w2) ** 2 + (np.sin(2 * inner[:, 1:]) @ w2) ** 2
-
-
-def singularity_distance(lengths: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """The singularity distance `s (K,)` in [0, 1] of each configuration of `path (K, n)`."""
-    w_total = float((lengths[1:] ** 2).sum())
-    return np.clip(1.0 - spread(path, lengths) / w_total**2, 0.0, 1.0)
+def distance(lengths: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The singularity distance `d (K,)` of each configuration of `path (K, n)`."""
+    return singularity_distance(planner.Linkage(lengths), path)
 
 
 def knot_step_bound(init: np.ndarray, knot_step: float) -> float:
@@ -75,6 +76,7 @@ class Shortfall:
     sample: int
     value: float
     required: float
+    where: str = "sample"
 
     @property
     def gap(self) -> float:
@@ -82,9 +84,9 @@ class Shortfall:
 
     def describe(self) -> str:
         if self.kind == "joint":
-            return f"the joint limits at sample {self.sample} ({self.value:.3g} rad past one)"
+            return f"the joint limits at {self.where} {self.sample} ({self.value:.3g} rad past one)"
         what = "singularity distance" if self.kind == "singularity" else "component cross product"
-        return f"the {self.kind} margin at sample {self.sample} ({what} {self.value:.3g}, needs {self.required:.3g})"
+        return f"the {self.kind} margin at {self.where} {self.sample} ({what} {self.value:.3g}, needs {self.required:.3g})"
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,8 @@ class Margins:
 
     knot_step: radians between knots. sel_a, sel_b `(n,)`, sign: the two long links and the
     component (sign 0 without three long links). cross_min, singular_min: what every sample
-    keeps; cross_knots, singular_knots: what the knots keep (at least as much). w_total: W.
+    keeps (the distance `d`); cross_knots, singular_knots: what the knots keep (at least as much).
+    w_total: W.
     floor_active: whether the floor, not the relative margin, sets `singular_min`. joint_lo,
     joint_hi `(n,)`: bounds on the knots' raw `theta_i - theta_{i-1}` (None: no joint limits).
     """
@@ -124,9 +127,9 @@ class Margins:
             cross = np.sin(reference[:, b] - reference[:, a])
             sign = float(np.sign(cross[0]))
             cross_min = component_margin * float((sign * cross).min())
-        s = singularity_distance(L, reference)
-        relative = singular_margin * float(s.min())
-        floor = min(singular_floor, float(s[0]), float(s[-1]))
+        d = distance(L, reference)
+        relative = float(np.sqrt(singular_margin)) * float(d.min())
+        floor = min(singular_floor, float(d[0]), float(d[-1]))
         singular_min = max(relative, floor)
         lo, hi = (None, None) if joint_bounds is None else joint_bounds
         return cls(knot_step_bound(init, knot_step), sel_a, sel_b, sign, cross_min,
@@ -135,23 +138,23 @@ class Margins:
 
     def without_floor(self, linkage: planner.Linkage, reference: np.ndarray, singular_margin: float) -> Margins:
         """The same bounds with the singularity margin relative only (the floor given up)."""
-        relative = singular_margin * float(singularity_distance(linkage.lengths, reference).min())
+        relative = float(np.sqrt(singular_margin)) * float(distance(linkage.lengths, reference).min())
         return replace(self, singular_min=relative, singular_knots=relative, floor_active=False)
 
     @property
     def spread_max(self) -> float:
         """The knots' bound on P^2 + Q^2 (their `singular_knots`)."""
-        return self.w_total**2 * (1.0 - self.singular_knots)
+        return self.w_total**2 * (1.0 - self.singular_knots**2)
 
     def broken(self, lengths: np.ndarray, inner: np.ndarray) -> str | None:
         """Which knot bound the interior knots `inner (N-2, n)` break (beyond `MARGIN_TOL`, what a
         converged Ipopt may leave), or None."""
         cross = self.sign * np.sin(inner @ self.sel_b - inner @ self.sel_a)
-        if self.sign != 0 and cross.min() < self.cross_knots - MARGIN_TOL:
+        if self.sign != 0 and below(float(cross.min()), self.cross_knots):
             return f"the component margin (cross product {cross.min():.3g} < {self.cross_knots:.3g})"
-        s = singularity_distance(lengths, inner)
-        if s.min() < self.singular_knots - MARGIN_TOL:
-            return f"the singularity margin (distance {s.min():.3g} < {self.singular_knots:.3g})"
+        d = distance(lengths, inner)
+        if below(float(d.min()), self.singular_knots):
+            return f"the singularity margin (distance {d.min():.3g} < {self.singular_knots:.3g})"
         return self.joint_broken(inner)
 
     def joint_broken(self, inner: np.ndarray) -> str | None:
@@ -165,17 +168,18 @@ class Margins:
         k, i = np.argwhere(out)[0]
         return f"the limits of joint {i} (at knot {k + 1})"
 
-    def shortfall(self, lengths: np.ndarray, path: np.ndarray) -> Shortfall | None:
-        """The worst sample of `path (K, n)` inside the singularity or component margin, or None."""
+    def shortfall(self, lengths: np.ndarray, path: np.ndarray, where: str = "sample") -> Shortfall | None:
+        """The worst row of `path (K, n)` (its samples, or knots) inside the singularity or
+        component margin, or None."""
         if self.sign != 0:
             cross = self.sign * np.sin(path @ self.sel_b - path @ self.sel_a)
             k = int(np.argmin(cross))
-            if cross[k] < self.cross_min - MARGIN_TOL:
-                return Shortfall("component", k, float(cross[k]), self.cross_min)
-        s = singularity_distance(lengths, path)
-        k = int(np.argmin(s))
-        if s[k] < self.singular_min - MARGIN_TOL:
-            return Shortfall("singularity", k, float(s[k]), self.singular_min)
+            if below(float(cross[k]), self.cross_min):
+                return Shortfall("component", k, float(cross[k]), self.cross_min, where)
+        d = distance(lengths, path)
+        k = int(np.argmin(d))
+        if below(float(d[k]), self.singular_min):
+            return Shortfall("singularity", k, float(d[k]), self.singular_min, where)
         return None
 
     def tightened(self, tightening: Tightening, short: Shortfall) -> Tightening:

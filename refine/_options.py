@@ -23,7 +23,7 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "velocity_weight": (0.0, 1e3, False, False),
     "knot_step": (0.0, np.pi / 2, False, True),
     "singular_margin": (0.0, 0.999, False, False),
-    "singular_floor": (0.0, 0.5, False, False),
+    "singular_floor": (0.0, 0.7, False, False),
     "component_margin": (0.0, 0.999, False, False),
     "time_limit_s": (0.0, 3600.0, False, True),
     "max_iter": (1, 10000, True, False),
@@ -65,11 +65,12 @@ class RefineOptions:
         acceleration in the objective, [0, 1e3].
     knot_step: bound on any angle's change between consecutive knots (radians); raised to 1.25x
         the initial guess's largest knot step where that is larger. (0, pi/2].
-    singular_margin: fraction of the input path's smallest singularity distance (`refine._margins`:
-        `4 det(J J^T) / W^2`, in [0, 1]) that every dense sample keeps, [0, 0.999].
-    singular_floor: the singularity distance every dense sample keeps even where the input
-        touches the singular set, as far as the start and goal allow (the smaller of the floor
-        and their own distances); given up, and said, when the C-space does not allow it, [0, 0.5].
+    singular_margin: fraction of the input path's smallest closure-Jacobian determinant
+        `det(J J^T)` that every dense sample keeps (away from singular configurations), [0, 0.999].
+    singular_floor: the singularity distance (the mechanism report's, `refine._margins`) every
+        dense sample keeps even where the input touches the singular set, as far as the start
+        and goal allow (the smaller of the floor and their own distances); given up, and said,
+        when the C-space does not allow it, [0, 0.7].
     component_margin: fraction of the input path's smallest component cross product that every
         dense sample keeps with three long links, [0, 0.999].
     time_limit_s: wall-clock limit of the whole call (planning excluded): checks, build, solve,
@@ -88,7 +89,7 @@ class RefineOptions:
     velocity_weight: float = 1e-3
     knot_step: float = 0.3
     singular_margin: float = 0.1
-    singular_floor: float = 1e-3
+    singular_floor: float = 0.03
     component_margin: float = 0.1
     time_limit_s: float = 30.0
     max_iter: int = 200

@@ -23,7 +23,7 @@ import numpy as np
 import planner
 
 from ._dense import closed_path, densify
-from ._margins import Margins, Shortfall, Tightening, singularity_distance
+from ._margins import Margins, Shortfall, Tightening, distance
 from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
 from ._paths import largest_steps, resample
@@ -198,8 +198,8 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
         if time.perf_counter() > limit_at:
             return _Attempt(None, Status.FALLBACK, f"the time limit of {opts.time_limit_s:g} s ran out while the "
                             "refined path was sampled densely", solved, floor_active)
-        short = bounds.shortfall(L, dense) or _joint_shortfall(mech, dense)
-        metrics.update(singularity_min=float(singularity_distance(L, dense).min()),
+        short = bounds.shortfall(L, dense) or bounds.shortfall(L, solved, "knot") or _joint_shortfall(mech, dense)
+        metrics.update(singularity_min=float(distance(L, dense).min()),
                        singularity_required=bounds.singular_min)
         if short is None:
             status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE

@@ -150,9 +150,6 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
             out.message = f"no time was left within the time limit of {opts.time_limit_s:g} s to build Ipopt's transcription"
         elif not out.accepted:
             out.message = _ipopt_failure(status, opts)
-        elif (broken := bounds.broken(L, out.knots[1:-1])) is not None:  # type: ignore[index]
-            out.accepted = out.optimal = False
-            out.message = f"Ipopt with margin rows ended ({status}) with knots that break {broken}"
         else:
             out.message = f"Ipopt with margin rows: {status} in {out.metrics['ipopt_iterations']} iterations"
         return _finish(out, opts)
@@ -200,7 +197,7 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
             if status is None:
                 notes.append(f"the margin-free optimum broke {broken}, and no time was left within the time limit of "
                              f"{opts.time_limit_s:g} s to enforce it")
-            elif out.accepted and bounds.broken(L, out.knots[1:-1]) is None:
+            elif out.accepted:
                 rows = "margin rows" if bounds.joint_lo is None else "margin and joint-limit rows"
                 out.message = f"Ipopt with {rows} ({broken} was broken without them): {status}"
             else:

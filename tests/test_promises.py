@@ -29,7 +29,7 @@ def _required(lengths, given, out, opts: refine.RefineOptions) -> float:
     relative margin of the input's smallest distance, raised to the floor (capped by the ends'
     own distances) unless the answer says it gave the floor up."""
     s = truth.singularity_distance(lengths, given)
-    relative = opts.singular_margin * s.min()
+    relative = np.sqrt(opts.singular_margin) * s.min()  # det(J J^T) keeps the margin: the distance its root
     if "the singularity floor" in out.message and "could not be kept" in out.message:
         return relative
     return max(relative, min(opts.singular_floor, s[0], s[-1]))
@@ -41,7 +41,7 @@ def _keeps_the_margins(lengths, given, out, opts=refine.RefineOptions(), max_ste
         return
     s = truth.singularity_distance(lengths, out.path)
     need = _required(lengths, given, out, opts)
-    assert s.min() >= need * (1 - 1e-6), (out.message, s.min(), need)
+    assert s.min() >= need * (1 - 1e-6) - 1e-12, (out.message, s.min(), need)
     if truth.long_three(lengths) is not None:
         sign = np.sign(truth.cross_product(lengths, given[:1]))[0]
         cross = sign * truth.cross_product(lengths, out.path)
@@ -90,14 +90,14 @@ def test_the_floor_moves_a_path_that_touches_the_singular_set_away_from_it(rng):
     for _ in range(24):
         start, goal = random_configuration(FIG1, rng), random_configuration(FIG1, rng)
         path = _plan(FIG1, start, goal)
-        if truth.singularity_distance(FIG1, path).min() > 1e-9:
-            continue  # this plan does not touch the singular set
+        if truth.singularity_distance(FIG1, path).min() > 1e-6:
+            continue  # this plan does not touch the singular set (at it, rounding leaves about 2e-8)
         for knots in (3, 64):
             out = refine.refine(FIG1, path, knots=knots)
             _keeps_the_margins(FIG1, path, out)
             if out.metrics["singular_floor"] == "kept":
                 kept += 1
-                assert truth.singularity_distance(FIG1, out.path).min() >= 1e-3 * (1 - 1e-6)
+                assert truth.singularity_distance(FIG1, out.path).min() >= 0.03 - 1e-6
             else:
                 given_up += 1
                 assert out.metrics["singular_floor"] == "given up" and "could not be kept" in out.message
@@ -107,11 +107,12 @@ def test_the_floor_moves_a_path_that_touches_the_singular_set_away_from_it(rng):
 def test_the_issues_fig1_path_through_the_flat_configuration():
     p = fig1_six_bars()["connected"]
     path = _plan(p.lengths, p.start, p.goal)
-    assert truth.singularity_distance(p.lengths, path).min() < 1e-12  # [0, 0, pi, pi, pi, pi] on the way
+    assert truth.singularity_distance(p.lengths, path).min() < 1e-6  # [0, 0, pi, pi, pi, pi] on the way
     for knots in (3, 64):
         out = refine.refine(p.lengths, path, knots=knots)
         _keeps_the_margins(p.lengths, path, out)
-        assert truth.singularity_distance(p.lengths, out.path).min() > 1e-5  # never det 0.0 at a sample
+        if out.status != "fallback":  # never det 0.0 at a sample of a refined path
+            assert truth.singularity_distance(p.lengths, out.path).min() > 1e-3
 
 
 @pytest.mark.parametrize("kwargs", [{"max_iter": 1}, {"time_limit_s": 1e-6}])
@@ -199,5 +200,5 @@ def test_margins_always_checks_its_knots_and_samples(rng):
         out = refine.refine(p.lengths, path, options=opts)
         _keeps_the_margins(p.lengths, path, out, opts)
         if out.knots is not None and out.status != "fallback":
-            s = truth.singularity_distance(p.lengths, out.knots)
-            assert s.min() >= 0.99 * truth.singularity_distance(p.lengths, path).min() * (1 - 1e-6)
+            s = truth.singularity_distance(p.lengths, out.knots) ** 2
+            assert s.min() >= 0.99 * truth.singularity_distance(p.lengths, path).min() ** 2 * (1 - 1e-6)

@@ -148,9 +148,9 @@ def test_margins_are_added_only_where_the_margin_free_optimum_breaks_them():
             assert out.metrics["solver"] == "ipopt with margins"
         else:
             assert out.metrics["margins"] == "not needed"
-        # every dense sample keeps 0.9 of the input's smallest singularity distance, from first principles
-        reference = truth.singularity_distance(p.lengths, path).min()
-        assert truth.singularity_distance(p.lengths, out.path).min() >= 0.9 * reference * (1 - 1e-6)
+        # every dense sample keeps 0.9 of the input's smallest det(J J^T), from first principles
+        reference = truth.singularity_distance(p.lengths, path).min() ** 2
+        assert truth.singularity_distance(p.lengths, out.path).min() ** 2 >= 0.9 * reference * (1 - 1e-6)
     assert enforced >= 1  # a margin this tight is broken by some margin-free optimum
 
 

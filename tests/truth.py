@@ -85,9 +85,9 @@ def fewest_samples(path, ranges, max_step) -> int:
 
 
 def singularity_distance(lengths, path) -> np.ndarray:
-    """`4 det(J J^T) / W^2` `(K,)` of each row of `path (K, n)`, from the closure Jacobian itself:
-    `J (2, n-1)` has columns `l_i (-sin, cos) theta_i` (the base excluded) and `W = sum l_i^2`
-    over those links; 0 exactly at singular configurations, 1 at most."""
+    """`sqrt(det(J J^T)) / (W / 2)` `(K,)` of each row of `path (K, n)`, from the closure Jacobian
+    itself: `J (2, n-1)` has columns `l_i (-sin, cos) theta_i` (the base excluded) and
+    `W = sum l_i^2` over those links; 0 exactly at singular configurations, 1 at most."""
     lengths = np.asarray(lengths, dtype=float)
     path = np.atleast_2d(np.asarray(path, dtype=float))
     jx = -lengths[1:] * np.sin(path[:, 1:])
@@ -95,7 +95,7 @@ def singularity_distance(lengths, path) -> np.ndarray:
     gram = np.stack([np.stack([(jx * jx).sum(1), (jx * jy).sum(1)], -1),
                      np.stack([(jx * jy).sum(1), (jy * jy).sum(1)], -1)], -2)
     w = float((lengths[1:] ** 2).sum())
-    return 4.0 * np.linalg.det(gram) / w**2
+    return np.sqrt(np.clip(4.0 * np.linalg.det(gram) / w**2, 0.0, None))
 
 
 def cross_product(lengths, path) -> np.ndarray:
