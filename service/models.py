@@ -133,12 +133,21 @@ class LimitsReport(BaseModel):
     violations: list[LimitViolation] = Field(description="the first few samples outside a limit")
 
 
+class DeadPoint(BaseModel):
+    between: list[int] = Field(description="the two samples around it (the same one twice where the angle only "
+                                           "comes within 1e-3 rad of 0 or pi and turns back)")
+    fraction: float = Field(description="where between them, 0 at the first, 1 at the second (linear)")
+    sample: int = Field(description="the nearer of the two samples")
+    transmission_angle: float = Field(description="0 or pi (0 or 180 in degrees): coupler and output collinear")
+
+
 class FourBarReport(BaseModel):
     input_joint: str
     transmission_joint: str = Field(description="the joint between coupler and output")
     transmission_angle_min: float
     transmission_angle_max: float
-    dead_points: list[int] = Field(description="samples where the transmission angle is within 1e-3 rad of 0 or pi")
+    dead_points: list[DeadPoint] = Field(description="where the transmission angle reaches 0 or pi, between samples "
+                                                     "too (the first 10)")
 
 
 class PathReport(BaseModel):

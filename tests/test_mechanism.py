@@ -20,6 +20,7 @@ from planner.mechanism import (
     four_bar_report,
     singularity_distance,
 )
+from planner.random import random_problem
 from tests.truth import check_path
 
 #: ground 3, crank 1, coupler 3, rocker 2: a Grashof crank-rocker (the crank turns fully)
@@ -190,3 +191,44 @@ def test_the_mechanism_resolves_every_form_of_a_configuration():
     assert np.array_equal(driven.path, same.path)
     back = mech.plan({"joint_angles": mech.joint_angles(driven.path[-1]).tolist()}, {"pivots": pivots.tolist()})
     assert back.exists and np.allclose(mech.pivots(back.path[-1])[0], pivots, atol=1e-9)
+
+
+def test_dead_points_between_samples_are_found_and_located(rng):
+    from planner.mechanism import four_bar_report
+
+    crossing_plans = 0
+    for i in range(160):
+        p = random_problem(4, "grashof" if i % 2 else "non_grashof", rng)
+        planned = planner.plan(p.lengths, p.start, p.goal, max_step=0.05)
+        if not planned.exists:
+            continue
+        mech = planner.Mechanism.from_lengths(p.lengths)
+        # from first principles: the signed angle between coupler (link 2) and output (link 3) vectors
+        th = planned.path
+        cpl = np.stack([np.cos(th[:, 2]), np.sin(th[:, 2])], 1)
+        out = np.stack([np.cos(th[:, 3]), np.sin(th[:, 3])], 1)
+        angle = np.unwrap(np.arctan2(cpl[:, 0] * out[:, 1] - cpl[:, 1] * out[:, 0], (cpl * out).sum(1)))
+        level = np.floor(angle / np.pi)
+        crossings = np.flatnonzero(level[1:] != level[:-1])
+        reported = four_bar_report(mech, th, 1)["dead_points"]
+        crossing_plans += crossings.size > 0
+        located = [d["between"][0] + d["fraction"] for d in reported]  # sample k + fraction along the motion
+        for k in crossings[:10]:
+            assert any(k - 1e-9 <= x <= k + 1 + 1e-9 for x in located), (k, reported)  # a sample at it: either side
+        for d in reported:
+            k, t = d["between"][0], d["fraction"]
+            at = angle[k] + t * (angle[d["between"][1]] - angle[k])  # the located point, by the same line
+            assert abs(at - np.pi * np.round(at / np.pi)) < 1e-3 + 1e-9
+            assert d["transmission_angle"] in (0.0, np.pi) and d["sample"] in d["between"]
+    assert crossing_plans >= 20  # a third of random four-bar plans cross one
+
+
+def test_a_rocker_touching_its_dead_point_is_reported_at_the_sample():
+    from planner.mechanism import dead_points
+
+    touch = np.array([0.5, 0.1, 1e-4, 0.1, 0.5])  # comes within 1e-3 of 0 and turns back
+    assert dead_points(touch) == [{"between": [2, 2], "fraction": 0.0, "sample": 2, "transmission_angle": np.pi}]
+    cross = np.array([3.0, 3.1, 3.2, 3.3])  # crosses pi between samples 1 and 2
+    found = dead_points(cross)
+    assert [d["between"] for d in found] == [[1, 2]] and found[0]["transmission_angle"] == 0.0
+    assert found[0]["fraction"] == pytest.approx((np.pi - 3.1) / 0.1)

@@ -92,6 +92,8 @@ class Problem:
             four = four_bar_report(self.mechanism, path, ground[0] if ground else 1)
             for key in ("transmission_angle_min", "transmission_angle_max"):
                 four[key] = float(self.angle_out(four[key]))
+            for dead in four["dead_points"]:
+                dead["transmission_angle"] = float(self.angle_out(dead["transmission_angle"]))
             out["four_bar"] = four
         return out
 
