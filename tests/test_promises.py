@@ -4,11 +4,14 @@ answer (fallback included), the time limit over the whole call, whole turns, thr
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 import planner
 import refine
@@ -202,3 +205,51 @@ def test_margins_always_checks_its_knots_and_samples(rng):
         if out.knots is not None and out.status != "fallback":
             s = truth.singularity_distance(p.lengths, out.knots) ** 2
             assert s.min() >= 0.99 * truth.singularity_distance(p.lengths, path).min() ** 2 * (1 - 1e-6)
+
+
+#: family -> the n drawn (inclusive): non-generic, near-critical and band lengths, tiny links, four-bars
+FAMILY_N = {"non_generic": (5, 8), "near_critical": (4, 8), "tiny_link": (4, 8), "grashof": (4, 4),
+            "non_grashof": (4, 4), "connected": (4, 10), "three_long": (4, 8), "boundary_band": (4, 7)}
+
+
+@settings(max_examples=200 if os.environ.get("NBAR_FULL") else 25, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(family=st.sampled_from(sorted(FAMILY_N)), seed=st.integers(0, 2**31), knots=st.integers(3, 24),
+       max_step=st.sampled_from([0.01, 0.05, 0.3, 1.0]), limited=st.booleans(),
+       turns=st.sampled_from([0, 3, -(2**20), 10**9]))
+def test_every_promise_holds_at_every_dense_sample(family, seed, knots, max_step, limited, turns):
+    rng = np.random.default_rng(seed)
+    lo, hi = FAMILY_N[family]
+    try:
+        p = random_problem(int(rng.integers(lo, hi + 1)), family, rng)
+        planned = planner.plan(p.lengths, p.start, p.goal, max_step=max_step)
+    except planner.LengthsError:  # a draw that failed, or start and goal apart on the band's far side
+        assume(False)
+    assume(planned.exists)
+    mech = planner.Mechanism.from_lengths(p.lengths)
+    q = mech.joint_angles(planned.path)
+    limits = None
+    if limited and np.ptp(q, axis=0).max() < np.pi:
+        limits = [[float(q[:, i].min()) - 0.05, float(q[:, i].max()) + 0.05] for i in range(p.lengths.size)]
+    given_path = planned.path + 2 * np.pi * turns
+    out = refine.refine(p.lengths, given_path, knots=knots, max_step=max_step, joint_limits=limits)
+    if abs(turns) <= refine._refine.MAX_TURNS_KEPT:
+        truth.check_path(p.lengths, given_path[0], given_path[-1], out.path, max_step)
+    else:  # the turns taken off: the ends as precisely as fl(2 pi k) holds them
+        truth.check_path(p.lengths, out.path[0], out.path[-1], out.path, max_step)
+        ends = out.path[[0, -1]] - planned.path[[0, -1]]
+        assert np.abs(ends - 2 * np.pi * np.round(ends / (2 * np.pi))).max() < 5e-6  # a few ulps of 6e9
+    assert out.metrics["closure_residual_max"] <= 1e-9
+    if limits is not None:
+        qa = mech.joint_angles(out.path)
+        assert all(a - 1e-12 <= qa[:, i].min() and qa[:, i].max() <= b + 1e-12 for i, (a, b) in enumerate(limits))
+    if out.status == "fallback":
+        assert out.message.startswith(("fallback: ", "nothing to smooth"))
+        return
+    opts = refine.RefineOptions()
+    d = truth.singularity_distance(p.lengths, out.path)
+    assert d.min() >= _required(p.lengths, planned.path, out, opts) * (1 - 1e-6) - 1e-12, out.message
+    if truth.long_three(p.lengths) is not None:
+        sign = np.sign(truth.cross_product(p.lengths, planned.path[:1]))[0]
+        need = opts.component_margin * (sign * truth.cross_product(p.lengths, planned.path)).min()
+        assert (sign * truth.cross_product(p.lengths, out.path)).min() >= need * (1 - 1e-6) - 1e-12
