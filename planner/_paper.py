@@ -81,6 +81,13 @@ def _fold_values(L: np.ndarray) -> list[float]:
     return [float(v) for v in (L[0] + L[1], abs(L[0] - L[1])) if lo <= v <= hi and v >= floor]
 
 
+def _degenerates(fused: float, L: np.ndarray) -> bool:
+    """Whether fusing the first two units of `L` at chord `fused` leaves a linkage with no room
+    to move (degenerate or empty within the topology's tolerance: the rest straight at the goal,
+    which non-generic lengths, a pair summing to half the total, make likely)."""
+    return classify(np.concatenate([[fused], L[2:]])).kind in ("degenerate", "empty")
+
+
 def _sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> np.ndarray:
     return sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)[0]
 
@@ -123,7 +130,8 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampl
             for order in _orders(m, b, a, rng):
                 chart = units.chart(lengths, order, base)
                 coords = chart.usable_coordinates(x, goal)
-                if coords is not None and coords.d_g[1] >= MIN_DIAGONAL * chart.total:
+                if (coords is not None and coords.d_g[1] >= MIN_DIAGONAL * chart.total
+                        and not _degenerates(coords.d_g[1], chart.unit_lengths)):
                     folds = _fold_values(chart.unit_lengths)
                     if coords.s_x[0] * coords.s_g[0] >= 0 or folds:
                         found = order, chart, coords, folds

@@ -67,17 +67,14 @@ def _no_path_reason(linkage: Linkage, c_s: int, c_g: int) -> str:
     )
 
 
-def _band_error(topo: Topology, long_links: tuple[int, ...]) -> LengthsError:
-    """The 422 for start and goal in different components of lengths inside the non-manifold band
-    (within `TOPOLOGY_RTOL` of L2 + L3 = 1/2, on the far side): counted as the boundary, whose
-    C-space is connected, but two components as given; the message states the margin."""
-    a, b, _ = long_links
+def _band_error(topo: Topology, strategy: str, why: str) -> LengthsError:
+    """The 422 for lengths inside the non-manifold band (within `TOPOLOGY_RTOL` of L2 + L3 = 1/2,
+    counted as the boundary, connected) where no route was built: `why`, and the margin."""
+    side = "above" if topo.margin > 0 else "below"
     return LengthsError(
-        f"L2 + L3 is {topo.margin:.3g} of the total above 1/2, inside the band of {TOPOLOGY_RTOL:g} where lengths "
-        f"count as the boundary (connected, not a manifold); as given, though, the C-space has two components and "
-        f"start and goal lie in different ones (the cross product of links {a} and {b} has opposite signs): no path "
-        f"joins them unless the lengths are exactly on the boundary; move the lengths further than "
-        f"{TOPOLOGY_RTOL:g} from it, to either side", "lengths")
+        f"L2 + L3 is {abs(topo.margin):.3g} of the total {side} 1/2, inside the band of {TOPOLOGY_RTOL:g} where lengths "
+        f"count as the boundary (connected, not a manifold); {why} (strategy {strategy!r}); move the lengths further "
+        f"than {TOPOLOGY_RTOL:g} from it, to either side", "lengths")
 
 
 def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
@@ -115,7 +112,9 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         long_links = topo.component_links
         c_s, c_g = int(linkage.components(S)), int(linkage.components(G))
         if c_s != c_g and topo.kind != "two_components":
-            raise _band_error(topo, long_links)
+            raise _band_error(topo, strategy, f"as given, though, the C-space has two components and start and goal "
+                              f"lie in different ones (the cross product of links {long_links[0]} and {long_links[1]} "
+                              "has opposite signs): no path joins them unless the lengths are exactly on the boundary")
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
@@ -125,7 +124,12 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
         Sp, Gp = project_closure(L, np.stack([S, G]))
-        route = fast_route(L, Sp, Gp, sampling) if strategy == "fast" else Route.of_pieces(paper_pieces(L, Sp, Gp, sampling))
+        try:
+            route = fast_route(L, Sp, Gp, sampling) if strategy == "fast" else Route.of_pieces(paper_pieces(L, Sp, Gp, sampling))
+        except ConstructionError as exc:
+            if topo.kind != "non_manifold":
+                raise
+            raise _band_error(topo, strategy, str(exc)) from None
     path = assemble(S, G, route.rows)
     try:
         linkage.check_path(path, max_step, start=S, goal=G, closure_tol=closure_tol)

@@ -33,11 +33,23 @@ def _problems(count: int, seed: int, n_max: int):
 PROBLEMS = _problems(2000, seed=2026, n_max=60)
 
 
+def _plan(p, **options):
+    """`planner.plan` of `p`, or None for the one refusal a valid problem may get: lengths inside the
+    non-manifold band (within 1e-9 of L2 + L3 = 1/2), a 422 that states the margin."""
+    try:
+        return planner.plan(p.lengths, p.start, p.goal, **options)
+    except planner.LengthsError as exc:
+        assert p.family == "boundary_band" and "inside the band of 1e-09" in str(exc), exc
+        return None
+
+
 @pytest.mark.parametrize("strategy", ["fast", "paper"])
 def test_random_problems_match_topology_and_validate(strategy):
     counts = {"path": 0, "no_path": 0}
     for k, p in enumerate(PROBLEMS):
-        res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
+        res = _plan(p, strategy=strategy)
+        if res is None:
+            continue
         expected = truth_exists(p.lengths, p.start, p.goal)
         assert res.exists == expected, f"problem {k} ({p.family}, n={p.lengths.size})"
         if res.exists:
@@ -63,7 +75,9 @@ def test_more_problems_with_other_steps(strategy):
     count = 2000 if FULL else 200
     for k, p in enumerate(_problems(count, seed=77, n_max=40 if strategy == "paper" else 120)):
         max_step = [0.01, 0.05, 0.2, 1.0][k % 4]
-        res = planner.plan(p.lengths, p.start, p.goal, max_step=max_step, strategy=strategy)
+        res = _plan(p, max_step=max_step, strategy=strategy)
+        if res is None:
+            continue
         assert res.exists == truth_exists(p.lengths, p.start, p.goal)
         if res.exists:
             check_path(p.lengths, p.start, p.goal, res.path, max_step)

@@ -63,9 +63,11 @@ def test_the_non_manifold_band_gives_a_path_or_a_422_that_states_the_margin(clie
             result = planner.plan(p.lengths, p.start, p.goal)
         except planner.LengthsError as exc:
             refused += 1
-            # only past the boundary, where the lengths as given have two components, for start and goal apart
+            # the fast strategy is refused only past the boundary, where the lengths as given have two
+            # components, for start and goal apart
             assert topo.margin > 0 and truth_component(p.lengths, p.start) != truth_component(p.lengths, p.goal)
             assert f"L2 + L3 is {topo.margin:.3g} of the total above 1/2, inside the band of 1e-09" in str(exc)
+            assert "start and goal lie in different ones" in str(exc)
             body = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
             r = client.post("/v1/plan", json=body)
             assert r.status_code == 422 and "inside the band of 1e-09" in str(r.json()["detail"])
