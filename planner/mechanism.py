@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ._blocks import for_blocks
 from ._geometry import closure_residual, wrap
 from ._pieces import Move, MoveKind
 from ._plan import PlanResult, plan
@@ -456,8 +457,19 @@ def singularity_distance(linkage: Linkage, path: object) -> np.ndarray:
     th = np.atleast_2d(np.asarray(path, dtype=float))[:, 1:]
     w = linkage.lengths[1:] ** 2
     big_w = float(w.sum())
-    spread = (np.cos(2 * th) @ w) ** 2 + (np.sin(2 * th) @ w) ** 2
-    return np.sqrt(np.clip(1.0 - spread / big_w**2, 0.0, 1.0))
+    p = np.empty(th.shape[0])
+    q = np.empty(th.shape[0])
+
+    def block(lo: int, hi: int) -> None:  # row blocks on the planner's threads, as closure_residual
+        buf = np.multiply(th[lo:hi], 2.0)
+        twice = buf.copy()
+        np.cos(twice, out=buf)
+        np.einsum("kn,n->k", buf, w, out=p[lo:hi])
+        np.sin(twice, out=buf)
+        np.einsum("kn,n->k", buf, w, out=q[lo:hi])
+
+    for_blocks(th.shape[0], th.shape[1], block)
+    return np.sqrt(np.clip(1.0 - (p * p + q * q) / big_w**2, 0.0, 1.0))
 
 
 #: Radians: a sample whose transmission angle comes this close to 0 or pi and turns back (a

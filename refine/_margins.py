@@ -42,6 +42,8 @@ def below(value: float, bound: float) -> bool:
     return value < bound - MARGIN_TOL * abs(bound) - 1e-12
 #: Each further solve keeps the knots this many times the samples' last shortfall further in.
 TIGHTEN = 3.0
+#: Input samples whose distances bound the input's smallest from above (`InputDistance`).
+SPOT_CHECKS = 64
 
 
 def distance(lengths: np.ndarray, path: np.ndarray) -> np.ndarray:
@@ -89,16 +91,37 @@ class Shortfall:
         return f"the {self.kind} margin at {self.where} {self.sample} ({what} {self.value:.3g}, needs {self.required:.3g})"
 
 
+class InputDistance:
+    """The input path's singularity distances as the margins need them: at its ends, and its
+    smallest, computed over every sample only when a check needs more than an upper bound (the
+    smallest over the ends and `SPOT_CHECKS` evenly spaced samples): on large paths the full
+    pass costs as much as a closure check."""
+
+    def __init__(self, lengths: np.ndarray, path: np.ndarray) -> None:
+        self.lengths, self.path = lengths, path
+        spots = np.unique(np.linspace(0, path.shape[0] - 1, min(path.shape[0], SPOT_CHECKS + 2)).round().astype(int))
+        d = distance(lengths, path[spots])
+        self.start, self.goal, self.bound = float(d[0]), float(d[-1]), float(d.min())
+        self._smallest: float | None = None
+
+    @property
+    def smallest(self) -> float:
+        """The smallest distance over every sample (computed once)."""
+        if self._smallest is None:
+            self._smallest = float(distance(self.lengths, self.path).min())
+        return self._smallest
+
+
 @dataclass(frozen=True)
 class Margins:
     """The per-request bounds.
 
     knot_step: radians between knots. sel_a, sel_b `(n,)`, sign: the two long links and the
-    component (sign 0 without three long links). cross_min, singular_min: what every sample
-    keeps (the distance `d`); cross_knots, singular_knots: what the knots keep (at least as much).
-    w_total: W.
-    floor_active: whether the floor, not the relative margin, sets `singular_min`. joint_lo,
-    joint_hi `(n,)`: bounds on the knots' raw `theta_i - theta_{i-1}` (None: no joint limits).
+    component (sign 0 without three long links). cross_min: what every sample keeps of the
+    cross product; cross_knots: what the knots keep (at least as much). The singularity
+    distance every sample keeps is `max(root * smallest input distance, floor)`, the knots
+    `singular_extra` more (`_required`). w_total: W. joint_lo, joint_hi `(n,)`: bounds on the
+    knots' raw `theta_i - theta_{i-1}` (None: no joint limits).
     """
 
     knot_step: float
@@ -107,18 +130,20 @@ class Margins:
     sign: float
     cross_min: float
     cross_knots: float
-    singular_min: float
-    singular_knots: float
+    reference: InputDistance
+    root: float
+    floor: float
+    singular_extra: float
     w_total: float
-    floor_active: bool
     joint_lo: np.ndarray | None = None
     joint_hi: np.ndarray | None = None
 
     @classmethod
-    def of(cls, linkage: planner.Linkage, init: np.ndarray, reference: np.ndarray, *, knot_step: float,
-           singular_margin: float, component_margin: float, singular_floor: float, tightening: Tightening,
-           joint_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Margins:
-        """Bounds for knots started from `init (N, n)` of the input path `reference (K, n)`."""
+    def of(cls, linkage: planner.Linkage, init: np.ndarray, reference: np.ndarray, reference_d: InputDistance, *,
+           knot_step: float, singular_margin: float, component_margin: float, singular_floor: float,
+           tightening: Tightening, joint_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Margins:
+        """Bounds for knots started from `init (N, n)` of the input path `reference (K, n)`, whose
+        singularity distances `reference_d` gives."""
         n, L = linkage.n, linkage.lengths
         sel_a, sel_b, sign, cross_min = np.zeros(n), np.zeros(n), 0.0, -1.0
         if linkage.topology.component_links:
@@ -127,24 +152,39 @@ class Margins:
             cross = np.sin(reference[:, b] - reference[:, a])
             sign = float(np.sign(cross[0]))
             cross_min = component_margin * float((sign * cross).min())
-        d = distance(L, reference)
-        relative = float(np.sqrt(singular_margin)) * float(d.min())
-        floor = min(singular_floor, float(d[0]), float(d[-1]))
-        singular_min = max(relative, floor)
+        floor = min(singular_floor, reference_d.start, reference_d.goal)
         lo, hi = (None, None) if joint_bounds is None else joint_bounds
-        return cls(knot_step_bound(init, knot_step), sel_a, sel_b, sign, cross_min,
-                   min(cross_min + tightening.cross, 1.0), singular_min, min(singular_min + tightening.singular, 1.0),
-                   float((L[1:] ** 2).sum()), floor > relative, lo, hi)
+        return cls(knot_step_bound(init, knot_step), sel_a, sel_b, sign, cross_min, min(cross_min + tightening.cross, 1.0),
+                   reference_d, float(np.sqrt(singular_margin)), floor, tightening.singular, float((L[1:] ** 2).sum()),
+                   lo, hi)
 
-    def without_floor(self, linkage: planner.Linkage, reference: np.ndarray, singular_margin: float) -> Margins:
-        """The same bounds with the singularity margin relative only (the floor given up)."""
-        relative = float(np.sqrt(singular_margin)) * float(distance(linkage.lengths, reference).min())
-        return replace(self, singular_min=relative, singular_knots=relative, floor_active=False)
+    def _required(self, extra: float, exact: bool = True) -> float:
+        """The singularity distance required, `extra` more (knots); an upper bound unless `exact`."""
+        smallest = self.reference.smallest if exact else self.reference.bound
+        return min(max(self.root * smallest, self.floor) + extra, 1.0)
+
+    def _inside(self, value: float, extra: float) -> float | None:
+        """The requirement (`extra` more) that a distance `value` breaks, or None; the input's
+        every sample is looked at only when `value` breaks the upper bound."""
+        if not below(value, self._required(extra, exact=False)):
+            return None
+        required = self._required(extra)
+        return required if below(value, required) else None
+
+    @property
+    def singular_min(self) -> float:
+        """The singularity distance every sample keeps."""
+        return self._required(0.0)
+
+    @property
+    def floor_active(self) -> bool:
+        """Whether the floor, not the relative margin, sets `singular_min`."""
+        return self.floor > self.root * self.reference.bound or self.floor > self.root * self.reference.smallest
 
     @property
     def spread_max(self) -> float:
-        """The knots' bound on P^2 + Q^2 (their `singular_knots`)."""
-        return self.w_total**2 * (1.0 - self.singular_knots**2)
+        """The knots' bound on P^2 + Q^2 (their singularity distance)."""
+        return self.w_total**2 * (1.0 - self._required(self.singular_extra) ** 2)
 
     def broken(self, lengths: np.ndarray, inner: np.ndarray) -> str | None:
         """Which knot bound the interior knots `inner (N-2, n)` break (beyond `MARGIN_TOL`, what a
@@ -152,9 +192,10 @@ class Margins:
         cross = self.sign * np.sin(inner @ self.sel_b - inner @ self.sel_a)
         if self.sign != 0 and below(float(cross.min()), self.cross_knots):
             return f"the component margin (cross product {cross.min():.3g} < {self.cross_knots:.3g})"
-        d = distance(lengths, inner)
-        if below(float(d.min()), self.singular_knots):
-            return f"the singularity margin (distance {d.min():.3g} < {self.singular_knots:.3g})"
+        d = float(distance(lengths, inner).min())
+        required = self._inside(d, self.singular_extra)
+        if required is not None:
+            return f"the singularity margin (distance {d:.3g} < {required:.3g})"
         return self.joint_broken(inner)
 
     def joint_broken(self, inner: np.ndarray) -> str | None:
@@ -168,19 +209,19 @@ class Margins:
         k, i = np.argwhere(out)[0]
         return f"the limits of joint {i} (at knot {k + 1})"
 
-    def shortfall(self, lengths: np.ndarray, path: np.ndarray, where: str = "sample") -> Shortfall | None:
+    def shortfall(self, lengths: np.ndarray, path: np.ndarray, where: str = "sample",
+                  d: np.ndarray | None = None) -> Shortfall | None:
         """The worst row of `path (K, n)` (its samples, or knots) inside the singularity or
-        component margin, or None."""
+        component margin, or None; `d (K,)`: the rows' singularity distances, when known."""
         if self.sign != 0:
             cross = self.sign * np.sin(path @ self.sel_b - path @ self.sel_a)
             k = int(np.argmin(cross))
             if below(float(cross[k]), self.cross_min):
                 return Shortfall("component", k, float(cross[k]), self.cross_min, where)
-        d = distance(lengths, path)
+        d = distance(lengths, path) if d is None else d
         k = int(np.argmin(d))
-        if below(float(d[k]), self.singular_min):
-            return Shortfall("singularity", k, float(d[k]), self.singular_min, where)
-        return None
+        required = self._inside(float(d[k]), 0.0)
+        return None if required is None else Shortfall("singularity", k, float(d[k]), required, where)
 
     def tightened(self, tightening: Tightening, short: Shortfall) -> Tightening:
         """`tightening` with the knots held `TIGHTEN` times `short`'s gap further in."""

@@ -32,6 +32,8 @@ def max_kink(path: np.ndarray, count: int = RESAMPLE) -> float:
 
 
 def closure_max(lengths: np.ndarray, path: np.ndarray) -> float:
-    """Largest relative closure residual over the samples strictly between the ends."""
-    inner = path[1:-1] if path.shape[0] > 2 else path
-    return float(planner.closure_residual(lengths, inner).max())
+    """Largest relative closure residual over the samples strictly between the ends (0 without
+    any: the ends are the input's, held to the input tolerance)."""
+    if path.shape[0] <= 2:
+        return 0.0
+    return float(planner.closure_residual(lengths, path[1:-1]).max())

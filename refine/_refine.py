@@ -23,7 +23,7 @@ import numpy as np
 import planner
 
 from ._dense import closed_path, densify
-from ._margins import Margins, Shortfall, Tightening, distance
+from ._margins import InputDistance, Margins, Shortfall, Tightening, distance
 from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
 from ._paths import largest_steps, resample
@@ -35,6 +35,8 @@ from .errors import PathError, RefineError, RefineOptionError
 #: between them broke a margin or a joint limit (`_margins.Tightening`; the third kept the
 #: six-bar's joint limits).
 SOLVES = 5
+#: The knots keep at most this share of a joint's range inside each of its limits.
+JOINT_SLACK_SHARE = 0.45
 TWO_PI = 2.0 * np.pi
 #: Whole turns given back to the answer's angles up to this many (an angle of 2^16 turns is
 #: known to 6e-11 rad, well inside the closure tolerance); past it the answer keeps the turns
@@ -67,8 +69,8 @@ class RefineResult:
         (radians), solver ("structured", "ipopt", "ipopt with margins" or "none"), iterations
         (of all solvers), structured_iterations, ipopt_iterations, build_seconds (building
         Ipopt's NLP, or looking it up when `cached`), solve_seconds, ipopt_status, margins,
-        solves, singularity_min and singularity_required (over the dense samples, `_margins`),
-        singular_floor ("kept", "not needed" or "given up"), seconds (the whole call), ...
+        solves, singularity_min (over the dense samples, `_margins`), singular_floor ("kept",
+        "given up" or "not kept: the input path is returned"), seconds (the whole call), ...
     message: what happened, in a sentence.
     knots: `(knots, n)` the last iterate (closed), or None if no solve ran.
     """
@@ -124,9 +126,10 @@ def _joint_bounds(mech: planner.Mechanism, path: np.ndarray, slack: float) -> tu
     the dense samples between the knots keep them too."""
     raw = path[0] - np.roll(path[0], 1)
     offset = mech.joint_angles(path[0]) - raw
-    lo = np.array([-np.inf if lim is None else lim[0] + slack for lim in mech.joint_limits]) - offset
-    hi = np.array([np.inf if lim is None else lim[1] - slack for lim in mech.joint_limits]) - offset
-    return lo, hi
+    lo = np.array([-np.inf if lim is None else lim[0] for lim in mech.joint_limits])
+    hi = np.array([np.inf if lim is None else lim[1] for lim in mech.joint_limits])
+    inside = np.minimum(slack, JOINT_SLACK_SHARE * (hi - lo))  # a narrow range keeps room between its bounds
+    return lo + inside - offset, hi - inside - offset
 
 
 def _joint_shortfall(mech: planner.Mechanism | None, path: np.ndarray) -> Shortfall | None:
@@ -159,52 +162,57 @@ def whole_turns(path: np.ndarray) -> np.ndarray:
 @dataclass
 class _Attempt:
     """What a series of solves gave: the dense `path` (None: fall back), status, message, the last
-    `knots`, and whether the singularity floor (not the relative margin) bound the samples."""
+    `knots`, and the last solve's `bounds`."""
 
     path: np.ndarray | None
     status: Status
     message: str
     knots: np.ndarray | None
-    floor_active: bool = False
+    bounds: Margins | None = None
+
+    @property
+    def floor_active(self) -> bool:
+        """Whether the singularity floor (not the relative margin) bound the samples."""
+        return self.bounds is not None and self.bounds.floor_active
 
 
-def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, init: np.ndarray,
-            opts: RefineOptions, mech: planner.Mechanism | None, floor: float, deadline: float, limit_at: float,
-            metrics: dict) -> _Attempt:
+def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, original_d: InputDistance,
+            init: np.ndarray, opts: RefineOptions, mech: planner.Mechanism | None, floor: float, deadline: float,
+            limit_at: float, metrics: dict) -> _Attempt:
     """Solve for the knots of `init (N, n)`, sample densely and check every sample against the
     path contract and the margins; a sample inside a margin or past a joint limit holds the
     knots further in for the next solve, up to `SOLVES` solves."""
     L = unit.lengths
     tightening = Tightening()
-    reason, floor_active, solved = "", False, None
-    for attempt in range(1, SOLVES + 1):
+    reason, solved, bounds = "", None, None
+    for _ in range(SOLVES):
         metrics["solves"] = metrics.get("solves", 0) + 1
-        bounds = Margins.of(unit, init, original, knot_step=opts.knot_step, singular_margin=opts.singular_margin,
+        bounds = Margins.of(unit, init, original, original_d, knot_step=opts.knot_step, singular_margin=opts.singular_margin,
                             component_margin=opts.component_margin, singular_floor=floor, tightening=tightening,
                             joint_bounds=None if mech is None else _joint_bounds(mech, original, tightening.joint))
-        floor_active = bounds.floor_active
         result = solve_knots(unit, init, opts, deadline, bounds, tightening.margin_rows)
         metrics.update(result.metrics)
         solved = result.knots
         if not result.accepted or solved is None:
-            return _Attempt(None, Status.FALLBACK, result.message, solved, floor_active)
+            return _Attempt(None, Status.FALLBACK, result.message, solved, bounds)
         try:
             dense = densify(L, solved, opts.max_step)
             problem = _contract_violation(linkage, dense, opts.max_step, original[[0, -1]])
         except ValueError as exc:
             problem = str(exc)
         if problem is not None:
-            return _Attempt(None, Status.FALLBACK, f"the refined path failed its check ({problem})", solved, floor_active)
+            return _Attempt(None, Status.FALLBACK, f"the refined path failed its check ({problem})", solved, bounds)
         if time.perf_counter() > limit_at:
             return _Attempt(None, Status.FALLBACK, f"the time limit of {opts.time_limit_s:g} s ran out while the "
-                            "refined path was sampled densely", solved, floor_active)
-        short = bounds.shortfall(L, dense) or bounds.shortfall(L, solved, "knot") or _joint_shortfall(mech, dense)
-        metrics.update(singularity_min=float(distance(L, dense).min()),
-                       singularity_required=bounds.singular_min)
+                            "refined path was sampled densely", solved, bounds)
+        dense_d = distance(L, dense)
+        short = (bounds.shortfall(L, dense, d=dense_d) or bounds.shortfall(L, solved, "knot")
+                 or _joint_shortfall(mech, dense))
+        metrics["singularity_min"] = float(dense_d.min())
         if short is None:
             status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
             kept = "" if mech is None else "; it keeps the joint limits"
-            return _Attempt(dense, status, f"refined: {result.message}{kept}", solved, floor_active)
+            return _Attempt(dense, status, f"refined: {result.message}{kept}", solved, bounds)
         reason = f"the refined path breaks {short.describe()}"
         if time.perf_counter() > deadline:
             reason += f", and the time limit of {opts.time_limit_s:g} s left no time to solve again"
@@ -212,7 +220,7 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
         tightening = bounds.tightened(tightening, short)
     else:
         reason += f" after {SOLVES} solves, each holding the knots further in"
-    return _Attempt(None, Status.FALLBACK, reason, solved, floor_active)
+    return _Attempt(None, Status.FALLBACK, reason, solved, bounds)
 
 
 def _smooth(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, opts: RefineOptions,
@@ -221,14 +229,15 @@ def _smooth(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
     (the C-space does not allow it), with the relative margin alone, saying so."""
     init = resample(original, opts.knots)
     init[1:-1] = unit.project(init[1:-1])
-    out = _solves(linkage, unit, original, init, opts, mech, opts.singular_floor, deadline, limit_at, metrics)
+    original_d = InputDistance(unit.lengths, original)
+    out = _solves(linkage, unit, original, original_d, init, opts, mech, opts.singular_floor, deadline, limit_at, metrics)
     if out.path is None and out.floor_active and time.perf_counter() < deadline:
         given_up = f"the singularity floor of {opts.singular_floor:g} could not be kept ({out.message})"
-        out = _solves(linkage, unit, original, init, opts, mech, 0.0, deadline, limit_at, metrics)
+        out = _solves(linkage, unit, original, original_d, init, opts, mech, 0.0, deadline, limit_at, metrics)
         out.message += f"; {given_up}" if out.path is None else f" ({given_up})"
         metrics["singular_floor"] = "given up"
     else:
-        metrics["singular_floor"] = "kept" if out.floor_active else "not needed"
+        metrics["singular_floor"] = "kept" if out.path is not None else "not kept: the input path is returned"
     return out
 
 
@@ -266,14 +275,15 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     bounds = Limits.of(limits).broadcast(n)
     given = _input_path(linkage, path, opts.max_step, start, goal)
     turns = whole_turns(given)
-    original = given - turns  # exact: each angle less its nearest whole turns
+    original = given - turns if turns.any() else given  # exact: each angle less its nearest whole turns
     mech = _mechanism(linkage, joint_limits, joint_names)
     metrics: dict = {"smoothness_before": smoothness(original), "max_kink_before": max_kink(original),
                      "knots": opts.knots, "iterations": 0, "build_seconds": 0.0, "solve_seconds": 0.0,
                      "cached": False, "solver": "none"}
     limit_at = began + opts.time_limit_s
     before = None if mech is None else _first_violation(mech, original)
-    if n < 4 or np.abs(original - original[0]).max() <= planner.ANGLE_TOL:
+    moved = max(float((original.max(axis=0) - original[0]).max()), float((original[0] - original.min(axis=0)).max()))
+    if n < 4 or moved <= planner.ANGLE_TOL:
         attempt = _Attempt(None, Status.FALLBACK, "nothing to smooth: the C-space has dimension 0 here or the path "
                            "does not move", None)
     elif before:

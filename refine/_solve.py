@@ -81,7 +81,11 @@ def _ipopt(linkage: planner.Linkage, init: np.ndarray, start_inner: np.ndarray, 
     params = tr.parameters(L, init[0], init[-1], opts.velocity_weight, bounds.sel_a, bounds.sel_b, bounds.sign)
     x0 = tr.initial_guess(start_inner, L, bounds.sel_a, bounds.sel_b)
     began = time.perf_counter()
-    x, status, iterations = tr.solve(x0, params, lbg, ubg, deadline)
+    try:
+        x, status, iterations = tr.solve(x0, params, lbg, ubg, deadline)
+    except RuntimeError as exc:  # CasADi refuses the problem (bounds it finds ill-posed): no iterate
+        out.metrics["ipopt_status"] = f"refused: {str(exc).splitlines()[-1][:200]}"
+        return out.metrics["ipopt_status"]
     out.metrics["solve_seconds"] += time.perf_counter() - began
     out.metrics["ipopt_iterations"] += iterations
     out.metrics["iterations"] += iterations
@@ -100,6 +104,8 @@ def _ipopt_failure(status: str, opts: RefineOptions) -> str:
         return f"Ipopt stopped at the time limit of {opts.time_limit_s:g} s"
     if status == _transcription.WAIT_TIMEOUT:
         return f"the time limit of {opts.time_limit_s:g} s ran out waiting for Ipopt's transcription (another thread had it)"
+    if status.startswith("refused: "):
+        return f"CasADi refused Ipopt's problem ({status.removeprefix('refused: ')})"
     return f"Ipopt did not converge ({status}) within {opts.max_iter} iterations"
 
 

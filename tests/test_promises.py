@@ -98,12 +98,15 @@ def test_the_floor_moves_a_path_that_touches_the_singular_set_away_from_it(rng):
         for knots in (3, 64):
             out = refine.refine(FIG1, path, knots=knots)
             _keeps_the_margins(FIG1, path, out)
+            ends = truth.singularity_distance(FIG1, path[[0, -1]]).min()
             if out.metrics["singular_floor"] == "kept":
                 kept += 1
-                assert truth.singularity_distance(FIG1, out.path).min() >= 0.03 - 1e-6
-            else:
+                assert truth.singularity_distance(FIG1, out.path).min() >= min(0.03, ends) * (1 - 1e-6)
+            elif out.metrics["singular_floor"] == "given up":
                 given_up += 1
-                assert out.metrics["singular_floor"] == "given up" and "could not be kept" in out.message
+                assert "could not be kept" in out.message
+            else:
+                assert out.status == "fallback" and out.metrics["singular_floor"].startswith("not kept")
     assert kept >= 10  # the floor holds wherever these lengths allow it: most plans
 
 
@@ -248,7 +251,8 @@ def test_every_promise_holds_at_every_dense_sample(family, seed, knots, max_step
         return
     opts = refine.RefineOptions()
     d = truth.singularity_distance(p.lengths, out.path)
-    assert d.min() >= _required(p.lengths, planned.path, out, opts) * (1 - 1e-6) - 1e-12, out.message
+    slack = 1e-6 if abs(turns) <= refine._refine.MAX_TURNS_KEPT else 1e-4  # the input held to ~1e-6 rad at 6e9
+    assert d.min() >= _required(p.lengths, planned.path, out, opts) * (1 - slack) - 1e-12, out.message
     if truth.long_three(p.lengths) is not None:
         sign = np.sign(truth.cross_product(p.lengths, planned.path[:1]))[0]
         need = opts.component_margin * (sign * truth.cross_product(p.lengths, planned.path)).min()

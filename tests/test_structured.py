@@ -233,3 +233,19 @@ def test_caches_are_bounded_in_bytes():
             _transcription.set_cache_size(8, -1)
     finally:
         _transcription.set_cache_size(*before)
+
+
+def test_a_problem_casadi_refuses_is_a_fallback_that_says_so(monkeypatch):
+    from refine import _transcription
+
+    p, path = _planned(6, "connected", np.random.default_rng(9))
+    real = _transcription.Transcription.bounds
+
+    def crossed(self, *args, **kwargs):  # a lower row bound above its upper one: CasADi's ill-posed check
+        lbg, ubg = real(self, *args, **kwargs)
+        return ubg + 1.0, ubg
+
+    monkeypatch.setattr(_transcription.Transcription, "bounds", crossed)
+    out = refine.refine(p.lengths, path, solver="ipopt", knots=20)
+    assert out.status == "fallback" and "CasADi refused Ipopt's problem (" in out.message
+    check_path(p.lengths, p.start, p.goal, out.path, 0.05)
