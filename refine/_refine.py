@@ -21,6 +21,7 @@ from enum import StrEnum
 import numpy as np
 
 import planner
+from planner._geometry import TWO_PI
 
 from ._dense import closed_path, densify
 from ._margins import InputDistance, Margins, Shortfall, Tightening, distance
@@ -37,7 +38,6 @@ from .errors import PathError, RefineError, RefineOptionError
 SOLVES = 5
 #: The knots keep at most this share of a joint's range inside each of its limits.
 JOINT_SLACK_SHARE = 0.45
-TWO_PI = 2.0 * np.pi
 #: Whole turns given back to the answer's angles up to this many (an angle of 2^16 turns is
 #: known to 6e-11 rad, well inside the closure tolerance); past it the answer keeps the turns
 #: taken off, since a float of that size cannot hold a configuration closed to 1e-9.
@@ -120,14 +120,20 @@ def _mechanism(linkage: planner.Linkage, joint_limits: Sequence[Sequence[float] 
         raise RefineOptionError(str(exc), "joint_limits") from None
 
 
+def _limit_arrays(mech: planner.Mechanism) -> tuple[np.ndarray, np.ndarray]:
+    """The joint limits as arrays `lo, hi (n,)` (infinite for a joint without limits)."""
+    lo = np.array([-np.inf if lim is None else lim[0] for lim in mech.joint_limits])
+    hi = np.array([np.inf if lim is None else lim[1] for lim in mech.joint_limits])
+    return lo, hi
+
+
 def _joint_bounds(mech: planner.Mechanism, path: np.ndarray, slack: float) -> tuple[np.ndarray, np.ndarray]:
     """The joint limits as bounds `lo, hi (n,)` on the raw `theta_i - theta_{i-1}` along `path`
     (the limits are on joint angles wrapped at its first sample), `slack` inside them so that
     the dense samples between the knots keep them too."""
     raw = path[0] - np.roll(path[0], 1)
     offset = mech.joint_angles(path[0]) - raw
-    lo = np.array([-np.inf if lim is None else lim[0] for lim in mech.joint_limits])
-    hi = np.array([np.inf if lim is None else lim[1] for lim in mech.joint_limits])
+    lo, hi = _limit_arrays(mech)
     inside = np.minimum(slack, JOINT_SLACK_SHARE * (hi - lo))  # a narrow range keeps room between its bounds
     return lo + inside - offset, hi - inside - offset
 
@@ -137,8 +143,7 @@ def _joint_shortfall(mech: planner.Mechanism | None, path: np.ndarray) -> Shortf
     if mech is None:
         return None
     q = mech.joint_angles(path)
-    lo = np.array([-np.inf if lim is None else lim[0] for lim in mech.joint_limits])
-    hi = np.array([np.inf if lim is None else lim[1] for lim in mech.joint_limits])
+    lo, hi = _limit_arrays(mech)
     excess = np.maximum(lo - q, q - hi).max(axis=1)
     k = int(np.argmax(excess))
     return Shortfall("joint", k, float(excess[k]), 0.0) if excess[k] > 0 else None
