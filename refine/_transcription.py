@@ -84,18 +84,27 @@ class Layout:
 
 class _Deadline(ca.Callback):
     """Ipopt's iteration callback: asks it to stop (User_Requested_Stop) when the next iteration,
-    taking as long as the last one did, would end past `deadline` (so a solve overshoots its
-    deadline by less than one iteration's misestimate, not by a whole iteration)."""
+    taking as long as the longer of the last one and the longest of the last solve that made
+    one, would end past `deadline`. (Ipopt's first call comes before its first factorization, so
+    a solve's own first interval underestimates an iteration; an earlier solve's iterations do
+    not.) A solve overshoots its deadline by less than one iteration's misestimate."""
 
     def __init__(self, nx: int, ng: int, np_: int) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.np_ = nx, ng, np_
         self.deadline = self.last = float("inf")
+        self.calls, self.longest, self.previous = 0, 0.0, 0.0
         self.construct("deadline", {})
 
     def arm(self, deadline: float) -> None:
-        """Time the solve that starts now against `deadline` (`inf` disarms)."""
-        self.deadline, self.last = deadline, time.perf_counter()
+        """Time the solve that starts now against `deadline`."""
+        self.deadline, self.last, self.calls, self.longest = deadline, time.perf_counter(), 0, 0.0
+
+    def disarm(self) -> None:
+        """End the solve: its longest iteration, if it made one, is the next solve's first estimate."""
+        self.deadline = float("inf")
+        if self.calls > 1:
+            self.previous = self.longest
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -116,8 +125,10 @@ class _Deadline(ca.Callback):
 
     def eval(self, arg):  # casadi types it Sequence[DM]
         now = time.perf_counter()
-        iteration, self.last = now - self.last, now
-        return [1 if now + iteration > self.deadline else 0]
+        iteration, self.last, self.calls = now - self.last, now, self.calls + 1
+        if self.calls > 1:  # the first call's interval is Ipopt's set-up, not an iteration
+            self.longest = max(self.longest, iteration)
+        return [1 if now + max(iteration, self.previous) > self.deadline else 0]
 
 
 @dataclass(frozen=True)
@@ -150,7 +161,7 @@ class Transcription:
             try:
                 sol = self.solver(x0=x0, p=p, lbg=lbg, ubg=ubg)
             finally:
-                self.deadline.arm(float("inf"))
+                self.deadline.disarm()
             stats = self.solver.stats()
         finally:
             self.busy.release()
