@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ._blocks import for_blocks
+from ._blocks import BLOCK, for_blocks
 from ._geometry import closure_residual, wrap
 from ._pieces import Move, MoveKind
 from ._plan import PlanResult, plan
@@ -454,22 +454,30 @@ def singularity_distance(linkage: Linkage, path: object) -> np.ndarray:
     """`(K,)` in [0, 1]: `sqrt(det(J J^T)) / (W / 2)` of the closure Jacobian `J (2, n-1)` at each
     sample (`W = sum of l_i^2`, base excluded): 0 exactly at a singular configuration (all moving
     links parallel), 1 at the best conditioned."""
-    th = np.atleast_2d(np.asarray(path, dtype=float))[:, 1:]
+    th = np.asarray(path, dtype=float)
+    th = th[None] if th.ndim == 1 else th
     w = linkage.lengths[1:] ** 2
-    big_w = float(w.sum())
-    p = np.empty(th.shape[0])
-    q = np.empty(th.shape[0])
+    rows, width = th.shape[0], th.shape[1] - 1
+    if rows * width <= BLOCK:  # one block: as few numpy calls as can be (a report per batch item)
+        twice = th[:, 1:] * 2.0
+        p, q = np.cos(twice) @ w, np.sin(twice) @ w
+    else:
+        p, q = np.empty(rows), np.empty(rows)
 
-    def block(lo: int, hi: int) -> None:  # row blocks on the planner's threads, as closure_residual
-        buf = np.multiply(th[lo:hi], 2.0)
-        twice = buf.copy()
-        np.cos(twice, out=buf)
-        np.einsum("kn,n->k", buf, w, out=p[lo:hi])
-        np.sin(twice, out=buf)
-        np.einsum("kn,n->k", buf, w, out=q[lo:hi])
+        def block(lo: int, hi: int) -> None:  # row blocks on the planner's threads, as closure_residual
+            buf = np.multiply(th[lo:hi, 1:], 2.0)
+            twice = buf.copy()
+            np.cos(twice, out=buf)
+            np.einsum("kn,n->k", buf, w, out=p[lo:hi])
+            np.sin(twice, out=buf)
+            np.einsum("kn,n->k", buf, w, out=q[lo:hi])
 
-    for_blocks(th.shape[0], th.shape[1], block)
-    return np.sqrt(np.clip(1.0 - (p * p + q * q) / big_w**2, 0.0, 1.0))
+        for_blocks(rows, width, block)
+    ratio = p * p
+    ratio += q * q
+    ratio /= float(w.sum()) ** 2
+    np.subtract(1.0, ratio, out=ratio)
+    return np.sqrt(np.clip(ratio, 0.0, 1.0, out=ratio), out=ratio)
 
 
 #: Radians: a sample whose transmission angle comes this close to 0 or pi and turns back (a

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from pydantic import BaseModel
@@ -96,8 +96,12 @@ def plan_answer(req: PlanRequest, max_samples: int | None = None, described: boo
     `described`, only names and units, no series, limits or report (a CSV or npy export
     computes its own columns)."""
     problem = resolve(req)
-    res = _plan(problem, req, max_samples)
-    return problem, {
+    return problem, _plan_dict(problem, _plan(problem, req, max_samples), described)
+
+
+def _plan_dict(problem: Problem, res: planner.PlanResult, described: bool = True) -> dict:
+    """`plan_answer`'s dict of the plan `res` of `problem`."""
+    return {
         "exists": res.exists,
         "topology": {"kind": res.topology.kind, "long_links": list(res.topology.long_links)},
         "path": None if res.path is None else problem.angle_out(res.path),
@@ -231,8 +235,48 @@ def answer_of(kind: str, body: BaseModel | bytes, caps: Caps) -> dict:
     """The JSON answer of endpoint `kind` (plan, refine or topology) for `body` (a validated
     request or its raw bytes) as a dict, arrays as numpy: what a job stores
     (`service.jobqueue.packing`); `export.json_bytes` of it is the endpoint's JSON answer."""
+    return _answer(*_admitted(kind, body, caps))
+
+
+def _admitted(kind: str, body: BaseModel | bytes, caps: Caps) -> tuple[BaseModel, dict]:
+    """`body` validated (unless it is a request already) and within the caps, with its bounds."""
     req = body if isinstance(body, BaseModel) else validate(MODELS[kind], body)
-    bounds = caps.admit(req)
+    return req, caps.admit(req)
+
+
+T = TypeVar("T")
+
+
+def _each(fn: Callable[[Any], T], values: list[Any]) -> list[T | Exception]:
+    """`fn` of each value, an exception (a value's own, or what `fn` raised) in its place."""
+    out: list[T | Exception] = []
+    for value in values:
+        if isinstance(value, Exception):
+            out.append(value)
+            continue
+        try:
+            out.append(fn(value))
+        except Exception as exc:  # noqa: BLE001 - the item's own error, answered in its place
+            out.append(exc)
+    return out
+
+
+def answers_of(kind: str, bodies: list[bytes | Exception], caps: Caps) -> list[dict | Exception]:
+    """`answer_of` of each of `bodies` (a batch's items; an exception stands for an item already
+    refused), each item's exception in its place. Plans go stage by stage across the items
+    (validate and admit every item, then resolve, plan, describe), with the same answers as one
+    by one: each stage's code and data stay warm, which saves a tenth of a six-bar item's time
+    (`python -m bench.jobs`)."""
+    admitted = _each(lambda body: _admitted(kind, body, caps), bodies)
+    if kind != "plan":
+        return _each(lambda item: _answer(*item), admitted)
+    resolved = _each(lambda item: (item, resolve(item[0])), admitted)
+    planned = _each(lambda item: (item[1], _plan(item[1], item[0][0], item[0][1]["max_samples"])), resolved)
+    return _each(lambda item: _plan_dict(*item), planned)
+
+
+def _answer(req: BaseModel, bounds: dict) -> dict:
+    """`answer_of` of an admitted request."""
     if isinstance(req, TopologyRequest):
         return topology_answer(req)
     if isinstance(req, RefineRequest):

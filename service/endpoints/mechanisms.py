@@ -8,18 +8,22 @@ edge only, so the planner and the refiner never see degrees.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from pydantic import BaseModel
 
 import planner
+from planner._cache import BytesLRU
 from planner.mechanism import four_bar_report, singularity_distance
 from service.models import Described, DrivenGoal
 
 #: Column units of the CSV headers.
 TIME_UNIT = "s"
+#: Bytes of the mechanisms made from plain `lengths` kept for requests that repeat them (a batch
+#: sweeps one design): validating lengths and classifying them costs about 60 us a request.
+LENGTHS_CACHE_BYTES = 4 << 20
+_by_lengths: BytesLRU[planner.Mechanism] = BytesLRU(LENGTHS_CACHE_BYTES)
 
 
 @dataclass(frozen=True)
@@ -161,7 +165,8 @@ def link_angles_of(problem: Problem, form: object, name: str, base: float | None
 def _mechanism(req: Described) -> planner.Mechanism:
     scale = np.pi / 180.0 if req.units == "deg" else 1.0
     if req.mechanism is None:
-        return planner.Mechanism.from_lengths(req.lengths)
+        key = tuple(req.lengths)
+        return _by_lengths.get(key, lambda: planner.Mechanism.from_lengths(key), lambda m: 3 * m.linkage.lengths.nbytes + 512)[0]
     m = req.mechanism
     limits = None if m.joint_limits is None else [None if x is None else [v * scale for v in x] for x in m.joint_limits]
     return planner.Mechanism.from_pivots(m.pivots, m.joint_names, limits, [cp.model_dump() for cp in m.coupler_points])
@@ -184,7 +189,7 @@ def resolve(req: Described) -> Problem:
                 "assembly": goal_form.assembly}
     elif goal_form is not None:
         goal = link_angles_of(problem, goal_form, "goal", float(start[0]))  # type: ignore[index]
-    return dataclasses.replace(problem, start=start, goal=goal)
+    return Problem(mech, start, goal, problem.units, problem.include, named)
 
 
 def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:

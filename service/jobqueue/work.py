@@ -186,10 +186,9 @@ class ChunkResult:
     error: dict | None = None
 
 
-def _answer(operation: str, item: object, caps: Caps) -> dict:
-    if not isinstance(item, dict):
-        raise _invalid([], "an item must be an object (the endpoint's body)")
-    return answers.answer_of(operation, orjson.dumps(item), caps)
+def _body(item: object) -> bytes | InvalidBody:
+    """An item's body, or its 422 when it is not an object."""
+    return orjson.dumps(item) if isinstance(item, dict) else _invalid([], "an item must be an object (the endpoint's body)")
 
 
 def run_chunk(operation: str, payload: bytes, start: int, batch: bool, caps: Caps) -> ChunkResult:
@@ -197,23 +196,22 @@ def run_chunk(operation: str, payload: bytes, start: int, batch: bool, caps: Cap
     answers packed (`packing`). For a batch, one line per item, in order: `{"index", "status":
     200, "answer"}` or `{"index", "status", "error"}` with the status and body its endpoint
     would have answered."""
-    items = orjson.loads(payload)
+    outcomes = answers.answers_of(operation, [_body(item) for item in orjson.loads(payload)], caps)
     packer = packing.Packer()
     if not batch:
-        try:
-            packer.add(_answer(operation, items[0], caps))
-        except Exception as exc:  # noqa: BLE001 - every failure becomes the job's error
-            status, body = described(exc)
+        if isinstance(outcomes[0], Exception):  # every failure becomes the job's error
+            status, body = described(outcomes[0])
             return ChunkResult(b"", 1, {"status": status, **body})
+        packer.add(outcomes[0])
         return ChunkResult(packer.pack(lines=False))
     failed = 0
-    for k, item in enumerate(items):
-        try:
-            packer.add({"index": start + k, "status": 200, "answer": _answer(operation, item, caps)})
-        except Exception as exc:  # noqa: BLE001 - one item's error, in its own line
-            status, body = described(exc)
+    for k, outcome in enumerate(outcomes):
+        if isinstance(outcome, Exception):  # one item's error, in its own line
+            status, body = described(outcome)
             packer.add({"index": start + k, "status": status, "error": body})
             failed += 1
+        else:
+            packer.add({"index": start + k, "status": 200, "answer": outcome})
     return ChunkResult(packer.pack(lines=True), failed)
 
 
