@@ -84,6 +84,7 @@ def test_a_refine_job_gives_the_timed_exports(client, body):
 
 
 def test_a_batch_answers_every_item_in_order_with_its_own_errors(client, body):
+    # items fail at each stage of a chunk (validation, resolving, planning); the rest answer as alone
     rng = np.random.default_rng(5)
     items = []
     for k in range(10):
@@ -91,6 +92,7 @@ def test_a_batch_answers_every_item_in_order_with_its_own_errors(client, body):
         items.append({"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()})
     items[3] = {**body, "lengths": [1.0, 1.0]}  # invalid: its own 422 line
     items[6] = {**body, "goal": [0.0] * 6}  # does not close
+    items[8] = {**items[8], "goal": (np.array(items[8]["goal"]) + 0.5).tolist()}  # closes, but turns the base: the plan's 422
     r = client.post("/v1/jobs", json={"operation": "batch", "request": {"operation": "plan", "items": items}})
     job = r.json()["id"]
     st = wait(client, job)
@@ -98,12 +100,13 @@ def test_a_batch_answers_every_item_in_order_with_its_own_errors(client, body):
     lines = [orjson.loads(x) for x in client.get(f"/v1/jobs/{job}/result?format=ndjson").content.splitlines()]
     assert [x["index"] for x in lines] == list(range(10))
     for i, line in enumerate(lines):
-        if i in (3, 6):
+        if i in (3, 6, 8):
             assert line["status"] == 422 and "error" in line
         else:
             assert line["status"] == 200 and _drop_times(line["answer"]) == direct("plan", items[i])
     assert lines[3]["error"]["detail"][0]["loc"] == ["body", "lengths"]
     assert lines[6]["error"]["detail"][0]["loc"] == ["body", "goal"] and "does not close" in lines[6]["error"]["detail"][0]["msg"]
+    assert lines[8]["error"]["detail"][0]["loc"] == ["body", "goal"] and "must share its angle" in lines[8]["error"]["detail"][0]["msg"]
     as_json = client.get(f"/v1/jobs/{job}/result?format=json").json()
     assert as_json == [orjson.loads(x) for x in client.get(f"/v1/jobs/{job}/result?format=ndjson").content.splitlines()]
     r = client.get(f"/v1/jobs/{job}/result?format=csv")

@@ -5,14 +5,18 @@ batch, follow its progress, fetch the result, cancel.
     lines = client.batch("plan", [body, ...], progress=lambda done, total: ...)  # one dict per item, in order
 
 `wait` long-polls (`GET /v1/jobs/{id}?wait=`), so a job's answer is fetched as soon as it is
-done; `batch` streams its items as ndjson lines, so no single JSON body holds them all.
+done; `batch` streams its items as ndjson lines, so no single JSON body holds them all. Requests
+reuse one kept-alive connection per thread (a new connection costs about 0.3 ms on loopback);
+one that the service closed while idle is opened again and the request sent once more (every
+request here may be repeated: a job's id comes from its request).
 """
 
 from __future__ import annotations
 
+import http.client
 import json
-import urllib.error
-import urllib.request
+import threading
+import urllib.parse
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
@@ -35,29 +39,71 @@ class Client:
 
     def __init__(self, url: str, api_key: str | None = None, timeout_s: float = 60.0) -> None:
         self.url, self.api_key, self.timeout_s = url.rstrip("/"), api_key, timeout_s
+        parts = urllib.parse.urlsplit(self.url)
+        if parts.scheme not in ("http", "https") or not parts.hostname:
+            raise ValueError(f"the service's URL must be http://host[:port] or https://..., got {url!r}")
+        self._connection_class = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
+        self._netloc, self._prefix = parts.netloc, parts.path
+        self._local = threading.local()
+
+    def _connection(self, timeout_s: float, fresh: bool) -> http.client.HTTPConnection:
+        conn = getattr(self._local, "conn", None)
+        if conn is None or fresh:
+            if conn is not None:
+                conn.close()
+            conn = self._local.conn = self._connection_class(self._netloc, timeout=timeout_s)
+        else:
+            conn.timeout = timeout_s
+            if conn.sock is not None:
+                conn.sock.settimeout(timeout_s)
+        return conn
+
+    def close(self) -> None:
+        """Close this thread's connection (the next request opens another)."""
+        conn = getattr(self._local, "conn", None)
+        if conn is not None:
+            conn.close()
+            self._local.conn = None
 
     def request(self, method: str, path: str, body: Any = None, lines: Iterable[bytes] | None = None,
-              timeout_s: float | None = None) -> tuple[int, bytes]:
+                timeout_s: float | None = None) -> tuple[int, bytes]:
         """`method path` on the service: (status, body bytes); `body` sent as JSON, or `lines` streamed
         as an ndjson body (chunked). Raises `JobError` for an error status."""
-        data: Any = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(self.url + path, data=lines if lines is not None else data, method=method)
+        headers = {}
         if lines is not None:
-            req.add_header("Content-Type", "application/x-ndjson")
-        elif data is not None:
-            req.add_header("Content-Type", "application/json")
+            headers["Content-Type"] = "application/x-ndjson"
+        elif body is not None:
+            headers["Content-Type"] = "application/json"
         if self.api_key:
-            req.add_header("Authorization", f"Bearer {self.api_key}")
-        try:
-            with urllib.request.urlopen(req, timeout=timeout_s or self.timeout_s) as res:
-                return res.status, res.read()
-        except urllib.error.HTTPError as exc:
-            raw = exc.read()
+            headers["Authorization"] = f"Bearer {self.api_key}"
+        data = None if body is None else json.dumps(body).encode()
+        for attempt in (0, 1):
+            conn = self._connection(timeout_s or self.timeout_s, fresh=attempt > 0 or lines is not None)
+            reused = conn.sock is not None
+            try:
+                if lines is not None:
+                    conn.request(method, self._prefix + path, body=iter(lines), headers=headers, encode_chunked=True)
+                else:
+                    conn.request(method, self._prefix + path, body=data, headers=headers)
+                res = conn.getresponse()
+                raw = res.read()
+                break
+            except (http.client.RemoteDisconnected, BrokenPipeError, ConnectionResetError):
+                conn.close()
+                if attempt or not reused:  # only a kept connection gone stale is retried (a stream has its own)
+                    raise
+            except BaseException:
+                conn.close()
+                raise
+        if res.will_close:
+            conn.close()
+        if res.status >= 400:
             try:
                 detail = json.loads(raw).get("detail", raw.decode())
-            except ValueError:
+            except (ValueError, AttributeError):
                 detail = raw.decode(errors="replace")
-            raise JobError(exc.code, detail) from None
+            raise JobError(res.status, detail)
+        return res.status, raw
 
     def submit(self, operation: str, request: dict) -> str:
         """The id of the job doing `operation` on `request` (a batch's request: `{"operation", "items"}`)."""

@@ -88,7 +88,7 @@ class RedisJobs:
         keys = scripts.keys(job)
         with connection.unavailable():
             first, out = await self.redis.hget(keys[1], "0"), await self.redis.hget(keys[2], "0")
-        return scripts.raw(first), await asyncio.to_thread(work.unpacked, scripts.raw(out))
+        return scripts.raw(first), await work.unpacked_off_loop(scripts.raw(out))
 
     async def outputs_of(self, job: str) -> AsyncIterator[bytes]:
         """A finished job's lines, chunk by chunk (one chunk in memory at a time)."""
@@ -97,7 +97,7 @@ class RedisJobs:
         for k in range(0 if rec is None else rec.chunks):
             with connection.unavailable():
                 out = await self.redis.hget(outs, str(k))
-            yield await asyncio.to_thread(work.unpacked, scripts.raw(out))
+            yield await work.unpacked_off_loop(scripts.raw(out))
 
     async def cancel(self, job: str) -> JobRecord | None:
         with connection.unavailable():

@@ -74,12 +74,12 @@ class EmbeddedJobs:
 
     async def stored(self, job: str) -> tuple[bytes, bytes]:
         """A finished job's first chunk (its request, for a single job) and its answer (JSON)."""
-        return self.chunks[job][0], await asyncio.to_thread(work.unpacked, self.outputs[job][0])
+        return self.chunks[job][0], await work.unpacked_off_loop(self.outputs[job][0])
 
     async def outputs_of(self, job: str) -> AsyncIterator[bytes]:
-        """A finished job's lines, chunk by chunk (unpacked off the event loop)."""
+        """A finished job's lines, chunk by chunk (large chunks unpacked off the event loop)."""
         for out in list(self.outputs.get(job, ())):
-            yield await asyncio.to_thread(work.unpacked, out)
+            yield await work.unpacked_off_loop(out)
 
     async def cancel(self, job: str) -> JobRecord | None:
         rec = self.records.get(job)

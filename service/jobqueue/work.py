@@ -12,6 +12,7 @@ split into chunks of `chunk_size` (`policy`), and a chunk's answers are stored p
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -220,6 +221,18 @@ def unpacked(stored: bytes) -> bytes:
     return packing.unpack(stored) if stored else b""
 
 
+#: Stored chunks up to this many bytes are unpacked on the event loop (about 0.1 ms; a thread's
+#: round trip costs more), larger ones in a thread.
+INLINE_UNPACK_BYTES = 16 << 10
+
+
+async def unpacked_off_loop(stored: bytes) -> bytes:
+    """`unpacked`, in a thread unless `stored` is small enough for the event loop."""
+    if len(stored) <= INLINE_UNPACK_BYTES:
+        return unpacked(stored)
+    return await asyncio.to_thread(unpacked, stored)
+
+
 def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fmt: str, joints: str | None,
                   joint: str | None) -> Answer:
     """A finished single job's stored answer in format `fmt`, any format of its endpoint
@@ -239,4 +252,4 @@ def _invalid_format(fmt: str, why: str) -> InvalidBody:
     return InvalidBody([{"loc": ["query", "format"], "msg": f"`format={fmt}`: {why}", "type": "value_error"}])
 
 
-__all__ = ["NDJSON", "ChunkResult", "ItemStream", "Prepared", "batch_id", "prepare", "render_stored", "run_chunk", "unpacked"]
+__all__ = ["NDJSON", "ChunkResult", "ItemStream", "Prepared", "batch_id", "prepare", "render_stored", "run_chunk", "unpacked", "unpacked_off_loop"]
