@@ -165,7 +165,7 @@ def link_angles_of(problem: Problem, form: object, name: str, base: float | None
 def _mechanism(req: Described) -> planner.Mechanism:
     scale = np.pi / 180.0 if req.units == "deg" else 1.0
     if req.mechanism is None:
-        key = tuple(req.lengths)
+        key = tuple(req.lengths or ())  # the model gives exactly one of lengths and mechanism
         return _by_lengths.get(key, lambda: planner.Mechanism.from_lengths(key), lambda m: 3 * m.linkage.lengths.nbytes + 512)[0]
     m = req.mechanism
     limits = None if m.joint_limits is None else [None if x is None else [v * scale for v in x] for x in m.joint_limits]

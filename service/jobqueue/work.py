@@ -252,4 +252,5 @@ def _invalid_format(fmt: str, why: str) -> InvalidBody:
     return InvalidBody([{"loc": ["query", "format"], "msg": f"`format={fmt}`: {why}", "type": "value_error"}])
 
 
-__all__ = ["NDJSON", "ChunkResult", "ItemStream", "Prepared", "batch_id", "prepare", "render_stored", "run_chunk", "unpacked", "unpacked_off_loop"]
+__all__ = ["NDJSON", "ChunkResult", "ItemStream", "Prepared", "batch_id", "prepare", "render_stored", "run_chunk", "unpacked",
+           "unpacked_off_loop"]
