@@ -9,13 +9,17 @@ path made of accordion-moves, a four-bar move or the torus move. `check_path` is
 contract (its numbers are in `planner.contract`), which the planner, the refiner and the
 service all apply. `planner.random` draws seeded random problems, `planner.drawing` draws linkages and joint
 angles (matplotlib); `closure_residual`, `project_closure`, `joint_angles` and `wrap` are the
-small geometric helpers.
+small geometric helpers. `Obstacles` are points, discs and convex polygons in the planner's
+frame; `check_clearance` certifies a path clear of them between samples too, and
+`winding_numbers` gives the joint polygon's winding number about each (which no collision-free
+motion changes).
 """
 
 from ._geometry import closure_residual, joint_angles, project_closure, wrap
 from ._pieces import Move, MoveKind
 from ._plan import PlanResult, plan
 from ._topology import KINDS, Topology, topology
+from .clearance import Clearance, CollisionError, check_clearance
 from .contract import (
     ANGLE_TOL,
     DEFAULT_MAX_STEP,
@@ -39,9 +43,12 @@ from .errors import (
 )
 from .linkage import Linkage, check_path, component
 from .mechanism import CouplerPoint, DriveError, Mechanism, MechanismError
+from .obstacles import Obstacle, ObstacleError, Obstacles, winding_numbers
 
 __all__ = [
     "ANGLE_TOL",
+    "Clearance",
+    "CollisionError",
     "DEFAULT_MAX_STEP",
     "DEFAULT_STRATEGY",
     "INPUT_CLOSURE_TOL",
@@ -62,12 +69,16 @@ __all__ = [
     "MechanismError",
     "Move",
     "MoveKind",
+    "Obstacle",
+    "ObstacleError",
+    "Obstacles",
     "OptionError",
     "PathError",
     "PlanResult",
     "PlannerError",
     "Topology",
     "WorkLimitError",
+    "check_clearance",
     "check_path",
     "closure_residual",
     "component",
@@ -75,5 +86,6 @@ __all__ = [
     "plan",
     "project_closure",
     "topology",
+    "winding_numbers",
     "wrap",
 ]

@@ -103,3 +103,50 @@ def cross_product(lengths, path) -> np.ndarray:
     a, b, _ = long_three(lengths)
     path = np.atleast_2d(np.asarray(path, dtype=float))
     return np.cos(path[:, a]) * np.sin(path[:, b]) - np.sin(path[:, a]) * np.cos(path[:, b])
+
+
+def joints(lengths, theta) -> list[tuple[float, float]]:
+    """The joint positions p_0 = (0, 0), p_{i+1} = p_i + l_i (cos, sin) of one configuration."""
+    out, x, y = [(0.0, 0.0)], 0.0, 0.0
+    for length, angle in zip(lengths, theta, strict=True):
+        x, y = x + float(length) * math.cos(angle), y + float(length) * math.sin(angle)
+        out.append((x, y))
+    return out
+
+
+def obstacle_shape(spec: dict):
+    """The shapely geometry of a request's obstacle and its radius (a disc: its centre and r)."""
+    from shapely.geometry import MultiPoint, Point
+
+    if "point" in spec:
+        return Point(spec["point"]), 0.0
+    if "disc" in spec:
+        return Point(spec["disc"]["center"]), float(spec["disc"]["radius"])
+    return MultiPoint([tuple(p) for p in spec["polygon"]]).convex_hull, 0.0
+
+
+def link_distances(lengths, theta, specs: list[dict]) -> np.ndarray:
+    """`(n, m)`: each link's distance to each obstacle of one configuration, by shapely (exact:
+    0 where a link meets a polygon; a disc is its centre's distance less the radius, floored)."""
+    from shapely.geometry import LineString
+
+    p = joints(lengths, theta)
+    shapes = [obstacle_shape(s) for s in specs]
+    out = np.empty((len(lengths), len(specs)))
+    for i in range(len(lengths)):
+        segment = LineString([p[i], p[i + 1]])
+        for j, (shape, radius) in enumerate(shapes):
+            out[i, j] = max(segment.distance(shape) - radius, 0.0)
+    return out
+
+
+def winding_number(points: list[tuple[float, float]], x: tuple[float, float]) -> int:
+    """The winding number of the closed polygon `points` about `x` by signed crossings of the
+    ray from `x` towards +x (an edge crossing upwards counts +1, downwards -1)."""
+    w = 0
+    for (ax, ay), (bx, by) in zip(points, points[1:] + points[:1], strict=True):
+        if (ay <= x[1]) != (by <= x[1]):
+            at = ax + (x[1] - ay) * (bx - ax) / (by - ay)
+            if at > x[0]:
+                w += 1 if by > ay else -1
+    return w
