@@ -54,6 +54,11 @@ class Obstacle:
         winding number is taken."""
         return self.vertices.mean(axis=0)
 
+    @property
+    def reach(self) -> float:
+        """The radius of a circle about `anchor` that holds the obstacle."""
+        return self.radius + float(np.sqrt(((self.vertices - self.anchor) ** 2).sum(axis=1)).max())
+
 
 def _point(value: object, name: str) -> np.ndarray:
     try:
@@ -177,61 +182,84 @@ class Obstacles:
         return len(self.items)
 
 
-def _segment_point(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Distances from points `x` to segments `[a, b]` (broadcast over leading axes, last axis 2)."""
-    ab = b - a
-    ax = x - a
-    t = np.clip(np.einsum("...i,...i->...", ax, ab) / np.maximum(np.einsum("...i,...i->...", ab, ab), 1e-300), 0.0, 1.0)
-    d = ax - t[..., None] * ab
-    return np.sqrt(np.einsum("...i,...i->...", d, d))
+def _point_distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, inv: np.ndarray,
+                    px: object, py: object) -> np.ndarray:
+    """Distances from points `(px, py)` to the segments from `(ax, ay)` along `(dx, dy)`, whose
+    squared lengths are `1 / inv` (all broadcast together, coordinates as separate arrays)."""
+    rx, ry = px - ax, py - ay  # type: ignore[operator]
+    t = rx * dx
+    t += ry * dy
+    t *= inv
+    np.clip(t, 0.0, 1.0, out=t)
+    return np.hypot(rx - t * dx, ry - t * dy)
 
 
-def _segment_polygon(a: np.ndarray, b: np.ndarray, hull: np.ndarray) -> np.ndarray:
-    """Distances `(R, L)` of segments `[a, b]` (`(R, L, 2)` each) to the convex polygon `hull
-    (h, 2)` (counter-clockwise): 0 where they meet (no separating axis: the hull's edge normals
-    and the segment's own normal), else the least vertex-to-edge distance either way."""
-    v0, v1 = hull, np.roll(hull, -1, axis=0)
-    edge = v1 - v0  # (h, 2)
-    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=-1)  # outward for a counter-clockwise hull
-    side_a = np.einsum("rli,hi->rlh", a, normal) - np.einsum("hi,hi->h", v0, normal)
-    side_b = np.einsum("rli,hi->rlh", b, normal) - np.einsum("hi,hi->h", v0, normal)
-    by_edge = ((side_a > 0) & (side_b > 0)).any(axis=-1)  # both ends outside one edge
-    ab = b - a
-    cross = ab[..., None, 0] * (hull[:, 1] - a[..., None, 1]) - ab[..., None, 1] * (hull[:, 0] - a[..., None, 0])  # (R, L, h)
-    by_segment = (cross > 0).all(axis=-1) | (cross < 0).all(axis=-1)  # the hull on one side of the segment's line
-    meet = ~(by_edge | by_segment)
-    to_vertices = _segment_point(a[..., None, :], b[..., None, :], hull).min(axis=-1)
-    ends = np.minimum(_segment_point(v0, v1, a[..., None, :]).min(axis=-1), _segment_point(v0, v1, b[..., None, :]).min(axis=-1))
-    return np.where(meet, 0.0, np.minimum(to_vertices, ends))
+def _polygon_distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, inv: np.ndarray,
+                      hull: np.ndarray) -> np.ndarray:
+    """Distances of the segments from `(ax, ay)` along `(dx, dy)` (`1 / inv` their squared
+    lengths) to the convex polygon `hull (h, 2)` (counter-clockwise): 0 where they meet (no
+    separating axis among the hull's edge normals and the segment's own normal), else the least
+    distance from a hull vertex to the segment or from a segment end to a hull edge."""
+    bx, by = ax + dx, ay + dy
+    apart = np.zeros(ax.shape, dtype=bool)  # separated by one of the hull's edges
+    left = np.ones(ax.shape, dtype=bool)  # the hull wholly left of the segment's line
+    right = np.ones(ax.shape, dtype=bool)
+    best = np.full(ax.shape, np.inf)
+    for (x0, y0), (x1, y1) in zip(hull.tolist(), np.roll(hull, -1, axis=0).tolist(), strict=True):
+        ex, ey = x1 - x0, y1 - y0  # the edge; its outward normal is (ey, -ex)
+        apart |= (((ax - x0) * ey - (ay - y0) * ex) > 0) & (((bx - x0) * ey - (by - y0) * ex) > 0)
+        cross = dx * (y0 - ay) - dy * (x0 - ax)
+        left &= cross > 0
+        right &= cross < 0
+        np.minimum(best, _point_distance(ax, ay, dx, dy, inv, x0, y0), out=best)
+        edge_inv = 1.0 / (ex * ex + ey * ey)
+        np.minimum(best, _point_distance(x0, y0, ex, ey, edge_inv, ax, ay), out=best)  # type: ignore[arg-type]
+        np.minimum(best, _point_distance(x0, y0, ex, ey, edge_inv, bx, by), out=best)  # type: ignore[arg-type]
+    best[~(apart | left | right)] = 0.0
+    return best
 
 
-def _distances(a: np.ndarray, b: np.ndarray, obstacles: Obstacles) -> np.ndarray:
-    """Distances `(R, L, m)` of segments `[a, b]` (`(R, L, 2)`) to each obstacle."""
-    out = np.empty(a.shape[:2] + (len(obstacles),))
-    for j, o in enumerate(obstacles.items):
-        if o.kind == "polygon":
-            out[..., j] = _segment_polygon(a, b, o.vertices)
-        else:
-            out[..., j] = np.maximum(_segment_point(a, b, o.vertices[0]) - o.radius, 0.0)
-    return out
+def _distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, inv: np.ndarray, o: Obstacle) -> np.ndarray:
+    """Distances of the segments from `(ax, ay)` along `(dx, dy)` to obstacle `o`."""
+    if o.kind == "polygon":
+        return _polygon_distance(ax, ay, dx, dy, inv, o.vertices)
+    (px, py), = o.vertices.tolist()
+    return np.maximum(_point_distance(ax, ay, dx, dy, inv, px, py) - o.radius, 0.0)
 
 
-def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray]:
-    """For link angles `path (K, n)`: each link's distance `(K, n)` to its nearest obstacle (0
-    where they meet), and that obstacle's index `(K, n)` (int). Rows are done in blocks."""
+def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
+                   cap: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """For link angles `path (K, n)`: each link's distance to its nearest obstacle `(K, n)` (0
+    where they meet) and that obstacle's index `(K, n)` (int). With a finite `cap`, a link whose
+    reach (its midpoint, half its length) is `cap` or more from an obstacle's bounding circle is
+    not measured against it: the distance there is the lower bound that test gives (at least
+    `cap`), so only the values below `cap` are exact. Rows are done in blocks."""
     th = np.atleast_2d(np.asarray(path, dtype=float))
-    rows, n, m = th.shape[0], th.shape[1], len(obstacles)
+    rows, n = th.shape
     dist = np.full((rows, n), np.inf)
     which = np.zeros((rows, n), dtype=int)
-    if not m:
+    if not len(obstacles):
         return dist, which
-    width = n * (m + sum(o.vertices.shape[0] for o in obstacles.items))
+    half = 0.5 * linkage.lengths
+    inv = 1.0 / (linkage.lengths * linkage.lengths)  # a link's squared length is exact
+    width = 8 * n  # about the temporaries of one obstacle's distances per row
 
     def block(lo: int, hi: int) -> None:
         joints = linkage.joint_positions(th[lo:hi])  # (R, n + 1, 2)
-        d = _distances(joints[:, :-1], joints[:, 1:], obstacles)
-        which[lo:hi] = np.argmin(d, axis=-1)
-        dist[lo:hi] = np.take_along_axis(d, which[lo:hi, :, None], axis=-1)[..., 0]
+        ax, ay = joints[:, :-1, 0], joints[:, :-1, 1]
+        dx, dy = joints[:, 1:, 0] - ax, joints[:, 1:, 1] - ay
+        best, arg = dist[lo:hi], which[lo:hi]
+        for j, o in enumerate(obstacles.items):
+            if not np.isfinite(cap):
+                d = _distance(ax, ay, dx, dy, inv, o)
+            else:
+                (cx, cy), = o.anchor.reshape(1, 2).tolist()
+                d = np.hypot(ax + 0.5 * dx - cx, ay + 0.5 * dy - cy)
+                d -= half + o.reach  # a lower bound of the distance
+                near = np.nonzero(d < cap)
+                d[near] = _distance(ax[near], ay[near], dx[near], dy[near], inv[near[1]], o)
+            closer = d < best
+            best[closer], arg[closer] = d[closer], j
 
     for_blocks(rows, width, block)
     return dist, which

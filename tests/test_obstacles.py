@@ -116,7 +116,11 @@ def test_a_polygon_is_its_convex_hull_counter_clockwise():
     assert o.vertices.shape == (4, 2) and area == pytest.approx(1.0)
 
 
-def test_the_certified_clearance_holds_at_10x_resampling(rng):
+@pytest.mark.parametrize("exact_up_to", [0, 1 << 14])
+def test_the_certified_clearance_holds_at_10x_resampling(rng, monkeypatch, exact_up_to):
+    from planner import clearance
+
+    monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
     certified = 0
     for trial in range(12):
         p, path, centre, size = _planned(6 + trial % 3, rng)
@@ -206,3 +210,33 @@ def test_property_a_certified_path_is_clear_when_resampled(seed, n, count):
     rows = _resampled(p.lengths, c.path)
     exact = min(truth.link_distances(p.lengths, theta, specs)[1:].min() for theta in rows)
     assert exact >= c.min - 1e-12 * size
+
+
+def test_a_capped_distance_is_exact_below_the_cap_and_a_lower_bound_above(rng):
+    p, path, centre, size = _planned(9, rng)
+    obstacles = planner.Obstacles.of(_specs(rng, centre, size, 6))
+    linkage = planner.Linkage(p.lengths)
+    exact, which = link_clearance(linkage, path, obstacles)
+    cap = float(np.median(exact))
+    capped, capped_which = link_clearance(linkage, path, obstacles, cap)
+    below = exact < cap
+    np.testing.assert_array_equal(capped[below], exact[below])
+    assert np.array_equal(capped_which[below], which[below])
+    assert (capped[~below] >= cap).all() and (capped[~below] <= exact[~below]).all()
+
+
+@pytest.mark.parametrize("exact_up_to", [0, 1 << 14])  # 0: every distance capped first, as on large paths
+def test_the_reported_minimum_is_the_least_exact_bound(rng, monkeypatch, exact_up_to):
+    from planner import clearance
+    from planner.clearance import _step_bounds
+
+    monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
+    for trial in range(6):
+        p, path, centre, size = _planned(7 + trial, rng)
+        specs = _specs(rng, centre + 0.6 * size, 0.5 * size, 4)  # mostly beside the linkage: many distances capped
+        try:
+            c = planner.check_clearance(p.lengths, path, specs)
+        except (planner.CollisionError, planner.ObstacleError):
+            continue
+        exact, _ = link_clearance(planner.Linkage(p.lengths), c.path, planner.Obstacles.of(specs))
+        assert c.min == pytest.approx(_step_bounds(p.lengths, c.path, exact[:, 1:]).min(), abs=1e-15)
