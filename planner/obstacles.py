@@ -186,7 +186,7 @@ def _point_distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarr
                     px: object, py: object) -> np.ndarray:
     """Distances from points `(px, py)` to the segments from `(ax, ay)` along `(dx, dy)`, whose
     squared lengths are `1 / inv` (all broadcast together, coordinates as separate arrays)."""
-    rx, ry = px - ax, py - ay  # type: ignore[operator]
+    rx, ry = px - ax, py - ay
     t = rx * dx
     t += ry * dy
     t *= inv
@@ -213,8 +213,8 @@ def _polygon_distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.nda
         right &= cross < 0
         np.minimum(best, _point_distance(ax, ay, dx, dy, inv, x0, y0), out=best)
         edge_inv = 1.0 / (ex * ex + ey * ey)
-        np.minimum(best, _point_distance(x0, y0, ex, ey, edge_inv, ax, ay), out=best)  # type: ignore[arg-type]
-        np.minimum(best, _point_distance(x0, y0, ex, ey, edge_inv, bx, by), out=best)  # type: ignore[arg-type]
+        np.minimum(best, _point_distance(x0, y0, ex, ey, edge_inv, ax, ay), out=best)
+        np.minimum(best, _point_distance(x0, y0, ex, ey, edge_inv, bx, by), out=best)
     best[~(apart | left | right)] = 0.0
     return best
 
