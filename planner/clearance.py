@@ -76,10 +76,10 @@ def _half_travel(lengths: np.ndarray, path: np.ndarray) -> np.ndarray:
     return 0.5 * np.minimum(forward, backward)[:, 1:]
 
 
-def _step_bounds(lengths: np.ndarray, path: np.ndarray, clear: np.ndarray) -> np.ndarray:
-    """`(K-1, n-1)`: each moving link's certified clearance over each step of `path (K, n)`,
-    from its clearance `clear (K, n-1)` at the samples, less `D_i / 2`."""
-    return np.minimum(clear[:-1], clear[1:]) - _half_travel(lengths, path)
+def _step_bounds(clear: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """`(K-1, n-1)`: each moving link's certified clearance over each step, from its clearance
+    `clear (K, n-1)` at the samples, less `half = D_i / 2` `(K-1, n-1)`."""
+    return np.minimum(clear[:-1], clear[1:]) - half
 
 
 def _clear(values: np.ndarray, margin: float) -> np.ndarray:
@@ -131,7 +131,8 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
     # distances are needed exactly only below `cap`: a link at least that far from every
     # obstacle at both ends of a step is certified clear over it whatever the exact value
     # (small paths are measured exactly at once: the cap's two passes would cost more)
-    cap = obs.margin + 2.0 * float(_half_travel(L, arr).max(initial=0.0)) + 1e-9 * linkage.total
+    half = _half_travel(L, arr)
+    cap = obs.margin + 2.0 * float(half.max(initial=0.0)) + 1e-9 * linkage.total
     if arr.size <= EXACT_UP_TO:
         cap = np.inf
     dist, which = link_clearance(linkage, arr, obs, cap)
@@ -145,7 +146,7 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
         raise _collision(obs, clear, which, position, np.flatnonzero(~_clear(clear, obs.margin).all(axis=1))[:1],
                          "the path collides")
     for halving in range(MAX_HALVINGS + 1):
-        bounds = _step_bounds(L, arr, clear)
+        bounds = _step_bounds(clear, half)
         uncertain = np.flatnonzero(~_clear(bounds, obs.margin).all(axis=1))
         if not uncertain.size:
             break
@@ -163,6 +164,7 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
         mid_dist, mid_which = link_clearance(linkage, mids, obs, cap)
         at = uncertain + 1
         arr = np.insert(arr, at, mids, axis=0)
+        half = _half_travel(L, arr)
         position = np.insert(position, at, 0.5 * (position[uncertain] + position[uncertain + 1]))
         dist, which = np.insert(dist, at, mid_dist, axis=0), np.insert(which, at, mid_which, axis=0)
         clear = dist[:, 1:] - obs.margin
@@ -172,10 +174,9 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
             raise _collision(obs, clear, which, position, rows[hit][:1], "the path collides between samples")
     # the least bound from exact distances: a capped distance only bounds it from below, so
     # every row where a capped bound could be lower than the least exact one is measured exactly
-    half = _half_travel(L, arr)
     measured = np.zeros(arr.shape[0], dtype=bool)  # rows measured without the cap
     for _ in range(2):
-        bounds = np.minimum(clear[:-1], clear[1:]) - half
+        bounds = _step_bounds(clear, half)
         capped = (dist[:, 1:] >= cap) & ~measured[:, None]
         loose = capped[:-1] | capped[1:]
         exact_least = float(bounds[~loose].min(initial=np.inf))
@@ -188,7 +189,7 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
         dist[rows], which[rows] = link_clearance(linkage, arr[rows], obs)
         measured[rows] = True
         clear = dist[:, 1:] - obs.margin
-    bounds = np.minimum(clear[:-1], clear[1:]) - half
+    bounds = _step_bounds(clear, half)
     k, i = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
     nearer = k if clear[k, i] <= clear[k + 1, i] else k + 1
     return Clearance(float(bounds[k, i]), int(k), int(i) + 1, obs.items[int(which[nearer, i + 1])].name, arr,

@@ -228,7 +228,6 @@ def test_a_capped_distance_is_exact_below_the_cap_and_a_lower_bound_above(rng):
 @pytest.mark.parametrize("exact_up_to", [0, 1 << 14])  # 0: every distance capped first, as on large paths
 def test_the_reported_minimum_is_the_least_exact_bound(rng, monkeypatch, exact_up_to):
     from planner import clearance
-    from planner.clearance import _step_bounds
 
     monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
     for trial in range(6):
@@ -239,4 +238,7 @@ def test_the_reported_minimum_is_the_least_exact_bound(rng, monkeypatch, exact_u
         except (planner.CollisionError, planner.ObstacleError):
             continue
         exact, _ = link_clearance(planner.Linkage(p.lengths), c.path, planner.Obstacles.of(specs))
-        assert c.min == pytest.approx(_step_bounds(p.lengths, c.path, exact[:, 1:]).min(), abs=1e-15)
+        moved = np.abs(np.diff(c.path, axis=0)) * p.lengths  # the travel bound, summed either way round
+        travel = np.minimum(np.cumsum(moved, axis=1), np.cumsum(moved[:, ::-1], axis=1)[:, ::-1])[:, 1:]
+        least = (np.minimum(exact[:-1, 1:], exact[1:, 1:]) - 0.5 * travel).min()
+        assert c.min == pytest.approx(least, abs=1e-15)
