@@ -17,6 +17,8 @@ class MoveKind(StrEnum):
     FOUR_BAR = "four_bar"  #: the paper's four-bar move
     TORUS = "torus"  #: the three-long-link move: a geodesic of the torus of short links
     DEGENERATE = "degenerate"  #: C-space is one straight configuration
+    GRID = "grid"  #: the search among obstacles: straight lines and flips between nodes of a grid in D
+    RRT = "rrt"  #: the search among obstacles for long chains: RRT-Connect over certified obstacle-free plans
     DRIVEN = "driven"  #: a goal by driven joints: the continuation from the start (`planner.mechanism`)
 
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._among import DEFAULT_SEARCH_SECONDS, plan_among
 from ._chart import Chart
 from ._fast import fast_route
 from ._geometry import project_closure, wrap
@@ -16,35 +17,57 @@ from ._sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segmen
 from ._topology import TOPOLOGY_RTOL, Topology
 from ._torus import torus_segment
 from ._validate import check_max_step, check_same_base, check_strategy
+from .clearance import Clearance
 from .contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
-from .errors import ConstructionError, LengthsError, PathError
+from .errors import ConstructionError, LengthsError, OptionError, PathError
 from .linkage import Linkage
+from .obstacles import Obstacles
 
 
 @dataclass(frozen=True)
 class PlanResult:
     """Answer of `plan()`.
 
-    exists: whether start and goal are connected.
+    exists: whether start and goal are connected: True with a path, False with a certificate;
+        among obstacles also None, when the search found no path and no certificate applies.
     path: `(K, n)` link angles (unwrapped, base included), `path[0]` is the start as given and
-        `path[-1]` the goal modulo 2 pi; None when no path exists.
+        `path[-1]` the goal modulo 2 pi; None when no path exists (or none was found).
     moves: the moves that make the path, in order (their kinds say when the topology chose the
         move: "torus" with three long links, "degenerate" for a straight-only C-space).
     reason: why no path exists (the certificate), else None.
     topology: the C-space topology of the lengths.
     strategy: the strategy asked for ("fast" or "paper").
+    certificate: among obstacles, when `exists` is False: `{"kind": "component"}` or
+        `{"kind": "winding", "obstacle", "start", "goal"}` (the two winding numbers); else None.
+    clearance: among obstacles, the path's certified `Clearance` (between samples too).
+    searched: among obstacles, when the search ran: `seconds`, `samples` (configurations
+        checked), `resolution` (grid cells per free diagonal), `cell` (the widest cell, in the
+        lengths' units) and `guarantee` ("resolution": the grid holds no path; "none").
     stats: `samples`; `samples_min`, the fewest samples any sampling of these moves could have
         (each move's length in the largest-angle norm over `max_step`, see `fewest_samples`);
         `segments`; `seconds`.
     """
 
-    exists: bool
+    exists: bool | None
     path: np.ndarray | None
     moves: tuple[Move, ...]
     reason: str | None
     topology: Topology
     strategy: str
     stats: dict = field(default_factory=dict)
+    certificate: dict | None = None
+    clearance: Clearance | None = None
+    searched: dict | None = None
+
+
+def _positive(seconds: object) -> float:
+    try:
+        value = float(seconds)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise OptionError(f"`search_seconds` must be a number, got {seconds!r}", "search_seconds") from None
+    if not (value > 0 and np.isfinite(value)):
+        raise OptionError(f"`search_seconds` is {value:g}: it must be finite and > 0", "search_seconds")
+    return value
 
 
 def _degenerate_route(n: int, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> Route:
@@ -78,7 +101,9 @@ def _band_error(topo: Topology, strategy: str, why: str) -> LengthsError:
 
 
 def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
-         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None) -> PlanResult:
+         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None, *, obstacles: object = None,
+         clearance: float = 0.0, link_width: float = 0.0, search_seconds: float = DEFAULT_SEARCH_SECONDS,
+         resolution: int | None = None) -> PlanResult:
     """Decide whether `start` and `goal` are connected and, if so, return a path between them.
 
     lengths: `(n,)` positive link lengths in loop order, link 0 the base (or a `Linkage`).
@@ -90,11 +115,26 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     max_samples: a bound on the work and the answer's size: past this many samples the
         planner stops with a `WorkLimitError` (None: no bound).
 
-    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input; the returned
-    path has passed `check_path` (a `ConstructionError` is raised instead of a path that fails it).
+    obstacles: points, discs and convex polygons in the planner's frame (an `Obstacles`, or a
+        list as `Obstacles.of` takes with `clearance` and `link_width`). Then the answer is the
+        obstacle-free plan if it is certified clear; else a certificate that no path exists
+        (`certificate`); else a search in reachable-distance space (a grid of `resolution` cells
+        per free diagonal, chains of up to seven links, for at most `search_seconds`), `exists`
+        None when it finds nothing. Every path returned among obstacles has passed
+        `check_clearance` (`clearance`).
+
+    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input (an
+    `ObstacleError` when the base, the start or the goal is within the margin of an obstacle);
+    the returned path has passed `check_path` (a `ConstructionError` is raised instead of a path
+    that fails it).
     """
     began = time.perf_counter()
     linkage = Linkage(lengths).require_closable()
+    if obstacles is not None:
+        obs = Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
+        free = plan(linkage, start, goal, max_step, strategy, max_samples)
+        S, G = linkage.configuration(start, "start"), linkage.configuration(goal, "goal")
+        return plan_among(free, linkage, S, G, obs, float(max_step), max_samples, _positive(search_seconds), resolution)
     L, n, topo = linkage.lengths, linkage.n, linkage.topology
     S = linkage.configuration(start, "start")
     G = linkage.configuration(goal, "goal")

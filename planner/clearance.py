@@ -24,7 +24,7 @@ from .errors import PathError, WorkLimitError
 from .linkage import Linkage
 from .obstacles import ObstacleError, Obstacles, link_clearance
 
-__all__ = ["MAX_HALVINGS", "Clearance", "CollisionError", "check_clearance"]
+__all__ = ["MAX_HALVINGS", "Clearance", "CollisionError", "check_clearance", "is_clear"]
 
 #: Halvings of a step before an uncertain step counts as a collision (obstacles.md: max_step / 64).
 MAX_HALVINGS = 6
@@ -58,6 +58,7 @@ class Clearance:
     link, obstacle: the link and the obstacle's name there.
     path: `(K', n)` the path with the samples the check added to certify it (`K' >= K`).
     added: how many samples it added.
+    kept: `(K,)` the row of `path` where each sample of the input path sits.
     """
 
     min: float
@@ -66,6 +67,7 @@ class Clearance:
     obstacle: str
     path: np.ndarray
     added: int
+    kept: np.ndarray
 
 
 def _half_travel(lengths: np.ndarray, path: np.ndarray) -> np.ndarray:
@@ -82,10 +84,10 @@ def _step_bounds(clear: np.ndarray, half: np.ndarray) -> np.ndarray:
     return np.minimum(clear[:-1], clear[1:]) - half
 
 
-def _clear(values: np.ndarray, margin: float) -> np.ndarray:
+def is_clear(values: np.ndarray, margin: float) -> np.ndarray:
     """Where clearances less the margin `values` are clear: at least 0, and more than 0 when the
     margin is 0 (a link that touches an obstacle collides with it)."""
-    return values >= 0 if margin > 0 else values > 0
+    return np.asarray(values >= 0 if margin > 0 else values > 0)
 
 
 def _collision(obstacles: Obstacles, clear: np.ndarray, which: np.ndarray, position: np.ndarray, rows: np.ndarray,
@@ -126,7 +128,7 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
     arr = linkage.check_path(path, max_step)
     given = arr.shape[0]
     if not len(obs):
-        return Clearance(float("inf"), 0, 1, "", arr, 0)
+        return Clearance(float("inf"), 0, 1, "", arr, 0, np.arange(given))
     L = linkage.lengths
     # distances are needed exactly only below `cap`: a link at least that far from every
     # obstacle at both ends of a step is certified clear over it whatever the exact value
@@ -142,12 +144,12 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
                             f"{obs.margin:g} (clearance + link width): it never moves, so no motion keeps clear")
     clear = dist[:, 1:] - obs.margin
     position = np.arange(given, dtype=float)  # each row's place along the input's samples
-    if not _clear(clear, obs.margin).all():
-        raise _collision(obs, clear, which, position, np.flatnonzero(~_clear(clear, obs.margin).all(axis=1))[:1],
+    if not is_clear(clear, obs.margin).all():
+        raise _collision(obs, clear, which, position, np.flatnonzero(~is_clear(clear, obs.margin).all(axis=1))[:1],
                          "the path collides")
     for halving in range(MAX_HALVINGS + 1):
         bounds = _step_bounds(clear, half)
-        uncertain = np.flatnonzero(~_clear(bounds, obs.margin).all(axis=1))
+        uncertain = np.flatnonzero(~is_clear(bounds, obs.margin).all(axis=1))
         if not uncertain.size:
             break
         if halving == MAX_HALVINGS:
@@ -168,7 +170,7 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
         position = np.insert(position, at, 0.5 * (position[uncertain] + position[uncertain + 1]))
         dist, which = np.insert(dist, at, mid_dist, axis=0), np.insert(which, at, mid_which, axis=0)
         clear = dist[:, 1:] - obs.margin
-        hit = ~_clear(mid_dist[:, 1:] - obs.margin, obs.margin).all(axis=1)
+        hit = ~is_clear(mid_dist[:, 1:] - obs.margin, obs.margin).all(axis=1)
         if hit.any():
             rows = at + np.arange(at.size)  # where the midpoints now sit
             raise _collision(obs, clear, which, position, rows[hit][:1], "the path collides between samples")
@@ -193,4 +195,4 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
     k, i = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
     nearer = k if clear[k, i] <= clear[k + 1, i] else k + 1
     return Clearance(float(bounds[k, i]), int(k), int(i) + 1, obs.items[int(which[nearer, i + 1])].name, arr,
-                     arr.shape[0] - given)
+                     arr.shape[0] - given, np.flatnonzero(position == np.floor(position)))

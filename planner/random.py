@@ -18,7 +18,7 @@ from ._validate import as_lengths
 from .contract import MIN_LINK_RATIO
 from .errors import LengthsError
 
-__all__ = ["FAMILIES", "Problem", "random_configuration", "random_lengths", "random_problem"]
+__all__ = ["FAMILIES", "Problem", "blocking_obstacles", "random_configuration", "random_lengths", "random_problem"]
 
 #: family -> (smallest n, description)
 FAMILIES: dict[str, tuple[int, str]] = {
@@ -165,3 +165,37 @@ def random_problem(n: int, family: str, rng: np.random.Generator) -> Problem:
     start = random_configuration(lengths, rng, base)
     goal = random_configuration(lengths, rng, base)
     return Problem(lengths, start, goal, family)
+
+
+def blocking_obstacles(problem: Problem, count: int, rng: np.random.Generator, tries: int = 50) -> list[dict] | None:
+    """`count` obstacles (discs and convex pentagons, alternately) that the obstacle-free plan of
+    `problem` runs into: each sits on a moving link at a sample in the middle three fifths of
+    that plan, sized 1-6 % of the plan's swept box. Start and goal keep clear of them. None when
+    `tries` draws all touched start or goal. Some of these problems have a winding certificate
+    (start and goal wind differently about an obstacle), the others need a search."""
+    from ._plan import plan
+    from .linkage import Linkage
+    from .obstacles import Obstacles, link_clearance
+
+    linkage = Linkage(problem.lengths)
+    path = plan(linkage, problem.start, problem.goal).path
+    if path is None:
+        return None
+    joints = linkage.joint_positions(path)
+    size = float(np.ptp(joints.reshape(-1, 2), axis=0).max())
+    K, n = path.shape
+    for _ in range(tries):
+        specs: list[dict] = []
+        for k in range(count):
+            row, link = int(rng.integers(K // 5, 4 * K // 5 + 1)), int(rng.integers(1, n))
+            c = joints[row, link] + rng.uniform(0.2, 0.8) * (joints[row, link + 1] - joints[row, link])
+            r = float(rng.uniform(0.01, 0.06) * size)
+            if k % 2 == 0:
+                specs.append({"disc": {"center": c.tolist(), "radius": r}, "name": f"disc{k}"})
+            else:
+                turn = rng.uniform(0.0, 2.0 * np.pi, 5)
+                specs.append({"polygon": (c + r * np.c_[np.cos(turn), np.sin(turn)]).tolist(), "name": f"polygon{k}"})
+        dist, _ = link_clearance(linkage, np.stack([problem.start, problem.goal]), Obstacles.of(specs))
+        if dist.min() > 0:
+            return specs
+    return None

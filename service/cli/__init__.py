@@ -279,7 +279,7 @@ def _demo(args: argparse.Namespace) -> int:
             csv.write_bytes(csv_bytes(*described.columns("t", fine.times, fine.path)))
             out.write(f"   wrote {csv}\n")
         png = plot_job(PlotRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
-                                   goal=problem.goal.tolist(), max_step=args.max_step, refine=res.exists), "png").body
+                                   goal=problem.goal.tolist(), max_step=args.max_step, refine=bool(res.exists)), "png").body
         figure = folder / f"six_bar_{name}.png"
         figure.write_bytes(png)
         out.write(f"   wrote {figure}\n\n")

@@ -1,0 +1,108 @@
+"""Planning among obstacles (obstacles.md sections 3 and 4): the obstacle-free complete plan when
+it is clear, else a certificate that no path exists (start and goal in different components, or
+a winding number about an obstacle that differs), else a search in reachable-distance space.
+
+The answer says which guarantee it has: `exists` True with a certified path; False only with a
+certificate; None when the search found nothing, with what it searched (`searched`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ._grid import DEFAULT_RESOLUTION, grid_search
+from ._pieces import Move, MoveKind
+from ._rrt import rrt_connect
+from ._sampling import Sampling
+from .clearance import CollisionError, check_clearance
+from .linkage import Linkage
+from .obstacles import ObstacleError, Obstacles, link_clearance, winding_numbers
+
+__all__ = ["DEFAULT_SEARCH_SECONDS", "check_ends", "plan_among"]
+
+#: How long the search may take by default (seconds).
+DEFAULT_SEARCH_SECONDS = 10.0
+#: The largest n - 3 searched on a grid (resolution complete); longer chains by RRT-Connect.
+GRID_DIMENSIONS = max(DEFAULT_RESOLUTION)
+
+
+def check_ends(linkage: Linkage, obstacles: Obstacles, ends: dict[str, np.ndarray]) -> None:
+    """An `ObstacleError` naming the field, the link, the obstacle and the distance when the base
+    link or a configuration of `ends` (name -> `(n,)`) is within the margin of an obstacle."""
+    if not len(obstacles):
+        return
+    names = list(ends)
+    dist, which = link_clearance(linkage, np.stack([ends[k] for k in names]), obstacles)
+    short = dist < obstacles.margin if obstacles.margin > 0 else dist <= 0
+    if short[:, 0].any():
+        o = obstacles.items[int(which[0, 0])]
+        raise ObstacleError(f"the base (link 0) is within {dist[0, 0]:.6g} of obstacle {o.name!r}, less than the margin "
+                            f"{obstacles.margin:g} (clearance + link width): it never moves, so no motion keeps clear")
+    for row, field in enumerate(names):
+        if short[row].any():
+            link = int(np.argmin(dist[row]))
+            o = obstacles.items[int(which[row, link])]
+            raise ObstacleError(f"the {field} collides: link {link} is within {dist[row, link]:.6g} of obstacle {o.name!r}, "
+                                f"less than the margin {obstacles.margin:g} (clearance + link width)", field)
+
+
+def _certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, max_samples: int | None):
+    """`result` (a PlanResult with a path) with its certified clearance, its path holding the
+    samples the check added (the moves' sample ranges follow them)."""
+    cleared = check_clearance(linkage, result.path, obstacles, max_step, max_samples=max_samples)
+    kept = cleared.kept
+    moves = tuple(Move(m.kind, int(kept[m.start]), int(kept[m.end]), m.links) for m in result.moves)
+    stats = dict(result.stats, samples=int(cleared.path.shape[0]), clearance_samples_added=cleared.added)
+    return replace(result, path=cleared.path, moves=moves, clearance=cleared, stats=stats)
+
+
+def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+               max_step: float, max_samples: int | None, search_seconds: float, resolution: int | None):
+    """The plan among `obstacles`, from the obstacle-free `result` (a PlanResult) of `start` to
+    `goal` `(n,)`; see the module's docstring."""
+    began = time.perf_counter()
+    check_ends(linkage, obstacles, {"start": start, "goal": goal})
+    if not result.exists:
+        return replace(result, certificate={"kind": "component"})
+    try:
+        return _certified(result, linkage, obstacles, max_step, max_samples)
+    except CollisionError as exc:
+        contact = exc
+    w_s, w_g = winding_numbers(linkage, np.stack([start, goal]), obstacles)
+    differ = np.flatnonzero(w_s != w_g)
+    if differ.size:
+        j = int(differ[0])
+        name = obstacles.items[j].name
+        reason = (f"the joint polygon winds {int(w_s[j])} times about obstacle {name!r} at start and {int(w_g[j])} times "
+                  "at goal; a motion that never touches the obstacle cannot change that number")
+        cert = {"kind": "winding", "obstacle": name, "start": int(w_s[j]), "goal": int(w_g[j])}
+        return replace(result, exists=False, path=None, moves=(), reason=reason, certificate=cert,
+                       stats=dict(result.stats, samples=0, seconds=time.perf_counter() - began + result.stats["seconds"]))
+    k = linkage.n - 3
+    deadline = began + search_seconds
+    sampling = Sampling(max_step, max_samples)
+    if k <= GRID_DIMENSIONS:
+        grid = grid_search(linkage, start, goal, obstacles, sampling, resolution, deadline)
+        path, method = grid.path, "grid"
+        searched = {"method": method, "seconds": grid.seconds, "samples": grid.samples, "resolution": grid.resolution,
+                    "cell": grid.cell, "guarantee": "resolution" if grid.exhausted else "none"}
+        why = (f"no path through a grid of {grid.resolution} cells per free diagonal (each at most {grid.cell:.3g} wide)"
+               if grid.exhausted else "the grid search ran out of time")
+    else:
+        tree = rrt_connect(linkage, start, goal, obstacles, max_step, deadline)
+        path, method = tree.path, "rrt_connect"
+        searched = {"method": method, "seconds": tree.seconds, "samples": tree.samples, "resolution": None,
+                    "cell": None, "nodes": tree.nodes, "guarantee": "none"}
+        why = f"RRT-Connect found none in {tree.seconds:.3g} s ({tree.nodes} nodes)"
+    if path is not None:
+        kind = MoveKind.GRID if method == "grid" else MoveKind.RRT
+        found = replace(result, path=path, moves=(Move(kind, 0, path.shape[0] - 1, tuple(range(linkage.n))),),
+                        searched=searched, stats=dict(result.stats, samples=int(path.shape[0]), segments=1,
+                                                      seconds=result.stats["seconds"] + time.perf_counter() - began))
+        return _certified(found, linkage, obstacles, max_step, max_samples)
+    reason = f"the obstacle-free path collides ({contact}); no certificate applies and {why}"
+    return replace(result, exists=None, path=None, moves=(), reason=reason, searched=searched,
+                   stats=dict(result.stats, samples=0, seconds=result.stats["seconds"] + time.perf_counter() - began))

@@ -1,0 +1,201 @@
+"""Planning among obstacles (obstacles.md sections 3 and 4), against oracles computed another
+way: every returned path re-checked by `tests/truth.py` (closure, steps, ends) and by shapely at
+10x resampling; every certified "no path" re-derived (winding numbers by signed ray crossings
+about a point inside the obstacle, which neither polygon touches; components by the
+Kapovich-Millson table); and the grid's completeness checked where the table says a path exists."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import planner
+from planner._grid import grid_search
+from planner._sampling import Sampling
+from planner.random import blocking_obstacles, random_problem
+from tests import truth
+
+
+def _resampled(lengths: np.ndarray, path: np.ndarray, factor: int = 10) -> np.ndarray:
+    t = np.arange(factor) / factor
+    inner = path[:-1, None, :] + t[None, :, None] * np.diff(path, axis=0)[:, None, :]
+    return planner.project_closure(lengths, np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]]))
+
+
+def _blocked(n: int, count: int, seed: int):
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        p = random_problem(n, "connected", rng)
+        specs = blocking_obstacles(p, count, rng)
+        if specs is not None:
+            return p, specs
+    raise AssertionError("no blocking obstacles drawn")
+
+
+def _check_answer(p, specs, res, margin: float = 0.0, max_step: float = 0.05) -> None:
+    """The answer's promises, by the oracles: a path is valid and clear at 10x resampling; "no
+    path" has a certificate that holds; null says what was searched."""
+    if res.exists:
+        truth.check_path(p.lengths, p.start, p.goal, res.path, max_step)
+        rows = _resampled(p.lengths, res.path)
+        least = min(truth.link_distances(p.lengths, th, specs)[1:].min() for th in rows)
+        assert least > margin
+        assert res.clearance is not None and 0 <= res.clearance.min <= least - margin + 1e-9
+        return
+    assert res.path is None
+    if res.exists is None:
+        assert res.certificate is None and res.searched["guarantee"] in ("resolution", "none")
+        return
+    cert = res.certificate
+    assert cert is not None, "no path without a certificate"
+    if cert["kind"] == "component":
+        assert not truth.truth_exists(p.lengths, p.start, p.goal)
+        return
+    spec = next(s for s in specs if planner.Obstacles.of([s]).items[0].name == cert["obstacle"] or s.get("name") == cert["obstacle"])
+    shape, radius = truth.obstacle_shape(spec)
+    inside = shape.representative_point() if radius == 0 else shape
+    x = (inside.x, inside.y) if hasattr(inside, "x") else tuple(inside.coords[0])
+    for theta, expected in ((p.start, cert["start"]), (p.goal, cert["goal"])):
+        assert truth.link_distances(p.lengths, theta, [spec]).min() > margin  # the polygon misses the obstacle
+        assert truth.winding_number(truth.joints(p.lengths, theta)[:-1], x) == expected
+    assert cert["start"] != cert["goal"]
+
+
+@pytest.mark.parametrize("n, count", [(4, 1), (5, 2), (6, 1), (6, 3), (6, 8), (7, 2)])
+def test_every_answer_among_obstacles_keeps_its_promise(n, count):
+    kinds = set()
+    for seed in range(6):
+        p, specs = _blocked(n, count, seed)
+        res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs)
+        _check_answer(p, specs, res)
+        kinds.add(None if res.exists is None else (res.moves[0].kind if res.exists else res.certificate["kind"]))
+    assert kinds - {None}, "every answer was null"
+
+
+def test_long_chains_are_searched_by_rrt_connect_and_their_paths_certified():
+    found = 0
+    for seed in range(4):
+        p, specs = _blocked(10, 3, seed)
+        res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, search_seconds=3.0)
+        _check_answer(p, specs, res)
+        if res.exists and res.moves[0].kind == "rrt":
+            found += 1
+            assert res.searched["method"] == "rrt_connect"
+    assert found
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), n=st.integers(4, 6), count=st.integers(1, 6))
+def test_property_a_no_path_always_has_a_certificate_that_holds(seed, n, count):
+    p, specs = _blocked(n, count, seed)
+    res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, search_seconds=2.0)
+    _check_answer(p, specs, res)
+
+
+def test_a_winding_certificate_names_the_obstacle_and_both_numbers():
+    # a four-bar whose loop encloses a pin at start and not at goal
+    lengths = np.array([2.0, 1.0, 1.6, 1.3])  # connected: L2 + L3 < 1/2
+    pin = (1.0, 0.4)
+    specs = [{"point": list(pin), "name": "pin"}]
+    rng = np.random.default_rng(1)
+    found: dict[int, np.ndarray] = {}
+    for _ in range(400):
+        q = planner.random.random_configuration(lengths, rng)
+        if truth.link_distances(lengths, q, specs).min() > 0.05:
+            found.setdefault(truth.winding_number(truth.joints(lengths, q)[:-1], pin), q)
+    start, goal = found[1] if 1 in found else found[-1], found[0]
+    res = planner.plan(lengths, start, goal, obstacles=specs)
+    w = 1 if 1 in found else -1
+    assert res.exists is False and res.path is None
+    assert res.certificate == {"kind": "winding", "obstacle": "pin", "start": w, "goal": 0}
+    assert f"winds {w} times about obstacle 'pin' at start and 0 times at goal" in res.reason
+
+
+def test_different_components_are_a_component_certificate_among_obstacles_too(rng):
+    for _ in range(50):
+        p = random_problem(7, "three_long", rng)
+        if not truth.truth_exists(p.lengths, p.start, p.goal):
+            break
+    far = [{"disc": {"center": [100.0, 100.0], "radius": 1.0}}]
+    res = planner.plan(p.lengths, p.start, p.goal, obstacles=far)
+    assert res.exists is False and res.certificate == {"kind": "component"} and "different components" in res.reason
+
+
+@pytest.mark.parametrize("n", [4, 5, 6])
+def test_the_grid_connects_whatever_the_table_says_is_connected(n):
+    """With no obstacle in reach, the grid alone (no obstacle-free plan) finds a path exactly
+    when the Kapovich-Millson table says one exists: its flips and steps cover the C-space."""
+    far = planner.Obstacles.of([{"point": [1e3, 1e3]}])
+    for family in ("connected", "three_long"):
+        rng = np.random.default_rng(n)
+        for _ in range(8):
+            p = random_problem(n, family, rng)
+            lk = planner.Linkage(p.lengths)
+            found = grid_search(lk, p.start, p.goal, far, Sampling(0.05), None, time.perf_counter() + 30)
+            assert (found.path is not None) == truth.truth_exists(p.lengths, p.start, p.goal)
+            if found.path is not None:
+                truth.check_path(p.lengths, p.start, p.goal, found.path, 0.05)
+
+
+def test_a_clear_obstacle_free_plan_is_answered_as_it_is(six_bars):
+    p = six_bars["connected"]
+    lengths, start, goal = p.lengths, p.start, p.goal
+    free = planner.plan(lengths, start, goal)
+    res = planner.plan(lengths, start, goal, obstacles=[{"point": [50.0, 50.0]}])
+    assert res.exists and res.searched is None and res.certificate is None
+    np.testing.assert_array_equal(res.path, free.path)
+    assert [m.kind for m in res.moves] == [m.kind for m in free.moves]
+    assert res.clearance.min > 0 and res.clearance.added == 0
+    empty = planner.plan(lengths, start, goal, obstacles=[])
+    assert empty.clearance.min == np.inf
+
+
+def test_a_margin_is_kept_along_every_path():
+    p, specs = _blocked(6, 3, 3)
+    res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, clearance=0.002, link_width=0.001)
+    if res.exists:
+        _check_answer(p, specs, res, margin=0.003)
+
+
+def test_a_start_or_goal_that_collides_is_refused_naming_link_obstacle_and_distance(six_bars):
+    p = six_bars["connected"]
+    lengths, start, goal = p.lengths, p.start, p.goal
+    lk = planner.Linkage(lengths)
+    joints = lk.joint_positions(start)
+    on_link2 = (0.5 * (joints[2] + joints[3])).tolist()
+    with pytest.raises(planner.ObstacleError, match=r"the start collides: link 2 is within 0 of obstacle 'post'"):
+        planner.plan(lengths, start, goal, obstacles=[{"point": on_link2, "name": "post"}])
+    on_goal = (0.5 * (lk.joint_positions(goal)[3] + lk.joint_positions(goal)[4])).tolist()
+    assert truth.link_distances(lengths, start, [{"point": on_goal}]).min() > 0
+    with pytest.raises(planner.ObstacleError, match=r"the goal collides: link 3 is within 0 of obstacle 'wall'") as info:
+        planner.plan(lengths, start, goal, obstacles=[{"disc": {"center": on_goal, "radius": 1e-3}, "name": "wall"}])
+    assert info.value.field == "goal"
+    with pytest.raises(planner.ObstacleError, match=r"the base \(link 0\) is within 0 of obstacle 'floor'"):
+        planner.plan(lengths, start, goal, obstacles=[{"point": [0.5 * float(lengths[0]), 0.0], "name": "floor"}])
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"resolution": 1}, r"`resolution` must be an integer >= 2 \(grid cells per free diagonal\), got 1"),
+    ({"resolution": 2.5}, r"`resolution` must be an integer >= 2"),
+    ({"resolution": 400}, r"`resolution` 400 gives \d+ grid nodes for 6 links, more than 262144"),
+    ({"search_seconds": 0}, r"`search_seconds` is 0: it must be finite and > 0"),
+    ({"search_seconds": "soon"}, r"`search_seconds` must be a number, got 'soon'"),
+])
+def test_search_options_are_checked(kwargs, message):
+    p, specs = _blocked(6, 3, 0)
+    with pytest.raises(planner.OptionError, match=message):
+        planner.plan(p.lengths, p.start, p.goal, obstacles=specs, **kwargs)
+
+
+def test_a_search_that_runs_out_of_time_says_so_and_claims_nothing():
+    for seed in range(12):
+        p, specs = _blocked(6, 3, seed)
+        res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, search_seconds=1e-6)
+        if res.searched is not None:
+            assert res.exists is None and res.searched["guarantee"] == "none" and "ran out of time" in res.reason
+            return
+    raise AssertionError("no problem needed the search")
