@@ -15,6 +15,7 @@ frame; `check_clearance` certifies a path clear of them between samples too, and
 motion changes).
 """
 
+from ._among import DEFAULT_SEARCH_SECONDS
 from ._geometry import closure_residual, joint_angles, project_closure, wrap
 from ._pieces import Move, MoveKind
 from ._plan import PlanResult, plan
@@ -50,6 +51,7 @@ __all__ = [
     "Clearance",
     "CollisionError",
     "DEFAULT_MAX_STEP",
+    "DEFAULT_SEARCH_SECONDS",
     "DEFAULT_STRATEGY",
     "INPUT_CLOSURE_TOL",
     "KINDS",

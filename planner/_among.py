@@ -21,7 +21,7 @@ from .clearance import CollisionError, check_clearance
 from .linkage import Linkage
 from .obstacles import ObstacleError, Obstacles, link_clearance, winding_numbers
 
-__all__ = ["DEFAULT_SEARCH_SECONDS", "check_ends", "plan_among"]
+__all__ = ["DEFAULT_SEARCH_SECONDS", "certified", "check_ends", "plan_among"]
 
 #: How long the search may take by default (seconds).
 DEFAULT_SEARCH_SECONDS = 10.0
@@ -49,7 +49,7 @@ def check_ends(linkage: Linkage, obstacles: Obstacles, ends: dict[str, np.ndarra
                                 f"less than the margin {obstacles.margin:g} (clearance + link width)", field)
 
 
-def _certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, max_samples: int | None):
+def certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, max_samples: int | None):
     """`result` (a PlanResult with a path) with its certified clearance, its path holding the
     samples the check added (the moves' sample ranges follow them)."""
     cleared = check_clearance(linkage, result.path, obstacles, max_step, max_samples=max_samples)
@@ -68,7 +68,7 @@ def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, ob
     if not result.exists:
         return replace(result, certificate={"kind": "component"})
     try:
-        return _certified(result, linkage, obstacles, max_step, max_samples)
+        return certified(result, linkage, obstacles, max_step, max_samples)
     except CollisionError as exc:
         contact = exc
     w_s, w_g = winding_numbers(linkage, np.stack([start, goal]), obstacles)
@@ -102,7 +102,7 @@ def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, ob
         found = replace(result, path=path, moves=(Move(kind, 0, path.shape[0] - 1, tuple(range(linkage.n))),),
                         searched=searched, stats=dict(result.stats, samples=int(path.shape[0]), segments=1,
                                                       seconds=result.stats["seconds"] + time.perf_counter() - began))
-        return _certified(found, linkage, obstacles, max_step, max_samples)
+        return certified(found, linkage, obstacles, max_step, max_samples)
     reason = f"the obstacle-free path collides ({contact}); no certificate applies and {why}"
     return replace(result, exists=None, path=None, moves=(), reason=reason, searched=searched,
                    stats=dict(result.stats, samples=0, seconds=result.stats["seconds"] + time.perf_counter() - began))

@@ -20,8 +20,9 @@ from matplotlib.figure import Figure
 from ._geometry import joint_angles
 from ._plan import PlanResult
 from .linkage import Linkage
+from .obstacles import Obstacles
 
-__all__ = ["draw_joint_angles", "draw_linkage", "figure_bytes", "problem_figure", "save"]
+__all__ = ["draw_joint_angles", "draw_linkage", "draw_obstacles", "figure_bytes", "problem_figure", "save"]
 
 
 def draw_linkage(ax: Axes, linkage: Linkage, theta: object, *, long_links: Sequence[int] = (),
@@ -33,6 +34,20 @@ def draw_linkage(ax: Axes, linkage: Linkage, theta: object, *, long_links: Seque
     ax.plot(pts[:2, 0], pts[:2, 1], "-", color="black", linewidth=style.get("linewidth", 1) + 3)
     for j in long_links:
         ax.plot(pts[j:j + 2, 0], pts[j:j + 2, 1], color=long_colour, linewidth=3.5)
+
+
+def draw_obstacles(ax: Axes, obstacles: Obstacles, colour: str = "0.45") -> None:
+    """Points (crosses), discs and convex polygons, filled, each labelled with its name."""
+    from matplotlib.patches import Circle, Polygon
+
+    for o in obstacles.items:
+        if o.kind == "polygon":
+            ax.add_patch(Polygon(o.vertices, closed=True, color=colour, alpha=0.5))
+        elif o.kind == "disc":
+            ax.add_patch(Circle(tuple(o.vertices[0]), o.radius, color=colour, alpha=0.5))
+        else:
+            ax.plot(*o.vertices[0], "x", color=colour)
+        ax.annotate(o.name, tuple(o.anchor), fontsize=7, color="0.25", ha="center")
 
 
 def draw_joint_angles(ax: Axes, path: object, *, move_ends: Sequence[int] = (), x: object = None,
@@ -50,17 +65,24 @@ def draw_joint_angles(ax: Axes, path: object, *, move_ends: Sequence[int] = (), 
 
 
 def problem_figure(linkage: Linkage, start: object, goal: object, planned: PlanResult,
-                   refined_path: np.ndarray | None = None, refined_status: str = "") -> Figure:
-    """The linkage at start (bold) and goal (thin) with the planner's verdict; with a path,
-    its joint angles (move ends dotted) and, when given, the refined ones (dashed)."""
+                   refined_path: np.ndarray | None = None, refined_status: str = "",
+                   obstacles: Obstacles | None = None) -> Figure:
+    """The linkage at start (bold) and goal (thin) with the planner's verdict, among `obstacles`
+    (the planner's frame) when given; with a path, its joint angles (move ends dotted) and, when
+    given, the refined ones (dashed)."""
     fig = Figure(figsize=(12 if planned.exists else 6, 5))
     axes = fig.subplots(1, 2 if planned.exists else 1, squeeze=False)
     ax = axes[0, 0]
+    if obstacles is not None:
+        draw_obstacles(ax, obstacles)
     draw_linkage(ax, linkage, start, color="C0", linewidth=2.5, label="start")
     draw_linkage(ax, linkage, goal, color="C1", linewidth=1.0, label="goal")
     ax.set_aspect("equal")
     ax.legend(loc="best")
-    ax.set_title(f"{planned.topology.kind}: " + ("a path exists" if planned.exists else "no path"), fontsize=10)
+    verdict = "a path exists" if planned.exists else "no path" if planned.exists is False else "no path found"
+    if planned.clearance is not None and np.isfinite(planned.clearance.min):
+        verdict += f", clearance {planned.clearance.min:.3g}"
+    ax.set_title(f"{planned.topology.kind}: {verdict}", fontsize=10)
     if planned.path is None:
         ax.text(0.02, 0.02, (planned.reason or "")[:90] + "...", transform=ax.transAxes, fontsize=7)
         return fig

@@ -30,14 +30,17 @@ from typing import Any
 
 import numpy as np
 
+from ._among import DEFAULT_SEARCH_SECONDS, certified, check_ends
 from ._blocks import BLOCK, for_blocks
 from ._geometry import closure_residual, wrap
 from ._pieces import Move, MoveKind
 from ._plan import PlanResult, plan
 from ._sampling import fewest_samples
+from .clearance import CollisionError, check_clearance
 from .contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
 from .errors import ConfigurationError, PlannerError, WorkLimitError
 from .linkage import Linkage, check_path
+from .obstacles import ObstacleError, Obstacles
 
 __all__ = ["ASSEMBLIES", "CouplerPoint", "DriveError", "Mechanism", "MechanismError", "dead_points",
            "four_bar_report", "singularity_distance", "wrap_joint"]
@@ -237,10 +240,17 @@ class Mechanism:
         return self.linkage.configuration(theta, name) if closed else theta
 
     def plan(self, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP, strategy: str = DEFAULT_STRATEGY,
-             max_samples: int | None = None, scale: float = 1.0) -> PlanResult:
+             max_samples: int | None = None, scale: float = 1.0, *, obstacles: Obstacles | None = None,
+             search_seconds: float = DEFAULT_SEARCH_SECONDS, resolution: int | None = None,
+             shown_in: float | None = None) -> PlanResult:
         """A plan from `start` (a form of `configuration_of`, or None: the pivots this mechanism
         was made from) to `goal`: a form, or driven joints `{"joints": {joint: angle, ...},
-        "assembly": "start" | "other"}` (`plan_to_joints`); angles in units of `scale` radians."""
+        "assembly": "start" | "other"}` (`plan_to_joints`); angles in units of `scale` radians.
+        `obstacles` are in the pivots' frame (`planner.plan` plans among them; a driven motion
+        that would hit one is replaced by a clear plan to its goal, or refused naming the
+        contact, its angles in units of `shown_in` radians, default `scale`)."""
+        among: dict[str, Any] | None = None if obstacles is None else {"obstacles": obstacles.moved(-self.origin),
+                                                "search_seconds": search_seconds, "resolution": resolution}
         if start is None:
             if self.start is None:
                 raise ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
@@ -249,9 +259,11 @@ class Mechanism:
             theta = self.configuration_of(start, "start", scale=scale, closed=False)
         if isinstance(goal, dict) and "joints" in goal:
             joints = {self.joint(key): float(v) * scale for key, v in goal["joints"].items()}
-            return self.plan_to_joints(theta, joints, goal.get("assembly", "start"), max_step, strategy, max_samples)
+            return self.plan_to_joints(theta, joints, goal.get("assembly", "start"), max_step, strategy, max_samples,
+                                       among, scale if shown_in is None else shown_in)
         target = self.configuration_of(goal, "goal", base=float(theta[0]), scale=scale, closed=False)
-        return plan(self.linkage, theta, target, max_step=max_step, strategy=strategy, max_samples=max_samples)
+        return plan(self.linkage, theta, target, max_step=max_step, strategy=strategy, max_samples=max_samples,
+                    **(among or {}))
 
     # --- series -------------------------------------------------------------------------------
 
@@ -309,23 +321,52 @@ class Mechanism:
 
     def plan_to_joints(self, start: object, joints: dict[int, float], assembly: str = "start",
                        max_step: float = DEFAULT_MAX_STEP, strategy: str = DEFAULT_STRATEGY,
-                       max_samples: int | None = None) -> PlanResult:
+                       max_samples: int | None = None, among: dict[str, Any] | None = None,
+                       scale: float = 1.0) -> PlanResult:
         """A plan from `start (n,)` to the goal where the joints of `joints` (index -> radians)
         take those values (`drive`): in start's assembly the continuation itself, checked against
         the path contract (one move of kind "driven"); in the other, `planner.plan` to the mirrored
-        goal (which, with two components, may prove that no motion reaches it)."""
+        goal (which, with two components, may prove that no motion reaches it).
+
+        `among`: `planner.plan`'s obstacle arguments (obstacles in the planner's frame). A driven
+        motion that is not certified clear is replaced by the plan among them to its goal; when
+        that finds no path, a `DriveError` names the driven joints' values where contact happens
+        (in units of `scale` radians), the link and the obstacle."""
         theta = self.linkage.configuration(start, "start")
         samples = self.drive(theta, joints, assembly, max_step, max_samples)
         if assembly == "other":
             return plan(self.linkage.lengths, theta, samples[-1], max_step=max_step, strategy=strategy,
-                        max_samples=max_samples)
+                        max_samples=max_samples, **(among or {}))
         began = time.perf_counter()
         path = check_path(self.linkage.lengths, samples, max_step, start=theta, goal=samples[-1])
         move = Move(MoveKind.DRIVEN, 0, path.shape[0] - 1, tuple(range(self.n)))
-        return PlanResult(True, path, (move,), None, self.linkage.topology, "driven",
-                          {"samples": int(path.shape[0]),
-                           "samples_min": fewest_samples(path, [(0, path.shape[0] - 1)], max_step),
-                           "segments": 1, "seconds": time.perf_counter() - began})
+        driven = PlanResult(True, path, (move,), None, self.linkage.topology, "driven",
+                            {"samples": int(path.shape[0]),
+                             "samples_min": fewest_samples(path, [(0, path.shape[0] - 1)], max_step),
+                             "segments": 1, "seconds": time.perf_counter() - began})
+        if among is None:
+            return driven
+        obstacles = among["obstacles"]
+        check_ends(self.linkage, obstacles, {"start": theta})
+        try:
+            return certified(driven, self.linkage, obstacles, max_step, max_samples)
+        except CollisionError as contact:
+            try:
+                fallback = plan(self.linkage, theta, path[-1], max_step=max_step, strategy=strategy,
+                                max_samples=max_samples, **among)
+            except ObstacleError as exc:  # the driven goal itself collides
+                why = str(exc)
+            else:
+                if fallback.exists:
+                    return fallback
+                why = str(fallback.reason)
+            contact = _first_contact(self.linkage, path, obstacles, max_step, contact)
+            unit = "rad" if scale == 1.0 else "deg"
+            q = self.joint_angles(path[: contact.sample + 1])[-1]
+            where = ", ".join(f"{self.joint_names[i]} = {q[i] / scale:.6g} {unit}" for i in sorted(joints))
+            raise DriveError(f"driving joints {', '.join(self.joint_names[i] for i in sorted(joints))} hits obstacle "
+                             f"{contact.obstacle!r} with link {contact.link} at {where} (sample {contact.sample}); no "
+                             f"clear motion to that goal was found either: {why}", "goal.joints") from None
 
     def drive(self, start: np.ndarray, joints: dict[int, float], assembly: str = "start",
               max_step: float = DEFAULT_MAX_STEP, max_samples: int | None = None) -> np.ndarray:
@@ -448,6 +489,31 @@ class Mechanism:
             out[b] = theta[b] + wrap_joint(turn)
         out[bodies[0]] = theta[bodies[0]]
         return self.linkage.project(out)
+
+
+def _first_contact(linkage: Linkage, path: np.ndarray, obstacles: Obstacles, max_step: float,
+                   contact: CollisionError) -> CollisionError:
+    """The first contact along `path`: `check_clearance` names the first sample that collides,
+    which may come after a step it cannot certify, so the path up to the contact is checked
+    again (up to the sample before it when that sample itself collides) until nothing earlier
+    fails."""
+    while contact.sample >= 1:
+        s = contact.sample
+        try:
+            check_clearance(linkage, path[: s + 1], obstacles, max_step)
+        except CollisionError as earlier:
+            if earlier.sample < s:
+                contact = earlier
+                continue
+            if s < 2:  # sample s collides, and before it there is one sample, the (clear) start
+                break
+            try:  # sample s itself collides: is there an earlier contact?
+                check_clearance(linkage, path[:s], obstacles, max_step)
+            except CollisionError as before:
+                contact = before
+                continue
+        break
+    return contact
 
 
 def singularity_distance(linkage: Linkage, path: object) -> np.ndarray:

@@ -21,7 +21,7 @@ from ._blocks import for_blocks
 from .errors import PlannerError
 from .linkage import Linkage
 
-__all__ = ["Obstacle", "ObstacleError", "Obstacles", "link_clearance", "winding_numbers"]
+__all__ = ["Obstacle", "ObstacleError", "Obstacles", "closest_points", "link_clearance", "winding_numbers"]
 
 #: A polygon whose hull's area is at most this fraction of its bounding box's squared size is
 #: degenerate (collinear or repeated vertices).
@@ -169,6 +169,21 @@ class Obstacles:
             raise ObstacleError(f"`obstacles` repeat the name {dup!r}: names must be distinct")
         return cls(items, _non_negative(clearance, "clearance"), _non_negative(link_width, "link_width"))
 
+    def scaled(self, factor: float) -> Obstacles:
+        """These obstacles, the clearance and the link width in units `factor` times smaller
+        (the refiner works on lengths normalised by their sum)."""
+        items = tuple(Obstacle(o.kind, o.name, o.vertices / factor, o.radius / factor) for o in self.items)
+        return Obstacles(items, self.clearance / factor, self.link_width / factor)
+
+    def moved(self, offset: object) -> Obstacles:
+        """These obstacles translated by `offset (2,)` (from the pivots' frame to the planner's,
+        `-Mechanism.origin`)."""
+        shift = np.asarray(offset, dtype=float).reshape(2)
+        if not shift.any():
+            return self
+        items = tuple(Obstacle(o.kind, o.name, o.vertices + shift, o.radius) for o in self.items)
+        return Obstacles(items, self.clearance, self.link_width)
+
     @property
     def margin(self) -> float:
         """The distance each moving link keeps from every obstacle: clearance + link width."""
@@ -263,6 +278,50 @@ def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
 
     for_blocks(rows, width, block)
     return dist, which
+
+
+def _nearest_on(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, px: object,
+                py: object) -> tuple[np.ndarray, np.ndarray]:
+    """The point of each segment from `(ax, ay)` along `(dx, dy)` nearest to `(px, py)`."""
+    t = np.clip(((px - ax) * dx + (py - ay) * dy) / np.maximum(dx * dx + dy * dy, 1e-300), 0.0, 1.0)
+    return ax + t * dx, ay + t * dy
+
+
+def closest_points(linkage: Linkage, path: object, o: Obstacle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For link angles `path (K, n)`: each link's distance to obstacle `o` `(K, n)` and the
+    closest pair, on the link and on the obstacle, `(K, n, 2)` each. Where they meet the
+    distance is 0 and the pair is a point of contact."""
+    th = np.atleast_2d(np.asarray(path, dtype=float))
+    joints = linkage.joint_positions(th)
+    ax, ay = joints[:, :-1, 0], joints[:, :-1, 1]
+    dx, dy = joints[:, 1:, 0] - ax, joints[:, 1:, 1] - ay
+    if o.kind != "polygon":
+        (cx, cy), = o.vertices.tolist()
+        qx, qy = _nearest_on(ax, ay, dx, dy, cx, cy)
+        gap = np.hypot(qx - cx, qy - cy)
+        scale = np.where(gap > 0, np.minimum(o.radius, gap) / np.maximum(gap, 1e-300), 0.0)
+        on_link = np.stack([qx, qy], axis=-1)
+        on_obstacle = np.stack([cx + scale * (qx - cx), cy + scale * (qy - cy)], axis=-1)
+        return np.maximum(gap - o.radius, 0.0), on_link, on_obstacle
+    best = np.full(ax.shape, np.inf)
+    on_link, on_obstacle = np.zeros(ax.shape + (2,)), np.zeros(ax.shape + (2,))
+
+    def offer(lx: np.ndarray, ly: np.ndarray, ox: np.ndarray, oy: np.ndarray) -> None:
+        gap = np.hypot(lx - ox, ly - oy)
+        better = gap < best
+        best[better] = gap[better]
+        on_link[better] = np.stack([lx, ly], axis=-1)[better]
+        on_obstacle[better] = np.stack([np.broadcast_to(ox, gap.shape), np.broadcast_to(oy, gap.shape)], axis=-1)[better]
+
+    bx, by = ax + dx, ay + dy
+    for (x0, y0), (x1, y1) in zip(o.vertices.tolist(), np.roll(o.vertices, -1, axis=0).tolist(), strict=True):
+        offer(*_nearest_on(ax, ay, dx, dy, x0, y0), np.asarray(x0), np.asarray(y0))
+        for px, py in ((ax, ay), (bx, by)):
+            ex, ey = _nearest_on(np.full_like(px, x0), np.full_like(py, y0), np.full_like(px, x1 - x0),
+                                 np.full_like(py, y1 - y0), px, py)
+            offer(px, py, ex, ey)
+    dist = _polygon_distance(ax, ay, dx, dy, 1.0 / np.maximum(dx * dx + dy * dy, 1e-300), o.vertices)
+    return np.where(dist > 0, best, 0.0), on_link, on_obstacle
 
 
 def winding_numbers(linkage: Linkage, path: object, obstacles: Obstacles) -> np.ndarray:

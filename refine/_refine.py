@@ -23,6 +23,7 @@ import numpy as np
 import planner
 from planner._geometry import TWO_PI
 
+from ._clearance import Clearing
 from ._dense import closed_path, densify
 from ._margins import InputDistance, Margins, Shortfall, Tightening, distance
 from ._metrics import closure_max, max_kink, smoothness
@@ -73,6 +74,7 @@ class RefineResult:
         "given up" or "not kept: the input path is returned"), seconds (the whole call), ...
     message: what happened, in a sentence.
     knots: `(knots, n)` the last iterate (closed), or None if no solve ran.
+    clearance: among obstacles, the path's certified `planner.Clearance` (between samples too).
     """
 
     status: Status
@@ -83,6 +85,7 @@ class RefineResult:
     metrics: dict = field(default_factory=dict)
     message: str = ""
     knots: np.ndarray | None = None
+    clearance: planner.Clearance | None = None
 
 
 def _linkage(lengths: object) -> planner.Linkage:
@@ -98,6 +101,16 @@ def _input_path(linkage: planner.Linkage, path: object, max_step: float, start: 
         return linkage.check_path(path, max_step, start=start, goal=goal, closure_tol=planner.INPUT_CLOSURE_TOL)
     except planner.PathError as exc:
         raise PathError.of(exc) from None
+
+
+def _certified_input(linkage: planner.Linkage, path: np.ndarray, obstacles: planner.Obstacles,
+                     max_step: float) -> np.ndarray:
+    """The input `path (K, n)` (closed) certified clear of `obstacles`, with the samples the
+    certificate added; a `PathError` naming the contact when it collides."""
+    try:
+        return planner.check_clearance(linkage, path, obstacles, max_step).path
+    except planner.PlannerError as exc:
+        raise PathError(f"the input path is not clear of the obstacles: {exc}", "path") from None
 
 
 def _contract_violation(linkage: planner.Linkage, path: np.ndarray, max_step: float, ends: np.ndarray) -> str | None:
@@ -183,10 +196,12 @@ class _Attempt:
 
 def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, original_d: InputDistance,
             init: np.ndarray, opts: RefineOptions, mech: planner.Mechanism | None, floor: float, deadline: float,
-            limit_at: float, metrics: dict) -> _Attempt:
+            limit_at: float, metrics: dict, clearing: Clearing | None = None) -> _Attempt:
     """Solve for the knots of `init (N, n)`, sample densely and check every sample against the
     path contract and the margins; a sample inside a margin or past a joint limit holds the
-    knots further in for the next solve, up to `SOLVES` solves."""
+    knots further in for the next solve, up to `SOLVES` solves. Among obstacles (`clearing`)
+    the clearance rows are chosen at the last solve's knots, and a dense path that cannot be
+    certified clear widens their slack around it for the next."""
     L = unit.lengths
     tightening = Tightening()
     reason, solved, bounds = "", None, None
@@ -195,7 +210,12 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
         bounds = Margins.of(unit, init, original, original_d, knot_step=opts.knot_step, singular_margin=opts.singular_margin,
                             component_margin=opts.component_margin, singular_floor=floor, tightening=tightening,
                             joint_bounds=None if mech is None else _joint_bounds(mech, original, tightening.joint))
-        result = solve_knots(unit, init, opts, deadline, bounds, tightening.margin_rows)
+        rows, warm = None, None
+        if clearing is not None and clearing.needed:  # lines at the input's knots first, then at the last solve's
+            around = init if clearing.fresh or solved is None else solved
+            warm = None if around is init else around[1:-1]
+            rows = clearing.rows(around)
+        result = solve_knots(unit, init, opts, deadline, bounds, tightening.margin_rows, rows, warm)
         metrics.update(result.metrics)
         solved = result.knots
         if not result.accepted or solved is None:
@@ -214,10 +234,22 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
         short = (bounds.shortfall(L, dense, d=dense_d) or bounds.shortfall(L, solved, "knot")
                  or _joint_shortfall(mech, dense))
         metrics["singularity_min"] = float(dense_d.min())
+        cleared = None
+        if short is None and clearing is not None:
+            cleared = clearing.check(dense)
+            if cleared is None:
+                reason = f"the refined path is not certified clear of the obstacles ({clearing.failure})"
+                if time.perf_counter() > deadline:
+                    reason += f", and the time limit of {opts.time_limit_s:g} s left no time to solve again"
+                    break
+                continue
+            dense = cleared.path
+            metrics["clearance_min"] = cleared.min
         if short is None:
             status = Status.OPTIMAL if result.optimal else Status.ACCEPTABLE
             kept = "" if mech is None else "; it keeps the joint limits"
-            return _Attempt(dense, status, f"refined: {result.message}{kept}", solved, bounds)
+            clear = "" if cleared is None else f"; certified clear of the obstacles by {cleared.min:.3g}"
+            return _Attempt(dense, status, f"refined: {result.message}{kept}{clear}", solved, bounds)
         reason = f"the refined path breaks {short.describe()}"
         if time.perf_counter() > deadline:
             reason += f", and the time limit of {opts.time_limit_s:g} s left no time to solve again"
@@ -229,16 +261,18 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
 
 
 def _smooth(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarray, opts: RefineOptions,
-            mech: planner.Mechanism | None, deadline: float, limit_at: float, metrics: dict) -> _Attempt:
+            mech: planner.Mechanism | None, deadline: float, limit_at: float, metrics: dict,
+            clearing: Clearing | None = None) -> _Attempt:
     """`_solves` with the singularity floor, then, where the floor bound and could not be kept
     (the C-space does not allow it), with the relative margin alone, saying so."""
     init = resample(original, opts.knots)
     init[1:-1] = unit.project(init[1:-1])
     original_d = InputDistance(unit.lengths, original)
-    out = _solves(linkage, unit, original, original_d, init, opts, mech, opts.singular_floor, deadline, limit_at, metrics)
+    out = _solves(linkage, unit, original, original_d, init, opts, mech, opts.singular_floor, deadline, limit_at, metrics,
+                  clearing)
     if out.path is None and out.floor_active and time.perf_counter() < deadline:
         given_up = f"the singularity floor of {opts.singular_floor:g} could not be kept ({out.message})"
-        out = _solves(linkage, unit, original, original_d, init, opts, mech, 0.0, deadline, limit_at, metrics)
+        out = _solves(linkage, unit, original, original_d, init, opts, mech, 0.0, deadline, limit_at, metrics, clearing)
         out.message += f"; {given_up}" if out.path is None else f" ({given_up})"
         metrics["singular_floor"] = "given up"
     else:
@@ -250,7 +284,8 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
            limits: object = None, velocity_weight: float | None = None, time_limit_s: float | None = None,
            max_iter: int | None = None, solver: str | None = None, options: RefineOptions | None = None,
            start: object = None, goal: object = None, joint_limits: Sequence[Sequence[float] | None] | None = None,
-           joint_names: Sequence[str] | None = None) -> RefineResult:
+           joint_names: Sequence[str] | None = None, obstacles: object = None, clearance: float = 0.0,
+           link_width: float = 0.0) -> RefineResult:
     """Smooth `path (K, n)`, a valid motion of the linkage `lengths (n,)`, and time it.
 
     options: a `RefineOptions` (default: its defaults); knots, max_step, velocity_weight,
@@ -269,6 +304,12 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     in [-pi, pi]; metrics["turns"] says which). Every answer's path meets the
     path contract: a fallback's is the input, projected onto closure where a sample does not
     close to `planner.PATH_CLOSURE_TOL` and resampled to `max_step`.
+    obstacles: as `planner.plan` takes them (with `clearance` and `link_width`). The input path
+        must be certified clear (`planner.check_clearance`); Ipopt then keeps clearance rows at
+        the knots (`refine._clearance`), and the refined path is returned only if every dense
+        sample is certified clear, between samples too; else the input path, as `fallback`.
+        A certified path from the input's start keeps its winding numbers about every obstacle.
+        `clearance` on the result is the answer's certified clearance.
     Raises a `RefineError` (a ValueError) naming the field for bad input.
     """
     began = time.perf_counter()
@@ -279,6 +320,11 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
                                                 time_limit_s=time_limit_s, max_iter=max_iter, solver=solver)
     bounds = Limits.of(limits).broadcast(n)
     given = _input_path(linkage, path, opts.max_step, start, goal)
+    clearing = None
+    if obstacles is not None:
+        obs = planner.Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
+        given = _certified_input(linkage, closed_path(unit.lengths, given, opts.max_step), obs, opts.max_step)
+        clearing = Clearing(linkage.lengths, obs, opts.max_step)
     turns = whole_turns(given)
     original = given - turns if turns.any() else given  # exact: each angle less its nearest whole turns
     mech = _mechanism(linkage, joint_limits, joint_names)
@@ -297,7 +343,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     else:
         # the solves may use what is left of the limit but a share kept for sampling and timing
         deadline = began + (1.0 - TIMING_SHARE) * opts.time_limit_s
-        attempt = _smooth(linkage, unit, original, opts, mech, deadline, limit_at, metrics)
+        attempt = _smooth(linkage, unit, original, opts, mech, deadline, limit_at, metrics, clearing)
     status, message = attempt.status, attempt.message
     keep_turns = bool(np.abs(turns).max() <= MAX_TURNS_KEPT * TWO_PI)
     metrics["turns"] = ("none" if not turns.any() else "kept" if keep_turns else
@@ -344,7 +390,10 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         status=status.value,
         seconds=time.perf_counter() - began,
     )
-    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots)
+    cleared = None if clearing is None else planner.check_clearance(linkage, final, clearing.obstacles, opts.max_step)
+    if cleared is not None:
+        metrics["clearance_min"] = cleared.min
+    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots, cleared)
 
 
 def plan_and_refine(lengths: object, start: object, goal: object, max_step: float | None = None,

@@ -25,6 +25,7 @@ from scipy.interpolate import CubicSpline
 import planner
 
 from . import _structured, _transcription
+from ._clearance import ClearRows
 from ._margins import Margins, knot_step_bound
 from ._options import RefineOptions
 from ._paths import largest_steps, resample
@@ -64,21 +65,26 @@ class Solved:
 
 
 def _ipopt(linkage: planner.Linkage, init: np.ndarray, start_inner: np.ndarray, opts: RefineOptions,
-           bounds: Margins, margins: bool, deadline: float, out: Solved) -> str | None:
+           bounds: Margins, margins: bool, deadline: float, out: Solved, clear: ClearRows | None = None) -> str | None:
     """Ipopt from `start_inner (N-2, n)`; returns its status (None if skipped), fills `out`. With
-    `margins`, the margin rows and, when the request has joint limits, the joint rows."""
+    `margins`, the margin rows and, when the request has joint limits, the joint rows; with
+    `clear`, the clearance rows."""
     n, knots = linkage.n, init.shape[0]
     joints = margins and bounds.joint_lo is not None
-    key_cached = (n, knots, margins, joints, opts.max_iter, opts.tol) in _transcription.cached_keys()
-    if not key_cached and time.perf_counter() + BUILD_SECONDS_PER_ENTRY * n * knots > deadline:
+    slots = 0 if clear is None else clear.slots
+    key = _transcription.key(n, knots, margins, opts.max_iter, opts.tol, joints, slots)
+    if key not in _transcription.cached_keys() and \
+            time.perf_counter() + BUILD_SECONDS_PER_ENTRY * n * knots * (1 + slots) > deadline:
         return None
     began = time.perf_counter()
-    tr, cached = _transcription.get(n, knots, margins, opts.max_iter, opts.tol, joints)
+    tr, cached = _transcription.get(n, knots, margins, opts.max_iter, opts.tol, joints, slots)
     out.metrics["build_seconds"] += time.perf_counter() - began
     out.metrics["cached"] = cached
     L = linkage.lengths
-    lbg, ubg = tr.bounds(bounds.knot_step, bounds.cross_min, bounds.spread_max, bounds.joint_lo, bounds.joint_hi)
-    params = tr.parameters(L, init[0], init[-1], opts.velocity_weight, bounds.sel_a, bounds.sel_b, bounds.sign)
+    lbg, ubg = tr.bounds(bounds.knot_step, bounds.cross_min, bounds.spread_max, bounds.joint_lo, bounds.joint_hi,
+                         None if clear is None else clear.lo)
+    params = tr.parameters(L, init[0], init[-1], opts.velocity_weight, bounds.sel_a, bounds.sel_b, bounds.sign,
+                           None if clear is None else clear.normals)
     x0 = tr.initial_guess(start_inner, L, bounds.sel_a, bounds.sel_b)
     began = time.perf_counter()
     try:
@@ -138,18 +144,22 @@ def _coarse_guess(linkage: planner.Linkage, init: np.ndarray, opts: RefineOption
 
 
 def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions, deadline: float,
-                bounds: Margins, margin_rows: bool = False) -> Solved:
+                bounds: Margins, margin_rows: bool = False, clear: ClearRows | None = None,
+                start_inner: np.ndarray | None = None) -> Solved:
     """Smooth knots from `init (N, n)` (ends fixed, interior closed) before `deadline`, keeping
     `bounds` at the knots: the margins and joint limits by Ipopt's margin (and joint) rows, only
     where the margin-free optimum breaks one, unless `margin_rows` or `opts.margins == "always"`
-    asks for them from the start."""
+    asks for them from the start. With `clear` (among obstacles), Ipopt keeps its clearance rows
+    (the structured solver has none), from `start_inner (N-2, n)` when given."""
     out = Solved(metrics={"solver": "", "iterations": 0, "structured_iterations": 0, "ipopt_iterations": 0,
                           "build_seconds": 0.0, "solve_seconds": 0.0, "cached": False, "margins": "not needed"})
     L = linkage.lengths
-    start_inner = init[1:-1]
+    start_inner = init[1:-1] if start_inner is None else start_inner
     notes: list[str] = []
+    if clear is not None:
+        notes.append("among obstacles Ipopt solves with clearance rows")
     if opts.margins == "always" or margin_rows:
-        status = _ipopt(linkage, init, start_inner, opts, bounds, True, deadline, out)
+        status = _ipopt(linkage, init, start_inner, opts, bounds, True, deadline, out, clear)
         out.metrics.update(solver="ipopt with margins", margins=opts.margins if not margin_rows else
                            "enforced: a margin-free optimum's samples broke a margin")
         if status is None:
@@ -159,7 +169,7 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
         else:
             out.message = f"Ipopt with margin rows: {status} in {out.metrics['ipopt_iterations']} iterations"
         return _finish(out, opts)
-    if opts.solver in AUTO_STRUCTURED:
+    if opts.solver in AUTO_STRUCTURED and clear is None:
         began = time.perf_counter()
         guess, coarse_iterations = _coarse_guess(linkage, init, opts, deadline, bounds.knot_step)
         res = _structured.solve(L, init[0], init[-1], guess, opts.velocity_weight, bounds.knot_step,
@@ -185,8 +195,8 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
             notes.append(f"the structured solver did not converge ({res.outcome.value}) after {res.iterations} iterations")
             start_inner = res.inner  # closed and within the knot-step bound: a warm start
     if not out.accepted:
-        status = _ipopt(linkage, init, start_inner, opts, bounds, False, deadline, out)
-        out.metrics["solver"] = "ipopt"
+        status = _ipopt(linkage, init, start_inner, opts, bounds, False, deadline, out, clear)
+        out.metrics["solver"] = "ipopt" if clear is None else "ipopt with clearance rows"
         if status is None:
             notes.append(f"no time was left within the time limit of {opts.time_limit_s:g} s to build Ipopt's transcription")
         elif out.accepted:
@@ -198,8 +208,8 @@ def solve_knots(linkage: planner.Linkage, init: np.ndarray, opts: RefineOptions,
         if broken is not None:
             out.metrics["margins"] = f"enforced: the margin-free optimum broke {broken}"
             out.accepted = out.optimal = False
-            status = _ipopt(linkage, init, init[1:-1], opts, bounds, True, deadline, out)
-            out.metrics["solver"] = "ipopt with margins"
+            status = _ipopt(linkage, init, init[1:-1], opts, bounds, True, deadline, out, clear)
+            out.metrics["solver"] = "ipopt with margins" if clear is None else "ipopt with margins and clearance rows"
             if status is None:
                 notes.append(f"the margin-free optimum broke {broken}, and no time was left within the time limit of "
                              f"{opts.time_limit_s:g} s to enforce it")

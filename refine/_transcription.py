@@ -17,6 +17,11 @@ knot-step rows:
 - with joint rows too (`joints=True`, with margins; used only when the optimum breaks a joint
   limit): every joint angle `theta_i - theta_{i-1}` at every interior knot, bounded per joint
   (infinite bounds for the joints without limits).
+- with clearance rows (`slots > 0`, among obstacles): at every interior knot, for every moving
+  link and each of `slots` obstacles, both ends of the link kept on the far side of a line
+  `a . p >= b` (the parameters `a`, the bounds `b`): with `a` the unit normal between the
+  closest points of link and obstacle, both convex, the whole link then keeps clear of the
+  obstacle by `b - a . o` (`refine._clearance` chooses the lines; unused slots have `a = 0`).
 
 Parameters (lengths, base angle, start and goal, the long-link selectors and sign, the velocity
 weight) are set per request, so a second request of the same shape only sets values. The time
@@ -140,6 +145,7 @@ class Transcription:
     knots: int
     margins: bool
     joints: bool
+    slots: int
     solver: ca.Function
     params: Layout
     variables: Layout
@@ -168,13 +174,19 @@ class Transcription:
         return np.asarray(sol["x"]).ravel(), str(stats.get("return_status")), int(stats.get("iter_count", 0))
 
     def parameters(self, lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, weight: float,
-                   sel_a: np.ndarray | None = None, sel_b: np.ndarray | None = None, sign: float = 0.0) -> np.ndarray:
+                   sel_a: np.ndarray | None = None, sel_b: np.ndarray | None = None, sign: float = 0.0,
+                   normals: np.ndarray | None = None) -> np.ndarray:
         """The parameter vector: `lengths (n,)`, the ends `start, goal (n,)` (base from start),
-        the velocity weight and, with margins, the long-link selectors `(n,)` and the sign."""
+        the velocity weight, with margins the long-link selectors `(n,)` and the sign, and with
+        clearance rows the lines' normals `(slots, 2, n-1, N-2, 2)` (slot, link end, link 1..n-1,
+        interior knot, x/y)."""
         if sel_a is None or sel_b is None:
             sel_a = sel_b = np.zeros(self.n)
+        if normals is None:
+            normals = np.zeros((self.slots, 2, self.n - 1, self.knots - 2, 2))
         return self.params.pack({"lengths": lengths, "base": start[0], "start": start[1:], "goal": goal[1:],
-                                 "sel_a": sel_a, "sel_b": sel_b, "sign": sign, "weight": weight})
+                                 "sel_a": sel_a, "sel_b": sel_b, "sign": sign, "weight": weight,
+                                 "clear_ax": _by_slot(normals[..., 0]), "clear_ay": _by_slot(normals[..., 1])})
 
     def initial_guess(self, inner: np.ndarray, lengths: np.ndarray, sel_a: np.ndarray | None = None,
                       sel_b: np.ndarray | None = None) -> np.ndarray:
@@ -194,23 +206,35 @@ class Transcription:
         return self.variables.unpack(np.asarray(x, dtype=float).ravel(), "angles").reshape(self.knots - 2, self.n - 1)
 
     def bounds(self, knot_step: float, cross_min: float = -1.0, spread_max: float = np.inf,
-               joint_lo: np.ndarray | None = None, joint_hi: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               joint_lo: np.ndarray | None = None, joint_hi: np.ndarray | None = None,
+               clear_lo: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Row bounds for one request: closure = 0, |step| <= knot_step and, with margins,
         cross >= cross_min, ties = 0, P^2 + Q^2 <= spread_max; with joint rows, `joint_lo <=
-        theta_i - theta_{i-1} <= joint_hi` `(n,)` at every knot."""
+        theta_i - theta_{i-1} <= joint_hi` `(n,)` at every knot; with clearance rows, `a . p >=
+        clear_lo` `(slots, 2, n-1, N-2)` (-inf for an unused slot)."""
         m = self.knots - 2
+        clear = np.full((self.slots, 2, self.n - 1, m), -np.inf) if clear_lo is None else clear_lo
         lo = {"closure": 0.0, "step": -knot_step, "cross": cross_min, "tie": 0.0, "spread": -np.inf,
-              "joint": np.tile(np.full(self.n, -np.inf) if joint_lo is None else joint_lo, m)}
+              "joint": np.tile(np.full(self.n, -np.inf) if joint_lo is None else joint_lo, m),
+              "clear": _by_slot(clear)}
         hi = {"closure": 0.0, "step": knot_step, "cross": np.inf, "tie": 0.0, "spread": spread_max,
-              "joint": np.tile(np.full(self.n, np.inf) if joint_hi is None else joint_hi, m)}
+              "joint": np.tile(np.full(self.n, np.inf) if joint_hi is None else joint_hi, m), "clear": np.inf}
         return self.rows.pack(lo), self.rows.pack(hi)
 
 
-def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: float) -> Transcription:
+def _by_slot(values: np.ndarray) -> np.ndarray:
+    """`(slots, 2, n-1, N-2)` values in the order of the clearance rows and parameters: slot by
+    slot, link end by link end, each `(n-1, N-2)` block column-major (knot by knot)."""
+    return np.asarray(values, dtype=float).transpose(0, 1, 3, 2).ravel()
+
+
+def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: float, slots: int = 0) -> Transcription:
     m = knots - 2
     blocks = [("lengths", n), ("base", 1), ("start", n - 1), ("goal", n - 1), ("weight", 1)]
     if margins:
         blocks += [("sel_a", n), ("sel_b", n), ("sign", 1)]
+    if slots:
+        blocks += [("clear_ax", slots * 2 * (n - 1) * m), ("clear_ay", slots * 2 * (n - 1) * m)]
     params = Layout(tuple(blocks))
     p = {name: ca.MX.sym(name, size) for name, size in params.blocks}
     aux_names = ("u", "v", "p", "q") if margins else ()
@@ -240,6 +264,21 @@ def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: 
         exprs["spread"] = ca.vec(aux["p"] * aux["p"] + aux["q"] * aux["q"])  # <= W^2 - 4 det_min
     if joints:  # joint i between links i-1 and i, knot by knot (vec is column-major)
         exprs["joint"] = ca.vec(inner - ca.vertcat(inner[n - 1, :], inner[: n - 1, :]))
+    if slots:  # joints p_1 .. p_{n-1} as prefix sums of the link vectors; p_n = p_0 = 0
+        prefix = ca.DM(np.tril(np.ones((n - 1, n))))
+        px = ca.mtimes(prefix, ca.repmat(lengths, 1, m) * ca.cos(inner))
+        py = ca.mtimes(prefix, ca.repmat(lengths, 1, m) * ca.sin(inner))
+        zero = ca.DM.zeros(1, m)
+        ends = ((px, py), (ca.vertcat(px[1:, :], zero), ca.vertcat(py[1:, :], zero)))  # link i: p_i, p_{i+1}
+        size = (n - 1) * m
+        rows_c = []
+        for slot in range(slots):
+            for e, (ex, ey) in enumerate(ends):
+                at = (2 * slot + e) * size
+                ax = ca.reshape(p["clear_ax"][at : at + size], n - 1, m)
+                ay = ca.reshape(p["clear_ay"][at : at + size], n - 1, m)
+                rows_c.append(ca.vec(ax * ex + ay * ey))
+        exprs["clear"] = ca.vertcat(*rows_c)
     rows = Layout(tuple((name, int(expr.numel())) for name, expr in exprs.items()))
     steps = knots - 1
     objective = steps**3 * ca.sumsqr(d2) + p["weight"] * steps * ca.sumsqr(d1)
@@ -258,6 +297,8 @@ def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: 
         "ipopt.acceptable_tol": max(tol * 1e3, 1e-6),
         "iteration_callback": deadline,
     }
+    if slots:  # the clearance rows' many small products evaluate faster as SX (six-bar x 100: 1.2x)
+        options["expand"] = True
     if not margins:
         # the initial guess is feasible and the knot-step bounds far from active: a small barrier
         # parameter from the start saves Ipopt 2-3 of its ~8 iterations (6 x 100: 14.2 -> 10.6 ms,
@@ -266,7 +307,7 @@ def _build(n: int, knots: int, margins: bool, joints: bool, max_iter: int, tol: 
     nlp = {"x": x, "p": ca.vertcat(*(p[name] for name, _ in params.blocks)), "f": objective,
            "g": ca.vertcat(*exprs.values())}
     solver = ca.nlpsol("refine", "ipopt", nlp, options)  # type: ignore[arg-type]  # casadi's stubs want SX
-    return Transcription(n, knots, margins, joints, solver, params, variables, rows, deadline)
+    return Transcription(n, knots, margins, joints, slots, solver, params, variables, rows, deadline)
 
 
 #: Bytes a built transcription holds per link x knot, and at least (measured: 0.6-1.0 kB per
@@ -276,8 +317,9 @@ BYTES_MIN = 1 << 20
 
 
 def transcription_bytes(tr: Transcription) -> int:
-    """The bytes `tr` is estimated to hold (`BYTES_PER_CELL` per link x knot)."""
-    return max(BYTES_MIN, BYTES_PER_CELL * tr.n * tr.knots)
+    """The bytes `tr` is estimated to hold (`BYTES_PER_CELL` per link x knot, once more per
+    clearance slot)."""
+    return max(BYTES_MIN, BYTES_PER_CELL * tr.n * tr.knots * (1 + tr.slots))
 
 
 class _Cache:
@@ -318,13 +360,20 @@ def set_cache_size(size: int, max_bytes: int | None = None) -> None:
 
 
 def cached_keys() -> list[tuple]:
-    """The keys `(n, knots, margins, joints, max_iter, tol)` in the cache, least recently used first."""
+    """The keys `(n, knots, margins, joints, max_iter, tol, slots)` in the cache, least recently used first."""
     return [cast(tuple, key) for key in _CACHE.entries.keys()]
 
 
-def get(n: int, knots: int, margins: bool, max_iter: int, tol: float, joints: bool = False) -> tuple[Transcription, bool]:
+def key(n: int, knots: int, margins: bool, max_iter: int, tol: float, joints: bool = False, slots: int = 0) -> tuple:
+    """The cache key of a transcription (`get`)."""
+    return (int(n), int(knots), bool(margins or joints), bool(joints), int(max_iter), float(tol), int(slots))
+
+
+def get(n: int, knots: int, margins: bool, max_iter: int, tol: float, joints: bool = False,
+        slots: int = 0) -> tuple[Transcription, bool]:
     """The transcription for this shape and these solver options (what changes the built NLP,
     never a time limit), built on first use; returns it and whether it came from the cache.
-    Joint rows come only with margin rows (`joints` implies `margins`)."""
-    return _CACHE.get((int(n), int(knots), bool(margins or joints), bool(joints), int(max_iter), float(tol)))
+    Joint rows come only with margin rows (`joints` implies `margins`); `slots` obstacles per
+    link and knot get clearance rows."""
+    return _CACHE.get(key(n, knots, margins, max_iter, tol, joints, slots))
 

@@ -12,10 +12,21 @@ from service.body import InvalidBody
 from service.caps import TooLarge
 
 
+def _location(field: str) -> list[str | int]:
+    """A dotted field as a location: `obstacles[2].disc.radius` -> `obstacles, 2, disc, radius`."""
+    out: list[str | int] = []
+    for part in field.split(".") if field else []:
+        name, *indices = part.replace("]", "").split("[")
+        out.append(name)
+        out.extend(int(i) if i.isdigit() else i for i in indices)
+    return out
+
+
 def field_detail(exc: FieldError, where: str = "body") -> list[dict]:
     """FastAPI's 422 detail for a planner or refiner input error, at `[where, *field]` (a dotted
-    field is a path, e.g. `mechanism.pivots`; one starting with `query.` names a query parameter)."""
-    parts = exc.field.split(".") if exc.field else []
+    field is a path, e.g. `mechanism.pivots`, with indices in brackets, `obstacles[2].polygon`;
+    one starting with `query.` names a query parameter)."""
+    parts = _location(exc.field or "")
     if parts[:1] == ["query"]:
         where, parts = "query", parts[1:]
     return [{"loc": [where, *parts], "msg": str(exc), "type": "value_error"}]

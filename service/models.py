@@ -20,6 +20,9 @@ EXAMPLE_LENGTHS = _SIX.lengths.tolist()
 EXAMPLE_START = _SIX.start.tolist()
 EXAMPLE_GOAL = _SIX.goal.tolist()
 
+#: The longest search among obstacles a request may ask for (seconds).
+MAX_SEARCH_SECONDS = 60.0
+
 Lengths = list[float]
 Config = list[float]
 Strategy = Literal[planner.STRATEGIES]  # type: ignore[valid-type]
@@ -30,6 +33,16 @@ def max_step_field() -> Any:
     lo, hi = planner.MAX_STEP_RANGE
     return Field(default=planner.DEFAULT_MAX_STEP, ge=lo, le=hi,
                  description="largest change of any angle between consecutive samples (radians)")
+
+
+def search_seconds_field() -> Any:
+    return Field(default=planner.DEFAULT_SEARCH_SECONDS, gt=0, le=MAX_SEARCH_SECONDS,
+                 description="among obstacles: how long the search may take (seconds)")
+
+
+def resolution_field() -> Any:
+    return Field(default=None, ge=2, description="among obstacles: the grid's cells per free diagonal (n <= 7; "
+                                                  "default by n)")
 
 
 def strategy_field() -> Any:
@@ -88,6 +101,31 @@ class DrivenGoal(Strict):
 
 Configuration = Config | LinkAnglesForm | JointAnglesForm | PivotsForm
 
+#: The most obstacles in a request, and vertices in a polygon (bounds on a request's work).
+MAX_OBSTACLES = 1000
+MAX_VERTICES = 1000
+
+
+class DiscModel(Strict):
+    center: Point
+    radius: float = Field(ge=0, description="the disc's radius (the lengths' units)")
+
+
+class ObstacleModel(Strict):
+    """One obstacle (api.md, "Obstacles"): exactly one of `point`, `disc` and `polygon`."""
+
+    name: str | None = Field(default=None, description="how answers name it (default #k, its index)")
+    point: Point | None = None
+    disc: DiscModel | None = None
+    polygon: list[Point] | None = Field(default=None, min_length=3, max_length=MAX_VERTICES,
+                                        description="a convex polygon's vertices, any order (the hull is taken)")
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> ObstacleModel:
+        if sum(x is not None for x in (self.point, self.disc, self.polygon)) != 1:
+            raise ValueError("give exactly one of `point`, `disc` and `polygon`")
+        return self
+
 
 class Described(Strict):
     """`lengths` or `mechanism` (exactly one), the units of every angle, the series to return."""
@@ -97,6 +135,11 @@ class Described(Strict):
     units: Units = Field(default="rad", description="of every angle in and out of this request")
     include: list[Series] = Field(default_factory=lambda: ["link_angles"],  # type: ignore[arg-type]
                                   description="the series returned with a path")
+    obstacles: list[ObstacleModel] | None = Field(
+        default=None, max_length=MAX_OBSTACLES,
+        description="points, discs and convex polygons: the planner's frame with `lengths`, the pivots' with `mechanism`")
+    clearance: float = Field(default=0.0, ge=0, description="the distance every moving link keeps from every obstacle")
+    link_width: float = Field(default=0.0, ge=0, description="the links' half-width (capsules)")
 
     @model_validator(mode="after")
     def _one_description(self) -> Described:
@@ -119,6 +162,36 @@ class ConfigurationReport(BaseModel):
     valid: bool
     residual: float
     component: int
+    winding: dict[str, int] | None = Field(default=None, description="with obstacles: the joint polygon's winding "
+                                                                      "number about each (by name)")
+    clearance: float | None = Field(default=None, description="with obstacles: the least distance of a moving link to "
+                                                              "an obstacle, less the margin (< 0: it collides)")
+
+
+class ClearanceModel(BaseModel):
+    min: float = Field(description="the certified least clearance over the whole motion, between samples too, less "
+                                   "the margin (clearance + link width)")
+    sample: int = Field(description="the step (sample to sample + 1) where it is least")
+    link: int
+    obstacle: str
+
+
+class CertificateModel(BaseModel):
+    kind: Literal["component", "winding"]
+    obstacle: str | None = Field(default=None, description="winding: the obstacle")
+    start: int | None = Field(default=None, description="winding: the number at start")
+    goal: int | None = Field(default=None, description="winding: the number at goal")
+
+
+class SearchedModel(BaseModel):
+    method: Literal["grid", "rrt_connect"]
+    seconds: float
+    samples: int = Field(description="configurations checked")
+    resolution: int | None = Field(description="grid: cells per free diagonal")
+    cell: float | None = Field(default=None, description="grid: the widest cell (the lengths' units)")
+    nodes: int | None = Field(default=None, description="rrt_connect: the trees' nodes")
+    guarantee: Literal["resolution", "none"] = Field(
+        description="resolution: the grid at this resolution holds no path (resolution complete); none: nothing proved")
 
 
 class LimitViolation(BaseModel):
@@ -184,6 +257,8 @@ class PlanRequest(Described):
                                                          "or driven joints")
     max_step: float = max_step_field()
     strategy: Strategy = strategy_field()
+    search_seconds: float = search_seconds_field()
+    resolution: int | None = resolution_field()
     model_config = ConfigDict(json_schema_extra={"examples": [{"lengths": EXAMPLE_LENGTHS, "start": EXAMPLE_START, "goal": EXAMPLE_GOAL}]})
 
 
@@ -200,12 +275,16 @@ class TopologySummary(BaseModel):
 
 
 class PlanResponse(DescribedAnswer):
-    exists: bool
+    exists: bool | None = Field(description="true with a path; false with a certificate; null (among obstacles) when "
+                                            "the search found none and no certificate applies")
     topology: TopologySummary
     path: list[list[float]] | None
     moves: list[MoveModel]
     reason: str | None
     stats: dict[str, float | int | str]
+    certificate: CertificateModel | None = Field(default=None, description="why no path exists, with its numbers")
+    clearance: ClearanceModel | None = Field(default=None, description="with obstacles and a path")
+    searched: SearchedModel | None = Field(default=None, description="with obstacles, when the search ran")
 
 
 class LimitsModel(Strict):
@@ -222,6 +301,8 @@ class RefineRequest(Described):
     knots: int = _refine_field("knots", "knots of the smoothing transcription (start and goal included)")
     max_step: float = max_step_field()
     strategy: Strategy = strategy_field()
+    search_seconds: float = search_seconds_field()
+    resolution: int | None = resolution_field()
     limits: LimitsModel | None = None
     time_limit_s: float = _refine_field("time_limit_s", "time limit of the refinement (seconds; capped by NBAR_REFINE_TIME_LIMIT_S)")
     solver: Literal[refine.SOLVERS] = Field(default=_REFINE.solver,  # type: ignore[valid-type]
@@ -239,6 +320,7 @@ class RefineResponse(DescribedAnswer):
     accelerations: list[list[float]] | None
     metrics: dict[str, float | int | str | bool]
     message: str
+    clearance: ClearanceModel | None = Field(default=None, description="with obstacles and a path")
 
 
 class PlotRequest(PlanRequest):

@@ -20,12 +20,6 @@ from planner.random import blocking_obstacles, random_problem
 from tests import truth
 
 
-def _resampled(lengths: np.ndarray, path: np.ndarray, factor: int = 10) -> np.ndarray:
-    t = np.arange(factor) / factor
-    inner = path[:-1, None, :] + t[None, :, None] * np.diff(path, axis=0)[:, None, :]
-    return planner.project_closure(lengths, np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]]))
-
-
 def _blocked(n: int, count: int, seed: int):
     rng = np.random.default_rng(seed)
     for _ in range(20):
@@ -41,7 +35,7 @@ def _check_answer(p, specs, res, margin: float = 0.0, max_step: float = 0.05) ->
     path" has a certificate that holds; null says what was searched."""
     if res.exists:
         truth.check_path(p.lengths, p.start, p.goal, res.path, max_step)
-        rows = _resampled(p.lengths, res.path)
+        rows = truth.resampled(p.lengths, res.path)
         least = min(truth.link_distances(p.lengths, th, specs)[1:].min() for th in rows)
         assert least > margin
         assert res.clearance is not None and 0 <= res.clearance.min <= least - margin + 1e-9

@@ -37,15 +37,6 @@ def _planned(n: int, rng: np.random.Generator, max_step: float = 0.05):
     return p, path, joints.mean(axis=0), float(np.ptp(joints, axis=0).max())
 
 
-def _resampled(lengths: np.ndarray, path: np.ndarray, factor: int = 10) -> np.ndarray:
-    """`factor - 1` closed configurations between each two samples (angles interpolated, then
-    projected onto closure), with the samples themselves."""
-    t = np.arange(factor) / factor
-    inner = path[:-1, None, :] + t[None, :, None] * np.diff(path, axis=0)[:, None, :]
-    rows = np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]])
-    return planner.project_closure(lengths, rows)
-
-
 def test_link_distances_are_shapelys(rng):
     for n in (4, 6, 11):
         p, path, centre, size = _planned(n, rng)
@@ -136,7 +127,7 @@ def test_the_certified_clearance_holds_at_10x_resampling(rng, monkeypatch, exact
         certified += 1
         assert c.path.shape[0] == path.shape[0] + c.added and c.min >= 0
         truth.check_path(p.lengths, p.start, p.goal, c.path, 0.05)
-        rows = _resampled(p.lengths, c.path)
+        rows = truth.resampled(p.lengths, c.path)
         exact = np.array([truth.link_distances(p.lengths, theta, specs)[1:].min() for theta in rows])
         assert exact.min() - 0.01 * size >= c.min - 1e-12 * size
     assert certified >= 3
@@ -176,7 +167,7 @@ def test_a_step_too_close_to_tell_is_split_and_certified():
     spec = [{"point": [1.0, float(top) + 0.02], "name": "pin"}]
     c = planner.check_clearance(lengths, path, spec, 0.1)
     assert c.added > 0 and c.obstacle == "pin" and 0 <= c.min <= 0.02
-    rows = _resampled(lengths, c.path)
+    rows = truth.resampled(lengths, c.path)
     assert min(truth.link_distances(lengths, theta, spec)[1:].min() for theta in rows) >= c.min - 1e-12
 
 
@@ -207,7 +198,7 @@ def test_property_a_certified_path_is_clear_when_resampled(seed, n, count):
         c = planner.check_clearance(p.lengths, path, specs, 0.1)
     except (planner.CollisionError, planner.ObstacleError):
         return
-    rows = _resampled(p.lengths, c.path)
+    rows = truth.resampled(p.lengths, c.path)
     exact = min(truth.link_distances(p.lengths, theta, specs)[1:].min() for theta in rows)
     assert exact >= c.min - 1e-12 * size
 

@@ -80,7 +80,7 @@ def test_second_request_of_the_same_shape_uses_the_cache_whatever_its_time_limit
     assert second.metrics["solver"] == "ipopt"
     assert second.metrics["cached"] and second.metrics["build_seconds"] < 1e-3
     check_path(p2.lengths, p2.start, p2.goal, second.path, 0.05)
-    assert (7, 37, False, False, 200, 1e-9) in _transcription.cached_keys()  # no time limit in the key
+    assert (7, 37, False, False, 200, 1e-9, 0) in _transcription.cached_keys()  # no time limit in the key
 
 
 def test_the_transcription_cache_is_a_bounded_lru():
@@ -91,10 +91,10 @@ def test_the_transcription_cache_is_a_bounded_lru():
         _transcription.set_cache_size(2)
         for knots in (5, 6, 7):
             _transcription.get(4, knots, False, 10, 1e-9)
-        assert _transcription.cached_keys() == [(4, 6, False, False, 10, 1e-9), (4, 7, False, False, 10, 1e-9)]
+        assert _transcription.cached_keys() == [(4, 6, False, False, 10, 1e-9, 0), (4, 7, False, False, 10, 1e-9, 0)]
         _transcription.get(4, 6, False, 10, 1e-9)  # used again: now the most recent
         _transcription.get(4, 8, False, 10, 1e-9)
-        assert _transcription.cached_keys() == [(4, 6, False, False, 10, 1e-9), (4, 8, False, False, 10, 1e-9)]
+        assert _transcription.cached_keys() == [(4, 6, False, False, 10, 1e-9, 0), (4, 8, False, False, 10, 1e-9, 0)]
         with pytest.raises(ValueError, match="the cache size must be at least 1, got 0"):
             _transcription.set_cache_size(0)
     finally:

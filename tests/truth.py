@@ -150,3 +150,31 @@ def winding_number(points: list[tuple[float, float]], x: tuple[float, float]) ->
             if at > x[0]:
                 w += 1 if by > ay else -1
     return w
+
+
+def resampled(lengths, path, factor: int = 10) -> np.ndarray:
+    """`factor - 1` closed configurations between each two samples of `path (K, n)` (angles
+    interpolated, then projected onto closure), with the samples themselves: where the
+    clearance promised between samples is checked."""
+    path = np.asarray(path, dtype=float)
+    t = np.arange(factor) / factor
+    inner = path[:-1, None, :] + t[None, :, None] * np.diff(path, axis=0)[:, None, :]
+    return closed(lengths, np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]]))
+
+
+def closed(lengths, rows, iterations: int = 8) -> np.ndarray:
+    """`rows (K, n)` moved onto closure with the base fixed: Gauss-Newton's least-norm steps on
+    the two closure equations (written here from cos and sin, not the planner's projection)."""
+    L = np.asarray(lengths, dtype=float)
+    th = np.array(rows, dtype=float)
+    for _ in range(iterations):
+        r = np.stack([(L * np.cos(th)).sum(axis=1), (L * np.sin(th)).sum(axis=1)], axis=1)  # (K, 2)
+        J = np.stack([-L[1:] * np.sin(th[:, 1:]), L[1:] * np.cos(th[:, 1:])], axis=1)  # (K, 2, n-1)
+        step = np.einsum("kin,ki->kn", J, np.linalg.solve(J @ J.transpose(0, 2, 1), r[..., None])[..., 0])
+        th[:, 1:] -= step
+    return th
+
+
+def least_distance(lengths, path, specs: list[dict], moving: bool = True) -> float:
+    """The least distance, by shapely, of any (moving) link to any obstacle over `path (K, n)`."""
+    return min(float(link_distances(lengths, th, specs)[1 if moving else 0:].min()) for th in path)

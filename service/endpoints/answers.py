@@ -19,6 +19,7 @@ from pydantic import BaseModel
 import planner
 import refine
 from planner import drawing
+from planner.obstacles import link_clearance
 from service.body import validate
 from service.caps import Caps
 from service.endpoints import export
@@ -66,19 +67,36 @@ def topology_answer(req: TopologyRequest) -> dict:
     problem = resolve(req)
     linkage = problem.mechanism.linkage
     topo = linkage.topology
+    obstacles = problem.planner_obstacles
     reports = []
     for k, form in enumerate(req.configurations or []):
         theta = link_angles_of(problem, form, f"configurations[{k}]", closed=False)
         residual = float(linkage.residual(theta))
         valid = residual <= planner.INPUT_CLOSURE_TOL and topo.kind != "empty"
         reports.append({"valid": valid, "residual": residual, "component": int(linkage.components(theta)) if valid else 0})
+        if obstacles is not None and valid:
+            reports[-1].update(_obstacle_report(linkage, theta, obstacles))
     return {"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
             "dimension": topo.dimension, "note": topo.note, "configurations": reports, **problem.describe(None)}
 
 
-def _plan(problem: Problem, req: PlanRequest, max_samples: int | None) -> planner.PlanResult:
-    """The plan of a resolved request: to its goal configuration or by its driven joints."""
-    return problem.mechanism.plan(problem.start, problem.goal, req.max_step, req.strategy, max_samples)
+def _obstacle_report(linkage: planner.Linkage, theta: np.ndarray, obstacles: planner.Obstacles) -> dict:
+    """A configuration among obstacles: its winding number about each (by name) and its links'
+    least distance to them less the margin (< 0: it collides; None without obstacles)."""
+    if not len(obstacles):
+        return {"winding": {}, "clearance": None}
+    dist, _ = link_clearance(linkage, theta, obstacles)
+    winding = planner.winding_numbers(linkage, theta, obstacles)
+    return {"winding": dict(zip(obstacles.names, map(int, winding), strict=True)),
+            "clearance": float(dist.min()) - obstacles.margin}
+
+
+def _plan(problem: Problem, req: PlanRequest | RefineRequest, max_samples: int | None) -> planner.PlanResult:
+    """The plan of a resolved request: to its goal configuration or by its driven joints, among
+    its obstacles when it has them."""
+    return problem.mechanism.plan(problem.start, problem.goal, req.max_step, req.strategy, max_samples,
+                                  obstacles=problem.obstacles, search_seconds=req.search_seconds,
+                                  resolution=req.resolution, shown_in=problem.scale)
 
 
 def _refine_options(req: RefineRequest, time_limit_s: float) -> refine.RefineOptions:
@@ -108,8 +126,16 @@ def _plan_dict(problem: Problem, res: planner.PlanResult, described: bool = True
         "moves": [{"kind": m.kind, "start": m.start, "end": m.end, "links": list(m.links)} for m in res.moves],
         "reason": res.reason,
         "stats": dict(res.stats, strategy=res.strategy),
+        **_among(problem, res),
         **problem.describe(res.path if described else None),
     }
+
+
+def _among(problem: Problem, res: planner.PlanResult) -> dict:
+    """A plan's answer among obstacles: `certificate`, `clearance` and `searched`, where they apply."""
+    if problem.obstacles is None:
+        return {}
+    return {"certificate": res.certificate, "clearance": problem.clearance_of(res.clearance), "searched": res.searched}
 
 
 def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | None = None,
@@ -120,7 +146,8 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     problem = resolve(req)
     limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
     keep: dict[str, Any] = {"joint_limits": list(problem.mechanism.joint_limits),
-                            "joint_names": list(problem.mechanism.joint_names)}
+                            "joint_names": list(problem.mechanism.joint_names),
+                            "obstacles": problem.planner_obstacles}
     if req.path is not None:
         out = refine.refine(problem.lengths, problem.angle_in(req.path), options=options, limits=limits,
                             start=None if req.start is None else problem.start,
@@ -128,7 +155,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     else:
         if problem.start is None or req.goal is None:
             raise refine.PathError("give `path`, or both `start` and `goal` (the service plans first)")
-        planned = _plan(problem, req, max_samples)  # type: ignore[arg-type]
+        planned = _plan(problem, req, max_samples)
         if planned.path is None:
             return problem, {"status": "no_path", "path": None, "times": None, "velocities": None, "accelerations": None,
                              "metrics": {}, "message": planned.reason, **problem.describe(None)}
@@ -137,6 +164,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     return problem, {"status": out.status.value, "path": problem.angle_out(out.path), "times": out.times,
                      "velocities": problem.angle_out(out.velocities), "accelerations": problem.angle_out(out.accelerations),
                      "metrics": out.metrics, "message": out.message,
+                     **({} if problem.obstacles is None else {"clearance": problem.clearance_of(out.clearance)}),
                      **problem.describe(out.path if described else None)}
 
 
@@ -218,11 +246,12 @@ def plot_job(req: PlotRequest, image: str, max_samples: int | None = None, time_
     refined = None
     if res.path is not None and req.refine:
         limit: dict[str, Any] = {} if time_limit_s is None else {"time_limit_s": time_limit_s}
-        refined = refine.refine(problem.lengths, res.path, options=refine.RefineOptions(max_step=req.max_step, **limit))
+        refined = refine.refine(problem.lengths, res.path, options=refine.RefineOptions(max_step=req.max_step, **limit),
+                                obstacles=problem.planner_obstacles)
     goal = res.path[-1] if res.path is not None else problem.goal if isinstance(problem.goal, np.ndarray) else None
     fig = drawing.problem_figure(problem.mechanism.linkage, problem.start, goal, res,
                                  None if refined is None else refined.path,
-                                 "" if refined is None else refined.status.value)
+                                 "" if refined is None else refined.status.value, problem.planner_obstacles)
     return Answer(drawing.figure_bytes(fig, image), export.IMAGES[image])
 
 

@@ -31,8 +31,8 @@ class Problem:
     """A request resolved by its mechanism: `mechanism`, `start` `(n,)` link angles in radians
     (None when absent), `goal` `(n,)` link angles or driven joints `{"joints": {index: radians},
     "assembly"}` (None when absent), as `planner.Mechanism.plan` takes them, `units`, `include`,
-    and whether the request used the designer's description (`named`: names and units in CSV
-    headers)."""
+    whether the request used the designer's description (`named`: names and units in CSV
+    headers), and its `obstacles` (in the pivots' frame; None without)."""
 
     mechanism: planner.Mechanism
     start: np.ndarray | None
@@ -40,6 +40,18 @@ class Problem:
     units: str
     include: tuple[str, ...]
     named: bool
+    obstacles: planner.Obstacles | None = None
+
+    @property
+    def planner_obstacles(self) -> planner.Obstacles | None:
+        """The obstacles in the planner's frame (joint 0 at the origin)."""
+        return None if self.obstacles is None else self.obstacles.moved(-self.mechanism.origin)
+
+    def clearance_of(self, cleared: planner.Clearance | None) -> dict | None:
+        """An answer's `clearance` (`{"min", "sample", "link", "obstacle"}`), with obstacles."""
+        if cleared is None or self.obstacles is None or not len(self.obstacles):
+            return None
+        return {"min": cleared.min, "sample": cleared.sample, "link": cleared.link, "obstacle": cleared.obstacle}
 
     @property
     def driven_joints(self) -> tuple[int, ...]:
@@ -178,7 +190,9 @@ def resolve(req: Described) -> Problem:
     description or form."""
     mech = _mechanism(req)
     named = req.mechanism is not None or req.units != "rad" or list(req.include) != ["link_angles"]
-    problem = Problem(mech, mech.start, None, req.units, tuple(req.include), named)
+    obstacles = None if req.obstacles is None else planner.Obstacles.of(
+        [o.model_dump(exclude_none=True) for o in req.obstacles], req.clearance, req.link_width)
+    problem = Problem(mech, mech.start, None, req.units, tuple(req.include), named, obstacles)
     start_form, goal_form = getattr(req, "start", None), getattr(req, "goal", None)
     start = mech.start if start_form is None else link_angles_of(problem, start_form, "start")
     if goal_form is not None and start is None:
@@ -189,7 +203,7 @@ def resolve(req: Described) -> Problem:
                 "assembly": goal_form.assembly}
     elif goal_form is not None:
         goal = link_angles_of(problem, goal_form, "goal", float(start[0]))  # type: ignore[index]
-    return Problem(mech, start, goal, problem.units, problem.include, named)
+    return Problem(mech, start, goal, problem.units, problem.include, named, obstacles)
 
 
 def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:
