@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Callable
 
 
-def run_bench(doc: str, run: Callable, table: Callable, cases: list, quick: list, quick_help: str) -> None:
+def run_bench(doc: str, run: Callable, table: Callable, cases: object, quick: object, quick_help: str) -> None:
     parser = argparse.ArgumentParser(description=doc)
     parser.add_argument("--quick", action="store_true", help=quick_help)
     args = parser.parse_args()

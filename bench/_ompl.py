@@ -16,6 +16,7 @@ the Fig. 1 six-bar and found no path).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,23 +81,34 @@ class OmplRun:
     closure_max: float
 
 
-def ompl_plan(lengths, start, goal, space: str, time_limit: float) -> OmplRun:
-    """RRTConnect in OMPL's `space` ("projected" or "atlas") state space, for `time_limit` s."""
+def ompl_plan(lengths, start, goal, space: str, time_limit: float,
+              valid: Callable[[np.ndarray], bool] | None = None) -> OmplRun:
+    """RRTConnect in OMPL's `space` ("projected" or "atlas") state space, for `time_limit` s;
+    `valid(theta (n,))` is the state validity check (every state valid without it; OMPL checks
+    a motion at its own resolution)."""
     if space not in SPACES:
         raise ValueError(f"expected `space` in {SPACES}, got {space!r}")
     L = np.asarray(lengths, dtype=float)
     n = L.size
     constraint = LinkLengths(L, float(start[0]))
-    dim = 2 * (n - 2)
-    ambient = ob.RealVectorStateSpace(dim)
-    bounds = ob.RealVectorBounds(dim)
+    ambient = ob.RealVectorStateSpace(2 * (n - 2))
+    bounds = ob.RealVectorBounds(2 * (n - 2))
     bounds.setLow(-L.sum() / 2)  # every joint is within half the perimeter of p_0
     bounds.setHigh(L.sum() / 2)
     ambient.setBounds(bounds)
     css = ob.ProjectedStateSpace(ambient, constraint) if space == "projected" else ob.AtlasStateSpace(ambient, constraint)
     csi = ob.ConstrainedSpaceInformation(css)
     setup = og.SimpleSetup(csi)
-    setup.setStateValidityChecker(lambda state: True)  # no obstacles: only the loop closure
+    dim = 2 * (n - 2)
+
+    def angles(state) -> np.ndarray:
+        links = np.diff(constraint.points([state[i] for i in range(dim)]), axis=0)
+        return np.concatenate([[float(start[0])], np.arctan2(links[:, 1], links[:, 0])])
+
+    if valid is None:
+        setup.setStateValidityChecker(lambda state: True)  # no obstacles: only the loop closure
+    else:
+        setup.setStateValidityChecker(lambda state: bool(valid(angles(state))))
     first, last = css.allocState(), css.allocState()
     linkage = Linkage(L)
     first.copy([float(v) for v in free_joints(linkage, np.asarray(start, float)).ravel()])

@@ -1,12 +1,27 @@
-"""Obstacles benchmark: the certified clearance check (`planner.check_clearance`) against the
-plan it checks, side by side in one run, by size.
+"""Obstacles benchmark, in one run: planning among obstacles against OMPL's constrained
+RRTConnect on the same problems, then the certified clearance check (`planner.check_clearance`)
+against the plan it checks, by size.
+
+Planning: seeded six-, ten- and twenty-bars (`planner.random`, connected lengths) with 1-8
+discs and convex pentagons that the obstacle-free plan runs into (`blocking_obstacles`); some
+of these have a winding certificate. nbar plans among them (`planner.plan(obstacles=...)`, its
+search for at most `BUDGET` s); OMPL's RRTConnect in the projected and the atlas state spaces
+(`bench/_ompl.py`) gets the same problems and `BUDGET` s, with a state validity check that
+rejects a configuration within the margin of an obstacle, and its path counts as solved only
+when, projected onto closure and resampled to `max_step`, it passes the same certified check
+(`check_clearance`, between samples too). Per planner: problems solved, certified "no path",
+null answers (nbar: nothing found and no certificate), false "no path" (nbar said no where a
+peer found a certified path: must be 0), the median time over its solved problems, the median
+ratio of nbar's time to the peer's on the problems both solved, and the least clearance of any
+solved path at 10x resampling (by the planner's closed-form distances).
 
 Each row takes seeded connected problems (`planner.random`), plans them (fast strategy, the
 default `max_step`) and places `m` obstacles (alternately discs and pentagons, sized to the
 linkage's swept box) beside the swept box, clear of every sample but within reach of the check's
 travel bound, so that most distances are measured, not just bounded. Medians over the
 repetitions: the plan's time, the check's, their ratio, and the samples the check added.
-Run: `python -m bench.obstacles` (add `--quick` for the reduced table CI runs).
+Run: `python -m bench.obstacles` (needs the `bench` extra for OMPL; add `--quick` for the
+reduced tables CI runs).
 """
 
 from __future__ import annotations
@@ -18,13 +33,111 @@ import numpy as np
 
 import planner
 from bench._cli import run_bench
+from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
-from planner.random import random_problem
+from planner.obstacles import link_clearance
+from planner.random import blocking_obstacles, random_problem
+from refine._dense import closed_path
 
-# (n links, m obstacles, repetitions)
-CASES = [(6, 1, 50), (6, 8, 50), (20, 8, 20), (100, 10, 10), (1000, 10, 3), (10000, 10, 2)]
-#: CI's reduced table.
-QUICK = [(6, 8, 5), (100, 10, 2), (1000, 10, 1)]
+# the check: (n links, m obstacles, repetitions)
+CHECKS = [(6, 1, 50), (6, 8, 50), (20, 8, 20), (100, 10, 10), (1000, 10, 3), (10000, 10, 2)]
+QUICK_CHECKS = [(6, 8, 5), (100, 10, 2), (1000, 10, 1)]
+# planning: (n links, obstacle counts, problems per count)
+PLANS = [(6, (1, 3, 8), 5), (10, (3,), 4), (20, (3,), 3)]
+QUICK_PLANS = [(6, (3,), 2), (10, (3,), 1)]
+#: Seconds each planner may search per problem (CI's reduced run: `QUICK_BUDGET`).
+BUDGET = 30.0
+QUICK_BUDGET = 1.0
+CASES = {"plans": PLANS, "checks": CHECKS, "budget": BUDGET}
+QUICK = {"plans": QUICK_PLANS, "checks": QUICK_CHECKS, "budget": QUICK_BUDGET}
+MAX_STEP = planner.DEFAULT_MAX_STEP
+
+
+def plan_problems(n: int, count: int, problems: int, seed: int) -> list[tuple[planner.random.Problem, list[dict]]]:
+    """`problems` seeded problems of `n` links with `count` obstacles their free plan runs into."""
+    rng = np.random.default_rng(seed)
+    out: list = []
+    while len(out) < problems:
+        p = random_problem(n, "connected", rng)
+        specs = blocking_obstacles(p, count, rng)
+        if specs is not None:
+            out.append((p, specs))
+    return out
+
+
+def clearance_10x(lengths: np.ndarray, path: np.ndarray, obstacles: planner.Obstacles) -> float:
+    """The least distance of a moving link to an obstacle at 10x resampling of `path (K, n)`."""
+    t = np.arange(10) / 10
+    inner = path[:-1, None, :] + t[None, :, None] * np.diff(path, axis=0)[:, None, :]
+    rows = planner.project_closure(lengths, np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]]))
+    dist, _ = link_clearance(planner.Linkage(lengths), rows, obstacles)
+    return float(dist[:, 1:].min())
+
+
+def _ours(p, obstacles: planner.Obstacles, budget: float) -> dict:
+    began = time.perf_counter()
+    res = planner.plan(p.lengths, p.start, p.goal, obstacles=obstacles, search_seconds=budget)
+    seconds = time.perf_counter() - began
+    clear = clearance_10x(p.lengths, res.path, obstacles) if res.exists else float("nan")
+    return {"answer": res.exists, "seconds": seconds, "clearance": clear,
+            "how": res.moves[0].kind if res.exists else (res.certificate or {}).get("kind", "null")}
+
+
+def _peer(p, obstacles: planner.Obstacles, space: str, budget: float) -> dict:
+    linkage = planner.Linkage(p.lengths)
+
+    def valid(theta: np.ndarray) -> bool:
+        dist, _ = link_clearance(linkage, theta, obstacles)
+        return bool(dist[0, 1:].min() > obstacles.margin)
+
+    run = ompl_plan(p.lengths, p.start, p.goal, space, budget, valid)
+    if not run.solved:
+        return {"answer": None, "seconds": run.seconds, "clearance": float("nan"), "how": "timeout"}
+    try:
+        path = closed_path(linkage.lengths, run.path, MAX_STEP)
+        path[-1] = p.goal + 2 * np.pi * np.round((path[-1] - p.goal) / (2 * np.pi))
+        certified = planner.check_clearance(linkage, path, obstacles, MAX_STEP).path
+    except (planner.PlannerError, ValueError):
+        return {"answer": None, "seconds": run.seconds, "clearance": float("nan"), "how": "not certified"}
+    return {"answer": True, "seconds": run.seconds, "clearance": clearance_10x(p.lengths, certified, obstacles),
+            "how": "certified"}
+
+
+def run_plans(cases: list, budget: float) -> list[dict]:
+    """Every planner on every problem of `cases`, one row per (n, planner)."""
+    rows = []
+    for n, counts, problems in cases:
+        runs: dict[str, list[dict]] = {"nbar": [], **{f"OMPL {s}": [] for s in SPACES}}
+        for count in counts:
+            for p, specs in plan_problems(n, count, problems, seed=7000 + 100 * n + count):
+                obstacles = planner.Obstacles.of(specs)
+                runs["nbar"].append(_ours(p, obstacles, budget))
+                for space in SPACES:
+                    runs[f"OMPL {space}"].append(_peer(p, obstacles, space, budget))
+        ours = runs["nbar"]
+        for name, got in runs.items():
+            solved = [r for r in got if r["answer"]]
+            both = [o["seconds"] / r["seconds"] for o, r in zip(ours, got, strict=True) if o["answer"] and r["answer"]]
+            false_no = sum(1 for i, r in enumerate(ours) if r["answer"] is False
+                           and any(runs[k][i]["answer"] for k in runs if k != "nbar"))
+            rows.append({"n": n, "planner": name, "problems": len(got), "solved": len(solved),
+                         "no_path": sum(1 for r in got if r["answer"] is False),
+                         "null": sum(1 for r in got if r["answer"] is None), "false_no": false_no if name == "nbar" else 0,
+                         "median": statistics.median([r["seconds"] for r in solved]) if solved else float("nan"),
+                         "ratio": statistics.median(both) if both and name != "nbar" else float("nan"),
+                         "clearance": min((r["clearance"] for r in solved), default=float("nan"))})
+    return rows
+
+
+def plans_table(rows: list[dict], budget: float) -> str:
+    lines = [f"Planning among obstacles ({budget:g} s per planner and problem):", "",
+             header("links", "planner", "problems", "solved", "certified no path", "null", "false no path",
+                    "median s (solved)", "nbar / peer (both solved, median)", "least clearance at 10x")]
+    for r in rows:
+        lines.append(row(r["n"], r["planner"], r["problems"], r["solved"], r["no_path"], r["null"], r["false_no"],
+                         f"{r['median']:.3g}", "" if np.isnan(r["ratio"]) else f"{r['ratio']:.3g}",
+                         f"{r['clearance']:.3g}"))
+    return "\n".join(lines)
 
 
 def _obstacles(rng: np.random.Generator, joints: np.ndarray, m: int) -> list[dict]:
@@ -47,7 +160,12 @@ def _obstacles(rng: np.random.Generator, joints: np.ndarray, m: int) -> list[dic
     return out
 
 
-def run(cases: list) -> list[dict]:
+def run(cases: dict) -> dict:
+    return {"plans": run_plans(cases["plans"], cases["budget"]), "checks": run_checks(cases["checks"]),
+            "budget": cases["budget"]}
+
+
+def run_checks(cases: list) -> list[dict]:
     rng = np.random.default_rng(2026)
     results = []
     for n, m, reps in cases:
@@ -77,7 +195,11 @@ def run(cases: list) -> list[dict]:
     return results
 
 
-def table(results: list[dict]) -> str:
+def table(results: dict) -> str:
+    return plans_table(results["plans"], results["budget"]) + "\n\nThe certified check:\n\n" + checks_table(results["checks"])
+
+
+def checks_table(results: list[dict]) -> str:
     lines = [header("links", "obstacles", "problems", "plan, ms (median)", "check, ms (median)", "check / plan (median)",
                     "samples added (median)")]
     for r in results:
@@ -87,4 +209,4 @@ def table(results: list[dict]) -> str:
 
 
 if __name__ == "__main__":
-    run_bench(__doc__, run, table, CASES, QUICK, "reduced table (n <= 1000, fewer problems)")
+    run_bench(__doc__, run, table, CASES, QUICK, "reduced tables (fewer problems, a 1 s budget, checks up to n = 1000)")

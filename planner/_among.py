@@ -15,7 +15,7 @@ import numpy as np
 
 from ._grid import DEFAULT_RESOLUTION, grid_search
 from ._pieces import Move, MoveKind
-from ._rrt import rrt_connect
+from ._rrt import RrtAnswer, rrt_connect
 from ._sampling import Sampling
 from .clearance import CollisionError, check_clearance
 from .linkage import Linkage
@@ -25,6 +25,9 @@ __all__ = ["DEFAULT_SEARCH_SECONDS", "certified", "check_ends", "plan_among"]
 
 #: How long the search may take by default (seconds).
 DEFAULT_SEARCH_SECONDS = 10.0
+#: Chains the grid searches first get this long of RRT-Connect, which finds the easy paths
+#: sooner (a path it finds is as certified; the grid runs when it finds none).
+FIRST_TRY_SECONDS = 0.05
 #: The largest n - 3 searched on a grid (resolution complete); longer chains by RRT-Connect.
 GRID_DIMENSIONS = max(DEFAULT_RESOLUTION)
 
@@ -59,6 +62,11 @@ def certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, m
     return replace(result, path=cleared.path, moves=moves, clearance=cleared, stats=stats)
 
 
+def _tree_searched(tree: RrtAnswer) -> dict:
+    return {"method": "rrt_connect", "seconds": tree.seconds, "samples": tree.samples, "resolution": None,
+            "cell": None, "nodes": tree.nodes, "guarantee": "none"}
+
+
 def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
                max_step: float, max_samples: int | None, search_seconds: float, resolution: int | None):
     """The plan among `obstacles`, from the obstacle-free `result` (a PlanResult) of `start` to
@@ -84,18 +92,21 @@ def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, ob
     k = linkage.n - 3
     deadline = began + search_seconds
     sampling = Sampling(max_step, max_samples)
-    if k <= GRID_DIMENSIONS:
-        grid = grid_search(linkage, start, goal, obstacles, sampling, resolution, deadline)
-        path, method = grid.path, "grid"
-        searched = {"method": method, "seconds": grid.seconds, "samples": grid.samples, "resolution": grid.resolution,
-                    "cell": grid.cell, "guarantee": "resolution" if grid.exhausted else "none"}
-        why = (f"no path through a grid of {grid.resolution} cells per free diagonal (each at most {grid.cell:.3g} wide)"
-               if grid.exhausted else "the grid search ran out of time")
+    path: np.ndarray | None = None
+    if k <= GRID_DIMENSIONS:  # RRT-Connect finds the easy paths sooner; the grid is resolution complete
+        tree = rrt_connect(linkage, start, goal, obstacles, max_step, min(deadline, time.perf_counter() + FIRST_TRY_SECONDS))
+        path, method, searched = tree.path, "rrt_connect", _tree_searched(tree)
+        if path is None:
+            grid = grid_search(linkage, start, goal, obstacles, sampling, resolution, deadline)
+            path, method = grid.path, "grid"
+            searched = {"method": method, "seconds": grid.seconds + tree.seconds, "samples": grid.samples + tree.samples,
+                        "resolution": grid.resolution, "cell": grid.cell,
+                        "guarantee": "resolution" if grid.exhausted else "none"}
+            why = (f"no path through a grid of {grid.resolution} cells per free diagonal (each at most {grid.cell:.3g} "
+                   "wide)" if grid.exhausted else "the grid search ran out of time")
     else:
         tree = rrt_connect(linkage, start, goal, obstacles, max_step, deadline)
-        path, method = tree.path, "rrt_connect"
-        searched = {"method": method, "seconds": tree.seconds, "samples": tree.samples, "resolution": None,
-                    "cell": None, "nodes": tree.nodes, "guarantee": "none"}
+        path, method, searched = tree.path, "rrt_connect", _tree_searched(tree)
         why = f"RRT-Connect found none in {tree.seconds:.3g} s ({tree.nodes} nodes)"
     if path is not None:
         kind = MoveKind.GRID if method == "grid" else MoveKind.RRT

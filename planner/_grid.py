@@ -69,7 +69,7 @@ def grid_resolution(k: int, resolution: object) -> int:
         raise OptionError(f"`resolution` must be an integer >= 2 (grid cells per free diagonal), got {resolution!r}",
                           "resolution")
     nodes = int(resolution) ** max(k, 0) * 2 ** max(k + 1, 0)
-    if nodes > MAX_NODES:
+    if k <= max(DEFAULT_RESOLUTION) and nodes > MAX_NODES:  # longer chains are not searched on a grid
         raise OptionError(f"`resolution` {resolution} gives {nodes} grid nodes for {k + 3} links, more than "
                           f"{MAX_NODES}: ask for fewer cells", "resolution")
     return int(resolution)

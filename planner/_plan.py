@@ -11,6 +11,7 @@ from ._among import DEFAULT_SEARCH_SECONDS, plan_among
 from ._chart import Chart
 from ._fast import fast_route
 from ._geometry import project_closure, wrap
+from ._grid import grid_resolution
 from ._paper import paper_pieces
 from ._pieces import Move, MoveKind, Route
 from ._sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
@@ -118,8 +119,9 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     obstacles: points, discs and convex polygons in the planner's frame (an `Obstacles`, or a
         list as `Obstacles.of` takes with `clearance` and `link_width`). Then the answer is the
         obstacle-free plan if it is certified clear; else a certificate that no path exists
-        (`certificate`); else a search in reachable-distance space (a grid of `resolution` cells
-        per free diagonal, chains of up to seven links, for at most `search_seconds`), `exists`
+        (`certificate`); else a search in reachable-distance space for at most `search_seconds`
+        (chains of up to seven links: RRT-Connect for 0.05 s, then a grid of `resolution`
+        cells per free diagonal, resolution complete; longer chains: RRT-Connect), `exists`
         None when it finds nothing. Every path returned among obstacles has passed
         `check_clearance` (`clearance`).
 
@@ -132,9 +134,11 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     linkage = Linkage(lengths).require_closable()
     if obstacles is not None:
         obs = Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
+        resolution = grid_resolution(linkage.n - 3, resolution)
+        search_seconds = _positive(search_seconds)
         free = plan(linkage, start, goal, max_step, strategy, max_samples)
         S, G = linkage.configuration(start, "start"), linkage.configuration(goal, "goal")
-        return plan_among(free, linkage, S, G, obs, float(max_step), max_samples, _positive(search_seconds), resolution)
+        return plan_among(free, linkage, S, G, obs, float(max_step), max_samples, search_seconds, resolution)
     L, n, topo = linkage.lengths, linkage.n, linkage.topology
     S = linkage.configuration(start, "start")
     G = linkage.configuration(goal, "goal")

@@ -44,6 +44,23 @@ def body(six_bars):
     return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist()}
 
 
+@pytest.fixture
+def pinned():
+    """A connected four-bar whose joint polygon winds once about a pin at `start` and not at
+    `goal` (winding numbers by ray crossings, `tests.truth`): a body with the pin as obstacle."""
+    from planner.random import random_configuration
+    from tests import truth
+
+    lengths, pin = [2.0, 1.0, 1.6, 1.3], [1.0, 0.4]
+    rng = np.random.default_rng(1)
+    found: dict[int, list] = {}
+    while len(found) < 2:
+        q = random_configuration(lengths, rng)
+        if truth.link_distances(lengths, q, [{"point": pin}]).min() > 0.05:
+            found.setdefault(abs(truth.winding_number(truth.joints(lengths, q)[:-1], tuple(pin))), q.tolist())
+    return {"lengths": lengths, "start": found[1], "goal": found[0], "obstacles": [{"point": pin, "name": "pin"}]}
+
+
 @pytest.fixture(scope="module")
 def redis_url():
     """A `redis-server` of its own on a free port for the module's tests (`tests.live_server.start_redis`)."""

@@ -370,3 +370,87 @@ def test_a_designer_drags_pivots_drives_the_crank_and_sees_the_coupler_curve(pag
     note = page.inner_text("#limits-note")
     assert note.startswith("joint limits broken: B at sample") and str(int(lo)) in note
     assert page.evaluate("window.nbarViewer.refined.status") == "fallback"
+
+
+def _obstacle_pixel(pg, index: int) -> tuple[float, float]:
+    """Where obstacle `index` of the box is drawn on the planned canvas, in page coordinates."""
+    return tuple(pg.evaluate("""i => { const c = document.getElementById('planned-canvas');
+        const box = JSON.parse(document.getElementById('problem').value); const o = box.obstacles[i];
+        const [x, y] = o.disc ? o.disc.center : o.point; const [cx, cy] = window.nbarViewer.idleMap(x, y);
+        const r = c.getBoundingClientRect(); return [r.left + cx * r.width / c.width, r.top + cy * r.height / c.height]; }""",
+                             index))
+
+
+def test_obstacles_are_drawn_added_dragged_resized_and_planned_around(page):
+    from planner.random import blocking_obstacles, random_problem
+
+    rng = np.random.default_rng(0)
+    p = random_problem(6, "connected", rng)
+    specs = blocking_obstacles(p, 3, rng)
+    box = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "obstacles": specs}
+    page.fill("#problem", json.dumps(box))
+    page.dispatch_event("#problem", "change")
+    fill = page.evaluate("""() => { const c = document.getElementById('planned-canvas');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let k = 0;
+        for (let i = 3; i < d.length; i += 4) if (d[i] > 60 && d[i] < 130) k++; return k; }""")  # the translucent fills
+    page.click("#plan-btn")
+    assert "planned" in wait_status(page, "planned")
+    caption = page.inner_text("#planned-caption")
+    assert "certified clearance" in caption, caption
+    plan = page.evaluate("window.nbarViewer.plan")
+    assert plan["clearance"]["obstacle"] in {s["name"] for s in specs}
+    path = np.array(plan["path"])
+    check_path(p.lengths, p.start, p.goal, path, planner.DEFAULT_MAX_STEP)
+    from tests import truth
+
+    assert truth.least_distance(p.lengths, truth.resampled(p.lengths, path), specs) > 0
+    assert coloured(page, "planned-canvas", (0xD1, 0x24, 0x2F)) > 20  # the obstacle where clearance is least, in red
+    assert fill > 50
+    # add a disc, drag it, then shift-drag to resize it: the box follows
+    page.click("#add-disc")
+    box = problem(page)
+    disc = box["obstacles"][-1]["disc"]
+    page.check("#obstacle-edit")
+    x, y = _obstacle_pixel(page, len(box["obstacles"]) - 1)
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 15, y - 10, steps=4)
+    page.mouse.up()
+    moved = problem(page)["obstacles"][-1]["disc"]
+    assert moved["center"][0] > disc["center"][0] and moved["center"][1] > disc["center"][1]
+    assert moved["radius"] == disc["radius"]
+    x, y = _obstacle_pixel(page, len(box["obstacles"]) - 1)
+    page.keyboard.down("Shift")
+    page.mouse.move(x + 3, y)
+    page.mouse.down()
+    page.mouse.move(x + 12, y, steps=4)
+    page.mouse.up()
+    page.keyboard.up("Shift")
+    assert problem(page)["obstacles"][-1]["disc"]["radius"] > moved["radius"]
+    page.uncheck("#obstacle-edit")
+
+
+def test_a_no_path_among_obstacles_shows_its_winding_certificate(page, pinned):
+    box = pinned
+    page.fill("#problem", json.dumps(box))
+    page.dispatch_event("#problem", "change")
+    page.click("#plan-btn")
+    status = wait_status(page, "no path")
+    assert "winds" in status and "'pin'" in status
+    assert page.evaluate("window.nbarViewer.noPath.certificate.kind") == "winding"
+    assert "among obstacles: clearance" in page.inner_text("#topology")
+
+
+def test_a_driven_crank_into_obstacles_shows_the_first_contact(page):
+    page.click("#mech-new")
+    box = problem(page)
+    o1, a = np.array(box["mechanism"]["pivots"][0]), np.array(box["mechanism"]["pivots"][3])
+    crank = np.linalg.norm(a - o1)
+    heading = np.degrees(np.arctan2(*(a - o1)[::-1]))
+    box["obstacles"] = [{"point": (o1 + crank * np.array([np.cos(np.radians(d)), np.sin(np.radians(d))])).tolist(),
+                         "name": f"post{k}"} for k, d in enumerate((heading - 20, heading + 20))]
+    page.fill("#problem", json.dumps(box))
+    page.dispatch_event("#problem", "change")
+    page.click("#plan-btn")
+    message = wait_error(page)
+    assert "hits obstacle 'post" in message and "deg" in message, message

@@ -90,21 +90,10 @@ def test_property_a_no_path_always_has_a_certificate_that_holds(seed, n, count):
     _check_answer(p, specs, res)
 
 
-def test_a_winding_certificate_names_the_obstacle_and_both_numbers():
-    # a four-bar whose loop encloses a pin at start and not at goal
-    lengths = np.array([2.0, 1.0, 1.6, 1.3])  # connected: L2 + L3 < 1/2
-    pin = (1.0, 0.4)
-    specs = [{"point": list(pin), "name": "pin"}]
-    rng = np.random.default_rng(1)
-    found: dict[int, np.ndarray] = {}
-    for _ in range(400):
-        q = planner.random.random_configuration(lengths, rng)
-        if truth.link_distances(lengths, q, specs).min() > 0.05:
-            found.setdefault(truth.winding_number(truth.joints(lengths, q)[:-1], pin), q)
-    start, goal = found[1] if 1 in found else found[-1], found[0]
-    res = planner.plan(lengths, start, goal, obstacles=specs)
-    w = 1 if 1 in found else -1
-    assert res.exists is False and res.path is None
+def test_a_winding_certificate_names_the_obstacle_and_both_numbers(pinned):
+    res = planner.plan(pinned["lengths"], pinned["start"], pinned["goal"], obstacles=pinned["obstacles"])
+    w = truth.winding_number(truth.joints(pinned["lengths"], pinned["start"])[:-1], (1.0, 0.4))
+    assert abs(w) == 1 and res.exists is False and res.path is None
     assert res.certificate == {"kind": "winding", "obstacle": "pin", "start": w, "goal": 0}
     assert f"winds {w} times about obstacle 'pin' at start and 0 times at goal" in res.reason
 

@@ -98,8 +98,8 @@ def test_plan_over_http_carries_the_certified_clearance_and_what_was_searched(cl
     r = client.post("/v1/plan", json=body)
     assert r.status_code == 200, r.text[:300]
     out = r.json()
-    assert out["exists"] is True and out["moves"][0]["kind"] == "grid" and out["certificate"] is None
-    assert out["searched"]["method"] == "grid" and out["searched"]["guarantee"] == "resolution"
+    assert out["exists"] is True and out["moves"][0]["kind"] in ("grid", "rrt") and out["certificate"] is None
+    assert out["searched"]["method"] == {"grid": "grid", "rrt": "rrt_connect"}[out["moves"][0]["kind"]]
     path = np.array(out["path"])
     truth.check_path(p.lengths, p.start, p.goal, path, 0.05)
     least = truth.least_distance(p.lengths, truth.resampled(p.lengths, path), specs)
@@ -108,16 +108,8 @@ def test_plan_over_http_carries_the_certified_clearance_and_what_was_searched(cl
     assert set(out["searched"]) >= {"seconds", "samples", "resolution", "guarantee"}
 
 
-def test_a_winding_certificate_over_http(client):
-    lengths = np.array([2.0, 1.0, 1.6, 1.3])
-    pin = [1.0, 0.4]
-    rng = np.random.default_rng(1)
-    found: dict[int, list] = {}
-    while len(found) < 2:
-        q = planner.random.random_configuration(lengths, rng)
-        if truth.link_distances(lengths, q, [{"point": pin}]).min() > 0.05:
-            found.setdefault(abs(truth.winding_number(truth.joints(lengths, q)[:-1], tuple(pin))), q.tolist())
-    body = {"lengths": lengths.tolist(), "start": found[1], "goal": found[0], "obstacles": [{"point": pin, "name": "pin"}]}
+def test_a_winding_certificate_over_http(client, pinned):
+    body = pinned
     out = client.post("/v1/plan", json=body).json()
     assert out["exists"] is False and out["path"] is None and out["searched"] is None
     assert out["certificate"]["kind"] == "winding" and out["certificate"]["obstacle"] == "pin"

@@ -18,7 +18,9 @@ export function toCanvas(canvas, box) {
   const scale = Math.min(canvas.width / (box.xmax - box.xmin), canvas.height / (box.ymax - box.ymin));
   const ox = (canvas.width - scale * (box.xmax - box.xmin)) / 2 - scale * box.xmin;
   const oy = (canvas.height + scale * (box.ymax - box.ymin)) / 2 + scale * box.ymin;
-  return (x, y) => [ox + scale * x, oy - scale * y];
+  const map = (x, y) => [ox + scale * x, oy - scale * y];
+  map.from = (cx, cy) => [(cx - ox) / scale, (oy - cy) / scale];  // canvas pixels back to the drawing's frame
+  return map;
 }
 
 // Draw one configuration: base link as ground, long links highlighted, joints as dots when few.

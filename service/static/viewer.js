@@ -6,6 +6,7 @@ import { ApiError, api as request } from "./api.js";
 import { COLOURS, COMPONENT_COLOUR, LONG_COLOUR, clear, drawLinkage, plotAngles, toCanvas } from "./draw.js";
 import { progressOf, sampleAt, viewBox } from "./geometry.js";
 import { DEG, PivotEditor, defaultMechanism, drawCurve, drawPivots, jointNames, mechanismBody, normalise } from "./mechanism.js";
+import { CONTACT, ObstacleEditor, amongFields, drawObstacles, newObstacle, obstaclesOf, plannerObstacles, withObstacles } from "./obstacles.js";
 
 const $ = (id) => document.getElementById(id);
 const api = (path, options = {}) => request(path, { ...options, key: $("api-key").value.trim() });
@@ -18,7 +19,8 @@ const viewer = {
   topology: null,     // /v1/topology answer
   plan: null,         // {path (K, n), moves, s (K,) progress in [0, 1], body: the request as JSON}
   refined: null,      // {path (K', n), times, s (K',), status, metrics}
-  noPath: null,       // {reason} when the planner proved there is none
+  noPath: null,       // {reason, certificate, searched} when the planner proved there is none (or found none)
+  idleMap: null,      // the planned canvas's map while it shows start and goal (the obstacle editor's)
   progress: 0,
   playing: false,
   framesDrawn: 0,
@@ -114,15 +116,18 @@ function options() {
   return { out, knots, limits: velocity !== undefined && acceleration !== undefined ? { velocity, acceleration } : undefined };
 }
 
+// The box a problem came from (a mechanism's is kept as `box`).
+function boxOf(p) { return p.box || p; }
+
 function planBody(p) {
   const { out } = options();
   if (p.mechanism) return mechanismBody(p, out);
-  return { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
+  return { lengths: p.lengths, start: p.start, goal: p.goal, ...amongFields(p), ...out };
 }
 
 function refineBody(p) {
   const { out, knots, limits } = options();
-  const body = p.mechanism ? mechanismBody(p, out) : { lengths: p.lengths, start: p.start, goal: p.goal, ...out };
+  const body = p.mechanism ? mechanismBody(p, out) : { lengths: p.lengths, start: p.start, goal: p.goal, ...amongFields(p), ...out };
   if (knots !== undefined) body.knots = knots;
   if (limits) body.limits = limits;
   return body;
@@ -148,7 +153,11 @@ function drawIdle(p, canvas = $("planned-canvas"), note = "") {
   const goal = Array.isArray(p.goal) ? p.goal : p.start;  // a driven goal is known once planned
   if (p.start.length !== p.lengths.length || goal.length !== p.lengths.length) return;
   p = { ...p, goal };
-  const map = toCanvas(canvas, viewBox(p.lengths, [[p.start], [p.goal]]));
+  const obstacles = obstaclesOf(boxOf(p));
+  const map = toCanvas(canvas, withObstacles(viewBox(p.lengths, [[p.start], [p.goal]]), obstacles));
+  if (canvas === $("planned-canvas")) viewer.idleMap = map;
+  const contact = viewer.noPath && viewer.noPath.certificate ? viewer.noPath.certificate.obstacle : "";
+  drawObstacles(ctx, map, obstacles, contact);
   const two = viewer.topology && viewer.topology.components === 2;
   const goalColour = two ? COMPONENT_COLOUR[componentOf(1)] : "#57606a";
   const startColour = two ? COMPONENT_COLOUR[componentOf(0)] : "#1d2433";
@@ -178,6 +187,9 @@ function drawFrame() {
     if (!motion) continue;
     const ctx = clear(canvas);
     const k = sampleAt(motion.s, viewer.progress);
+    const least = motion.clearance;  // where the certified clearance is least: that obstacle and configuration in red
+    drawObstacles(ctx, motion.map, obstaclesOf(boxOf(p)), least ? least.obstacle : "");
+    if (least) drawLinkage(ctx, motion.map, p.lengths, motion.path[least.sample], { colour: CONTACT, width: 1.2, alpha: 0.5 });
     drawLinkage(ctx, motion.map, p.lengths, motion.path[motion.path.length - 1], { colour: "#8c959f", width: 1.2, alpha: 0.6 });
     drawLinkage(ctx, motion.map, p.lengths, motion.path[k], { colour: "#1d2433", width: p.lengths.length > 100 ? 1.2 : 2.5, longLinks: longLinks() });
     if (motion.coupler && p.mechanism) {  // coupler curves, the point where it is now
@@ -275,7 +287,7 @@ function fitMaps() {
   const p = viewer.problem;
   const lists = [viewer.plan, viewer.refined].filter(Boolean).map((m) => m.path);
   if (!lists.length) return;
-  const box = viewBox(p.lengths, lists);
+  const box = withObstacles(viewBox(p.lengths, lists), obstaclesOf(boxOf(p)));
   if (viewer.plan) viewer.plan.map = toCanvas($("planned-canvas"), box);
   if (viewer.refined) viewer.refined.map = toCanvas($("refined-canvas"), box);
 }
@@ -361,11 +373,22 @@ function showTopology(t) {
     cfg.textContent = `start: ${comp(t.configurations[0])}; goal: ${comp(t.configurations[1])}`;
     el.append(cfg);
   }
+  t.configurations.forEach((r, k) => {
+    if (!r.winding) return;
+    const line = document.createElement("div");
+    line.className = "among";
+    const winding = Object.entries(r.winding).map(([name, w]) => `${name} ${w}`).join(", ");
+    line.textContent = `${k === 0 ? "start" : "goal"} among obstacles: clearance ${r.clearance === null ? "-" : r.clearance.toPrecision(3)}`
+      + (winding ? `, winding numbers ${winding}` : "");
+    el.append(line);
+  });
 }
 
 async function fetchTopology(p) {
   const configurations = Array.isArray(p.goal) ? [p.start, p.goal] : [p.start];
-  const t = await api("v1/topology", { body: { lengths: p.lengths, configurations } });
+  const among = amongFields(boxOf(p));
+  if (among.obstacles) among.obstacles = plannerObstacles(boxOf(p));
+  const t = await api("v1/topology", { body: { lengths: p.lengths, configurations, ...among } });
   viewer.topology = t;
   showTopology(t);
   return t;
@@ -396,18 +419,37 @@ async function doPlan() {
   await fetchTopology(p);
   const res = await api("v1/plan", { body: planBody(p) });
   if (!res.exists) {
-    viewer.noPath = { reason: res.reason };
-    drawIdle(p, $("planned-canvas"), "no path");
+    viewer.noPath = { reason: res.reason, certificate: res.certificate || null, searched: res.searched || null };
+    drawIdle(p, $("planned-canvas"), noPathNote(res));
     $("planned-caption").textContent = "start bold, goal thin, coloured by component";
-    return `no path: ${res.reason}`;
+    return `${res.exists === null ? "no path found" : "no path"}: ${res.reason}`;
   }
   const path = radians(p, res.path);
   if (p.mechanism) p.goal = path[path.length - 1];
-  viewer.plan = motionFrom(path, { moves: res.moves, body: JSON.stringify(planBody(p)), coupler: res.coupler_points });
+  viewer.plan = motionFrom(path, { moves: res.moves, body: JSON.stringify(planBody(p)), coupler: res.coupler_points,
+    clearance: res.clearance || null });
   showLimits(res);
-  $("planned-caption").textContent = `${res.path.length} samples, ${res.moves.length} moves (${[...new Set(res.moves.map((m) => m.kind))].join(", ")})`;
+  $("planned-caption").textContent = `${res.path.length} samples, ${res.moves.length} moves (${[...new Set(res.moves.map((m) => m.kind))].join(", ")})`
+    + clearanceText(res.clearance);
   motionsChanged();
   return `planned: ${res.path.length} samples`;
+}
+
+// "certified clearance 0.012 (link 2, boss)" for an answer among obstacles.
+function clearanceText(c) {
+  return c ? `, certified clearance ${c.min.toPrecision(3)} (link ${c.link}, ${c.obstacle}, step ${c.sample})` : "";
+}
+
+// The canvas note of a plan without a path: what the certificate says, or what was searched.
+function noPathNote(res) {
+  const c = res.certificate;
+  if (c && c.kind === "winding") return `no path: winds ${c.start} times about ${c.obstacle} at start, ${c.goal} at goal`;
+  if (c && c.kind === "component") return "no path: start and goal in different components";
+  if (res.exists === null && res.searched) {
+    const s = res.searched;
+    return s.guarantee === "resolution" ? `no path found on a grid of ${s.resolution} cells per diagonal` : `no path found (${s.method}, ${s.seconds.toFixed(1)} s)`;
+  }
+  return "no path";
 }
 
 async function doRefine() {
@@ -421,13 +463,14 @@ async function doRefine() {
   const res = await api("v1/refine", { body: refineBody(p) });
   if (res.status === "no_path") return `no path: ${res.message}`;
   viewer.refined = motionFrom(radians(p, res.path), { times: res.times, status: res.status, metrics: res.metrics,
-    coupler: res.coupler_points });
+    coupler: res.coupler_points, clearance: res.clearance || null });
   showLimits(res);
   const m = res.metrics;
   const fmt = (v) => (typeof v === "number" ? v.toPrecision(3) : v);
   $("refined-caption").textContent = `${res.status}, ${res.path.length} samples`
     + (res.times ? `, ${res.times[res.times.length - 1].toFixed(2)} s` : "")
-    + (m.smoothness_before !== undefined ? `, smoothness ${fmt(m.smoothness_before)} → ${fmt(m.smoothness_after)}` : "");
+    + (m.smoothness_before !== undefined ? `, smoothness ${fmt(m.smoothness_before)} → ${fmt(m.smoothness_after)}` : "")
+    + clearanceText(res.clearance);
   motionsChanged();
   return `refined: ${res.status}${res.message ? ` (${res.message})` : ""}`;
 }
@@ -539,10 +582,49 @@ function wire() {
     ["refine-jt", "refine", "joint_trajectory"]]) {
     $(id).addEventListener("click", () => busy("exporting", () => download(kind, format)));
   }
+  $("obstacle-edit").addEventListener("change", (e) => {
+    obstacleEditor.active = e.target.checked;
+    if (e.target.checked && $("mech-edit").checked) { $("mech-edit").checked = false; editor.active = false; }
+    try { drawIdle(readProblem()); } catch (err) { showError(err.message); }
+  });
+  $("mech-edit").addEventListener("change", () => {
+    if ($("mech-edit").checked) { $("obstacle-edit").checked = false; obstacleEditor.active = false; }
+  });
+  for (const [id, kind] of [["add-disc", "disc"], ["add-polygon", "polygon"]]) {
+    $(id).addEventListener("click", () => {
+      clearError();
+      try { addObstacle(kind); } catch (err) { showError(err.message); }
+    });
+  }
   const presets = () => busy("loading presets", async () => { await loadPresets(); return "ready"; });
   $("api-key").addEventListener("change", () => { if (!viewer.presets.length) presets(); });
   presets();
 }
+
+// A disc or pentagon in the middle of the start's drawing, a twentieth of the chain's length across.
+function addObstacle(kind) {
+  const box = JSON.parse($("problem").value);
+  const p = readProblem();
+  if (!Array.isArray(p.lengths)) throw new Error("obstacles need a problem: lengths, start and goal, or a mechanism");
+  drawIdle(p);
+  const map = viewer.idleMap;
+  const [cx, cy] = map.from($("planned-canvas").width / 2, $("planned-canvas").height / 2);
+  const [ox, oy] = box.mechanism ? box.mechanism.pivots[0] : [0, 0];
+  const size = 0.05 * p.lengths.reduce((a, b) => a + b, 0);
+  box.obstacles = [...(box.obstacles || []), newObstacle(kind, [cx + ox, cy + oy], size, `${kind}${(box.obstacles || []).length}`)];
+  $("problem").value = JSON.stringify(box, null, 1);
+  $("preset").value = "custom";
+  resetMotion();
+  drawIdle(readProblem());
+}
+
+const obstacleEditor = new ObstacleEditor(document.getElementById("planned-canvas") || document.createElement("canvas"), {
+  get: () => JSON.parse($("problem").value),
+  set: (box) => { $("problem").value = JSON.stringify(box, null, 1); },
+  done: () => { resetMotion(); try { drawIdle(readProblem()); } catch (_) { /* shown on the next action */ } },
+  draw: () => { try { drawIdle(readProblem()); } catch (_) { /* an edit in progress */ } },
+  map: () => viewer.idleMap,
+});
 
 const editor = new PivotEditor(document.getElementById("planned-canvas") || document.createElement("canvas"), {
   get: () => JSON.parse($("problem").value).mechanism.pivots,
