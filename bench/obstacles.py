@@ -15,6 +15,10 @@ peer found a certified path: must be 0), the median time over its solved problem
 ratio of nbar's time to the peer's on the problems both solved, and the least clearance of any
 solved path at 10x resampling (by the planner's closed-form distances).
 
+Refining: six-bars with 3 discs their free plan runs into, planned among them, then refined
+with 100 knots (`refine.refine(obstacles=...)`, the transcription built by a first call): the
+median time, the answers refined rather than fallbacks, and the answers clear at 10x.
+
 Each row takes seeded connected problems (`planner.random`), plans them (fast strategy, the
 default `max_step`) and places `m` obstacles (alternately discs and pentagons, sized to the
 linkage's swept box) beside the swept box, clear of every sample but within reach of the check's
@@ -48,8 +52,11 @@ QUICK_PLANS = [(6, (3,), 2), (10, (3,), 1)]
 #: Seconds each planner may search per problem (CI's reduced run: `QUICK_BUDGET`).
 BUDGET = 30.0
 QUICK_BUDGET = 1.0
-CASES = {"plans": PLANS, "checks": CHECKS, "budget": BUDGET}
-QUICK = {"plans": QUICK_PLANS, "checks": QUICK_CHECKS, "budget": QUICK_BUDGET}
+# refining among obstacles: (n links, discs, knots, problems)
+REFINES = [(6, 3, 100, 15)]
+QUICK_REFINES = [(6, 3, 100, 3)]
+CASES = {"plans": PLANS, "checks": CHECKS, "refines": REFINES, "budget": BUDGET}
+QUICK = {"plans": QUICK_PLANS, "checks": QUICK_CHECKS, "refines": QUICK_REFINES, "budget": QUICK_BUDGET}
 MAX_STEP = planner.DEFAULT_MAX_STEP
 
 
@@ -160,9 +167,53 @@ def _obstacles(rng: np.random.Generator, joints: np.ndarray, m: int) -> list[dic
     return out
 
 
+def discs_on(p, count: int, rng: np.random.Generator) -> list[dict] | None:
+    """`count` discs the obstacle-free plan of `p` runs into (`blocking_obstacles`' discs)."""
+    specs = blocking_obstacles(p, 2 * count - 1, rng)
+    return None if specs is None else [s for s in specs if "disc" in s]
+
+
+def run_refines(cases: list) -> list[dict]:
+    """Refining the plan among discs: the median time of `refine.refine` (its transcription built
+    by a first call), how many answers were refined rather than fallbacks, and whether every
+    answer was clear at 10x resampling."""
+    import refine
+
+    rows = []
+    for n, count, knots, problems in cases:
+        rng = np.random.default_rng(9000 + n)
+        times, refined, clear = [], 0, []
+        while len(times) < problems:
+            p = random_problem(n, "connected", rng)
+            specs = discs_on(p, count, rng)
+            if specs is None:
+                continue
+            obstacles = planner.Obstacles.of(specs)
+            planned = planner.plan(p.lengths, p.start, p.goal, obstacles=obstacles)
+            if not planned.exists:
+                continue
+            refine.refine(p.lengths, planned.path, knots=knots, obstacles=obstacles)  # builds what it caches
+            began = time.perf_counter()
+            out = refine.refine(p.lengths, planned.path, knots=knots, obstacles=obstacles)
+            times.append(time.perf_counter() - began)
+            refined += out.status != refine.Status.FALLBACK
+            clear.append(clearance_10x(p.lengths, out.path, obstacles) > obstacles.margin)
+        rows.append({"n": n, "discs": count, "knots": knots, "problems": problems, "median": statistics.median(times),
+                     "refined": refined, "clear": sum(clear)})
+    return rows
+
+
+def refines_table(rows: list[dict]) -> str:
+    lines = [header("links", "discs", "knots", "problems", "refine, ms (median)", "refined (not fallback)",
+                    "clear at 10x")]
+    for r in rows:
+        lines.append(row(r["n"], r["discs"], r["knots"], r["problems"], f"{r['median'] * 1e3:.1f}", r["refined"], r["clear"]))
+    return "\n".join(lines)
+
+
 def run(cases: dict) -> dict:
-    return {"plans": run_plans(cases["plans"], cases["budget"]), "checks": run_checks(cases["checks"]),
-            "budget": cases["budget"]}
+    return {"plans": run_plans(cases["plans"], cases["budget"]), "refines": run_refines(cases["refines"]),
+            "checks": run_checks(cases["checks"]), "budget": cases["budget"]}
 
 
 def run_checks(cases: list) -> list[dict]:
@@ -196,7 +247,8 @@ def run_checks(cases: list) -> list[dict]:
 
 
 def table(results: dict) -> str:
-    return plans_table(results["plans"], results["budget"]) + "\n\nThe certified check:\n\n" + checks_table(results["checks"])
+    return (plans_table(results["plans"], results["budget"]) + "\n\nRefining among discs:\n\n"
+            + refines_table(results["refines"]) + "\n\nThe certified check:\n\n" + checks_table(results["checks"]))
 
 
 def checks_table(results: list[dict]) -> str:

@@ -10,8 +10,9 @@ the separating line fixed per solve). The rows are added lazily, as the margins 
 solve has none, and only when its dense samples cannot be certified clear do the next solves
 keep them. The slack covers the motion between knots: it starts at
 `SLACK_SHARE` of each link's travel bound `D_i / 2` over the adjacent knot steps (the dense
-samples between knots follow the chord), and where a dense sample still cannot be certified the
-knots around it get `TIGHTEN` times more. Rows are chosen again at each solve's knots (an SQP).
+samples between knots follow the chord), at most the clearance the knots have where the lines
+are chosen (more would make the rows infeasible where the input squeezes between obstacles),
+and where a dense sample still cannot be certified the knots around it get `TIGHTEN` times more. Rows are chosen again at each solve's knots (an SQP).
 Every dense sample of an answer is certified by `planner.check_clearance`; otherwise the refiner
 falls back to its input path.
 """
@@ -105,7 +106,10 @@ class Clearing:
             size = np.hypot(gap[..., 0], gap[..., 1])
             a = np.where(size[..., None] > 0, gap / np.maximum(size, 1e-300)[..., None], 0.0)
             active = (size > 0) & (d < margin + slack + ACTIVE_SHARE)
-            bound = np.einsum("kix,kix->ki", a, o) + margin + slack
+            # no more slack than the knots have: rows the linearisation point breaks can make the
+            # problem infeasible where the input squeezes between obstacles
+            room = np.minimum(slack, np.maximum(d - margin, 0.0))
+            bound = np.einsum("kix,kix->ki", a, o) + margin + room
             for e in (0, 1):
                 normals[s, e] = np.where(active[..., None], a, 0.0).transpose(1, 0, 2)
                 lo[s, e] = np.where(active, bound, -np.inf).T

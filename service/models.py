@@ -225,6 +225,8 @@ class FourBarReport(BaseModel):
 
 class PathReport(BaseModel):
     singularity_distance_min: float = Field(description="0 at a singular configuration, 1 best conditioned")
+    clearance_min: float | None = Field(default=None, description="among obstacles: the certified least clearance "
+                                                                  "of the motion, less the margin (the answer's clearance)")
     four_bar: FourBarReport | None = Field(default=None, description="four-bars only")
 
 

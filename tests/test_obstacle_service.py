@@ -106,6 +106,7 @@ def test_plan_over_http_carries_the_certified_clearance_and_what_was_searched(cl
     assert 0 < out["clearance"]["min"] <= least + 1e-9
     assert out["clearance"]["obstacle"] in {s["name"] for s in specs} and 1 <= out["clearance"]["link"] < 6
     assert set(out["searched"]) >= {"seconds", "samples", "resolution", "guarantee"}
+    assert out["report"]["clearance_min"] == out["clearance"]["min"]  # the designer's report shows it too
 
 
 def test_a_winding_certificate_over_http(client, pinned):

@@ -127,7 +127,7 @@ def _plan_dict(problem: Problem, res: planner.PlanResult, described: bool = True
         "reason": res.reason,
         "stats": dict(res.stats, strategy=res.strategy),
         **_among(problem, res),
-        **problem.describe(res.path if described else None),
+        **problem.describe(res.path if described else None, res.clearance),
     }
 
 
@@ -165,7 +165,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
                      "velocities": problem.angle_out(out.velocities), "accelerations": problem.angle_out(out.accelerations),
                      "metrics": out.metrics, "message": out.message,
                      **({} if problem.obstacles is None else {"clearance": problem.clearance_of(out.clearance)}),
-                     **problem.describe(out.path if described else None)}
+                     **problem.describe(out.path if described else None, out.clearance)}
 
 
 def _selected(problem: Problem, joints: str | None) -> list[int]:

@@ -113,13 +113,17 @@ class Problem:
             out["four_bar"] = four
         return out
 
-    def describe(self, path: np.ndarray | None) -> dict:
-        """What every answer with a path carries besides it: names, units, series, limits, report."""
+    def describe(self, path: np.ndarray | None, cleared: planner.Clearance | None = None) -> dict:
+        """What every answer with a path carries besides it: names, units, series, limits, report
+        (among obstacles with the path's certified clearance, `cleared`)."""
         out: dict = {"joint_names": list(self.mechanism.joint_names), "units": self.units}
         if path is not None:
             out.update(self.series(path))
             out["limits"] = self.limits(path)
             out["report"] = self.report(path)
+            among = self.clearance_of(cleared)
+            if among is not None:
+                out["report"]["clearance_min"] = among["min"]
         return out
 
     def columns(self, param_name: str, param: np.ndarray, path: np.ndarray) -> tuple[list[str], np.ndarray]:
