@@ -12,7 +12,8 @@ keep them. The slack covers the motion between knots: it starts at
 `SLACK_SHARE` of each link's travel bound `D_i / 2` over the adjacent knot steps (the dense
 samples between knots follow the chord), at most the clearance the knots have where the lines
 are chosen (more would make the rows infeasible where the input squeezes between obstacles),
-and where a dense sample still cannot be certified the knots around it get `TIGHTEN` times more. Rows are chosen again at each solve's knots (an SQP).
+and where a dense sample still cannot be certified the knots around it get `TIGHTEN` times more.
+Rows are chosen again at each solve's knots (an SQP).
 Every dense sample of an answer is certified by `planner.check_clearance`; otherwise the refiner
 falls back to its input path.
 """

@@ -231,3 +231,22 @@ def test_a_driven_motion_that_cannot_clear_an_obstacle_is_a_422_naming_the_conta
     found = re.search(r"driving joints crank hits obstacle 'post135' with link [23] at crank = (-?[0-9.]+) deg", detail["msg"])
     assert found and 40 < float(found.group(1)) < 50, detail["msg"]
     assert "no clear motion to that goal was found either" in detail["msg"]
+
+
+def test_a_batch_among_obstacles_answers_each_item_with_its_guarantee(client, pinned):
+    import orjson
+
+    from tests.test_jobs import wait
+
+    p, specs, _ = _searched(0)
+    found = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "obstacles": specs}
+    broken = dict(found, obstacles=[{"disc": {"center": [0, 0], "radius": -1}}])
+    items = [found, pinned, broken]
+    job = client.post("/v1/jobs", json={"operation": "batch", "request": {"operation": "plan", "items": items}}).json()["id"]
+    assert wait(client, job)["status"] == "done"
+    lines = [orjson.loads(x) for x in client.get(f"/v1/jobs/{job}/result?format=ndjson").content.splitlines()]
+    assert [line["index"] for line in lines] == [0, 1, 2]
+    assert [line["status"] for line in lines] == [200, 200, 422]
+    assert lines[0]["answer"]["exists"] is True and lines[0]["answer"]["clearance"]["min"] > 0
+    assert lines[1]["answer"]["exists"] is False and lines[1]["answer"]["certificate"]["kind"] == "winding"
+    assert lines[2]["error"]["detail"][0]["loc"] == ["body", "obstacles", 0, "disc", "radius"]

@@ -178,3 +178,101 @@ def closed(lengths, rows, iterations: int = 8) -> np.ndarray:
 def least_distance(lengths, path, specs: list[dict], moving: bool = True) -> float:
     """The least distance, by shapely, of any (moving) link to any obstacle over `path (K, n)`."""
     return min(float(link_distances(lengths, th, specs)[1 if moving else 0:].min()) for th in path)
+
+
+def closure_jacobian(lengths, theta) -> np.ndarray:
+    """`(2, n-1)`: d(p_n)/d(theta_1 .. theta_{n-1}) of one configuration, from cos and sin."""
+    L = np.asarray(lengths, dtype=float)
+    return np.array([[-L[j] * math.sin(theta[j]) for j in range(1, len(L))],
+                     [L[j] * math.cos(theta[j]) for j in range(1, len(L))]])
+
+
+def consistent_motion(lengths, theta, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Link-angle rates and accelerations `(n,)` (base 0) that keep `theta` closed: rates in the
+    closure Jacobian's null space, accelerations with `J qdd = sum_j l_j u_j qd_j^2`."""
+    L = np.asarray(lengths, dtype=float)
+    J = closure_jacobian(L, theta)
+    free = rng.normal(size=J.shape[1])
+    rates = free - np.linalg.pinv(J) @ (J @ free)
+    bias = np.array([sum(L[j + 1] * math.cos(theta[j + 1]) * rates[j] ** 2 for j in range(len(rates))),
+                     sum(L[j + 1] * math.sin(theta[j + 1]) * rates[j] ** 2 for j in range(len(rates)))])
+    free = rng.normal(size=J.shape[1])
+    acc = free - np.linalg.pinv(J) @ (J @ free - bias)
+    return np.concatenate([[0.0], rates]), np.concatenate([[0.0], acc])
+
+
+def newton_euler(lengths, theta, rates, acc, mass, com, inertia, gravity, forces, torques, actuated):
+    """Joint torques `(a,)` and pin forces `(n, 2)` of one sample by every moving link's free-body
+    equations (force and moment about its centre of mass), solved with the pin forces as one
+    linear system. `forces`: (link, along, normal, (fx, fy)); `torques` (n,) on the links; pin j's
+    force is the one link j-1 exerts on link j (pin 0: link n-1 on the base)."""
+    L = np.asarray(lengths, dtype=float)
+    n = len(L)
+    p = [np.zeros(2)]
+    for i in range(n):
+        p.append(p[-1] + L[i] * np.array([math.cos(theta[i]), math.sin(theta[i])]))
+
+    def point(i, a, b):  # position and acceleration of the point (a, b) of link i
+        u = np.array([math.cos(theta[i]), math.sin(theta[i])])
+        w = np.array([-u[1], u[0]])
+        pos = p[i] + L[i] * (a * u + b * w)
+        acc_p = np.zeros(2)
+        for j in range(i):
+            uj = np.array([math.cos(theta[j]), math.sin(theta[j])])
+            wj = np.array([-uj[1], uj[0]])
+            acc_p += L[j] * (wj * acc[j] - uj * rates[j] ** 2)
+        acc_p += L[i] * ((a * w - b * u) * acc[i] - (a * u + b * w) * rates[i] ** 2)
+        return pos, acc_p
+
+    a_idx = {j: c for c, j in enumerate(actuated)}
+    size = 2 * n + len(actuated)  # unknowns: F_1 .. F_n (F_n: link n-1 on the base) and the torques
+    rows, rhs = [], []
+
+    def cross(r, col):  # the moment r x F of unknown force column `col` as a row
+        row = np.zeros(size)
+        row[col], row[col + 1] = -r[1], r[0]
+        return row
+
+    for i in range(1, n):
+        c, a_c = point(i, com[i][0], com[i][1])
+        fi, fo = 2 * (i - 1), 2 * i  # F_i acts on link i at p_i; -F_{i+1} at p_{i+1}
+        ext, moment = mass[i] * np.asarray(gravity, float), float(torques[i])
+        for link, al, nm, fv in forces:
+            if link == i:
+                x, _ = point(i, al, nm)
+                ext = ext + np.asarray(fv, float)
+                moment += (x - c)[0] * fv[1] - (x - c)[1] * fv[0]
+        for axis in range(2):
+            row = np.zeros(size)
+            row[fi + axis], row[fo + axis] = 1.0, -1.0
+            rows.append(row)
+            rhs.append(mass[i] * a_c[axis] - ext[axis])
+        row = cross(p[i] - c, fi) - cross(p[i + 1] - c, fo)
+        if i in a_idx:
+            row[2 * n + a_idx[i]] += 1.0
+        nxt = (i + 1) % n
+        if nxt in a_idx:
+            row[2 * n + a_idx[nxt]] -= 1.0
+        rows.append(row)
+        rhs.append(inertia[i] * acc[i] - moment)
+    sol = np.linalg.solve(np.array(rows), np.array(rhs))
+    pins = sol[: 2 * n].reshape(n, 2)  # F_1 .. F_n
+    return sol[2 * n:], np.vstack([pins[-1:], pins[:-1]])  # pin 0 first, then pins 1 .. n-1
+
+
+def mechanical_energy_rate(lengths, theta, rates, acc, mass, com, inertia, gravity) -> float:
+    """d/dt of kinetic plus gravitational potential energy of the moving links, from each
+    centre of mass's velocity and acceleration."""
+    L = np.asarray(lengths, dtype=float)
+    total = 0.0
+    for i in range(1, len(L)):
+        v, a = np.zeros(2), np.zeros(2)
+        for j in range(i + 1):
+            uj = np.array([math.cos(theta[j]), math.sin(theta[j])])
+            wj = np.array([-uj[1], uj[0]])
+            al, nm = (1.0, 0.0) if j < i else com[i]
+            lever = L[j] * (al * wj - nm * uj)
+            v += lever * rates[j]
+            a += lever * acc[j] - L[j] * (al * uj + nm * wj) * rates[j] ** 2
+        total += mass[i] * float(v @ a) + inertia[i] * rates[i] * acc[i] - mass[i] * float(np.asarray(gravity) @ v)
+    return total

@@ -1,0 +1,132 @@
+"""The inverse dynamics of the closed chain (`planner.dynamics`) against oracles computed another
+way (`tests/truth.py`): every link's Newton-Euler free-body equations with the pin forces as one
+linear system, and the energy balance (the actuators' and the loads' power against the rate of
+change of kinetic plus potential energy), on motions that keep the loop closed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner
+from planner.dynamics import DynamicsError, Inertia, inverse_dynamics
+from planner.random import random_configuration, random_lengths
+from tests import truth
+
+
+def _problem(n: int, rng: np.random.Generator, loads: bool = True):
+    lengths = random_lengths(n, "connected", rng)
+    links = [{"mass": float(rng.uniform(0.5, 2.0)), "com": rng.uniform(-0.3, 1.2, 2).tolist(),
+              "inertia": float(rng.uniform(0.01, 0.2))} for _ in range(n)]
+    points = {"P": (2, 0.4, 0.3), "Q": (n - 1, 0.7, -0.2)}
+    extra = [{"point": "P", "force": rng.normal(size=2).tolist()}, {"link": 1, "torque": float(rng.normal())},
+             {"point": "Q", "force": rng.normal(size=2).tolist()}] if loads else []
+    inertia = Inertia.of(links, gravity=[0.3, -9.81], loads=extra, points=points)
+    samples = []
+    for _ in range(6):
+        theta = random_configuration(lengths, rng)
+        rates, acc = truth.consistent_motion(lengths, theta, rng)
+        samples.append((theta, rates, acc))
+    return lengths, inertia, links, points, extra, samples
+
+
+def _truth_inputs(inertia: Inertia, points, extra):
+    forces = [(points[x["point"]][0], points[x["point"]][1], points[x["point"]][2], x["force"]) for x in extra if "point" in x]
+    return inertia.mass, inertia.com, inertia.inertia, inertia.gravity, forces, inertia.torques
+
+
+@pytest.mark.parametrize("n", [4, 6, 10])
+def test_torques_and_pin_forces_are_newton_eulers(n):
+    rng = np.random.default_rng(n)
+    lengths, inertia, links, points, extra, samples = _problem(n, rng)
+    actuated = sorted(rng.choice(n, size=n - 3, replace=False).tolist())
+    th, qd, qdd = (np.array(x) for x in zip(*samples, strict=True))
+    out = inverse_dynamics(planner.Linkage(lengths), inertia, th, qd, qdd, actuated)
+    for k, (theta, rates, acc) in enumerate(samples):
+        if out.singular[k]:
+            continue
+        tau, pins = truth.newton_euler(lengths, theta, rates, acc, *_truth_inputs(inertia, points, extra), actuated)
+        scale = max(1.0, float(np.abs(tau).max()), float(np.abs(pins).max()))
+        np.testing.assert_allclose(out.torques[k], tau, atol=1e-9 * scale)
+        np.testing.assert_allclose(out.reactions[k], pins, atol=1e-9 * scale)
+    assert (~out.singular).sum() >= 4
+
+
+@pytest.mark.parametrize("n, extra_motors", [(6, 0), (6, 2), (10, 3)])
+def test_the_actuators_and_loads_power_is_the_energys_rate_of_change(n, extra_motors):
+    rng = np.random.default_rng(100 + n + extra_motors)
+    lengths, inertia, links, points, extra, samples = _problem(n, rng)
+    actuated = sorted(rng.choice(n, size=n - 3 + extra_motors, replace=False).tolist())
+    th, qd, qdd = (np.array(x) for x in zip(*samples, strict=True))
+    out = inverse_dynamics(planner.Linkage(lengths), inertia, th, qd, qdd, actuated)
+    assert out.least_norm == (extra_motors > 0)
+    for k, (theta, rates, acc) in enumerate(samples):
+        if out.singular[k]:
+            continue
+        joint_rates = np.array([rates[j] - rates[j - 1] if j else -rates[-1] for j in range(n)])  # theta_j - theta_{j-1}
+        actuators = float(out.torques[k] @ joint_rates[actuated])
+        loads = 0.0
+        for x in extra:
+            if "point" in x:
+                link, al, nm = points[x["point"]]
+                u = np.array([np.cos(theta[link]), np.sin(theta[link])])
+                w = np.array([-u[1], u[0]])
+                v = sum(lengths[j] * np.array([-np.sin(theta[j]), np.cos(theta[j])]) * rates[j] for j in range(link))
+                v = v + lengths[link] * (al * w - nm * u) * rates[link]
+                loads += float(np.asarray(x["force"]) @ v)
+            else:
+                loads += x["torque"] * rates[x["link"]]
+        energy = truth.mechanical_energy_rate(lengths, theta, rates, acc, inertia.mass, inertia.com, inertia.inertia,
+                                              inertia.gravity)
+        assert actuators + loads == pytest.approx(energy, rel=1e-6, abs=1e-9 * (1 + abs(energy)))
+
+
+def test_least_norm_torques_are_the_smallest_that_drive_the_motion():
+    rng = np.random.default_rng(7)
+    lengths, inertia, links, points, extra, samples = _problem(6, rng)
+    theta, rates, acc = samples[0]
+    actuated = [1, 2, 4, 5]
+    out = inverse_dynamics(planner.Linkage(lengths), inertia, theta[None], rates[None], acc[None], actuated)
+    # every solution is a particular one plus the null space of N^T B^T: compare with Newton-Euler's
+    # torques for each choice of three of the four motors, which also drive the motion
+    for drop in range(4):
+        three = [j for c, j in enumerate(actuated) if c != drop]
+        tau, _ = truth.newton_euler(lengths, theta, rates, acc, *_truth_inputs(inertia, points, extra), three)
+        assert np.linalg.norm(out.torques[0]) <= np.linalg.norm(tau) + 1e-9
+
+
+def test_too_few_motors_or_bad_inertia_are_refused_at_the_field():
+    rng = np.random.default_rng(1)
+    lengths, inertia, *_ = _problem(6, rng)
+    th = random_configuration(lengths, rng)[None]
+    with pytest.raises(DynamicsError, match=r"2 actuated joints cannot drive a chain of 6 links: its motion has n - 3 = 3"):
+        inverse_dynamics(planner.Linkage(lengths), inertia, th, np.zeros_like(th), np.zeros_like(th), [1, 2])
+    with pytest.raises(DynamicsError, match=r"`actuated` must be distinct joints 0 to 5, got \[1, 1, 2\]"):
+        inverse_dynamics(planner.Linkage(lengths), inertia, th, np.zeros_like(th), np.zeros_like(th), [1, 1, 2])
+    good = {"mass": 1.0, "com": [0.5, 0.0], "inertia": 0.1}
+    with pytest.raises(DynamicsError, match=r"`mechanism.inertia\[1\].mass` is -1: it must be >= 0") as info:
+        Inertia.of([good, dict(good, mass=-1.0), good, good])
+    assert info.value.field == "mechanism.inertia[1].mass"
+    with pytest.raises(DynamicsError, match=r"`mechanism.inertia\[0\].com` must have shape \(2,\)"):
+        Inertia.of([dict(good, com=[0.5]), good, good, good])
+    with pytest.raises(DynamicsError, match=r"`mechanism.loads\[0\].point` is 'X', not a coupler point \(known: P\)"):
+        Inertia.of([good] * 4, loads=[{"point": "X", "force": [0, 1]}], points={"P": (1, 0.5, 0.0)})
+    with pytest.raises(DynamicsError, match=r"`mechanism.loads\[0\].link` must be a moving link, 1 to 3, got 0"):
+        Inertia.of([good] * 4, loads=[{"link": 0, "torque": 1.0}])
+
+
+def test_a_singular_configuration_is_reported_not_answered():
+    """A four-bar driven at joint 1 where links 2 and 3 are collinear: the motor cannot drive the
+    chain there (the torque would be unbounded), so the sample is singular and has no torque."""
+    # base 2 along +x, link 1 up, links 2 and 3 collinear on the line back to the origin
+    p1 = np.array([2.0, 0.0])
+    p2 = p1 + [0.0, 1.0]
+    d = np.linalg.norm(p2)
+    angle = np.arctan2(-p2[1], -p2[0])
+    theta = np.array([0.0, np.pi / 2, angle, angle])
+    lengths = np.array([2.0, 1.0, 0.5 * d, 0.5 * d])
+    assert planner.closure_residual(lengths, theta) < 1e-12
+    links = [{"mass": 1.0, "com": [0.5, 0.0], "inertia": 0.1}] * 4
+    inertia = Inertia.of(links, gravity=[0.0, -9.81])
+    out = inverse_dynamics(planner.Linkage(lengths), inertia, theta[None], np.zeros((1, 4)), np.zeros((1, 4)), [1])
+    assert out.singular[0] and np.isnan(out.torques[0]).all()
