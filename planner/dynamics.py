@@ -38,7 +38,7 @@ import numpy as np
 from .errors import PlannerError
 from .linkage import Linkage
 
-__all__ = ["Dynamics", "DynamicsError", "Inertia", "inverse_dynamics"]
+__all__ = ["Dynamics", "DynamicsError", "Inertia", "actuated_joints", "inverse_dynamics"]
 
 #: A sample whose system (the unactuated joints' 3 x 3, lengths scaled by their sum) has a
 #: condition number past this is singular: the actuated joints cannot drive the chain there, and
@@ -174,14 +174,17 @@ class Dynamics:
         return out
 
 
-def _actuated(actuated: object, n: int) -> np.ndarray:
+def actuated_joints(actuated: object, n: int, field: str = "actuated") -> np.ndarray:
+    """The actuated joints `(a,)` of an `n`-link chain, checked: distinct joints, at least `n - 3`
+    (a `DynamicsError` at `field` otherwise)."""
     arr = np.asarray(actuated)
-    if arr.ndim != 1 or arr.size == 0 or arr.dtype.kind not in "iu" or len(set(arr.tolist())) != arr.size \
-            or arr.min() < 0 or arr.max() >= n:
-        raise DynamicsError(f"`actuated` must be distinct joints 0 to {n - 1}, got {actuated!r}", "actuated")
+    if arr.ndim != 1:
+        raise DynamicsError(f"`{field}` must be a list of joints, got {actuated!r}", field)
     if arr.size < n - 3:
         raise DynamicsError(f"{arr.size} actuated joints cannot drive a chain of {n} links: its motion has n - 3 = {n - 3} "
-                            "degrees of freedom, so at least that many joints need motors", "actuated")
+                            "degrees of freedom, so at least that many joints need motors", field)
+    if arr.dtype.kind not in "iu" or len(set(arr.tolist())) != arr.size or arr.min() < 0 or arr.max() >= n:
+        raise DynamicsError(f"`{field}` must be distinct joints 0 to {n - 1}, got {actuated!r}", field)
     return arr.astype(int)
 
 
@@ -208,7 +211,7 @@ def inverse_dynamics(linkage: Linkage, inertia: Inertia, path: object, rates: ob
     n = linkage.n
     if inertia.n != n:
         raise DynamicsError(f"`mechanism.inertia` has {inertia.n} links, the chain {n}", "mechanism.inertia")
-    act = _actuated(actuated, n)
+    act = actuated_joints(actuated, n)
     th = np.atleast_2d(np.asarray(path, dtype=float))
     qd = np.atleast_2d(np.asarray(rates, dtype=float))
     qdd = np.atleast_2d(np.asarray(accelerations, dtype=float))

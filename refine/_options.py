@@ -121,10 +121,12 @@ class RefineOptions:
 @dataclass(frozen=True)
 class Limits:
     """Joint velocity and acceleration limits, each a positive scalar or one per joint `(n,)`;
-    `inf` leaves a joint unlimited (at least one joint must be limited)."""
+    `inf` leaves a joint unlimited (at least one joint must be limited); and `torque`, a positive
+    scalar or one per actuated joint (needs the mechanism's inertia and actuated joints)."""
 
     velocity: object = None
     acceleration: object = None
+    torque: object = None
 
     @classmethod
     def of(cls, limits: object) -> Limits:
@@ -134,10 +136,11 @@ class Limits:
         if isinstance(limits, Limits):
             return limits
         if isinstance(limits, Mapping):
-            unknown = set(limits) - {"velocity", "acceleration"}
+            unknown = set(limits) - {"velocity", "acceleration", "torque"}
             if unknown:
-                raise RefineOptionError(f"`limits` takes 'velocity' and 'acceleration', got {sorted(unknown)}", "limits")
-            return cls(limits.get("velocity"), limits.get("acceleration"))
+                raise RefineOptionError(f"`limits` takes 'velocity', 'acceleration' and 'torque', got {sorted(unknown)}",
+                                        "limits")
+            return cls(limits.get("velocity"), limits.get("acceleration"), limits.get("torque"))
         raise RefineOptionError(f"`limits` must be a dict with 'velocity' and 'acceleration', got {limits!r}", "limits")
 
     def broadcast(self, n: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -163,3 +166,24 @@ class Limits:
                 raise RefineOptionError(f"`limits.{name}` leaves every joint unlimited: limit at least one", "limits")
             out.append(arr)
         return out[0], out[1]
+
+    def torques(self, actuated: int) -> np.ndarray | None:
+        """The torque limits `(actuated,)` (each > 0, `inf` unlimited), or None without them."""
+        if self.torque is None:
+            return None
+        try:
+            arr = np.asarray(self.torque, dtype=float)
+        except (TypeError, ValueError):
+            raise RefineOptionError(f"`limits.torque` must be a number or {actuated} numbers, got {self.torque!r}",
+                                    "limits.torque") from None
+        if arr.ndim == 0:
+            arr = np.full(actuated, float(arr))
+        if arr.shape != (actuated,):
+            raise RefineOptionError(f"expected `limits.torque` scalar or one per actuated joint ({actuated}), got "
+                                    f"shape {arr.shape}", "limits.torque")
+        bad = np.flatnonzero(~(arr > 0) | np.isnan(arr))
+        if bad.size:
+            raise RefineOptionError(f"`limits.torque[{bad[0]}]` is {arr[bad[0]]}: limits must be positive", "limits.torque")
+        if not np.isfinite(arr).any():
+            raise RefineOptionError("`limits.torque` leaves every motor unlimited: limit at least one", "limits.torque")
+        return arr

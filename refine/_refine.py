@@ -14,7 +14,7 @@ the limit leaves no time for TOPP-RA.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -22,6 +22,7 @@ import numpy as np
 
 import planner
 from planner._geometry import TWO_PI
+from planner.dynamics import Dynamics, Inertia, inverse_dynamics
 
 from ._clearance import Clearing
 from ._dense import closed_path, densify
@@ -75,6 +76,9 @@ class RefineResult:
     message: what happened, in a sentence.
     knots: `(knots, n)` the last iterate (closed), or None if no solve ran.
     clearance: among obstacles, the path's certified `planner.Clearance` (between samples too).
+    dynamics: with `inertia` and `actuated` and a timed answer (TOPP-RA), the inverse dynamics
+        along it (`planner.dynamics.Dynamics`: torques `(K, a)`, power `(K, a)`, reactions
+        `(K, n, 2)`).
     """
 
     status: Status
@@ -86,6 +90,7 @@ class RefineResult:
     message: str = ""
     knots: np.ndarray | None = None
     clearance: planner.Clearance | None = None
+    dynamics: Dynamics | None = None
 
 
 def _linkage(lengths: object) -> planner.Linkage:
@@ -285,13 +290,16 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
            max_iter: int | None = None, solver: str | None = None, options: RefineOptions | None = None,
            start: object = None, goal: object = None, joint_limits: Sequence[Sequence[float] | None] | None = None,
            joint_names: Sequence[str] | None = None, obstacles: object = None, clearance: float = 0.0,
-           link_width: float = 0.0) -> RefineResult:
+           link_width: float = 0.0, inertia: Inertia | None = None, actuated: Sequence[int] | None = None) -> RefineResult:
     """Smooth `path (K, n)`, a valid motion of the linkage `lengths (n,)`, and time it.
 
     options: a `RefineOptions` (default: its defaults); knots, max_step, velocity_weight,
         time_limit_s, max_iter, solver, when given, override its fields.
-    limits: {"velocity": v, "acceleration": a}, each scalar or `(n,)`, for joint angles; None
-        gives a unit-duration parameterisation by arc length.
+    limits: {"velocity": v, "acceleration": a}, each scalar or `(n,)`, for joint angles, and
+        optionally "torque", scalar or one per `actuated` joint (with `inertia`); None gives a
+        unit-duration parameterisation by arc length.
+    inertia, actuated: the mass properties and loads (`planner.dynamics.Inertia`) and the
+        joints with motors: a timed answer then carries `dynamics`, and torque limits are kept.
     start, goal: when given, the path must begin and end there (modulo 2 pi).
     joint_limits: n entries `(lo, hi)` or None on the joint angles (radians, wrapped to
         (-pi, pi] at the path's first sample, `planner.Mechanism`'s convention), with
@@ -318,7 +326,9 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     n = linkage.n
     opts = (options or RefineOptions()).replace(knots=knots, max_step=max_step, velocity_weight=velocity_weight,
                                                 time_limit_s=time_limit_s, max_iter=max_iter, solver=solver)
-    bounds = Limits.of(limits).broadcast(n)
+    parsed = Limits.of(limits)
+    bounds = parsed.broadcast(n)
+    torque = _torque_limits(linkage, parsed, inertia, actuated, bounds is not None)
     given = _input_path(linkage, path, opts.max_step, start, goal)
     clearing = None
     if obstacles is not None:
@@ -373,7 +383,8 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         timing = "unit_duration_after_time_limit"
     else:
         try:
-            times, vel, acc = time_optimal(final, *bounds)
+            times, vel, acc = time_optimal(final, *bounds, None if torque is None else (_torque_of(linkage, inertia, actuated,
+                                                                                                   final[0, 0]), torque))
             timing = "topp_ra"
         except (RuntimeError, ValueError) as exc:
             times, vel, acc = unit_duration(final)
@@ -393,7 +404,47 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     cleared = None if clearing is None else planner.check_clearance(linkage, final, clearing.obstacles, opts.max_step)
     if cleared is not None:
         metrics["clearance_min"] = cleared.min
-    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots, cleared)
+    dynamics = None
+    if inertia is not None and actuated is not None and timing == "topp_ra":
+        dynamics = inverse_dynamics(linkage, inertia, final, *_link_rates(vel, acc), actuated)
+        metrics["torque_limited"] = torque is not None
+    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots, cleared, dynamics)
+
+
+def _link_rates(vel: np.ndarray, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Link-angle rates and accelerations `(K, n)` (the base's 0) of joint-angle ones: theta_i =
+    theta_0 + the sum of joints 1 .. i."""
+    def link(x: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(x)
+        out[:, 1:] = np.cumsum(x[:, 1:], axis=1)
+        return out
+
+    return link(vel), link(acc)
+
+
+def _torque_of(linkage: planner.Linkage, inertia: Inertia | None, actuated: Sequence[int] | None,
+               base: float) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """The actuated joints' torques at joint angles, rates and accelerations `(G, n)`."""
+    def torque_of(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        theta, _ = _link_rates(q, q)
+        theta += base
+        rates, acc = _link_rates(qd, qdd)
+        return inverse_dynamics(linkage, inertia, theta, rates, acc, actuated).torques  # type: ignore[arg-type]
+
+    return torque_of
+
+
+def _torque_limits(linkage: planner.Linkage, limits: Limits, inertia: Inertia | None, actuated: Sequence[int] | None,
+                   timed: bool) -> np.ndarray | None:
+    """The torque limits `(a,)`, or None; a `RefineOptionError` when they cannot be kept."""
+    if limits.torque is None:
+        return None
+    if inertia is None or actuated is None:
+        raise RefineOptionError("`limits.torque` needs the mechanism's `inertia` and its `actuated` joints", "limits.torque")
+    if not timed:
+        raise RefineOptionError("`limits.torque` times the motion: give `limits.velocity` and `limits.acceleration` too",
+                                "limits.torque")
+    return limits.torques(len(actuated))
 
 
 def plan_and_refine(lengths: object, start: object, goal: object, max_step: float | None = None,

@@ -1,10 +1,18 @@
-"""Timing of a path: TOPP-RA (toppra) under joint velocity and acceleration limits, at rest at
-both ends; without limits, a unit-duration parameterisation by arc length."""
+"""Timing of a path: TOPP-RA (toppra) under joint velocity and acceleration limits and, with the
+chain's inverse dynamics, torque limits of the actuated joints, at rest at both ends; without
+limits, a unit-duration parameterisation by arc length.
+
+The torque constraint is toppra's second-order form `a(s) sdd + b(s) sd^2 + c(s)` within the
+bounds, its coefficients computed for every gridpoint at once by three calls of the closed
+chain's inverse dynamics (`planner.dynamics`), which is linear in the accelerations and
+quadratic in the rates: `c = tau(q, 0, 0)`, `a = tau(q, 0, q') - c`, `b = tau(q, q', q'') - c`.
+"""
 
 from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
 
 import numpy as np
 
@@ -42,9 +50,48 @@ def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return t, vel, acc
 
 
-def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+#: A torque of `torque(q, qd, qdd)`: the actuated joints' torques `(G, a)` (NaN where singular)
+#: at joint angles, rates and accelerations `(G, n)`.
+TorqueOf = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _torque_constraint(torque_of: TorqueOf, limit: np.ndarray, dof: int):
+    """toppra's linear second-order constraint `|tau| <= limit` from `torque_of`, vectorised over
+    the gridpoints (a singular gridpoint, with no torques, is left unconstrained), discretised by
+    interpolation: each interval's constant path acceleration keeps the limits at both its ends
+    (by collocation the last gridpoint's torques, reached with the last interval's deceleration,
+    went 3.6 % past the limit on the six-bar)."""
+    from toppra.constraint import DiscretizationType, LinearConstraint
+    from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
+
+    class Torque(LinearConstraint):
+        def __init__(self) -> None:
+            super().__init__()
+            self.dof = dof
+            self.identical = True
+            self.set_discretization_type(DiscretizationType.Interpolation)
+
+        def compute_constraint_params(self, path, gridpoints):
+            q, qs, qss = path(gridpoints), path(gridpoints, 1), path(gridpoints, 2)
+            zero = np.zeros_like(q)
+            c = torque_of(q, zero, zero)
+            a = torque_of(q, zero, qs) - c
+            b = torque_of(q, qs, qss) - c
+            bad = ~np.isfinite(a).all(axis=1) | ~np.isfinite(b).all(axis=1) | ~np.isfinite(c).all(axis=1)
+            a[bad], b[bad], c[bad] = 0.0, 0.0, 0.0
+            m = limit.size
+            F = np.vstack([np.eye(m), -np.eye(m)])
+            g = np.concatenate([limit, limit])
+            return canlinear_colloc_to_interpolate(a, b, c, F, g, None, None, gridpoints, identical=True)
+
+    return Torque()
+
+
+def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: tuple[TorqueOf, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """TOPP-RA on the joint angles of `path (K, n)`: times `(K,)`, velocities and accelerations
-    `(K, n)` with `|v| <= vmax` and `|a| <= amax` at the samples (`inf`: unlimited), at rest at
+    `(K, n)` with `|v| <= vmax` and `|a| <= amax` at the samples (`inf`: unlimited) and, with
+    `torque = (torque_of, limit (a,))`, the actuated joints' torques within `limit`, at rest at
     both ends.
 
     Raises RuntimeError if TOPP-RA finds no parameterisation.
@@ -68,6 +115,10 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[
         constraint.JointVelocityConstraint(np.stack([-vmax, vmax], axis=1)),
         constraint.JointAccelerationConstraint(np.stack([-amax, amax], axis=1)),
     ]
+    if torque is not None:
+        limit = np.where(np.isfinite(torque[1]), torque[1], UNLIMITED * np.nanmax(np.where(np.isfinite(torque[1]),
+                                                                                          torque[1], np.nan)))
+        constraints.append(_torque_constraint(torque[0], limit, q.shape[1]))
     instance = algo.TOPPRA(constraints, geometric, gridpoints=s)
     sdd, sd, *_ = instance.compute_parameterization(0.0, 0.0)
     if sd is None or sdd is None or not np.all(np.isfinite(sd)):

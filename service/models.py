@@ -62,7 +62,7 @@ class Strict(BaseModel):
 Point = Annotated[list[float], Field(min_length=2, max_length=2)]
 Units = Literal["rad", "deg"]
 #: the series a path's answer can carry (`include`)
-Series = Literal["link_angles", "joint_angles", "pivots", "coupler_points"]
+Series = Literal["link_angles", "joint_angles", "pivots", "coupler_points", "torques", "reactions"]
 
 
 class CouplerPointModel(Strict):
@@ -72,14 +72,36 @@ class CouplerPointModel(Strict):
     normal: float = Field(default=0.0, description="fraction of the link's length to its left (R90 of the link)")
 
 
+class LinkInertiaModel(Strict):
+    mass: float = Field(ge=0, description="the link's mass")
+    com: Point = Field(description="its centre of mass [along, normal], fractions of the link (as coupler points)")
+    inertia: float = Field(ge=0, description="its moment of inertia about the centre of mass")
+
+
+class PointLoadModel(Strict):
+    point: str = Field(description="a coupler point's name")
+    force: Point = Field(description="a constant force [fx, fy] there, in the mechanism's frame")
+
+
+class LinkTorqueModel(Strict):
+    link: int = Field(description="a moving link (1 to n - 1)")
+    torque: float = Field(description="a constant torque on it")
+
+
 class MechanismModel(Strict):
     """The designer's description (api.md, "Mechanisms"): pivots in loop order, link 0 (pivot 0 ->
-    pivot 1) the base, joint i at pivot i."""
+    pivot 1) the base, joint i at pivot i; for the dynamics, mass properties, gravity, loads and
+    the joints with motors (api.md, "Dynamics")."""
 
     pivots: list[Point] = Field(min_length=3, description="n points [x, y]: lengths and, without `start`, the start")
     joint_names: list[str] | None = Field(default=None, description="n distinct names (default J0, J1, ...)")
     joint_limits: list[Point | None] | None = Field(default=None, description="n entries [lo, hi] or null, on joint angles")
     coupler_points: list[CouplerPointModel] = Field(default_factory=list)
+    inertia: list[LinkInertiaModel] | None = Field(default=None, description="per link (n entries; the base's is ignored)")
+    gravity: Point | None = Field(default=None, description="[gx, gy] in the mechanism's frame (default none)")
+    loads: list[PointLoadModel | LinkTorqueModel] = Field(default_factory=list, description="constant loads")
+    actuated: list[str | int] | None = Field(default=None, description="the joints that carry motors (names or indices): "
+                                                                       "n - 3 for unique torques, more for least-norm")
 
 
 class LinkAnglesForm(Strict):
@@ -294,6 +316,26 @@ class LimitsModel(Strict):
         description="joint velocity limit (units/s): scalar, per joint, or joint -> value (others unlimited)")
     acceleration: float | list[float] | dict[str, float] = Field(
         description="joint acceleration limit (units/s^2): scalar, per joint, or joint -> value (others unlimited)")
+    torque: float | list[float] | dict[str, float] | None = Field(
+        default=None, description="torque limit of the actuated joints: scalar, one per actuated joint, or joint -> value")
+
+
+class MotorReport(BaseModel):
+    joint: str
+    peak_torque: float
+    rms_torque: float = Field(description="over time")
+    peak_power: float
+
+
+class DynamicsReport(BaseModel):
+    actuated: list[str] = Field(description="the joints with motors, in the order of the columns")
+    torques: list[list[float | None]] = Field(description="K x actuated (null at singular samples)")
+    power: list[list[float | None]] = Field(description="K x actuated, torque times joint rate")
+    reactions: list[list[Point]] | None = Field(default=None, description="K x n x 2, the force at each pivot j exerted "
+                                                "by link j-1 on link j (pivot 0: link n-1 on the base), when `include` asks")
+    singular: list[int] = Field(description="samples where the actuated joints cannot drive the chain")
+    least_norm: bool = Field(description="more than n - 3 motors: the least-norm torques")
+    motors: list[MotorReport]
 
 
 class RefineRequest(Described):
@@ -323,6 +365,8 @@ class RefineResponse(DescribedAnswer):
     metrics: dict[str, float | int | str | bool]
     message: str
     clearance: ClearanceModel | None = Field(default=None, description="with obstacles and a path")
+    dynamics: DynamicsReport | None = Field(default=None, description="a timed answer of a mechanism with inertia "
+                                                                      "and actuated joints")
 
 
 class PlotRequest(PlanRequest):

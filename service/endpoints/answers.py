@@ -147,7 +147,8 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
     keep: dict[str, Any] = {"joint_limits": list(problem.mechanism.joint_limits),
                             "joint_names": list(problem.mechanism.joint_names),
-                            "obstacles": problem.planner_obstacles}
+                            "obstacles": problem.planner_obstacles, "inertia": problem.inertia,
+                            "actuated": problem.actuated}
     if req.path is not None:
         out = refine.refine(problem.lengths, problem.angle_in(req.path), options=options, limits=limits,
                             start=None if req.start is None else problem.start,
@@ -165,6 +166,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
                      "velocities": problem.angle_out(out.velocities), "accelerations": problem.angle_out(out.accelerations),
                      "metrics": out.metrics, "message": out.message,
                      **({} if problem.obstacles is None else {"clearance": problem.clearance_of(out.clearance)}),
+                     **({} if problem.inertia is None else {"dynamics": problem.dynamics_of(out.dynamics, out.times)}),
                      **problem.describe(out.path if described else None, out.clearance)}
 
 

@@ -15,6 +15,7 @@ from pydantic import BaseModel
 
 import planner
 from planner._cache import BytesLRU
+from planner.dynamics import Dynamics, DynamicsError, Inertia, actuated_joints
 from planner.mechanism import four_bar_report, singularity_distance
 from service.models import Described, DrivenGoal
 
@@ -41,6 +42,23 @@ class Problem:
     include: tuple[str, ...]
     named: bool
     obstacles: planner.Obstacles | None = None
+    inertia: Inertia | None = None
+    actuated: tuple[int, ...] | None = None
+
+    def dynamics_of(self, dynamics: Dynamics | None, times: np.ndarray | None) -> dict | None:
+        """A timed answer's `dynamics` (api.md, "Dynamics"): torques and power `(K, a)` (NaN at
+        singular samples), pivot reactions `(K, n, 2)` when `include` asks, the singular samples
+        and per motor the peak and RMS torque and the peak power."""
+        if dynamics is None:
+            return None
+        names = self.mechanism.joint_names
+        motors = [dict(m, joint=names[m["joint"]]) for m in dynamics.summary(times)]
+        out = {"actuated": [names[j] for j in dynamics.actuated.tolist()], "torques": dynamics.torques,
+               "power": dynamics.power, "singular": np.flatnonzero(dynamics.singular).tolist(),
+               "least_norm": dynamics.least_norm, "motors": motors}
+        if "reactions" in self.include:
+            out["reactions"] = dynamics.reactions
+        return out
 
     @property
     def planner_obstacles(self) -> planner.Obstacles | None:
@@ -178,6 +196,25 @@ def link_angles_of(problem: Problem, form: object, name: str, base: float | None
     return problem.mechanism.configuration_of(plain, name, base, problem.scale, closed)
 
 
+def _dynamics(req: Described, mech: planner.Mechanism) -> tuple[Inertia | None, tuple[int, ...] | None]:
+    """The mechanism's mass properties and loads (`planner.dynamics.Inertia`) and its actuated
+    joints, or None for each it does not give."""
+    m = req.mechanism
+    if m is None or (m.inertia is None and m.actuated is None):
+        return None, None
+    inertia = None
+    if m.inertia is not None:
+        if len(m.inertia) != mech.n:
+            raise DynamicsError(f"`mechanism.inertia` has {len(m.inertia)} entries for {mech.n} links", "mechanism.inertia")
+        points = {cp.name: (cp.link, cp.along, cp.normal) for cp in mech.coupler_points}
+        inertia = Inertia.of([x.model_dump() for x in m.inertia], m.gravity, [x.model_dump() for x in m.loads], points)
+    actuated = None
+    if m.actuated is not None:
+        named = [mech.joint(j) for j in m.actuated]
+        actuated = tuple(actuated_joints(np.asarray(named, dtype=int), mech.n, "mechanism.actuated").tolist())
+    return inertia, actuated
+
+
 def _mechanism(req: Described) -> planner.Mechanism:
     scale = np.pi / 180.0 if req.units == "deg" else 1.0
     if req.mechanism is None:
@@ -196,7 +233,8 @@ def resolve(req: Described) -> Problem:
     named = req.mechanism is not None or req.units != "rad" or list(req.include) != ["link_angles"]
     obstacles = None if req.obstacles is None else planner.Obstacles.of(
         [o.model_dump(exclude_none=True) for o in req.obstacles], req.clearance, req.link_width)
-    problem = Problem(mech, mech.start, None, req.units, tuple(req.include), named, obstacles)
+    inertia, actuated = _dynamics(req, mech)
+    problem = Problem(mech, mech.start, None, req.units, tuple(req.include), named, obstacles, inertia, actuated)
     start_form, goal_form = getattr(req, "start", None), getattr(req, "goal", None)
     start = mech.start if start_form is None else link_angles_of(problem, start_form, "start")
     if goal_form is not None and start is None:
@@ -207,15 +245,16 @@ def resolve(req: Described) -> Problem:
                 "assembly": goal_form.assembly}
     elif goal_form is not None:
         goal = link_angles_of(problem, goal_form, "goal", float(start[0]))  # type: ignore[index]
-    return Problem(mech, start, goal, problem.units, problem.include, named, obstacles)
+    return Problem(mech, start, goal, problem.units, problem.include, named, obstacles, inertia, actuated)
 
 
 def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:
     """Velocity and acceleration limits for `refine` (radians): per-joint maps to `(n,)` arrays
-    (joints left out unlimited), values scaled from the request's units."""
+    (joints left out unlimited), values scaled from the request's units; torque limits, when
+    given, one per actuated joint (a map by joint, others unlimited), unscaled."""
     if limits is None:
         return None
-    out = {}
+    out: dict = {}
     for key in ("velocity", "acceleration"):
         value = limits[key]
         if isinstance(value, dict):
@@ -224,4 +263,17 @@ def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:
                 arr[problem.mechanism.joint(joint)] = v
             value = arr
         out[key] = problem.angle_in(value)
+    torque = limits.get("torque")
+    if isinstance(torque, dict):
+        actuated = list(problem.actuated or ())
+        arr = np.full(len(actuated), np.inf)
+        for joint, v in torque.items():
+            j = problem.mechanism.joint(joint)
+            if j not in actuated:
+                raise planner.OptionError(f"`limits.torque` limits joint {joint!r}, which has no motor "
+                                          "(`mechanism.actuated`)", "limits.torque")
+            arr[actuated.index(j)] = v
+        torque = arr
+    if torque is not None:
+        out["torque"] = torque
     return out
