@@ -531,6 +531,8 @@ class TrajectoryPoint(BaseModel):
     positions: list[float]
     velocities: list[float]
     accelerations: list[float]
+    effort: list[float] = Field(default_factory=list, description="the joints' motor torques (0 without a motor; empty "
+                                                                   "without the mechanism's dynamics)")
     time_from_start: Duration
 
 

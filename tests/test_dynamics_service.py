@@ -101,3 +101,23 @@ def test_bad_dynamics_are_422_at_the_field(client, change, loc, message):
     assert r.status_code == 422, r.text[:300]
     detail = r.json()["detail"][0]
     assert detail["loc"][:len(loc)] == loc and message in detail["msg"], detail
+
+
+def test_the_torques_are_in_every_export(client):
+    body = _body()
+    body["include"] = ["link_angles", "torques"]
+    out = client.post("/v1/refine", json=body).json()
+    tau = np.array(out["dynamics"]["torques"])[:, 0]
+    table = client.post("/v1/refine?format=csv", json=body).text.splitlines()
+    assert table[0].split(",")[-1] == "tau_crank"
+    np.testing.assert_allclose([float(line.split(",")[-1]) for line in table[1:]], tau, rtol=1e-12)
+    motor = np.loadtxt(client.post("/v1/refine?format=motor_csv&joint=crank&value=torque", json=body).text.splitlines(),
+                       delimiter=",")
+    np.testing.assert_allclose(motor[:, 0], out["times"], rtol=1e-12)
+    np.testing.assert_allclose(motor[:, 1], tau, rtol=1e-12)
+    traj = client.post("/v1/refine?format=joint_trajectory", json=body).json()
+    effort = np.array([p["effort"] for p in traj["points"]])
+    np.testing.assert_allclose(effort[:, 0], tau, rtol=1e-12)
+    assert np.all(effort[:, 1:] == 0.0)  # joints without a motor
+    r = client.post("/v1/refine?format=motor_csv&joint=O2&value=torque", json=body)
+    assert r.status_code == 422 and "needs the torque of joint 'O2'" in r.json()["detail"][0]["msg"]

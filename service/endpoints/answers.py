@@ -178,10 +178,13 @@ def _selected(problem: Problem, joints: str | None) -> list[int]:
 
 
 def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | None = None,
-           joint: str | None = None, spool: str | None = None) -> Answer:
+           joint: str | None = None, spool: str | None = None, value: str = "angle") -> Answer:
     """`answer` (of `plan_answer` or `refine_answer`, or the same parsed back from its JSON) in
     format `fmt`; without a path every format is the JSON answer. With `spool` (a file name), a
-    CSV or npy answer of `spool.SPOOL_FROM` bytes or more is written there instead."""
+    CSV or npy answer of `spool.SPOOL_FROM` bytes or more is written there instead. `value`: a
+    motor table's joint angle or, with dynamics, its motor's torque; the CSV and npy tables get
+    `tau_<joint>` columns when `include` asks for "torques", and a JointTrajectory's `effort`
+    the actuated joints' torques."""
     status = answer.get("status", "")
     if kind == "plan":
         _no_times(fmt)
@@ -200,6 +203,10 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
                 return Answer(b"", media, status, spool, size)
             remove(spool)
         table = problem.column_values(param, path)
+        torques = _torque_columns(problem, answer)
+        if torques is not None:
+            names = names + [f"tau_{name}" for name in torques[0]]
+            table = np.column_stack([table, torques[1]])
         body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
         return Answer(body, media, status)
     times = np.asarray(answer["times"], dtype=float)
@@ -207,12 +214,54 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
     if fmt == "motor_csv":
         if joint is None:
             raise planner.OptionError("`format=motor_csv` exports one joint: give `joint=` (a name or an index)", "query.joint")
-        return Answer(export.motor_csv_bytes(times, q[:, problem.mechanism.joint(joint)]), export.CSV, status)
+        j = problem.mechanism.joint(joint)
+        if value == "torque":
+            return Answer(export.motor_csv_bytes(times, _motor_torque(problem, answer, j)), export.CSV, status)
+        return Answer(export.motor_csv_bytes(times, q[:, j]), export.CSV, status)
     cols = _selected(problem, joints)
     vel, acc = np.asarray(answer["velocities"], dtype=float), np.asarray(answer["accelerations"], dtype=float)
     names = [problem.mechanism.joint_names[i] for i in cols]
-    return Answer(export.json_bytes(export.joint_trajectory(names, times, q[:, cols], vel[:, cols], acc[:, cols])),
+    effort = _efforts(problem, answer, cols)
+    return Answer(export.json_bytes(export.joint_trajectory(names, times, q[:, cols], vel[:, cols], acc[:, cols], effort)),
                   export.JSON, status)
+
+
+def _torques(answer: dict) -> tuple[list[str], np.ndarray] | None:
+    """The answer's actuated joints and their torques `(K, a)` (NaN where singular), or None."""
+    dynamics = answer.get("dynamics")
+    if not dynamics:
+        return None
+    tau = np.array([[np.nan if x is None else x for x in row] for row in dynamics["torques"]], dtype=float) \
+        if isinstance(dynamics["torques"], list) else np.asarray(dynamics["torques"], dtype=float)
+    return list(dynamics["actuated"]), tau.reshape(-1, len(dynamics["actuated"]))
+
+
+def _torque_columns(problem: Problem, answer: dict) -> tuple[list[str], np.ndarray] | None:
+    """The `tau_<joint>` columns when `include` asks for "torques" and the answer has them."""
+    return _torques(answer) if "torques" in problem.include else None
+
+
+def _motor_torque(problem: Problem, answer: dict, joint: int) -> np.ndarray:
+    found = _torques(answer)
+    name = problem.mechanism.joint_names[joint]
+    if found is None or name not in found[0]:
+        raise planner.OptionError(f"`value=torque` needs the torque of joint {name!r}: give the mechanism `inertia` and "
+                                  "list the joint in `actuated` (and `limits`, which time the motion)", "query.value")
+    return found[1][:, found[0].index(name)]
+
+
+def _efforts(problem: Problem, answer: dict, cols: list[int]) -> np.ndarray | None:
+    """A JointTrajectory's `effort` `(K, len(cols))`: each exported joint's motor torque, 0 for a
+    joint without a motor; None without dynamics."""
+    found = _torques(answer)
+    if found is None:
+        return None
+    names = [problem.mechanism.joint_names[i] for i in cols]
+    out = np.zeros((found[1].shape[0], len(cols)))
+    for c, name in enumerate(names):
+        if name in found[0]:
+            out[:, c] = found[1][:, found[0].index(name)]
+    return out
 
 
 def _table_blocks(problem: Problem, param: np.ndarray, path: np.ndarray, width: int) -> Iterator[np.ndarray]:
@@ -234,10 +283,10 @@ def plan_job(req: PlanRequest, fmt: str, max_samples: int | None = None, spool: 
 
 
 def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: int | None = None,
-               joints: str | None = None, joint: str | None = None, spool: str | None = None) -> Answer:
+               joints: str | None = None, joint: str | None = None, spool: str | None = None, value: str = "angle") -> Answer:
     """The answer of /v1/refine (planning first, within `max_samples`, without a path)."""
     problem, answer = refine_answer(req, time_limit_s, max_samples, described=fmt == "json")
-    return render("refine", problem, answer, fmt, joints, joint, spool)
+    return render("refine", problem, answer, fmt, joints, joint, spool, value)
 
 
 def plot_job(req: PlotRequest, image: str, max_samples: int | None = None, time_limit_s: float | None = None) -> Answer:
@@ -318,7 +367,7 @@ def _answer(req: BaseModel, bounds: dict) -> dict:
 
 
 def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps, joints: str | None = None,
-                joint: str | None = None, spool: str | None = None) -> Answer:
+                joint: str | None = None, spool: str | None = None, value: str = "angle") -> Answer:
     """The answer of endpoint `kind` for `body`: a validated request, or the raw bytes of a large
     one (validated here, in the worker, so the main process never parses it); the caps are
     applied either way. `joints` and `joint` select the joints of a refinement's timed exports;
@@ -328,7 +377,7 @@ def request_job(kind: str, body: BaseModel | bytes, fmt: str, caps: Caps, joints
     if isinstance(req, TopologyRequest):
         return Answer(export.json_bytes(topology_answer(req)), export.JSON)
     if isinstance(req, RefineRequest):
-        return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"], joints, joint, spool)
+        return refine_job(req, fmt, bounds["time_limit_s"], bounds["max_samples"], joints, joint, spool, value)
     if isinstance(req, PlotRequest):
         return plot_job(req, fmt, bounds["max_samples"], bounds.get("time_limit_s"))
     assert isinstance(req, PlanRequest), type(req)

@@ -83,16 +83,17 @@ def motor_csv_bytes(times: np.ndarray, values: np.ndarray) -> bytes:
 
 
 def joint_trajectory(names: list[str], times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
-                     accelerations: np.ndarray) -> dict:
-    """`{"joint_names", "points": [{"positions", "velocities", "accelerations", "time_from_start"}]}`
-    (ROS trajectory_msgs/JointTrajectory) of joint angles `(K, j)` named `names (j,)`."""
+                     accelerations: np.ndarray, effort: np.ndarray | None = None) -> dict:
+    """`{"joint_names", "points": [{"positions", "velocities", "accelerations", "effort",
+    "time_from_start"}]}` (ROS trajectory_msgs/JointTrajectory) of joint angles `(K, j)` named
+    `names (j,)`; `effort (K, j)` the joints' torques (empty without)."""
     sec = np.floor(times).astype(int)
     nsec = np.round((times - sec) * 1e9).astype(int)
     carry = nsec >= 1_000_000_000
     sec, nsec = sec + carry, np.where(carry, nsec - 1_000_000_000, nsec)
     points = [
         {"positions": positions[k], "velocities": velocities[k], "accelerations": accelerations[k],
-         "time_from_start": {"sec": int(sec[k]), "nanosec": int(nsec[k])}}
+         "effort": [] if effort is None else effort[k], "time_from_start": {"sec": int(sec[k]), "nanosec": int(nsec[k])}}
         for k in range(positions.shape[0])
     ]
     return {"joint_names": list(names), "points": points}

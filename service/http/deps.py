@@ -30,3 +30,5 @@ Format = Annotated[Literal[FORMATS],  # type: ignore[valid-type]
 Joints = Annotated[str | None, Query(description="format=joint_trajectory: the joints to export, comma-separated "
                                                  "names or indices (default all)")]
 Joint = Annotated[str | None, Query(description="format=motor_csv: the joint (a name or an index)")]
+Value = Annotated[Literal["angle", "torque"], Query(description="format=motor_csv: the joint's angle (default) or its "
+                                                                "motor's torque (a mechanism with inertia and actuated joints)")]

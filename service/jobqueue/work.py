@@ -234,7 +234,7 @@ async def unpacked_off_loop(stored: bytes) -> bytes:
 
 
 def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fmt: str, joints: str | None,
-                  joint: str | None) -> Answer:
+                  joint: str | None, value: str = "angle") -> Answer:
     """A finished single job's stored answer in format `fmt`, any format of its endpoint
     (`payload` is its chunk, from which the request's description is resolved again); a batch's
     lines are streamed by the router as `ndjson` or `json`, and any other format is refused."""
@@ -245,7 +245,8 @@ def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fm
     if operation == "topology":
         raise _invalid_format(fmt, "a topology answer is `json` only")
     req = validate(answers.MODELS[operation], orjson.dumps(orjson.loads(payload)[0]))
-    return answers.render(operation, resolve(req), orjson.loads(stored), fmt, joints, joint)  # type: ignore[arg-type]
+    return answers.render(operation, resolve(req), orjson.loads(stored), fmt, joints, joint,  # type: ignore[arg-type]
+                          value=value)
 
 
 def _invalid_format(fmt: str, why: str) -> InvalidBody:

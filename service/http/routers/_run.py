@@ -15,9 +15,10 @@ from service.http.deps import pool_of
 from service.pool import Overloaded, ShuttingDown, TimedOut, WorkerDied
 
 
-async def answer(request: Request, kind: str, fmt: str, joints: str | None = None, joint: str | None = None) -> Response:
+async def answer(request: Request, kind: str, fmt: str, joints: str | None = None, joint: str | None = None,
+                 value: str = "angle") -> Response:
     """The answer of endpoint `kind` (a key of `answers.MODELS`) in format `fmt` (`joints`, `joint`:
-    the joints of a timed export). A small body is
+    the joints of a timed export; `value`: a motor table's angle or torque). A small body is
     validated and checked against the caps here (no worker is used for a bad or oversized
     request); a large one goes to the worker as bytes."""
     raw = await request.body()
@@ -28,7 +29,7 @@ async def answer(request: Request, kind: str, fmt: str, joints: str | None = Non
         caps.admit(body)
     path = spool.new_path()
     try:
-        answer = await call(request, answers.request_job, kind, body, fmt, caps, joints, joint, path)
+        answer = await call(request, answers.request_job, kind, body, fmt, caps, joints, joint, path, value)
     except BaseException:
         spool.remove(path)  # a worker that died or timed out may have begun writing it
         raise

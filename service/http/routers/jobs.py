@@ -14,7 +14,7 @@ from fastapi.responses import JSONResponse, Response, StreamingResponse
 from service.body import INLINE_BYTES, InvalidBody
 from service.caps import Caps
 from service.endpoints.export import FORMATS
-from service.http.deps import Joint, Joints
+from service.http.deps import Joint, Joints, Value
 from service.http.routers._run import call
 from service.jobqueue import work
 from service.jobqueue.records import FINAL, JobRecord, JobStatus
@@ -94,7 +94,8 @@ async def status(request: Request, job_id: str, wait: Wait = 0.0):
 @router.get("/jobs/{job_id}/result", responses={**ERRORS, **NOT_FOUND, **NOT_DONE, **UNAVAILABLE, 200: {
     "content": {"application/json": {}, "text/csv": {}, "application/x-npy": {}, "application/x-ndjson": {}},
     "description": "the answer in `format` (a failed job answers its error's status and body instead)"}})
-async def result(request: Request, job_id: str, format: JobFormat = "json", joints: Joints = None, joint: Joint = None):
+async def result(request: Request, job_id: str, format: JobFormat = "json", joints: Joints = None, joint: Joint = None,
+                 value: Value = "angle"):
     rec = await _record(request, job_id)
     if rec.status == JobStatus.FAILED and rec.error is not None:
         error = dict(rec.error)
@@ -108,7 +109,8 @@ async def result(request: Request, job_id: str, format: JobFormat = "json", join
     first, stored = await _jobs(request).stored(rec.id)
     if format == "json" and not rec.batch:
         return Response(stored, media_type="application/json")
-    answer = await call(request, work.render_stored, rec.item_operation, rec.batch, first, stored, format, joints, joint)
+    answer = await call(request, work.render_stored, rec.item_operation, rec.batch, first, stored, format, joints, joint,
+                        value)
     return Response(answer.body, media_type=answer.media)
 
 

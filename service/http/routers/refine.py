@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from service.body import request_body
-from service.http.deps import Format, Joint, Joints
+from service.http.deps import Format, Joint, Joints, Value
 from service.http.routers._run import answer
 from service.models import EXPORT_RESPONSES, JointTrajectory, RefineRequest, RefineResponse
 
@@ -14,5 +14,6 @@ router = APIRouter(prefix="/v1", tags=["refine"])
 
 @router.post("/refine", response_model=RefineResponse | JointTrajectory, openapi_extra=request_body(RefineRequest),
              responses=EXPORT_RESPONSES)
-async def refine(request: Request, format: Format = "json", joints: Joints = None, joint: Joint = None):
-    return await answer(request, "refine", format, joints, joint)
+async def refine(request: Request, format: Format = "json", joints: Joints = None, joint: Joint = None,
+                 value: Value = "angle"):
+    return await answer(request, "refine", format, joints, joint, value)
