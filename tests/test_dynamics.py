@@ -130,3 +130,57 @@ def test_a_singular_configuration_is_reported_not_answered():
     inertia = Inertia.of(links, gravity=[0.0, -9.81])
     out = inverse_dynamics(planner.Linkage(lengths), inertia, theta[None], np.zeros((1, 4)), np.zeros((1, 4)), [1])
     assert out.singular[0] and np.isnan(out.torques[0]).all()
+
+
+def _four_bar_motion(t: float):
+    """A crank-rocker whose crank (link 1) swings as 1.2 + 0.6 sin(2t): its link angles, rates and
+    accelerations `(4,)` at time `t`, the rocker and coupler by circle intersection and the
+    closure's velocity and acceleration rows (exact, not differenced)."""
+    L = np.array([3.0, 1.0, 3.2, 2.4])
+    c, cd, cdd = 1.2 + 0.6 * np.sin(2 * t), 1.2 * np.cos(2 * t), -2.4 * np.sin(2 * t)
+    p1 = np.array([L[0], 0.0])
+    p2 = p1 + L[1] * np.array([np.cos(c), np.sin(c)])
+    d = np.linalg.norm(p2)  # p3 is L[3] from the origin and L[2] from p2, above the line
+    a = (L[2] ** 2 - L[3] ** 2 + d * d) / (2 * d)
+    h = np.sqrt(L[2] ** 2 - a * a)
+    e = -p2 / d
+    p3 = p2 + a * e + h * np.array([-e[1], e[0]])
+    th = np.array([0.0, c, np.arctan2(*(p3 - p2)[::-1]), np.arctan2(*(-p3)[::-1])])
+    w = lambda k: np.array([-np.sin(th[k]), np.cos(th[k])])  # noqa: E731
+    uu = lambda k: np.array([np.cos(th[k]), np.sin(th[k])])  # noqa: E731
+    A = np.column_stack([L[2] * w(2), L[3] * w(3)])
+    rates = np.concatenate([[0.0, cd], np.linalg.solve(A, -L[1] * w(1) * cd)])
+    bias = sum(L[k] * uu(k) * rates[k] ** 2 for k in (1, 2, 3)) - L[1] * w(1) * cdd
+    acc = np.concatenate([[0.0, cdd], np.linalg.solve(A, bias)])
+    return L, th, rates, acc
+
+
+def test_a_forward_simulation_under_the_torques_reproduces_the_motion():
+    """Integrating the closed chain's equations of motion (`tests.truth.forward_accelerations`,
+    with Baumgarte's stabilisation, by scipy's solve_ivp) under the crank torque that
+    `inverse_dynamics` gives along the motion brings the crank where the motion has it."""
+    from scipy.integrate import solve_ivp
+
+    L, th0, rates0, _ = _four_bar_motion(0.0)
+    mass, com, inert = [0.0, 1.0, 2.5, 1.5], [(0.5, 0.0), (0.5, 0.0), (0.4, 0.2), (0.6, -0.1)], [0.0, 0.1, 2.0, 0.7]
+    inertia = Inertia.of([{"mass": m, "com": list(c), "inertia": i} for m, c, i in zip(mass, com, inert, strict=True)],
+                         gravity=[0.0, -9.81])
+    linkage = planner.Linkage(L)
+
+    def torque(t: float) -> np.ndarray:
+        _, th, rates, acc = _four_bar_motion(t)
+        tau = inverse_dynamics(linkage, inertia, th[None], rates[None], acc[None], [1]).torques[0, 0]
+        return np.array([0.0, tau, 0.0, 0.0])
+
+    def rhs(t, y):
+        th, rates = y[:4], y[4:]
+        acc = truth.forward_accelerations(L, th, rates, mass, com, inert, [0.0, -9.81], torque(t))
+        return np.concatenate([rates, acc])
+
+    sim = solve_ivp(rhs, (0.0, 2.0), np.concatenate([th0, rates0]), rtol=1e-10, atol=1e-12, dense_output=True)
+    assert sim.success
+    for t in np.linspace(0.0, 2.0, 9):
+        _, th, rates, _ = _four_bar_motion(t)
+        state = sim.sol(t)
+        np.testing.assert_allclose(state[:4], th, atol=1e-6)
+        np.testing.assert_allclose(state[4:], rates, atol=1e-5)

@@ -276,3 +276,54 @@ def mechanical_energy_rate(lengths, theta, rates, acc, mass, com, inertia, gravi
             a += lever * acc[j] - L[j] * (al * uj + nm * wj) * rates[j] ** 2
         total += mass[i] * float(v @ a) + inertia[i] * rates[i] * acc[i] - mass[i] * float(np.asarray(gravity) @ v)
     return total
+
+
+def forward_accelerations(lengths, theta, rates, mass, com, inertia, gravity, torques_at_joints, alpha=10.0):
+    """Link-angle accelerations `(n,)` (base 0) of the closed chain under joint torques
+    `torques_at_joints (n,)` (one per joint, 0 without a motor) and gravity: every moving link's
+    free-body equations with the pin forces as unknowns, plus the closure's acceleration row with
+    Baumgarte's stabilisation (`alpha`) of the closure's velocity and position errors."""
+    L = np.asarray(lengths, dtype=float)
+    n = len(L)
+    u = [np.array([math.cos(t), math.sin(t)]) for t in theta]
+    w = [np.array([-x[1], x[0]]) for x in u]
+    p = [np.zeros(2)]
+    for i in range(n):
+        p.append(p[-1] + L[i] * u[i])
+    m_free = n - 1  # unknown accelerations of links 1 .. n-1, then F_1 .. F_n
+    size = m_free + 2 * n
+    rows, rhs = [], []
+    for i in range(1, n):
+        al, nm = com[i]
+        c = p[i] + L[i] * (al * u[i] + nm * w[i])
+        lin = np.zeros((2, size))  # the centre of mass's acceleration: linear in the accelerations ...
+        const = np.zeros(2)  # ... plus the rates' terms
+        for j in range(1, i + 1):
+            lever = L[j] * (w[j] if j < i else (al * w[i] - nm * u[i]))
+            lin[:, j - 1] += lever
+            const -= L[j] * (u[j] if j < i else (al * u[i] + nm * w[i])) * rates[j] ** 2
+        fi, fo = m_free + 2 * (i - 1), m_free + 2 * i
+        for axis in range(2):  # m a = F_i - F_{i+1} + m g
+            row = mass[i] * lin[axis].copy()
+            row[fi + axis] -= 1.0
+            row[fo + axis] += 1.0
+            rows.append(row)
+            rhs.append(mass[i] * gravity[axis] - mass[i] * const[axis])
+        row = np.zeros(size)  # I th_i'' = (p_i - c) x F_i - (p_{i+1} - c) x F_{i+1} + tau_i - tau_{i+1}
+        row[i - 1] = inertia[i]
+        for col, r, sign in ((fi, p[i] - c, -1.0), (fo, p[i + 1] - c, 1.0)):
+            row[col] += sign * -r[1]
+            row[col + 1] += sign * r[0]
+        rows.append(row)
+        rhs.append(torques_at_joints[i] - torques_at_joints[(i + 1) % n])
+    closure = sum(L[j] * u[j] for j in range(n))
+    velocity = sum(L[j] * w[j] * rates[j] for j in range(n))
+    for axis in range(2):  # d2/dt2 of the closure = -2 alpha (its rate) - alpha^2 (itself)
+        row = np.zeros(size)
+        for j in range(1, n):
+            row[j - 1] = L[j] * w[j][axis]
+        rows.append(row)
+        rhs.append(sum(L[j] * u[j][axis] * rates[j] ** 2 for j in range(n)) - 2 * alpha * velocity[axis]
+                   - alpha * alpha * closure[axis])
+    sol = np.linalg.solve(np.array(rows), np.array(rhs))
+    return np.concatenate([[0.0], sol[:m_free]])
