@@ -31,7 +31,7 @@ from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
 from ._paths import largest_steps, resample
 from ._solve import solve_knots
-from ._timing import time_optimal, time_optimal_seconds, unit_duration
+from ._timing import denser, time_optimal, time_optimal_seconds, unit_duration
 from .errors import PathError, RefineError, RefineOptionError
 
 #: Solves per refinement: each further one holds the knots further in where the dense samples
@@ -374,6 +374,8 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         metrics["joint_limits"] = "kept" if not mech.limit_violations(final, 1) else "broken by the input path"
 
     timing = "unit_duration"
+    if torque is not None and bounds is not None:  # see TORQUE_GRID
+        final = denser(unit.lengths, final)
     if bounds is None:
         times, vel, acc = unit_duration(final)
     elif time.perf_counter() + time_optimal_seconds(final.shape[0], n) > limit_at:

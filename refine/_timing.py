@@ -30,6 +30,26 @@ TOPP_SECONDS_FIXED = 0.01
 TOPP_SECONDS_PER_SAMPLE = 6e-5
 TOPP_SECONDS_PER_ENTRY = 3e-6
 TOPP_IMPORT_SECONDS = 1.5
+#: With torque limits the path is timed, and answered, with this many samples per step of the
+#: refined path (`denser`): the torque's coefficients change faster than the path, and on the
+#: crank-rocker the refined path's own samples timed the motion 1.2 % slower than a fine-grid LP.
+TORQUE_GRID = 4
+#: The share of each torque limit kept free at the gridpoints, for the torque between them (at
+#: 10x resampling the crank-rocker's went 0.08 % past the limit without it).
+TORQUE_MARGIN = 0.002
+
+
+def denser(lengths: np.ndarray, path: np.ndarray, parts: int = TORQUE_GRID) -> np.ndarray:
+    """`path (K, n)` with `parts - 1` samples between each two, angles interpolated and projected
+    onto closure: `((K - 1) parts + 1, n)`."""
+    from planner import project_closure
+
+    f = np.arange(parts) / parts
+    inner = path[:-1, None, :] + f[None, :, None] * np.diff(path, axis=0)[:, None, :]
+    rows = np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]])
+    rows[1:-1] = project_closure(lengths, rows[1:-1])
+    rows[::parts] = path  # the path's own samples exactly
+    return rows
 
 
 def time_optimal_seconds(samples: int, joints: int) -> float:
@@ -118,7 +138,7 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
     if torque is not None:
         limit = np.where(np.isfinite(torque[1]), torque[1], UNLIMITED * np.nanmax(np.where(np.isfinite(torque[1]),
                                                                                           torque[1], np.nan)))
-        constraints.append(_torque_constraint(torque[0], limit, q.shape[1]))
+        constraints.append(_torque_constraint(torque[0], (1.0 - TORQUE_MARGIN) * limit, q.shape[1]))
     instance = algo.TOPPRA(constraints, geometric, gridpoints=s)
     sdd, sd, *_ = instance.compute_parameterization(0.0, 0.0)
     if sd is None or sdd is None or not np.all(np.isfinite(sd)):

@@ -184,3 +184,115 @@ def test_a_forward_simulation_under_the_torques_reproduces_the_motion():
         state = sim.sol(t)
         np.testing.assert_allclose(state[:4], th, atol=1e-6)
         np.testing.assert_allclose(state[4:], rates, atol=1e-5)
+
+
+def _crank_rocker_refined(torque_share: float | None):
+    """The viewer's crank-rocker driven by its crank to -60 degrees, in a horizontal plane (every
+    torque inertial), refined and timed; with `torque_share`, the crank's torque limited to that
+    share of its peak without a torque limit."""
+    import refine
+
+    mech = planner.Mechanism.from_pivots([[0, 0], [3, 0], [3.49, 1.94], [0.82, 0.57]], ["crank", "O2", "B", "A"])
+    planned = mech.plan(None, {"joints": {"crank": np.radians(-60.0)}})
+    links = [{"mass": 0.0, "com": [0.5, 0.0], "inertia": 0.0}, {"mass": 1.2, "com": [0.5, 0.0], "inertia": 0.9},
+             {"mass": 2.0, "com": [0.5, 0.1], "inertia": 1.6}, {"mass": 0.5, "com": [0.5, 0.0], "inertia": 0.04}]
+    inertia = Inertia.of(links)
+    limits: dict = {"velocity": 2 * np.pi, "acceleration": 20 * np.pi}
+    free = refine.refine(mech.linkage.lengths, planned.path, knots=40, limits=limits, inertia=inertia, actuated=[0])
+    if torque_share is None:
+        return mech, links, free, None
+    limit = torque_share * float(np.abs(free.dynamics.torques).max())
+    out = refine.refine(mech.linkage.lengths, planned.path, knots=40, limits=dict(limits, torque=limit), inertia=inertia,
+                        actuated=[0])
+    return mech, links, out, limit
+
+
+def _reference_duration(mech, links, path, vmax, amax, limit, points=1500) -> float:
+    """The traversal time of the fine-grid reference: one LP (scipy's HiGHS) over the squared
+    path speeds x_i on `points` gridpoints of the path's joint-angle spline, maximising their sum
+    (the time-optimal profile is the largest feasible one) under the velocity, acceleration and
+    torque limits, the torque's coefficients from Newton-Euler (`tests.truth`)."""
+    from scipy.interpolate import CubicSpline
+    from scipy.optimize import linprog
+
+    q = planner.joint_angles(path)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    keep = np.concatenate([[True], np.diff(s) > 1e-12])
+    spline = CubicSpline(s[keep] / s[-1], q[keep])
+    grid = np.linspace(0.0, 1.0, points)
+    qs, d1, d2 = spline(grid), spline(grid, 1), spline(grid, 2)
+    L = mech.linkage.lengths
+    mass, com, inert = [x["mass"] for x in links], [x["com"] for x in links], [x["inertia"] for x in links]
+
+    def tau(qq, qd, qdd):
+        th = np.concatenate([[path[0, 0]], path[0, 0] + np.cumsum(qq[1:])])
+        rates = np.concatenate([[0.0], np.cumsum(qd[1:])])
+        acc = np.concatenate([[0.0], np.cumsum(qdd[1:])])
+        return truth.newton_euler(L, th, rates, acc, mass, com, inert, [0.0, 0.0], [], np.zeros(4), [0])[0][0]
+
+    zero = np.zeros(4)
+    c = np.array([tau(qs[i], zero, zero) for i in range(points)])
+    a = np.array([tau(qs[i], zero, d1[i]) for i in range(points)]) - c
+    b = np.array([tau(qs[i], d1[i], d2[i]) for i in range(points)]) - c
+    N = points - 1
+    ds = np.diff(grid)
+    # variables: x_0 .. x_N, u_0 .. u_{N-1}; x_{i+1} = x_i + 2 ds u_i; limits at both ends of each interval
+    nx = N + 1
+    A_ub, b_ub, A_eq, b_eq = [], [], [], []
+    for i in range(N):
+        row = np.zeros(nx + N)
+        row[i], row[i + 1], row[nx + i] = 1.0, -1.0, 2 * ds[i]
+        A_eq.append(row)
+        b_eq.append(0.0)
+        for k in (i, i + 1):
+            for j in range(4):
+                for sign in (1.0, -1.0):  # |q' u + q'' x| <= amax, |a u + b x + c| <= limit
+                    row = np.zeros(nx + N)
+                    row[k], row[nx + i] = sign * d2[k, j], sign * d1[k, j]
+                    A_ub.append(row)
+                    b_ub.append(amax)
+            for sign in (1.0, -1.0):
+                row = np.zeros(nx + N)
+                row[k], row[nx + i] = sign * b[k], sign * a[k]
+                A_ub.append(row)
+                b_ub.append(limit - sign * c[k])
+    bounds = [(0.0, float(min(vmax**2 / np.maximum(d1[k] ** 2, 1e-300).max(), 1e12))) for k in range(nx)] + [(None, None)] * N
+    bounds[0] = bounds[N] = (0.0, 0.0)
+    res = linprog(-np.concatenate([np.ones(nx), np.zeros(N)]), A_ub=np.array(A_ub), b_ub=np.array(b_ub),
+                  A_eq=np.array(A_eq), b_eq=np.array(b_eq), bounds=bounds, method="highs")
+    assert res.status == 0, res.message
+    x = np.maximum(res.x[:nx], 0.0)
+    return float(np.sum(2 * ds / np.maximum(np.sqrt(x[:-1]) + np.sqrt(x[1:]), 1e-300)))
+
+
+def test_torque_limited_timing_is_within_1_percent_of_a_fine_grid_lp_and_keeps_the_limit_between_samples():
+    mech, links, out, limit = _crank_rocker_refined(0.5)
+    assert out.metrics["timing"] == "topp_ra" and out.metrics["torque_limited"]
+    reference = _reference_duration(mech, links, out.path, 2 * np.pi, 20 * np.pi, limit)
+    print(f"duration {out.times[-1]:.6f} s, reference {reference:.6f} s, ratio {out.times[-1] / reference:.5f}")
+    assert out.times[-1] <= 1.01 * reference, (out.times[-1], reference)
+    # 10x resampling of the timed motion: link angles, rates and accelerations between samples by
+    # the path's joint-angle spline and a constant path acceleration per step, torques by Newton-Euler
+    from scipy.interpolate import CubicSpline
+
+    q = planner.joint_angles(out.path)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    s = s / s[-1]
+    spline = CubicSpline(s, q)
+    sd = np.linalg.norm(out.velocities, axis=1) / np.maximum(np.linalg.norm(spline(s, 1), axis=1), 1e-300)
+    L = mech.linkage.lengths
+    mass, com, inert = [x["mass"] for x in links], [x["com"] for x in links], [x["inertia"] for x in links]
+    worst = 0.0
+    for i in range(len(s) - 1):
+        u = (sd[i + 1] ** 2 - sd[i] ** 2) / (2 * (s[i + 1] - s[i]))
+        for f in np.arange(1, 10) / 10:
+            si = s[i] + f * (s[i + 1] - s[i])
+            x = max(sd[i] ** 2 + 2 * u * (si - s[i]), 0.0)
+            qq, d1, d2 = spline(si), spline(si, 1), spline(si, 2)
+            th = np.concatenate([[out.path[0, 0]], out.path[0, 0] + np.cumsum(qq[1:])])
+            rates = np.concatenate([[0.0], np.cumsum(d1[1:])]) * np.sqrt(x)
+            acc = np.concatenate([[0.0], np.cumsum(d1[1:] * u + d2[1:] * x)])
+            t, _ = truth.newton_euler(L, th, rates, acc, mass, com, inert, [0.0, 0.0], [], np.zeros(4), [0])
+            worst = max(worst, abs(t[0]) / limit)
+    print(f"largest torque between samples at 10x: {worst:.6f} of the limit")
+    assert worst <= 1.0, worst
