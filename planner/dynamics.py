@@ -40,9 +40,10 @@ from .linkage import Linkage
 
 __all__ = ["Dynamics", "DynamicsError", "Inertia", "actuated_joints", "inverse_dynamics"]
 
-#: A sample whose system (the unactuated joints' 3 x 3, lengths scaled by their sum) has a
-#: condition number past this is singular: the actuated joints cannot drive the chain there, and
-#: no torques are given for it.
+#: A sample is singular (the actuated joints cannot drive the chain there, and no torques are
+#: given for it) when the three passive pivots' triangle has a quality (4 sqrt(3) area over the sum
+#: of its squared sides, 1 when equilateral) below 1 / this; with more motors, when the least-norm
+#: system's condition number passes this squared.
 SINGULAR_CONDITION = 1e8
 
 
@@ -259,8 +260,12 @@ def inverse_dynamics(linkage: Linkage, inertia: Inertia, path: object, rates: ob
     free = np.setdiff1d(np.arange(n), at)  # the joints without a motor: T = 0 there
     Du, Ru = D[:, free], R[:, free]
     if act.size == n - 3:  # three joints without a motor: T_u = 0 fixes z
-        cond = np.linalg.cond(Du)
-        singular = ~(cond < SINGULAR_CONDITION)
+        # singular where their three pivots are collinear: the triangle's quality 4 sqrt(3) area /
+        # (sum of its squared sides), 1 for an equilateral one, against 1 / SINGULAR_CONDITION
+        e1, e2 = S[:, free[1]] - S[:, free[0]], S[:, free[2]] - S[:, free[0]]
+        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        sides = (e1 * e1).sum(axis=1) + (e2 * e2).sum(axis=1) + ((e2 - e1) ** 2).sum(axis=1)
+        singular = ~(4.0 * np.sqrt(3.0) * area > sides / SINGULAR_CONDITION)
         z = np.full((K, 3), np.nan)
         good = np.flatnonzero(~singular)
         if good.size:
