@@ -454,3 +454,29 @@ def test_a_driven_crank_into_obstacles_shows_the_first_contact(page):
     page.click("#plan-btn")
     message = wait_error(page)
     assert "hits obstacle 'post" in message and "deg" in message, message
+
+
+def test_a_mechanism_with_inertia_plots_named_joints_against_time_torques_and_pivot_forces(page):
+    page.click("#mech-new")
+    box = problem(page)
+    box["mechanism"]["inertia"] = [{"mass": 0.0, "com": [0.5, 0.0], "inertia": 0.0},
+                                   {"mass": 1.2, "com": [0.5, 0.0], "inertia": 0.9},
+                                   {"mass": 2.0, "com": [0.5, 0.1], "inertia": 1.6},
+                                   {"mass": 0.5, "com": [0.5, 0.0], "inertia": 0.04}]
+    box["mechanism"]["gravity"] = [0.0, -9.81]
+    box["mechanism"]["actuated"] = ["crank"]
+    page.fill("#problem", json.dumps(box))
+    page.dispatch_event("#problem", "change")
+    page.fill("#velocity", "90")
+    page.fill("#acceleration", "360")
+    page.fill("#joints", "crank, B")
+    page.click("#refine-btn")
+    assert "refined" in wait_status(page, "refined")
+    title = page.inner_text("#angles-title")
+    assert title.startswith("Joint angles (°) against time"), title
+    assert page.inner_text("#legend") == "joints plotted (of 4): crank B"
+    assert page.is_visible("#torques-figure") and inked(page, "torques-canvas") > 500
+    dynamics = page.evaluate("window.nbarViewer.refined.dynamics")
+    assert dynamics["actuated"] == ["crank"] and len(dynamics["reactions"][0]) == 4
+    scrub(page, 500)
+    assert coloured(page, "refined-canvas", (0xBF, 0x87, 0x00)) > 20  # the pivot forces' arrows

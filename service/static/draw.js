@@ -71,12 +71,15 @@ export function drawLinkage(ctx, map, L, theta, { colour = "#1d2433", width = 2.
   ctx.globalAlpha = 1;
 }
 
-// Joint angles `chosen` of each motion ({path (K, n), s (K,)}) against progress s, planned
-// (`dashed`) dashed, with vertical lines at the ends of `moves` of the planned motion. Returns
-// {x(s), top, bottom} for the cursor.
-export function plotAngles(ctx, width, height, motions, dashed, chosen) {
+// Columns `chosen` of each motion's `rows` ({rows (K, c), s (K,) in [0, 1]}) against s, the
+// `dashed` motion dashed with vertical lines at the ends of its `moves`; `labels[i]` names column
+// i, `span` (seconds, or 0: progress) labels the horizontal axis. Returns {x(s), top, bottom} for
+// the cursor.
+export function plotAngles(ctx, width, height, motions, dashed, chosen, labels = null, span = 0) {
   let lo = Infinity, hi = -Infinity;
-  for (const m of motions) for (const row of m.path) for (const i of chosen) { lo = Math.min(lo, row[i]); hi = Math.max(hi, row[i]); }
+  for (const m of motions) for (const row of m.rows) for (const i of chosen) {
+    if (Number.isFinite(row[i])) { lo = Math.min(lo, row[i]); hi = Math.max(hi, row[i]); }
+  }
   if (!(hi > lo)) { lo -= 1; hi += 1; }
   const left = 48, right = width - 10, top = 10, bottom = height - 28;
   const x = (s) => left + s * (right - left);
@@ -87,9 +90,9 @@ export function plotAngles(ctx, width, height, motions, dashed, chosen) {
   for (let t = 0; t <= 4; t++) {
     const v = lo + (hi - lo) * t / 4;
     ctx.fillText(v.toFixed(2), 4, y(v) + 4);
-    ctx.fillText((t / 4).toFixed(2), x(t / 4) - 10, bottom + 16);
+    ctx.fillText(span > 0 ? `${(span * t / 4).toFixed(2)} s` : (t / 4).toFixed(2), x(t / 4) - 10, bottom + 16);
   }
-  if (dashed) {  // ends of the planner's moves
+  if (dashed && dashed.moves) {  // ends of the planner's moves
     ctx.strokeStyle = "#8c959f"; ctx.setLineDash([2, 3]);
     for (const move of dashed.moves) {
       const sx = x(dashed.s[Math.min(move.end, dashed.s.length - 1)]);
@@ -98,22 +101,43 @@ export function plotAngles(ctx, width, height, motions, dashed, chosen) {
     }
   }
   for (const m of motions) {
-    const stride = Math.max(1, Math.floor(m.path.length / (2 * (right - left))));  // at most 2 points per pixel
+    const stride = Math.max(1, Math.floor(m.rows.length / (2 * (right - left))));  // at most 2 points per pixel
     ctx.setLineDash(m === dashed ? [6, 4] : []);
     chosen.forEach((i, c) => {
       ctx.strokeStyle = COLOURS[c % COLOURS.length];
       ctx.lineWidth = m === dashed ? 1.2 : 2;
       ctx.beginPath();
-      for (let k = 0; k < m.path.length; k += stride) {
-        const px = x(m.s[k]), py = y(m.path[k][i]);
-        if (k === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
+      let pen = false;
+      for (let k = 0; k < m.rows.length; k += stride) {
+        const v = m.rows[k][i];
+        if (!Number.isFinite(v)) { pen = false; continue; }  // a singular sample: a gap
+        const px = x(m.s[k]), py = y(v);
+        if (!pen) ctx.moveTo(px, py); else ctx.lineTo(px, py);
+        pen = true;
       }
-      const last = m.path.length - 1;
-      ctx.lineTo(x(m.s[last]), y(m.path[last][i]));
+      const last = m.rows.length - 1;
+      if (Number.isFinite(m.rows[last][i])) ctx.lineTo(x(m.s[last]), y(m.rows[last][i]));
       ctx.stroke();
-      if (m === motions[0]) { ctx.fillStyle = ctx.strokeStyle; ctx.fillText(`θ${i}`, left + 4, y(m.path[0][i]) - 3); }
+      if (m === motions[0] && Number.isFinite(m.rows[0][i])) {
+        ctx.fillStyle = ctx.strokeStyle;
+        ctx.fillText(labels ? labels[i] : `θ${i}`, left + 4, y(m.rows[0][i]) - 3);
+      }
     });
   }
   ctx.setLineDash([]);
   return { x, top, bottom };
+}
+
+// An arrow from canvas point (x, y) along (dx, dy) pixels, with a head.
+export function drawArrow(ctx, x, y, dx, dy, colour) {
+  const size = Math.hypot(dx, dy);
+  if (size < 2) return;
+  ctx.strokeStyle = colour; ctx.fillStyle = colour; ctx.lineWidth = 1.8;
+  ctx.beginPath(); ctx.moveTo(x, y); ctx.lineTo(x + dx, y + dy); ctx.stroke();
+  const ux = dx / size, uy = dy / size, head = Math.min(8, 0.4 * size);
+  ctx.beginPath();
+  ctx.moveTo(x + dx, y + dy);
+  ctx.lineTo(x + dx - head * ux - 0.5 * head * uy, y + dy - head * uy + 0.5 * head * ux);
+  ctx.lineTo(x + dx - head * ux + 0.5 * head * uy, y + dy - head * uy - 0.5 * head * ux);
+  ctx.closePath(); ctx.fill();
 }

@@ -54,6 +54,7 @@ export function normalise(box) {
 export function mechanismBody(p, extra) {
   const body = { ...p.box, ...extra };
   body.include = ["link_angles", "joint_angles", "coupler_points"];
+  if (p.mechanism.inertia) body.include.push("torques", "reactions");  // the refined motion's dynamics
   return body;
 }
 

@@ -3,7 +3,7 @@
 // lives in `viewer`, exposed as window.nbarViewer for the browser tests and the console.
 
 import { ApiError, api as request } from "./api.js";
-import { COLOURS, COMPONENT_COLOUR, LONG_COLOUR, clear, drawLinkage, plotAngles, toCanvas } from "./draw.js";
+import { COLOURS, COMPONENT_COLOUR, LONG_COLOUR, clear, drawArrow, drawLinkage, plotAngles, toCanvas } from "./draw.js";
 import { progressOf, sampleAt, viewBox } from "./geometry.js";
 import { DEG, PivotEditor, defaultMechanism, drawCurve, drawPivots, jointNames, mechanismBody, normalise } from "./mechanism.js";
 import { CONTACT, ObstacleEditor, amongFields, drawObstacles, newObstacle, obstaclesOf, plannerObstacles, withObstacles } from "./obstacles.js";
@@ -192,6 +192,7 @@ function drawFrame() {
     if (least) drawLinkage(ctx, motion.map, p.lengths, motion.path[least.sample], { colour: CONTACT, width: 1.2, alpha: 0.5 });
     drawLinkage(ctx, motion.map, p.lengths, motion.path[motion.path.length - 1], { colour: "#8c959f", width: 1.2, alpha: 0.6 });
     drawLinkage(ctx, motion.map, p.lengths, motion.path[k], { colour: "#1d2433", width: p.lengths.length > 100 ? 1.2 : 2.5, longLinks: longLinks() });
+    if (motion.dynamics && motion.dynamics.reactions) drawForces(ctx, motion, k);
     if (motion.coupler && p.mechanism) {  // coupler curves, the point where it is now
       const origin = p.mechanism.pivots[0];
       for (const [name, curve] of Object.entries(motion.coupler)) {
@@ -211,12 +212,33 @@ function drawFrame() {
   drawCursor();
 }
 
+// The pivot forces of sample `k` as arrows at the pivots, the largest over the motion a sixth of the canvas.
+function drawForces(ctx, motion, k) {
+  const forces = motion.dynamics.reactions;
+  if (!motion.forceScale) {
+    let top = 0;
+    for (const row of forces) for (const [fx, fy] of row) top = Math.max(top, Math.hypot(fx, fy));
+    motion.forceScale = top > 0 ? ctx.canvas.height / 6 / top : 0;
+  }
+  const L = viewer.problem.lengths;
+  let x = 0, y = 0;
+  const th = motion.path[k];
+  for (let j = 0; j < L.length; j++) {  // pivot j (joint positions from joint 0)
+    const [cx, cy] = motion.map(x, y);
+    const [fx, fy] = forces[k][j];
+    drawArrow(ctx, cx, cy, motion.forceScale * fx, -motion.forceScale * fy, "#bf8700");
+    x += L[j] * Math.cos(th[j]); y += L[j] * Math.sin(th[j]);
+  }
+}
+
 // ---------------------------------------------------------------- joint-angle plot
 
-function plottedJoints(n) {
+function plottedJoints(n, names = null) {
   const spec = $("joints").value.trim();
   const out = new Set();
   for (const part of spec.split(",")) {
+    const named = names ? names.indexOf(part.trim()) : -1;
+    if (named >= 0) { out.add(named); continue; }
     const m = part.trim().match(/^(\d+)(?:\s*-\s*(\d+))?$/);
     if (!m) continue;
     const a = Number(m[1]), b = m[2] === undefined ? a : Number(m[2]);
@@ -238,24 +260,52 @@ function drawAnglePlot() {
   const motions = [viewer.plan, viewer.refined].filter(Boolean);
   plotImage = null;
   if (!motions.length || !viewer.problem) return;
-  const n = viewer.problem.lengths.length;
-  const chosen = plottedJoints(n);
-  plotFrame = plotAngles(clear(plotBuffer), canvas.width, canvas.height, motions, viewer.plan, chosen);
-  $("legend").replaceChildren(document.createTextNode(`joints plotted (of ${n}): `), ...chosen.map((i, c) => {
-    const span = document.createElement("span");
-    span.style.color = COLOURS[c % COLOURS.length];
-    span.textContent = `θ${i} `;
-    return span;
+  const p = viewer.problem;
+  const n = p.lengths.length;
+  // a mechanism's plots speak its language: its named joint angles in its units, against time
+  // once the refined motion is timed
+  const named = p.mechanism && motions.every((m) => m.joints);
+  const names = named ? jointNames(p.mechanism) : null;
+  const unit = named && p.units === "deg" ? "°" : "rad";
+  const timed = viewer.refined && viewer.refined.times && viewer.refined.times[viewer.refined.times.length - 1] > 0;
+  const span = timed ? viewer.refined.times[viewer.refined.times.length - 1] : 0;
+  const series = motions.map((m) => ({ ...m, rows: named ? m.joints : m.path, s: timed && m.times ? m.times.map((t) => t / span) : m.s }));
+  const chosen = plottedJoints(n, names);
+  plotFrame = plotAngles(clear(plotBuffer), canvas.width, canvas.height, series, series[0] === viewer.plan ? series[0] : null,
+    chosen, names, span);
+  plotFrame.span = span;
+  $("angles-title").textContent = `${named ? "Joint angles" : "Link angles"} (${unit}) against ${timed ? "time (the refined motion; planned by progress)" : "progress along the motion"}`;
+  $("legend").replaceChildren(document.createTextNode(`${named ? "joints" : "angles"} plotted (of ${n}): `), ...chosen.map((i, c) => {
+    const el = document.createElement("span");
+    el.style.color = COLOURS[c % COLOURS.length];
+    el.textContent = `${names ? names[i] : `θ${i}`} `;
+    return el;
   }));
   plotImage = plotBuffer;
   drawCursor();
+  drawTorques();
+}
+
+// The refined motion's motor torques against time, one line per motor.
+function drawTorques() {
+  const r = viewer.refined;
+  const d = r && r.dynamics;
+  $("torques-figure").hidden = !d;
+  if (!d) return;
+  const canvas = $("torques-canvas");
+  const span = r.times[r.times.length - 1];
+  const rows = d.torques.map((row) => row.map((v) => (v === null ? NaN : v)));
+  const motion = { rows, s: r.times.map((t) => t / (span || 1)) };
+  plotAngles(clear(canvas), canvas.width, canvas.height, [motion], null, d.actuated.map((_, i) => i), d.actuated, span);
 }
 
 function drawCursor() {
   if (!plotImage || !plotFrame) return;
   const ctx = clear($("angles-canvas"));
   ctx.drawImage(plotImage, 0, 0);
-  const sx = plotFrame.x(viewer.progress);
+  const r = viewer.refined;  // on a time axis, the refined motion's current sample's time
+  const at = plotFrame.span && r ? r.times[sampleAt(r.s, viewer.progress)] / plotFrame.span : viewer.progress;
+  const sx = plotFrame.x(at);
   ctx.strokeStyle = "#d1242f"; ctx.lineWidth = 1.5;
   ctx.beginPath(); ctx.moveTo(sx, plotFrame.top); ctx.lineTo(sx, plotFrame.bottom); ctx.stroke();
 }
@@ -298,6 +348,7 @@ function resetMotion() {
   viewer.progress = 0;
   plotImage = null;
   clear($("planned-canvas")); clear($("refined-canvas")); clear($("angles-canvas"));
+  $("torques-figure").hidden = true;
   for (const id of ["plan-csv", "refine-csv", "refine-jt", "play-btn", "scrubber"]) $(id).disabled = true;
   $("frame-label").textContent = "";
   $("planned-caption").textContent = "";
@@ -427,7 +478,7 @@ async function doPlan() {
   const path = radians(p, res.path);
   if (p.mechanism) p.goal = path[path.length - 1];
   viewer.plan = motionFrom(path, { moves: res.moves, body: JSON.stringify(planBody(p)), coupler: res.coupler_points,
-    clearance: res.clearance || null });
+    clearance: res.clearance || null, joints: res.joint_angles || null });
   showLimits(res);
   $("planned-caption").textContent = `${res.path.length} samples, ${res.moves.length} moves (${[...new Set(res.moves.map((m) => m.kind))].join(", ")})`
     + clearanceText(res.clearance);
@@ -463,7 +514,8 @@ async function doRefine() {
   const res = await api("v1/refine", { body: refineBody(p) });
   if (res.status === "no_path") return `no path: ${res.message}`;
   viewer.refined = motionFrom(radians(p, res.path), { times: res.times, status: res.status, metrics: res.metrics,
-    coupler: res.coupler_points, clearance: res.clearance || null });
+    coupler: res.coupler_points, clearance: res.clearance || null, joints: res.joint_angles || null,
+    dynamics: res.dynamics || null });
   showLimits(res);
   const m = res.metrics;
   const fmt = (v) => (typeof v === "number" ? v.toPrecision(3) : v);
