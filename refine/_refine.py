@@ -31,7 +31,7 @@ from ._metrics import closure_max, max_kink, smoothness
 from ._options import Limits, RefineOptions
 from ._paths import largest_steps, resample
 from ._solve import solve_knots
-from ._timing import denser, time_optimal, time_optimal_seconds, unit_duration
+from ._timing import active_limits, denser, time_optimal, time_optimal_seconds, unit_duration
 from .errors import PathError, RefineError, RefineOptionError
 
 #: Solves per refinement: each further one holds the knots further in where the dense samples
@@ -79,6 +79,9 @@ class RefineResult:
     dynamics: with `inertia` and `actuated` and a timed answer (TOPP-RA), the inverse dynamics
         along it (`planner.dynamics.Dynamics`: torques `(K, a)`, power `(K, a)`, reactions
         `(K, n, 2)`).
+    active: a timed answer's active limits (`refine._timing.active_limits`): runs of samples
+        `{"limit": "velocity" | "acceleration" | "torque", "column", "first", "last"}` where a
+        joint (or, for torque, an actuated joint's column) is at its limit.
     """
 
     status: Status
@@ -91,6 +94,7 @@ class RefineResult:
     knots: np.ndarray | None = None
     clearance: planner.Clearance | None = None
     dynamics: Dynamics | None = None
+    active: tuple[dict, ...] = ()
 
 
 def _linkage(lengths: object) -> planner.Linkage:
@@ -406,11 +410,17 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     cleared = None if clearing is None else planner.check_clearance(linkage, final, clearing.obstacles, opts.max_step)
     if cleared is not None:
         metrics["clearance_min"] = cleared.min
-    dynamics = None
+    dynamics: Dynamics | None = None
+    active: tuple[dict, ...] = ()
     if inertia is not None and actuated is not None and timing == "topp_ra":
         dynamics = inverse_dynamics(linkage, inertia, final, *_link_rates(vel, acc), actuated)
         metrics["torque_limited"] = torque is not None
-    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots, cleared, dynamics)
+    if timing == "topp_ra" and bounds is not None:
+        kinds = {"velocity": (vel, bounds[0]), "acceleration": (acc, bounds[1])}
+        if dynamics is not None and torque is not None:
+            kinds["torque"] = (dynamics.torques, torque)
+        active = tuple(active_limits(kinds))
+    return RefineResult(status, final, times, vel, acc, metrics, message, attempt.knots, cleared, dynamics, active)
 
 
 def _link_rates(vel: np.ndarray, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

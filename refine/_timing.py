@@ -39,6 +39,27 @@ TORQUE_GRID = 4
 TORQUE_MARGIN = 0.002
 
 
+#: A limit is active at a sample where its value is at least this share of the bound.
+ACTIVE_SHARE = 0.99
+#: At most this many runs of active samples are reported.
+MAX_ACTIVE = 50
+
+
+def active_limits(values: dict[str, tuple[np.ndarray, np.ndarray]]) -> list[dict]:
+    """Where each limit is active: for `values` kind -> (`(K, c)` values, `(c,)` bounds), the runs
+    of consecutive samples where a column's magnitude is at least `ACTIVE_SHARE` of its (finite)
+    bound, as `{"limit": kind, "column": c, "first", "last"}` in order of their first sample (at
+    most `MAX_ACTIVE`)."""
+    out = []
+    for kind, (x, bound) in values.items():
+        on = np.abs(np.nan_to_num(x)) >= ACTIVE_SHARE * np.where(np.isfinite(bound), bound, np.inf)
+        for c in range(on.shape[1]):
+            edges = np.diff(np.concatenate([[0], on[:, c].astype(int), [0]]))
+            for first, last in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True):
+                out.append({"limit": kind, "column": c, "first": int(first), "last": int(last)})
+    return sorted(out, key=lambda r: (r["first"], r["limit"], r["column"]))[:MAX_ACTIVE]
+
+
 def denser(lengths: np.ndarray, path: np.ndarray, parts: int = TORQUE_GRID) -> np.ndarray:
     """`path (K, n)` with `parts - 1` samples between each two, angles interpolated and projected
     onto closure: `((K - 1) parts + 1, n)`."""

@@ -320,6 +320,13 @@ class LimitsModel(Strict):
         default=None, description="torque limit of the actuated joints: scalar, one per actuated joint, or joint -> value")
 
 
+class ActiveLimit(BaseModel):
+    limit: Literal["velocity", "acceleration", "torque"]
+    joint: str
+    first: int = Field(description="the run's first sample")
+    last: int = Field(description="its last sample")
+
+
 class MotorReport(BaseModel):
     joint: str
     peak_torque: float
@@ -336,6 +343,8 @@ class DynamicsReport(BaseModel):
     singular: list[int] = Field(description="samples where the actuated joints cannot drive the chain")
     least_norm: bool = Field(description="more than n - 3 motors: the least-norm torques")
     motors: list[MotorReport]
+    active: list[ActiveLimit] = Field(default_factory=list, description="where each limit is active (at 99 % of it or "
+                                                                         "more): runs of samples, the first 50")
 
 
 class RefineRequest(Described):

@@ -85,6 +85,11 @@ def test_torque_limits_slow_the_motion_and_hold_at_every_sample(client):
     torques = np.abs(np.array(limited["dynamics"]["torques"])[:, 0])
     assert torques.max() <= limit * (1 + 1e-6)
     assert limited["times"][-1] >= free["times"][-1]
+    active = limited["dynamics"]["active"]
+    assert any(run["limit"] == "torque" and run["joint"] == "crank" for run in active), active
+    for run in active:
+        if run["limit"] == "torque":
+            assert all(torques[k] >= 0.99 * limit for k in range(run["first"], run["last"] + 1))
 
 
 @pytest.mark.parametrize("change, loc, message", [

@@ -166,7 +166,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
                      "velocities": problem.angle_out(out.velocities), "accelerations": problem.angle_out(out.accelerations),
                      "metrics": out.metrics, "message": out.message,
                      **({} if problem.obstacles is None else {"clearance": problem.clearance_of(out.clearance)}),
-                     **({} if problem.inertia is None else {"dynamics": problem.dynamics_of(out.dynamics, out.times)}),
+                     **({} if problem.inertia is None else {"dynamics": problem.dynamics_of(out.dynamics, out.times, out.active)}),
                      **problem.describe(out.path if described else None, out.clearance)}
 
 

@@ -45,17 +45,20 @@ class Problem:
     inertia: Inertia | None = None
     actuated: tuple[int, ...] | None = None
 
-    def dynamics_of(self, dynamics: Dynamics | None, times: np.ndarray | None) -> dict | None:
+    def dynamics_of(self, dynamics: Dynamics | None, times: np.ndarray | None, active: tuple[dict, ...] = ()) -> dict | None:
         """A timed answer's `dynamics` (api.md, "Dynamics"): torques and power `(K, a)` (NaN at
-        singular samples), pivot reactions `(K, n, 2)` when `include` asks, the singular samples
-        and per motor the peak and RMS torque and the peak power."""
+        singular samples), pivot reactions `(K, n, 2)` when `include` asks, the singular samples,
+        per motor the peak and RMS torque and the peak power, and where each limit is active."""
         if dynamics is None:
             return None
         names = self.mechanism.joint_names
         motors = [dict(m, joint=names[m["joint"]]) for m in dynamics.summary(times)]
-        out = {"actuated": [names[j] for j in dynamics.actuated.tolist()], "torques": dynamics.torques,
+        joints = dynamics.actuated.tolist()
+        runs = [{"limit": r["limit"], "joint": names[joints[r["column"]] if r["limit"] == "torque" else r["column"]],
+                 "first": r["first"], "last": r["last"]} for r in active]
+        out = {"actuated": [names[j] for j in joints], "torques": dynamics.torques,
                "power": dynamics.power, "singular": np.flatnonzero(dynamics.singular).tolist(),
-               "least_norm": dynamics.least_norm, "motors": motors}
+               "least_norm": dynamics.least_norm, "motors": motors, "active": runs}
         if "reactions" in self.include:
             out["reactions"] = dynamics.reactions
         return out
