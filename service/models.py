@@ -162,6 +162,8 @@ class Described(Strict):
         description="points, discs and convex polygons: the planner's frame with `lengths`, the pivots' with `mechanism`")
     clearance: float = Field(default=0.0, ge=0, description="the distance every moving link keeps from every obstacle")
     link_width: float = Field(default=0.0, ge=0, description="the links' half-width (capsules)")
+    actuated: list[str | int] | None = Field(default=None, description="the joints that carry motors, as "
+                                                                       "`mechanism.actuated` (give one of the two)")
 
     @model_validator(mode="after")
     def _one_description(self) -> Described:

@@ -108,6 +108,17 @@ def test_bad_dynamics_are_422_at_the_field(client, change, loc, message):
     assert detail["loc"][:len(loc)] == loc and message in detail["msg"], detail
 
 
+def test_the_motors_may_be_named_beside_the_mechanism_too(client):
+    body = _body()
+    body["actuated"] = body["mechanism"].pop("actuated")
+    out = client.post("/v1/refine", json=body).json()
+    assert out["dynamics"]["actuated"] == ["crank"]
+    both = _body()
+    both["actuated"] = ["crank"]
+    r = client.post("/v1/refine", json=both)
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "actuated"]
+
+
 def test_the_torques_are_in_every_export(client):
     body = _body()
     body["include"] = ["link_angles", "torques"]

@@ -203,7 +203,11 @@ def _dynamics(req: Described, mech: planner.Mechanism) -> tuple[Inertia | None, 
     """The mechanism's mass properties and loads (`planner.dynamics.Inertia`) and its actuated
     joints, or None for each it does not give."""
     m = req.mechanism
-    if m is None or (m.inertia is None and m.actuated is None):
+    if req.actuated is not None and (m is None or m.actuated is not None):
+        raise DynamicsError("give the motors once: `actuated` with a `mechanism` that has no `mechanism.actuated`",
+                            "actuated")
+    given = req.actuated if req.actuated is not None else None if m is None else m.actuated
+    if m is None or (m.inertia is None and given is None):
         return None, None
     inertia = None
     if m.inertia is not None:
@@ -212,9 +216,10 @@ def _dynamics(req: Described, mech: planner.Mechanism) -> tuple[Inertia | None, 
         points = {cp.name: (cp.link, cp.along, cp.normal) for cp in mech.coupler_points}
         inertia = Inertia.of([x.model_dump() for x in m.inertia], m.gravity, [x.model_dump() for x in m.loads], points)
     actuated = None
-    if m.actuated is not None:
-        named = [mech.joint(j) for j in m.actuated]
-        actuated = tuple(actuated_joints(np.asarray(named, dtype=int), mech.n, "mechanism.actuated").tolist())
+    if given is not None:
+        named = [mech.joint(j) for j in given]
+        field = "actuated" if req.actuated is not None else "mechanism.actuated"
+        actuated = tuple(actuated_joints(np.asarray(named, dtype=int), mech.n, field).tolist())
     return inertia, actuated
 
 
