@@ -110,8 +110,16 @@ def project_closure(lengths: object, theta: object, iterations: int = 4, tol: fl
 
     Vectorised over samples: `theta` is `(n,)` or `(K, n)`, the result has the same shape.
     Link 0 (the base) is never moved. Used only to clean up inputs and interpolated samples
-    that are already close to closure; it is not how the planner's moves comply.
+    that are already close to closure; it is not how the planner's moves comply. Rows are done
+    in blocks (`row_blocks`), each until its rows close to `tol` or for `iterations` steps.
     """
+    return projected_onto_closure(lengths, theta, iterations, tol)[0]
+
+
+def projected_onto_closure(lengths: object, theta: object, iterations: int = 4,
+                           tol: float = 1e-15) -> tuple[np.ndarray, np.ndarray]:
+    """`project_closure`, and whether each row was seen to close to `tol` relative `(K,)`
+    (bool, or a scalar for `(n,)`): the rows not seen to need their residual measured."""
     lengths = np.asarray(lengths, dtype=float)
     theta = np.array(theta, dtype=float, copy=True)
     single = theta.ndim == 1
@@ -119,23 +127,32 @@ def project_closure(lengths: object, theta: object, iterations: int = 4, tol: fl
     total = lengths.sum()
     w = lengths.copy()
     w[0] = 0.0  # the base does not move
-    for _ in range(iterations):
-        c = np.cos(th)
-        s = np.sin(th)
-        rx = c @ lengths
-        ry = s @ lengths
-        if np.all(np.hypot(rx, ry) <= tol * total):
-            break
-        # J = [[-l s], [l c]] with the base column removed; J J^T is 2x2 per sample.
-        jx = -s * w
-        jy = c * w
-        a11 = np.einsum("kn,kn->k", jx, jx)
-        a12 = np.einsum("kn,kn->k", jx, jy)
-        a22 = np.einsum("kn,kn->k", jy, jy)
-        det = a11 * a22 - a12 * a12
-        det = np.where(np.abs(det) > 1e-300, det, np.inf)
-        # solve (J J^T) lam = -r
-        lx = (-rx * a22 + ry * a12) / det
-        ly = (-ry * a11 + rx * a12) / det
-        th = th + jx * lx[:, None] + jy * ly[:, None]
-    return th[0] if single else th
+    closed = np.zeros(th.shape[0], dtype=bool)
+
+    def block(lo: int, hi: int) -> None:  # einsum, not matmul: BLAS's own threads would serialise the blocks
+        rows = th[lo:hi]
+        for _ in range(iterations):
+            c, s = np.cos(rows), np.sin(rows)
+            rx, ry = np.einsum("kn,n->k", c, lengths), np.einsum("kn,n->k", s, lengths)
+            if np.all(np.hypot(rx, ry) <= tol * total):
+                closed[lo:hi] = True
+                break
+            # J = [[-l s], [l c]] with the base column removed; J J^T is 2x2 per sample.
+            jx, jy = s, c
+            jx *= -w
+            jy *= w
+            a11 = np.einsum("kn,kn->k", jx, jx)
+            a12 = np.einsum("kn,kn->k", jx, jy)
+            a22 = np.einsum("kn,kn->k", jy, jy)
+            det = a11 * a22 - a12 * a12
+            det = np.where(np.abs(det) > 1e-300, det, np.inf)
+            # solve (J J^T) lam = -r
+            lx = (-rx * a22 + ry * a12) / det
+            ly = (-ry * a11 + rx * a12) / det
+            jx *= lx[:, None]
+            jy *= ly[:, None]
+            rows += jx
+            rows += jy
+
+    for_blocks(th.shape[0], 4 * th.shape[1], block)
+    return (th[0], closed[0]) if single else (th, closed)

@@ -14,11 +14,13 @@ obstacle keeps at least the margin (clearance + link width) from it, and never t
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._geometry import closure_residual, project_closure
+from ._blocks import BLOCK, for_blocks
+from ._geometry import closure_residual, projected_onto_closure
 from .contract import DEFAULT_MAX_STEP, PATH_CLOSURE_TOL
 from .errors import PathError, WorkLimitError
 from .linkage import Linkage
@@ -28,9 +30,12 @@ __all__ = ["MAX_HALVINGS", "Clearance", "CollisionError", "check_clearance", "is
 
 #: Halvings of a step before an uncertain step counts as a collision (obstacles.md: max_step / 64).
 MAX_HALVINGS = 6
-#: Paths of at most this many angles are measured exactly everywhere (no cap; a six-bar's plan
-#: checked in about 0.8 ms instead of 2.8 ms).
+#: Paths of at most this many angles are measured exactly everywhere, without bounding them
+#: first (a six-bar's plan among one obstacle checked in about 1.1 ms instead of 2.3 ms).
 EXACT_UP_TO = 1 << 14
+#: About this many path entries per block of steps certified together (the distances inside
+#: a block go in `_blocks.BLOCK`-sized pieces of their own).
+STEPS_BLOCK = 1 << 19
 
 
 class CollisionError(PathError):
@@ -70,12 +75,20 @@ class Clearance:
     kept: np.ndarray
 
 
-def _half_travel(lengths: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """`(K-1, n-1)`: `D_i / 2` of each moving link over each step of `path (K, n)`."""
-    moved = np.abs(np.diff(path, axis=0)) * lengths  # (K-1, n): l_j |dtheta_j|
+def _half_travel(lengths: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """`(R, n-1)`: `D_i / 2` of each moving link over the steps from `before (R, n)` to
+    `after (R, n)` (`path[:-1]` and `path[1:]` for a path's steps)."""
+    moved = np.abs(after - before) * lengths  # (R, n): l_j |dtheta_j|
     forward = np.cumsum(moved, axis=1)
     backward = np.cumsum(moved[:, ::-1], axis=1)[:, ::-1]
     return 0.5 * np.minimum(forward, backward)[:, 1:]
+
+
+def _caps(margin: float, need: np.ndarray, slack: float) -> np.ndarray:
+    """`(R, n)`: the distance below which each link's is needed exactly at rows whose steps
+    either side have `D_i / 2` at most `need (R, n-1)`: above `margin + need` (by `slack`) a link
+    is certified clear on both steps by a lower bound alone; the base (link 0) needs only its margin."""
+    return np.concatenate([np.full((need.shape[0], 1), margin), margin + need + slack], axis=1)
 
 
 def _step_bounds(clear: np.ndarray, half: np.ndarray) -> np.ndarray:
@@ -116,7 +129,8 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
 
     Raises `ObstacleError` when the base link is within the margin of an obstacle, and
     `CollisionError` (a `PathError`) when a sample, or a step still uncertain at
-    `max_step / 2**MAX_HALVINGS`, is; else returns the `Clearance`.
+    `max_step / 2**MAX_HALVINGS`, is (the earliest along the path); else returns the `Clearance`.
+    Steps are independent, so they are certified in blocks (on several threads when large).
     """
     linkage = Linkage(lengths).require_closable()
     if isinstance(obstacles, Obstacles):
@@ -126,73 +140,178 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
     else:
         obs = Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
     arr = linkage.check_path(path, max_step)
-    given = arr.shape[0]
+    given, n = arr.shape
     if not len(obs):
         return Clearance(float("inf"), 0, 1, "", arr, 0, np.arange(given))
-    L = linkage.lengths
-    # distances are needed exactly only below `cap`: a link at least that far from every
-    # obstacle at both ends of a step is certified clear over it whatever the exact value
-    # (small paths are measured exactly at once: the cap's two passes would cost more)
-    half = _half_travel(L, arr)
-    cap = obs.margin + 2.0 * float(half.max(initial=0.0)) + 1e-9 * linkage.total
-    if arr.size <= EXACT_UP_TO:
-        cap = np.inf
-    dist, which = link_clearance(linkage, arr, obs, cap)
-    if dist[0, 0] < obs.margin:
-        name = obs.items[int(which[0, 0])].name
-        raise ObstacleError(f"the base (link 0) is within {dist[0, 0]:.6g} of obstacle {name!r}, less than the margin "
-                            f"{obs.margin:g} (clearance + link width): it never moves, so no motion keeps clear")
-    clear = dist[:, 1:] - obs.margin
-    position = np.arange(given, dtype=float)  # each row's place along the input's samples
-    if not is_clear(clear, obs.margin).all():
-        raise _collision(obs, clear, which, position, np.flatnonzero(~is_clear(clear, obs.margin).all(axis=1))[:1],
-                         "the path collides")
-    for halving in range(MAX_HALVINGS + 1):
-        bounds = _step_bounds(clear, half)
-        uncertain = np.flatnonzero(~is_clear(bounds, obs.margin).all(axis=1))
-        if not uncertain.size:
-            break
-        if halving == MAX_HALVINGS:
-            first = int(position[uncertain[0]])
-            raise _collision(obs, clear, which, position, np.union1d(uncertain, uncertain + 1),
-                             f"the path cannot be certified clear between samples {first} and {first + 1} (split down "
-                             f"to max_step / {2 ** MAX_HALVINGS})")
-        if max_samples is not None and arr.shape[0] + uncertain.size > max_samples:
-            raise WorkLimitError(f"certifying the clearance needs more than max_samples = {max_samples} samples",
-                                 limit=max_samples, estimate=arr.shape[0] + uncertain.size)
-        mids = project_closure(L, 0.5 * (arr[uncertain] + arr[uncertain + 1]))
-        if not closure_residual(L, mids).max() <= PATH_CLOSURE_TOL:
-            raise PathError(f"the path's step from sample {int(position[uncertain[0]])} is too long to split on the loop closure")
-        mid_dist, mid_which = link_clearance(linkage, mids, obs, cap)
-        at = uncertain + 1
-        arr = np.insert(arr, at, mids, axis=0)
-        half = _half_travel(L, arr)
-        position = np.insert(position, at, 0.5 * (position[uncertain] + position[uncertain + 1]))
-        dist, which = np.insert(dist, at, mid_dist, axis=0), np.insert(which, at, mid_which, axis=0)
-        clear = dist[:, 1:] - obs.margin
-        hit = ~is_clear(mid_dist[:, 1:] - obs.margin, obs.margin).all(axis=1)
-        if hit.any():
-            rows = at + np.arange(at.size)  # where the midpoints now sit
-            raise _collision(obs, clear, which, position, rows[hit][:1], "the path collides between samples")
-    # the least bound from exact distances: a capped distance only bounds it from below, so
-    # every row where a capped bound could be lower than the least exact one is measured exactly
-    measured = np.zeros(arr.shape[0], dtype=bool)  # rows measured without the cap
-    for _ in range(2):
-        bounds = _step_bounds(clear, half)
-        capped = (dist[:, 1:] >= cap) & ~measured[:, None]
-        loose = capped[:-1] | capped[1:]
+    budget = _Budget(max_samples, given)
+    blocks: dict[int, _Steps] = {}
+
+    def certify(lo: int, hi: int) -> None:
+        blocks[lo] = _Steps(linkage, arr[lo:hi + 1], obs, lo, arr.size <= EXACT_UP_TO, budget)
+
+    for_blocks(given - 1, max(1, n * BLOCK // STEPS_BLOCK), certify)
+    parts = [blocks[lo] for lo in sorted(blocks)]
+    if not parts[0].exact:
+        _make_least_exact(parts)
+    out = np.concatenate([b.path[:-1] for b in parts] + [arr[-1:]])
+    starts = np.cumsum([0] + [b.path.shape[0] - 1 for b in parts])
+    least = [b.least() for b in parts]
+    at = min(range(len(parts)), key=lambda j: least[j][0])
+    value, step, link, name = least[at]
+    kept = np.concatenate([start + b.kept()[:-1] for start, b in zip(starts, parts, strict=False)] + [[out.shape[0] - 1]])
+    return Clearance(value, int(starts[at] + step), link, name, out, out.shape[0] - given, kept)
+
+
+def _make_least_exact(parts: list[_Steps]) -> None:
+    """Measure what makes the least bound over all `parts` exact: a bound that comes from a
+    lower bound of a distance (loose) could be less than the least exact one `E`, so every
+    loose step below `E` is measured again, exactly below `E` more than its cap. (With nothing
+    exact yet, the least loose step first, exactly.) After that every loose bound is at least
+    `E`, so the least bound is exact."""
+    least = min(b.loose()[0] for b in parts)
+    if not np.isfinite(least):
+        loose = [b.loose() for b in parts]
+        j = min(range(len(parts)), key=lambda j: float(loose[j][2].min(initial=np.inf)))
+        steps = loose[j][1][[int(np.argmin(loose[j][2]))]]
+        parts[j].measure(np.union1d(steps, steps + 1), np.inf)
+        least = min(b.loose()[0] for b in parts)
+    for b in parts:
+        _, steps, bounds = b.loose()
+        below = steps[bounds < least]
+        if below.size:
+            b.measure(np.union1d(below, below + 1), least)
+
+
+class _Budget:
+    """The samples a check's path may grow to (`limit`, None: no bound), shared by its blocks' threads."""
+
+    def __init__(self, limit: int | None, samples: int) -> None:
+        self.limit, self.samples, self._lock = limit, samples, threading.Lock()
+
+    def take(self, count: int) -> None:
+        """Add `count` samples, or raise a `WorkLimitError` when the path would pass the limit."""
+        if self.limit is None:
+            return
+        with self._lock:
+            self.samples += count
+            if self.samples > self.limit:
+                raise WorkLimitError(f"certifying the clearance needs more than max_samples = {self.limit} samples",
+                                     limit=self.limit, estimate=self.samples)
+
+
+class _Steps:
+    """A block of a path's steps, certified when built: samples `offset .. offset + k - 1` of
+    the path, `arr (k, n)` (the `CollisionError`s name those), split where uncertain.
+
+    path: `(k', n)` the block with its added samples; position: `(k',)` each row's place along
+        the input's samples; half: `(k'-1, n-1)` each step's `D_i / 2`; dist, which: `(k', n)`
+        the links' distances and nearest obstacles; capped_at: `(k', n)` what each row was
+        measured against (a distance at or above it is a lower bound, below it exact).
+    exact: measure every distance exactly (small paths: bounding them first would cost more).
+    """
+
+    def __init__(self, linkage: Linkage, arr: np.ndarray, obs: Obstacles, offset: int, exact: bool,
+                 budget: _Budget) -> None:
+        self.linkage, self.obs, self.exact = linkage, obs, exact
+        self.slack = 1e-9 * linkage.total
+        self.path, self.position = arr, offset + np.arange(arr.shape[0], dtype=float)
+        self.half = _half_travel(linkage.lengths, arr[:-1], arr[1:])
+        self.dist = np.zeros(arr.shape)
+        self.which = np.zeros(arr.shape, dtype=int)
+        self.capped_at = np.zeros(arr.shape)
+        self.measure(np.arange(arr.shape[0]), 0.0)
+        if offset == 0 and self.dist[0, 0] < obs.margin:  # the base never moves: its first sample tells
+            name = obs.items[int(self.which[0, 0])].name
+            raise ObstacleError(f"the base (link 0) is within {self.dist[0, 0]:.6g} of obstacle {name!r}, less than the "
+                                f"margin {obs.margin:g} (clearance + link width): it never moves, so no motion keeps clear")
+        if not is_clear(self.clear, obs.margin).all():
+            raise _collision(obs, self.clear, self.which, self.position,
+                             np.flatnonzero(~is_clear(self.clear, obs.margin).all(axis=1))[:1], "the path collides")
+        self._split(budget)
+
+    @property
+    def clear(self) -> np.ndarray:
+        """`(k', n-1)`: the moving links' distances less the margin."""
+        return self.dist[:, 1:] - self.obs.margin
+
+    def measure(self, rows: np.ndarray, above: float) -> None:
+        """Measure `rows` again: exactly where a link's distance is below what certifies both
+        steps beside it plus `above` (inf: everywhere)."""
+        if self.exact or np.isinf(above):
+            caps = np.full((rows.size, self.path.shape[1]), np.inf)
+        else:
+            need = np.zeros((rows.size, self.path.shape[1] - 1))
+            inner = rows < self.half.shape[0]
+            need[inner] = self.half[rows[inner]]
+            after = rows > 0
+            need[after] = np.maximum(need[after], self.half[rows[after] - 1])
+            caps = _caps(self.obs.margin, need + above, self.slack)
+        self.dist[rows], self.which[rows] = link_clearance(self.linkage, self.path[rows], self.obs, caps)
+        self.capped_at[rows] = caps
+
+    def _inexact(self) -> np.ndarray:
+        return self.dist[:, 1:] >= self.capped_at[:, 1:]
+
+    def _split(self, budget: _Budget) -> None:
+        L, obs = self.linkage.lengths, self.obs
+        for halving in range(MAX_HALVINGS + 1):
+            half = self.half
+            if not self.exact:
+                clear, inexact = self.clear, self._inexact()
+                before, after = (~is_clear(side - half, obs.margin) for side in (clear[:-1], clear[1:]))
+                loose = np.union1d(np.flatnonzero((before & inexact[:-1]).any(axis=1)),
+                                   np.flatnonzero((after & inexact[1:]).any(axis=1)) + 1)
+                if loose.size:  # a lower bound too low for a step (its cap was set for longer steps): measure
+                    self.measure(loose, np.inf)
+            uncertain = np.flatnonzero(~is_clear(_step_bounds(self.clear, half), obs.margin).all(axis=1))
+            if not uncertain.size:
+                return
+            arr, position = self.path, self.position
+            if halving == MAX_HALVINGS:
+                first = int(position[uncertain[0]])
+                raise _collision(obs, self.clear, self.which, position, uncertain[:1] + np.arange(2),
+                                 f"the path cannot be certified clear between samples {first} and {first + 1} (split "
+                                 f"down to max_step / {2 ** MAX_HALVINGS})")
+            budget.take(uncertain.size)
+            mids, closed = projected_onto_closure(L, 0.5 * (arr[uncertain] + arr[uncertain + 1]))
+            if not closure_residual(L, mids[~closed]).max(initial=0.0) <= PATH_CLOSURE_TOL:
+                raise PathError(f"the path's step from sample {int(position[uncertain[0]])} is too long to split on "
+                                "the loop closure")
+            first_half, second_half = _half_travel(L, arr[uncertain], mids), _half_travel(L, mids, arr[uncertain + 1])
+            caps = (np.full(mids.shape, np.inf) if self.exact else
+                    _caps(obs.margin, np.maximum(first_half, second_half), self.slack))
+            mid_dist, mid_which = link_clearance(self.linkage, mids, obs, caps)
+            at = uncertain + 1
+            self.path = np.insert(arr, at, mids, axis=0)
+            half[uncertain] = first_half
+            self.half = np.insert(half, at, second_half, axis=0)
+            self.position = np.insert(position, at, 0.5 * (position[uncertain] + position[uncertain + 1]))
+            self.dist, self.which = np.insert(self.dist, at, mid_dist, axis=0), np.insert(self.which, at, mid_which, axis=0)
+            self.capped_at = np.insert(self.capped_at, at, caps, axis=0)
+            hit = ~is_clear(mid_dist[:, 1:] - obs.margin, obs.margin).all(axis=1)
+            if hit.any():
+                rows = at + np.arange(at.size)  # where the midpoints now sit
+                raise _collision(obs, self.clear, self.which, self.position, rows[hit][:1],
+                                 "the path collides between samples")
+
+    def loose(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """The least exact bound over these steps, and the steps whose least bound comes from a
+        lower bound of a distance (the nearer side inexact), with those bounds."""
+        clear, inexact = self.clear, self._inexact()
+        bounds = _step_bounds(clear, self.half)
+        loose = (inexact[:-1] & (clear[:-1] <= clear[1:])) | (inexact[1:] & (clear[1:] <= clear[:-1]))
         exact_least = float(bounds[~loose].min(initial=np.inf))
-        steps = np.flatnonzero((loose & (bounds < exact_least)).any(axis=1))
-        if not steps.size:
-            break
-        if not np.isfinite(exact_least):  # nothing measured exactly yet: the least step's two rows first
-            steps = steps[[int(np.argmin(bounds[steps].min(axis=1)))]]
-        rows = np.union1d(steps, steps + 1)
-        dist[rows], which[rows] = link_clearance(linkage, arr[rows], obs)
-        measured[rows] = True
-        clear = dist[:, 1:] - obs.margin
-    bounds = _step_bounds(clear, half)
-    k, i = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
-    nearer = k if clear[k, i] <= clear[k + 1, i] else k + 1
-    return Clearance(float(bounds[k, i]), int(k), int(i) + 1, obs.items[int(which[nearer, i + 1])].name, arr,
-                     arr.shape[0] - given, np.flatnonzero(position == np.floor(position)))
+        steps = np.flatnonzero(loose.any(axis=1))
+        return exact_least, steps, np.where(loose[steps], bounds[steps], np.inf).min(axis=1)
+
+    def least(self) -> tuple[float, int, int, str]:
+        """The least bound: its value, step, link and obstacle."""
+        clear = self.clear
+        bounds = _step_bounds(clear, self.half)
+        k, i = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
+        nearer = k if clear[k, i] <= clear[k + 1, i] else k + 1
+        return float(bounds[k, i]), int(k), int(i) + 1, self.obs.items[int(self.which[nearer, i + 1])].name
+
+    def kept(self) -> np.ndarray:
+        """Where the block's own samples sit in `path`."""
+        return np.flatnonzero(self.position == np.floor(self.position))

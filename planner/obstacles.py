@@ -28,6 +28,9 @@ __all__ = ["Obstacle", "ObstacleError", "Obstacles", "closest_points", "link_cle
 DEGENERATE_AREA_RTOL = 1e-12
 #: The kinds an obstacle may be, as a request gives them.
 KINDS = ("point", "disc", "polygon")
+#: Consecutive links bounded by one box when capped distances are bounded (`link_clearance`):
+#: 32 and 64 were about as fast on 10,000-link paths, 16 and 128 slower.
+CHUNK = 32
 
 
 class ObstacleError(PlannerError):
@@ -243,38 +246,89 @@ def _distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, in
 
 
 def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
-                   cap: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+                   cap: object = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """For link angles `path (K, n)`: each link's distance to its nearest obstacle `(K, n)` (0
-    where they meet) and that obstacle's index `(K, n)` (int). With a finite `cap`, a link whose
-    reach (its midpoint, half its length) is `cap` or more from an obstacle's bounding circle is
-    not measured against it: the distance there is the lower bound that test gives (at least
-    `cap`), so only the values below `cap` are exact. Rows are done in blocks."""
+    where they meet) and that obstacle's index `(K, n)` (int).
+
+    cap: a float, or one per entry `(K, n)`: a distance is needed exactly only below it. An
+        entry's value below its cap is exact; one at or above it is a lower bound of the
+        distance (at least the cap), from bounding circles: of `CHUNK` consecutive links
+        together, then of each link (its midpoint, half its length), against each obstacle's.
+        Those bounds cost a small part of an exact distance, so a path whose links are mostly
+        far from the obstacles is measured in about the time of its joint positions.
+    Rows are done in blocks.
+    """
     th = np.atleast_2d(np.asarray(path, dtype=float))
     rows, n = th.shape
     dist = np.full((rows, n), np.inf)
     which = np.zeros((rows, n), dtype=int)
     if not len(obstacles):
         return dist, which
+    caps = np.broadcast_to(np.asarray(cap, dtype=float), (rows, n))
+    exact = not np.isfinite(caps).any()
     half = 0.5 * linkage.lengths
     inv = 1.0 / (linkage.lengths * linkage.lengths)  # a link's squared length is exact
-    width = 8 * n  # about the temporaries of one obstacle's distances per row
+    anchors = [o.anchor.tolist() for o in obstacles.items]
+    reaches = [o.reach for o in obstacles.items]
+    starts = np.arange(0, n, CHUNK)
+    width = 8 * n if exact else n  # about the temporaries per row: of one obstacle's distances, or of the bounds
+
+    def measure(best: np.ndarray, arg: np.ndarray, j: int, d: np.ndarray, at: tuple | slice) -> None:
+        """Keep obstacle `j`'s distances `d` where they are less than `best[at]`."""
+        old = best[at]
+        closer = d < old
+        best[at], arg[at] = np.where(closer, d, old), np.where(closer, j, arg[at])
 
     def block(lo: int, hi: int) -> None:
         joints = linkage.joint_positions(th[lo:hi])  # (R, n + 1, 2)
         ax, ay = joints[:, :-1, 0], joints[:, :-1, 1]
         dx, dy = joints[:, 1:, 0] - ax, joints[:, 1:, 1] - ay
         best, arg = dist[lo:hi], which[lo:hi]
-        for j, o in enumerate(obstacles.items):
-            if not np.isfinite(cap):
-                d = _distance(ax, ay, dx, dy, inv, o)
+        if exact:
+            for j, o in enumerate(obstacles.items):
+                measure(best, arg, j, _distance(ax, ay, dx, dy, inv, o), slice(None))
+            return
+        limit = caps[lo:hi]
+        # each chunk's bounding box (its links' joints, the next chunk's first one included)
+        xs, ys = joints[..., 0], joints[..., 1]
+        ends = np.minimum(starts + CHUNK, n)
+        x0 = np.minimum(np.minimum.reduceat(xs[:, :n], starts, axis=1), xs[:, ends])
+        x1 = np.maximum(np.maximum.reduceat(xs[:, :n], starts, axis=1), xs[:, ends])
+        y0 = np.minimum(np.minimum.reduceat(ys[:, :n], starts, axis=1), ys[:, ends])
+        y1 = np.maximum(np.maximum.reduceat(ys[:, :n], starts, axis=1), ys[:, ends])
+        cx, cy, radius = 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * np.hypot(x1 - x0, y1 - y0)
+        chunk_limit = np.maximum.reduceat(limit, starts, axis=1)  # (R, C)
+        far = np.full(cx.shape, np.inf)  # each chunk's least lower bound over the obstacles
+        far_arg = np.zeros(cx.shape, dtype=int)
+        for j, (o, (ox, oy), reach) in enumerate(zip(obstacles.items, anchors, reaches, strict=True)):
+            bound = np.hypot(cx - ox, cy - oy)
+            bound -= radius + reach
+            close = bound < chunk_limit  # these chunks' links are bounded one by one
+            measure(far, far_arg, j, np.where(close, np.inf, bound), slice(None))
+            r, c = np.nonzero(close)
+            if not r.size:
+                continue
+            # the links of the near chunks: each one's own bound, and the exact distance below its cap
+            r = np.repeat(r, CHUNK)
+            i = (np.repeat(c * CHUNK, CHUNK).reshape(-1, CHUNK) + np.arange(CHUNK)).ravel()
+            keep = i < n
+            r, i = r[keep], i[keep]
+            d = np.hypot(ax[r, i] + 0.5 * dx[r, i] - ox, ay[r, i] + 0.5 * dy[r, i] - oy)
+            d -= half[i] + reach
+            near = np.flatnonzero(d < limit[r, i])
+            rn, i_n = r[near], i[near]
+            seg = ax[rn, i_n], ay[rn, i_n], dx[rn, i_n], dy[rn, i_n], inv[i_n]
+            if o.kind == "polygon":  # the segment's distance to the polygon's circle first
+                d[near] = _point_distance(*seg, ox, oy) - reach
+                nearer = near[d[near] < limit[rn, i_n]]
+                rn, i_n = r[nearer], i[nearer]
+                d[nearer] = _distance(ax[rn, i_n], ay[rn, i_n], dx[rn, i_n], dy[rn, i_n], inv[i_n], o)
             else:
-                (cx, cy), = o.anchor.reshape(1, 2).tolist()
-                d = np.hypot(ax + 0.5 * dx - cx, ay + 0.5 * dy - cy)
-                d -= half + o.reach  # a lower bound of the distance
-                near = np.nonzero(d < cap)
-                d[near] = _distance(ax[near], ay[near], dx[near], dy[near], inv[near[1]], o)
-            closer = d < best
-            best[closer], arg[closer] = d[closer], j
+                d[near] = _distance(*seg, o)
+            measure(best, arg, j, d, (r, i))
+        spread = np.repeat(far, CHUNK, axis=1)[:, :n]
+        lower = spread < best
+        best[lower], arg[lower] = spread[lower], np.repeat(far_arg, CHUNK, axis=1)[:, :n][lower]
 
     for_blocks(rows, width, block)
     return dist, which

@@ -203,17 +203,70 @@ def test_property_a_certified_path_is_clear_when_resampled(seed, n, count):
     assert exact >= c.min - 1e-12 * size
 
 
-def test_a_capped_distance_is_exact_below_the_cap_and_a_lower_bound_above(rng):
-    p, path, centre, size = _planned(9, rng)
+@pytest.mark.parametrize("n, per_entry", [(9, False), (9, True), (300, False), (300, True)])
+def test_a_capped_distance_is_exact_below_the_cap_and_a_lower_bound_above(rng, n, per_entry):
+    # 300 links: most links are bounded a chunk of links at a time, the rest one by one
+    p, path, centre, size = _planned(n, rng)
     obstacles = planner.Obstacles.of(_specs(rng, centre, size, 6))
     linkage = planner.Linkage(p.lengths)
     exact, which = link_clearance(linkage, path, obstacles)
-    cap = float(np.median(exact))
+    cap = rng.uniform(0, 2 * np.median(exact), exact.shape) if per_entry else float(np.median(exact))
     capped, capped_which = link_clearance(linkage, path, obstacles, cap)
+    cap = np.broadcast_to(cap, exact.shape)
     below = exact < cap
+    assert below.any() and (~below).any()
     np.testing.assert_array_equal(capped[below], exact[below])
     assert np.array_equal(capped_which[below], which[below])
-    assert (capped[~below] >= cap).all() and (capped[~below] <= exact[~below]).all()
+    assert (capped[~below] >= cap[~below]).all() and (capped[~below] <= exact[~below]).all()
+
+
+@pytest.mark.parametrize("exact_up_to", [0, 1 << 14])
+def test_a_check_in_many_blocks_of_steps_is_the_check_in_one(rng, monkeypatch, exact_up_to):
+    # blocks of a few steps each, certified on the pool's threads, against one block: the same
+    # certified path, minimum and places, and the same first collision
+    from planner import _blocks, clearance
+
+    monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
+    compared = collided = 0
+    for trial in range(10):
+        p, path, centre, size = _planned(8 + trial % 4, rng, max_step=0.1)
+        specs = _specs(rng, centre, 0.8 * size, 4)
+        answers = []
+        for steps_block, parallel_from in ((1 << 19, 1 << 20), (48 * path.shape[1], 1)):
+            monkeypatch.setattr(clearance, "STEPS_BLOCK", steps_block)
+            monkeypatch.setattr(_blocks, "PARALLEL_FROM", parallel_from)
+            try:
+                answers.append(planner.check_clearance(p.lengths, path, specs, 0.1))
+            except planner.PathError as exc:
+                answers.append(exc)
+        one, many = answers
+        if isinstance(one, Exception):
+            assert type(many) is type(one) and str(many) == str(one)
+            collided += 1
+            continue
+        compared += 1
+        assert (many.min, many.sample, many.link, many.obstacle, many.added) == (one.min, one.sample, one.link,
+                                                                               one.obstacle, one.added)
+        np.testing.assert_array_equal(many.path, one.path)
+        np.testing.assert_array_equal(many.kept, one.kept)
+        np.testing.assert_array_equal(many.path[many.kept], path)
+    assert compared >= 3 and collided >= 1
+
+
+def test_max_samples_bounds_the_samples_every_block_adds_together(rng, monkeypatch):
+    from planner import clearance
+
+    monkeypatch.setattr(clearance, "STEPS_BLOCK", 48 * 6)  # blocks of 8 steps
+    lengths = np.array([2.0, 1.0, 2.0, 1.0])
+    angles = np.linspace(np.pi / 2 - 0.3, np.pi / 2 + 0.3, 61)  # the crank swing below a pin, as above
+    path = np.stack([np.zeros_like(angles), angles, np.full_like(angles, np.pi), angles + np.pi], axis=1)
+    top = planner.Linkage(lengths).joint_positions(path)[:, 2:4, 1].max()
+    spec = [{"point": [1.0, float(top) + 0.001], "name": "pin"}]
+    added = planner.check_clearance(lengths, path, spec, 0.1).added
+    assert added > 8, added
+    assert planner.check_clearance(lengths, path, spec, 0.1, max_samples=61 + added).added == added
+    with pytest.raises(planner.WorkLimitError, match=f"needs more than max_samples = {60 + added} samples"):
+        planner.check_clearance(lengths, path, spec, 0.1, max_samples=60 + added)
 
 
 @pytest.mark.parametrize("exact_up_to", [0, 1 << 14])  # 0: every distance capped first, as on large paths

@@ -194,7 +194,7 @@ def test_component_switch_is_rejected():
     ({"limits": {"velocity": 1.0}}, r"give both `limits.velocity` and `limits.acceleration`"),
     ({"limits": {"velocity": [1.0, 2.0], "acceleration": 1.0}}, r"expected `limits.velocity` scalar or of shape \(6,\), got \(2,\)"),
     ({"limits": {"velocity": 1.0, "acceleration": -1.0}}, r"`limits.acceleration\[0\]` is -1.0: limits must be positive"),
-    ({"limits": {"speed": 1.0}}, r"`limits` takes 'velocity' and 'acceleration', got \['speed'\]"),
+    ({"limits": {"speed": 1.0}}, r"`limits` takes 'velocity', 'acceleration' and 'torque', got \['speed'\]"),
 ])
 def test_bad_options_are_rejected(kwargs, message, six_bars):
     p = six_bars["connected"]

@@ -127,7 +127,8 @@ def test_joint_trajectory_export(client, body):
     out = r.json()
     assert out["joint_names"] == [f"J{i}" for i in range(6)]
     point = out["points"][-1]
-    assert set(point) == {"positions", "velocities", "accelerations", "time_from_start"}
+    assert set(point) == {"positions", "velocities", "accelerations", "effort", "time_from_start"}
+    assert point["effort"] == []  # no dynamics asked for: ROS's empty effort, not zeros
     assert set(point["time_from_start"]) == {"sec", "nanosec"} and point["time_from_start"]["sec"] >= 1
     theta = np.array(body["goal"])
     assert np.allclose(np.array(point["positions"]) % (2 * np.pi), (theta - np.roll(theta, 1)) % (2 * np.pi), atol=1e-9)
