@@ -15,14 +15,20 @@ peer found a certified path: must be 0), the median time over its solved problem
 ratio of nbar's time to the peer's on the problems both solved, and the least clearance of any
 solved path at 10x resampling (by the planner's closed-form distances).
 
+The grid: one seeded six-bar per seed with 3 such obstacles, planned with the default search;
+of the answers the grid gave (RRT-Connect's first try found nothing), how many found a path,
+how many exhausted the grid (null with the resolution guarantee), how many ran out of time,
+and their times.
+
 Refining: six-bars with 3 discs their free plan runs into, planned among them, then refined
 with 100 knots (`refine.refine(obstacles=...)`, the transcription built by a first call): the
 median time, the answers refined rather than fallbacks, and the answers clear at 10x.
 
-Each row takes seeded connected problems (`planner.random`), plans them (fast strategy, the
-default `max_step`) and places `m` obstacles (alternately discs and pentagons, sized to the
-linkage's swept box) beside the swept box, clear of every sample but within reach of the check's
-travel bound, so that most distances are measured, not just bounded. Medians over the
+The check: each row takes seeded connected problems (`planner.random`), plans them (fast
+strategy, the default `max_step`) and places `m` obstacles (alternately discs and pentagons,
+sized to the linkage's swept box) beside the swept box, clear of every sample but within reach
+of the check's travel bound, so that steps are split and distances measured, not just bounded
+away. Medians over the
 repetitions: the plan's time, the check's, their ratio, and the samples the check added.
 Run: `python -m bench.obstacles` (needs the `bench` extra for OMPL; add `--quick` for the
 reduced tables CI runs).
@@ -55,8 +61,12 @@ QUICK_BUDGET = 1.0
 # refining among obstacles: (n links, discs, knots, problems)
 REFINES = [(6, 3, 100, 15)]
 QUICK_REFINES = [(6, 3, 100, 3)]
-CASES = {"plans": PLANS, "checks": CHECKS, "refines": REFINES, "budget": BUDGET}
-QUICK = {"plans": QUICK_PLANS, "checks": QUICK_CHECKS, "refines": QUICK_REFINES, "budget": QUICK_BUDGET}
+# the grid's answers: (n links, obstacles, seeds), one problem per seed
+GRIDS = (6, 3, range(30))
+QUICK_GRIDS = (6, 3, range(6))
+CASES = {"plans": PLANS, "grids": GRIDS, "checks": CHECKS, "refines": REFINES, "budget": BUDGET}
+QUICK = {"plans": QUICK_PLANS, "grids": QUICK_GRIDS, "checks": QUICK_CHECKS, "refines": QUICK_REFINES,
+         "budget": QUICK_BUDGET}
 MAX_STEP = planner.DEFAULT_MAX_STEP
 
 
@@ -211,9 +221,47 @@ def refines_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def run_grids(case: tuple[int, int, range]) -> dict:
+    """Six-bars whose search falls to the grid (RRT-Connect's first try found nothing): one
+    seeded problem per seed (`random_problem`, then `blocking_obstacles` from the same
+    generator), planned among its obstacles with the default search. The grid's answers: paths
+    found, grids exhausted (null with the resolution guarantee) and grids out of time, with
+    their times."""
+    n, count, seeds = case
+    found, exhausted, timed_out = [], [], []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        p = random_problem(n, "connected", rng)
+        specs = blocking_obstacles(p, count, rng)
+        if specs is None:
+            continue
+        began = time.perf_counter()
+        res = planner.plan(p.lengths, p.start, p.goal, obstacles=planner.Obstacles.of(specs))
+        seconds = time.perf_counter() - began
+        if res.searched is None or res.searched["method"] != "grid":
+            continue
+        if res.exists:
+            found.append(seconds)
+        else:
+            (exhausted if res.searched["guarantee"] == "resolution" else timed_out).append(seconds)
+    return {"n": n, "m": count, "problems": len(seeds), "found": found, "exhausted": exhausted, "timed_out": timed_out}
+
+
+def grids_table(r: dict) -> str:
+    def median(xs: list[float]) -> str:
+        return f"{statistics.median(xs):.3g}" if xs else "nan"
+
+    every = r["found"] + r["exhausted"] + r["timed_out"]
+    lines = [header("links", "obstacles", "problems", "grid answers", "paths found", "exhausted (resolution guarantee)",
+                    "out of time", "median s (exhausted)", "median s (grid answers)", "max s (grid answers)"),
+             row(r["n"], r["m"], r["problems"], len(every), len(r["found"]), len(r["exhausted"]), len(r["timed_out"]),
+                 median(r["exhausted"]), median(every), f"{max(every):.3g}" if every else "nan")]
+    return "\n".join(lines)
+
+
 def run(cases: dict) -> dict:
-    return {"plans": run_plans(cases["plans"], cases["budget"]), "refines": run_refines(cases["refines"]),
-            "checks": run_checks(cases["checks"]), "budget": cases["budget"]}
+    return {"plans": run_plans(cases["plans"], cases["budget"]), "grids": run_grids(cases["grids"]),
+            "refines": run_refines(cases["refines"]), "checks": run_checks(cases["checks"]), "budget": cases["budget"]}
 
 
 def run_checks(cases: list) -> list[dict]:
@@ -247,7 +295,8 @@ def run_checks(cases: list) -> list[dict]:
 
 
 def table(results: dict) -> str:
-    return (plans_table(results["plans"], results["budget"]) + "\n\nRefining among discs:\n\n"
+    return (plans_table(results["plans"], results["budget"]) + "\n\nSix-bars answered by the grid:\n\n"
+            + grids_table(results["grids"]) + "\n\nRefining among discs:\n\n"
             + refines_table(results["refines"]) + "\n\nThe certified check:\n\n" + checks_table(results["checks"]))
 
 
