@@ -128,12 +128,19 @@ def projected_onto_closure(lengths: object, theta: object, iterations: int = 4,
     w = lengths.copy()
     w[0] = 0.0  # the base does not move
     closed = np.zeros(th.shape[0], dtype=bool)
+    width = 4 * th.shape[1]
+    if th.shape[0] * width <= BLOCK:  # one block: matmul
+        def dot(a: np.ndarray) -> np.ndarray:
+            return a @ lengths
+    else:  # einsum, not matmul: BLAS's own threads would serialise the blocks
+        def dot(a: np.ndarray) -> np.ndarray:
+            return np.einsum("kn,n->k", a, lengths)
 
-    def block(lo: int, hi: int) -> None:  # einsum, not matmul: BLAS's own threads would serialise the blocks
+    def block(lo: int, hi: int) -> None:
         rows = th[lo:hi]
         for _ in range(iterations):
             c, s = np.cos(rows), np.sin(rows)
-            rx, ry = np.einsum("kn,n->k", c, lengths), np.einsum("kn,n->k", s, lengths)
+            rx, ry = dot(c), dot(s)
             if np.all(np.hypot(rx, ry) <= tol * total):
                 closed[lo:hi] = True
                 break
@@ -154,5 +161,5 @@ def projected_onto_closure(lengths: object, theta: object, iterations: int = 4,
             rows += jx
             rows += jy
 
-    for_blocks(th.shape[0], 4 * th.shape[1], block)
+    for_blocks(th.shape[0], width, block)
     return (th[0], closed[0]) if single else (th, closed)
