@@ -129,8 +129,10 @@ def check_clearance(lengths: object, path: object, obstacles: object, max_step: 
 
     Raises `ObstacleError` when the base link is within the margin of an obstacle, and
     `CollisionError` (a `PathError`) when a sample, or a step still uncertain at
-    `max_step / 2**MAX_HALVINGS`, is (the earliest along the path); else returns the `Clearance`.
-    Steps are independent, so they are certified in blocks (on several threads when large).
+    `max_step / 2**MAX_HALVINGS`, is; else returns the `Clearance`. Steps are independent, so
+    they are certified in blocks (on several threads when large); the error names a contact in
+    the first block that has one, not always the first contact along the path (splitting may
+    meet one before an earlier step is decided).
     """
     linkage = Linkage(lengths).require_closable()
     if isinstance(obstacles, Obstacles):

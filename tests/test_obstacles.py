@@ -222,8 +222,9 @@ def test_a_capped_distance_is_exact_below_the_cap_and_a_lower_bound_above(rng, n
 
 @pytest.mark.parametrize("exact_up_to", [0, 1 << 14])
 def test_a_check_in_many_blocks_of_steps_is_the_check_in_one(rng, monkeypatch, exact_up_to):
-    # blocks of a few steps each, certified on the pool's threads, against one block: the same
-    # certified path, minimum and places, and the same first collision
+    # blocks of a few steps each, certified on the pool's threads, against one block: each step
+    # is certified (or not) on its own, so both certify the same paths, with the same samples
+    # added, the same minimum and places; where one fails so does the other
     from planner import _blocks, clearance
 
     monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
@@ -241,9 +242,10 @@ def test_a_check_in_many_blocks_of_steps_is_the_check_in_one(rng, monkeypatch, e
                 answers.append(exc)
         one, many = answers
         if isinstance(one, Exception):
-            assert type(many) is type(one) and str(many) == str(one)
+            assert isinstance(one, planner.CollisionError) and isinstance(many, planner.CollisionError)
             collided += 1
             continue
+        assert not isinstance(many, Exception)
         compared += 1
         assert (many.min, many.sample, many.link, many.obstacle, many.added) == (one.min, one.sample, one.link,
                                                                                one.obstacle, one.added)
