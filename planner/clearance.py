@@ -170,15 +170,15 @@ def _make_least_exact(parts: list[_Steps]) -> None:
     loose step below `E` is measured again, exactly below `E` more than its cap. (With nothing
     exact yet, the least loose step first, exactly.) After that every loose bound is at least
     `E`, so the least bound is exact."""
-    least = min(b.loose()[0] for b in parts)
+    loose = [b.loose() for b in parts]
+    least = min(exact_least for exact_least, _, _ in loose)
     if not np.isfinite(least):
-        loose = [b.loose() for b in parts]
         j = min(range(len(parts)), key=lambda j: float(loose[j][2].min(initial=np.inf)))
         steps = loose[j][1][[int(np.argmin(loose[j][2]))]]
         parts[j].measure(np.union1d(steps, steps + 1), np.inf)
-        least = min(b.loose()[0] for b in parts)
-    for b in parts:
-        _, steps, bounds = b.loose()
+        loose[j] = parts[j].loose()
+        least = loose[j][0]  # the only part with an exact bound
+    for b, (_, steps, bounds) in zip(parts, loose, strict=True):
         below = steps[bounds < least]
         if below.size:
             b.measure(np.union1d(below, below + 1), least)
