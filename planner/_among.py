@@ -17,7 +17,7 @@ from ._grid import DEFAULT_RESOLUTION, grid_search
 from ._pieces import Move, MoveKind
 from ._rrt import RrtAnswer, rrt_connect
 from ._sampling import Sampling
-from .clearance import CollisionError, check_clearance
+from .clearance import Clearance, CollisionError, check_clearance
 from .linkage import Linkage
 from .obstacles import ObstacleError, Obstacles, link_clearance, winding_numbers
 
@@ -57,7 +57,11 @@ def certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, m
     samples the check added (the moves' sample ranges follow them)."""
     cleared = check_clearance(linkage, result.path, obstacles, max_step, max_samples=max_samples)
     kept = cleared.kept
-    moves = tuple(Move(m.kind, int(kept[m.start]), int(kept[m.end]), m.links) for m in result.moves)
+    return _with(result, cleared, tuple(Move(m.kind, int(kept[m.start]), int(kept[m.end]), m.links) for m in result.moves))
+
+
+def _with(result, cleared: Clearance, moves: tuple[Move, ...]):
+    """`result` with the certified path of `cleared`, its clearance and its `moves`."""
     stats = dict(result.stats, samples=int(cleared.path.shape[0]), clearance_samples_added=cleared.added)
     return replace(result, path=cleared.path, moves=moves, clearance=cleared, stats=stats)
 
@@ -92,28 +96,27 @@ def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, ob
     k = linkage.n - 3
     deadline = began + search_seconds
     sampling = Sampling(max_step, max_samples)
-    path: np.ndarray | None = None
+    cleared: Clearance | None = None
     if k <= GRID_DIMENSIONS:  # RRT-Connect finds the easy paths sooner; the grid is resolution complete
-        tree = rrt_connect(linkage, start, goal, obstacles, max_step, min(deadline, time.perf_counter() + FIRST_TRY_SECONDS))
-        path, method, searched = tree.path, "rrt_connect", _tree_searched(tree)
-        if path is None:
+        tree = rrt_connect(linkage, start, goal, obstacles, sampling, min(deadline, time.perf_counter() + FIRST_TRY_SECONDS))
+        cleared, method, searched = tree.cleared, "rrt_connect", _tree_searched(tree)
+        if cleared is None:
             grid = grid_search(linkage, start, goal, obstacles, sampling, resolution, deadline)
-            path, method = grid.path, "grid"
+            cleared, method = grid.cleared, "grid"
             searched = {"method": method, "seconds": grid.seconds + tree.seconds, "samples": grid.samples + tree.samples,
                         "resolution": grid.resolution, "cell": grid.cell,
                         "guarantee": "resolution" if grid.exhausted else "none"}
             why = (f"no path through a grid of {grid.resolution} cells per free diagonal (each at most {grid.cell:.3g} "
                    "wide)" if grid.exhausted else "the grid search ran out of time")
     else:
-        tree = rrt_connect(linkage, start, goal, obstacles, max_step, deadline)
-        path, method, searched = tree.path, "rrt_connect", _tree_searched(tree)
+        tree = rrt_connect(linkage, start, goal, obstacles, sampling, deadline)
+        cleared, method, searched = tree.cleared, "rrt_connect", _tree_searched(tree)
         why = f"RRT-Connect found none in {tree.seconds:.3g} s ({tree.nodes} nodes)"
-    if path is not None:
+    if cleared is not None:
         kind = MoveKind.GRID if method == "grid" else MoveKind.RRT
-        found = replace(result, path=path, moves=(Move(kind, 0, path.shape[0] - 1, tuple(range(linkage.n))),),
-                        searched=searched, stats=dict(result.stats, samples=int(path.shape[0]), segments=1,
-                                                      seconds=result.stats["seconds"] + time.perf_counter() - began))
-        return certified(found, linkage, obstacles, max_step, max_samples)
+        found = replace(result, searched=searched, stats=dict(result.stats, segments=1,
+                                                              seconds=result.stats["seconds"] + time.perf_counter() - began))
+        return _with(found, cleared, (Move(kind, 0, cleared.path.shape[0] - 1, tuple(range(linkage.n))),))
     reason = f"the obstacle-free path collides ({contact}); no certificate applies and {why}"
     return replace(result, exists=None, path=None, moves=(), reason=reason, searched=searched,
                    stats=dict(result.stats, samples=0, seconds=result.stats["seconds"] + time.perf_counter() - began))

@@ -7,7 +7,7 @@ exact closed motions: a straight line in D to a neighbouring node (signs held), 
 goes straight to a point of the face where one triangle is degenerate (one diagonal moved by at
 most a cell), switches that sign there and comes straight back. An edge counts only when the
 clearance check certifies it (the travel bound of section 2 on samples of the line, refined up to
-`LINE_SAMPLES`). Start and goal join their nearest nodes by straight lines. A breadth-first search
+`_lines.LINE_SAMPLES`). Start and goal join their nearest nodes by straight lines. A breadth-first search
 over certified edges then either finds a path or exhausts every node the start can reach: "no
 path through this grid".
 """
@@ -21,11 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chart import MIN_DIAGONAL, Chart
-from ._fast import candidate_orders
 from ._flips import Leg, leg_segments, resolve_signs
-from ._geometry import wrap
+from ._lines import certify_lines, chart_for
 from ._sampling import Sampling, assemble, sample_segments
-from .clearance import check_clearance, is_clear
+from .clearance import Clearance, check_clearance, is_clear
 from .errors import OptionError, PathError
 from .linkage import Linkage
 from .obstacles import Obstacles, link_clearance
@@ -37,8 +36,6 @@ __all__ = ["DEFAULT_RESOLUTION", "GridAnswer", "MAX_NODES", "grid_resolution", "
 DEFAULT_RESOLUTION = {1: 64, 2: 24, 3: 12, 4: 7}
 #: The most nodes a grid may have (a bound on the search's memory, about 1 kB per node).
 MAX_NODES = 1 << 18
-#: Samples per line an edge check refines to (endpoints first, then these many intervals).
-LINE_SAMPLES = (4, 16)
 #: A start or goal joins this many nearest nodes of its signs (2 ** (n - 3) plus two).
 EXTRA_JOINS = 2
 #: Edges a found path may fail the final check on before the search gives up.
@@ -47,17 +44,21 @@ RETRIES = 8
 
 @dataclass(frozen=True)
 class GridAnswer:
-    """What the grid search found: `path (K, n)` or None, the `legs` it is made of, the
-    configurations it evaluated (`samples`), `resolution` (cells per free diagonal), `cell` (the
-    widest cell, in the lengths' units), whether it `exhausted` the start's reachable nodes and
-    its `seconds`."""
+    """What the grid search found: the certified path's `cleared` (a `Clearance`: the path
+    `(K, n)` with its certified clearance) or None, the configurations it evaluated (`samples`),
+    `resolution` (cells per free diagonal), `cell` (the widest cell, in the lengths' units),
+    whether it `exhausted` the start's reachable nodes and its `seconds`."""
 
-    path: np.ndarray | None
+    cleared: Clearance | None
     samples: int
     resolution: int
     cell: float
     exhausted: bool
     seconds: float
+
+    @property
+    def path(self) -> np.ndarray | None:
+        return None if self.cleared is None else self.cleared.path
 
 
 def grid_resolution(k: int, resolution: object) -> int:
@@ -204,34 +205,6 @@ def _rows_of(rows: np.ndarray) -> np.ndarray:
     return (rows < 0).astype(int) @ weights
 
 
-def certify_lines(grid: _Grid, d_from: np.ndarray, d_to: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, int]:
-    """Which straight lines `d_from -> d_to (E, m-1)` with signs `sigma (E, m-2)` are certified
-    clear (the travel bound between samples, `LINE_SAMPLES` intervals at most), and how many
-    configurations that took."""
-    E = d_from.shape[0]
-    ok = np.zeros(E, dtype=bool)
-    todo = np.arange(E)
-    used = 0
-    chart, linkage, obs = grid.chart, grid.linkage, grid.obstacles
-    for parts in LINE_SAMPLES:
-        if not todo.size:
-            break
-        t = np.tile(np.linspace(0.0, 1.0, parts + 1), todo.size)
-        which = np.repeat(np.arange(todo.size), parts + 1)
-        th = chart.line_angles(d_from[todo], d_to[todo] - d_from[todo], sigma[todo], which, t)
-        used += th.shape[0]
-        dist, _ = link_clearance(linkage, th, obs)
-        clear = (dist[:, 1:] - obs.margin).reshape(todo.size, parts + 1, -1)
-        moved = np.abs(wrap(np.diff(th.reshape(todo.size, parts + 1, -1), axis=1))) * linkage.lengths
-        half = 0.5 * np.minimum(np.cumsum(moved, axis=2), np.cumsum(moved[..., ::-1], axis=2)[..., ::-1])[..., 1:]
-        bounds = np.minimum(clear[:, :-1], clear[:, 1:]) - half
-        certified = is_clear(bounds, obs.margin).all(axis=(1, 2))
-        hit = ~is_clear(clear, obs.margin).all(axis=(1, 2))
-        ok[todo[certified]] = True
-        todo = todo[~certified & ~hit]
-    return ok, used
-
-
 def _joins(grid: _Grid, d: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, int]:
     """Nodes that configuration `(d, sigma)` joins by certified straight lines, for each sign
     vector it has (a degenerate sign, 0, counts as either)."""
@@ -246,7 +219,7 @@ def _joins(grid: _Grid, d: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, i
         nodes = nodes[grid.ok[nodes]]
         if not nodes.size:
             continue
-        ok, u = certify_lines(grid, np.repeat(d[None], nodes.size, 0), grid.d[nodes // grid.sign_count],
+        ok, u = certify_lines(grid.chart, grid.linkage, grid.obstacles, np.repeat(d[None], nodes.size, 0), grid.d[nodes // grid.sign_count],
                               np.repeat(s[None], nodes.size, 0))
         used += u
         found.append(nodes[ok])
@@ -302,26 +275,17 @@ def _certify_edges(grid: _Grid, a: np.ndarray, b: np.ndarray, kind: np.ndarray) 
     ok = np.zeros(a.size, dtype=bool)
     step = kind < 0
     if step.any():
-        ok[step], used = certify_lines(grid, grid.d[pa[step]], grid.d[pb[step]], grid.signs[sa[step]])
+        ok[step], used = certify_lines(grid.chart, grid.linkage, grid.obstacles, grid.d[pa[step]], grid.d[pb[step]], grid.signs[sa[step]])
     else:
         used = 0
     flip = np.flatnonzero(~step)
     if flip.size:
         f = grid.faces[pa[flip], kind[flip]]
-        there, u1 = certify_lines(grid, grid.d[pa[flip]], f, grid.signs[sa[flip]])
-        back, u2 = certify_lines(grid, f, grid.d[pa[flip]], grid.signs[sb[flip]])
+        there, u1 = certify_lines(grid.chart, grid.linkage, grid.obstacles, grid.d[pa[flip]], f, grid.signs[sa[flip]])
+        back, u2 = certify_lines(grid.chart, grid.linkage, grid.obstacles, f, grid.d[pa[flip]], grid.signs[sb[flip]])
         ok[flip] = there & back
         used += u1 + u2
     return ok, used
-
-
-def _chart_for(L: np.ndarray, start: np.ndarray, goal: np.ndarray) -> tuple[Chart, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    for order in candidate_orders(L):
-        chart = Chart.of_links(L, order, float(start[0]))
-        coords = chart.usable_coordinates(start, goal)
-        if coords is not None:
-            return chart, coords.d_x, coords.s_x, coords.d_g, coords.s_g
-    return None
 
 
 def grid_search(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles, sampling: Sampling,
@@ -330,7 +294,7 @@ def grid_search(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
     a certified path from `start` to `goal` `(n,)` (both closed and clear) among `obstacles`.
 
     The path `(K, n)` it returns meets the path contract with `sampling.max_step` and has passed
-    `check_clearance` (its added samples included); None when the grid holds no certified path
+    `check_clearance` (its added samples included, at most `sampling.max_samples`); None when the grid holds no certified path
     from start to goal (`exhausted`) or the `deadline` (a `perf_counter` time) came first.
     """
     began = time.perf_counter()
@@ -338,7 +302,7 @@ def grid_search(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
     k = n - 3
     r = grid_resolution(k, resolution)
     L = linkage.lengths / linkage.total
-    found = _chart_for(L, start, goal)
+    found = chart_for(L, start, goal)
     cell_width = float("nan")
     if found is None or k < 1:
         return GridAnswer(None, 0, r, cell_width, False, time.perf_counter() - began)
@@ -370,7 +334,7 @@ def grid_search(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
         path = assemble(start, goal, rows)
         try:
             linkage.check_path(path, sampling.max_step, start=start, goal=goal)
-            cleared = check_clearance(linkage, path, obstacles, sampling.max_step)
+            cleared = check_clearance(linkage, path, obstacles, sampling.max_step, max_samples=sampling.max_samples)
         except PathError as exc:
             at = int(getattr(exc, "sample", 0))
             leg = int(np.clip(np.searchsorted(bounds, at, side="right") - 1, 0, len(legs) - 1))
@@ -380,5 +344,5 @@ def grid_search(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
             else:
                 blocked.add((a, b))
             continue
-        return GridAnswer(cleared.path, used, r, cell_width, True, time.perf_counter() - began)
+        return GridAnswer(cleared, used, r, cell_width, True, time.perf_counter() - began)
     return GridAnswer(None, used, r, cell_width, False, time.perf_counter() - began)

@@ -18,7 +18,7 @@ class MoveKind(StrEnum):
     TORUS = "torus"  #: the three-long-link move: a geodesic of the torus of short links
     DEGENERATE = "degenerate"  #: C-space is one straight configuration
     GRID = "grid"  #: the search among obstacles: straight lines and flips between nodes of a grid in D
-    RRT = "rrt"  #: the search among obstacles for long chains: RRT-Connect over certified obstacle-free plans
+    RRT = "rrt"  #: the search among obstacles: RRT-Connect over certified straight lines in reachable-distance space
     DRIVEN = "driven"  #: a goal by driven joints: the continuation from the start (`planner.mechanism`)
 
 

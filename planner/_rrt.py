@@ -1,137 +1,210 @@
-"""RRT-Connect among obstacles for chains too long for the grid (obstacles.md section 4).
+"""RRT-Connect among obstacles in reachable-distance space (obstacles.md section 4).
 
-Two trees grow from start and goal towards random configurations (uniform in D with random
-signs, `planner.random`). The local planner between two configurations is the obstacle-free
-complete plan (a path of exact closed motions, certified by `check_clearance`), cut at the first
-sample it cannot certify: every edge of a tree is a certified exact motion. An extension keeps
-at most `EXTEND_SAMPLES` samples of that plan; a connection tries the whole plan to the other
-tree's newest node. Probabilistic: a path found is certified, "none found" in the time is not a
-proof of anything.
+One chart of single links (`_lines.chart_for`) gives every configuration as diagonals in the
+convex polytope D and a sign per triangle. Two trees grow from start and goal towards random
+points of D with random signs (`planner.random.random_point`); the first target is the goal
+itself. The local planner is exact: straight lines in D with the signs held, through a point of
+a face wherever a triangle whose sign differs must flip (`_flips.flip_legs`). It is cut into
+pieces of at most `PIECE` (in units of the total length), each certified clear by
+`_lines.certify_lines`, and kept up to the first piece that is not: every edge of a tree is a
+certified exact motion. Each tree goes as far as it can towards its target (RRT-Connect's
+"connect" for both trees: on these problems it needed fewer nodes than shorter extensions).
+When the trees meet, the legs from start to goal are sampled to the path contract and the path
+passes `check_clearance`. Probabilistic: a path found is certified, "none found" in the time is
+not a proof of anything.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._chart import Chart, Coordinates
+from ._flips import EmptyFace, Leg, flip_legs, leg_segments, resolve_signs
 from ._geometry import wrap
-from ._sampling import assemble
-from .clearance import CollisionError, check_clearance
-from .errors import PlannerError
+from ._lines import certify_lines, chart_for
+from ._sampling import Sampling, assemble, sample_segments
+from .clearance import Clearance, check_clearance
+from .errors import ConstructionError, PathError
 from .linkage import Linkage
 from .obstacles import Obstacles
 
-__all__ = ["RrtAnswer", "rrt_connect"]
+__all__ = ["MAX_NODES", "PIECE", "RrtAnswer", "rrt_connect"]
 
-#: Samples of the local plan an extension keeps (how far a tree grows per step).
-EXTEND_SAMPLES = 24
+#: The longest piece of a local plan certified as one line (in D, in units of the total length).
+PIECE = 0.025
 #: The most nodes per tree (a bound on the search's memory).
 MAX_NODES = 20000
-#: Seed of the search's random configurations (answers are reproducible).
+#: Seed of the search's random points (answers are reproducible).
 SEED = 20261217
 
 
 @dataclass(frozen=True)
 class RrtAnswer:
-    """What RRT-Connect found: `path (K, n)` (certified) or None, the configurations it checked
-    (`samples`), the trees' `nodes` and its `seconds`."""
+    """What RRT-Connect found: the certified path's `cleared` (a `Clearance`: the path `(K, n)`
+    with its certified clearance) or None, the configurations it checked (`samples`), the
+    trees' `nodes` and its `seconds`."""
 
-    path: np.ndarray | None
+    cleared: Clearance | None
     samples: int
     nodes: int
     seconds: float
 
+    @property
+    def path(self) -> np.ndarray | None:
+        return None if self.cleared is None else self.cleared.path
+
+
+@dataclass(frozen=True)
+class _Point:
+    """A configuration in the chart: diagonals `d (m-1,)`, signs `s (m-2,)` (none 0) and its
+    link angles `theta (n,)`."""
+
+    d: np.ndarray
+    s: np.ndarray
+    theta: np.ndarray
+
 
 class _Tree:
-    """Nodes `(N, n)`, each with its parent and the certified rows from the parent to it."""
+    """Nodes, each with its parent and the legs from the parent to it."""
 
-    def __init__(self, root: np.ndarray) -> None:
-        self.nodes = [root]
+    def __init__(self, root: _Point) -> None:
+        self.points = [root]
         self.parent = [-1]
-        self.rows: list[np.ndarray] = [root[None]]
-        self._stack = root[None].copy()
+        self.legs: list[list[Leg]] = [[]]
+        self._theta = np.empty((64, root.theta.size))
+        self._theta[0] = root.theta
 
-    def nearest(self, q: np.ndarray) -> int:
-        return int(np.argmin((wrap(self._stack - q) ** 2).sum(axis=1)))
+    def __len__(self) -> int:
+        return len(self.points)
 
-    def add(self, parent: int, rows: np.ndarray) -> int:
-        self.nodes.append(rows[-1])
+    def nearest(self, theta: np.ndarray) -> int:
+        """The node nearest to `theta (n,)` in link angles."""
+        return int(np.argmin((wrap(self._theta[: len(self)] - theta) ** 2).sum(axis=1)))
+
+    def add(self, parent: int, point: _Point, legs: list[Leg]) -> int:
+        i = len(self)
+        if i == self._theta.shape[0]:
+            self._theta = np.concatenate([self._theta, np.empty_like(self._theta)])
+        self._theta[i] = point.theta
+        self.points.append(point)
         self.parent.append(parent)
-        self.rows.append(rows)
-        self._stack = np.vstack([self._stack, rows[-1]])
-        return len(self.nodes) - 1
+        self.legs.append(legs)
+        return i
 
-    def route(self, i: int) -> np.ndarray:
-        """Rows from the root to node `i`."""
+    def route(self, i: int) -> list[Leg]:
+        """Legs from the root to node `i`."""
         parts = []
         while i > 0:
-            parts.append(self.rows[i][1:])
+            parts.append(self.legs[i])
             i = self.parent[i]
-        return np.concatenate([self.rows[0], *parts[::-1]])
+        return [leg for legs in parts[::-1] for leg in legs]
+
+
+def _reversed(legs: list[Leg]) -> list[Leg]:
+    """The same motion backwards (a sign changes where its triangle is flat, either way)."""
+    return [Leg(leg.d_to, leg.d_from, leg.sigma, ()) for leg in legs[::-1]]
 
 
 class _Steer:
     """The certified local planner (see the module's docstring)."""
 
-    def __init__(self, linkage: Linkage, obstacles: Obstacles, max_step: float) -> None:
-        self.linkage, self.obstacles, self.max_step = linkage, obstacles, max_step
+    def __init__(self, chart: Chart, linkage: Linkage, obstacles: Obstacles) -> None:
+        self.chart, self.linkage, self.obstacles = chart, linkage, obstacles
         self.samples = 0
 
-    def __call__(self, a: np.ndarray, b: np.ndarray, keep: int | None) -> tuple[np.ndarray | None, bool]:
-        """Certified rows from `a` towards `b` (None: no progress) and whether they reach `b`."""
-        from ._plan import plan
-
+    def __call__(self, a: _Point, b: _Point) -> tuple[list[Leg], _Point, bool] | None:
+        """Certified legs from `a` towards `b`, the point they reach and whether it is `b`; None
+        when not even the first piece is certified."""
         try:
-            free = plan(self.linkage, a, b, self.max_step)
-        except PlannerError:
-            return None, False
-        if not free.exists or free.path is None:
-            return None, False
-        rows = free.path if keep is None else free.path[:keep]
-        whole = rows.shape[0] == free.path.shape[0]
-        while rows.shape[0] > 1:
-            self.samples += rows.shape[0]
-            try:
-                return check_clearance(self.linkage, rows, self.obstacles, self.max_step).path, whole
-            except CollisionError as exc:
-                rows, whole = rows[: max(1, min(exc.sample, rows.shape[0] - 1))], False
-        return None, False
+            legs = flip_legs(self.chart, Coordinates(a.d, a.s, b.d, b.s))
+        except (EmptyFace, ConstructionError):
+            return None
+        starts, ends, sigmas, owner = [], [], [], []
+        for k, leg in enumerate(legs):
+            delta = leg.d_to - leg.d_from
+            count = max(1, math.ceil(float(np.sqrt(delta @ delta)) / PIECE))
+            f = np.linspace(0.0, 1.0, count + 1)[:, None]
+            starts.append(leg.d_from + f[:-1] * delta)
+            ends.append(leg.d_from + f[1:] * delta)
+            sigmas.append(np.repeat(leg.sigma[None], count, axis=0))
+            owner += [k] * count
+        d_to = np.concatenate(ends)
+        ok, used = certify_lines(self.chart, self.linkage, self.obstacles, np.concatenate(starts), d_to,
+                                 np.concatenate(sigmas))
+        self.samples += used
+        if ok.all():
+            return legs, b, True
+        kept = int(np.argmin(ok))  # the pieces before the first one not certified
+        if kept == 0:
+            return None
+        k, d = owner[kept - 1], d_to[kept - 1]
+        at_end = owner[kept] != k  # the last kept piece ends its leg: the next leg's signs hold there
+        s = legs[k + 1].sigma if at_end else legs[k].sigma
+        done = [*legs[:k], Leg(legs[k].d_from, d, legs[k].sigma, ())]
+        return done, _Point(d, s, self.chart.angles(d[None], s)[0]), False
 
 
-def rrt_connect(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles, max_step: float,
+def rrt_connect(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles, sampling: Sampling,
                 deadline: float) -> RrtAnswer:
     """Search for a certified path from `start` to `goal` `(n,)` (both closed and clear, same
-    component) until `deadline` (a `perf_counter` time) or `MAX_NODES` nodes per tree."""
-    from .random import random_configuration
+    component) until `deadline` (a `perf_counter` time) or `MAX_NODES` nodes per tree. The path
+    `(K, n)` meets the path contract with `sampling.max_step` and has passed `check_clearance`
+    (its added samples included, at most `sampling.max_samples`)."""
+    from .random import random_point
 
     began = time.perf_counter()
+    L = linkage.lengths / linkage.total
+    found = chart_for(L, start, goal)
+    if found is None:
+        return RrtAnswer(None, 0, 0, time.perf_counter() - began)
+    chart, d_s, s_s, d_g, s_g = found
     rng = np.random.default_rng(SEED)
-    steer = _Steer(linkage, obstacles, max_step)
-    from_start, from_goal = _Tree(start), _Tree(goal)
+    steer = _Steer(chart, linkage, obstacles)
+    from_start = _Tree(_Point(d_s, resolve_signs(s_s, s_s), start))
+    goal_point = _Point(d_g, resolve_signs(s_g, s_g), goal)
+    from_goal = _Tree(goal_point)
     side = linkage.component(start)
     grow, other = from_start, from_goal
-    while time.perf_counter() < deadline and len(grow.nodes) + len(other.nodes) < 2 * MAX_NODES:
-        q = random_configuration(linkage.lengths, rng, float(start[0]))
-        if side and linkage.component(q) != side:
-            continue
-        near = grow.nearest(q)
-        rows, _ = steer(grow.nodes[near], q, EXTEND_SAMPLES)
-        if rows is not None:
-            new = grow.add(near, rows)
-            target = grow.nodes[new]
-            near_b = other.nearest(target)
-            rows_b, reached = steer(other.nodes[near_b], target, None)
-            if rows_b is not None:
-                joined = other.add(near_b, rows_b)
-                if reached:
-                    a = grow.route(new)
-                    b = other.route(joined)
-                    rows_all = np.concatenate([a, b[::-1][1:]]) if grow is from_start else np.concatenate([b, a[::-1][1:]])
-                    path = assemble(start, goal, rows_all)
-                    cleared = check_clearance(linkage, path, obstacles, max_step)
-                    return RrtAnswer(cleared.path, steer.samples, len(grow.nodes) + len(other.nodes),
-                                     time.perf_counter() - began)
+    target: _Point | None = goal_point  # first the chart's own route to the goal
+    while time.perf_counter() < deadline and len(grow) + len(other) < 2 * MAX_NODES:
+        if target is None:
+            d, s = random_point(chart.unit_lengths, rng)
+            target = _Point(d, s, chart.angles(d[None], s)[0])
+            if side and linkage.component(target.theta) != side:
+                target = None
+                continue
+        near = grow.nearest(target.theta)
+        got = steer(grow.points[near], target)
+        target = None
+        if got is not None:
+            new = grow.add(near, got[1], got[0])
+            near_b = other.nearest(got[1].theta)
+            joined = steer(other.points[near_b], got[1])
+            if joined is not None:
+                met = other.add(near_b, joined[1], joined[0])
+                if joined[2]:
+                    a, b = grow.route(new), other.route(met)
+                    legs = a + _reversed(b) if grow is from_start else b + _reversed(a)
+                    cleared = _certified(chart, linkage, start, goal, obstacles, sampling, legs)
+                    if cleared is not None:
+                        return RrtAnswer(cleared, steer.samples + cleared.path.shape[0], len(grow) + len(other),
+                                         time.perf_counter() - began)
         grow, other = other, grow
-    return RrtAnswer(None, steer.samples, len(grow.nodes) + len(other.nodes), time.perf_counter() - began)
+    return RrtAnswer(None, steer.samples, len(grow) + len(other), time.perf_counter() - began)
+
+
+def _certified(chart: Chart, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+               sampling: Sampling, legs: list[Leg]) -> Clearance | None:
+    """The path `(K, n)` along `legs`, sampled and certified (its `Clearance`); None where the
+    check finds what the lines' certificates missed between its own samples."""
+    rows, _ = sample_segments(leg_segments(chart, legs), len(legs), linkage.n, sampling)
+    path = assemble(start, goal, rows)
+    try:
+        linkage.check_path(path, sampling.max_step, start=start, goal=goal)
+        return check_clearance(linkage, path, obstacles, sampling.max_step, max_samples=sampling.max_samples)
+    except PathError:
+        return None

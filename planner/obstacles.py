@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -199,6 +200,11 @@ class Obstacles:
     def __len__(self) -> int:
         return len(self.items)
 
+    @cached_property
+    def packed(self) -> _Packed:
+        """The obstacles' geometry in flat arrays (`link_clearance` measures all at once)."""
+        return _Packed.of(self)
+
 
 def _point_distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, inv: np.ndarray,
                     px: object, py: object) -> np.ndarray:
@@ -245,6 +251,81 @@ def _distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, in
     return np.maximum(_point_distance(ax, ay, dx, dy, inv, px, py) - o.radius, 0.0)
 
 
+@dataclass(frozen=True)
+class _Packed:
+    """Every obstacle's geometry in flat arrays, so that one pass of array operations measures a
+    block of links against all of them: each obstacle's `anchors` and `reaches` (`Obstacle`'s);
+    the points' and discs' obstacle indices `circles (C,)`,
+    centres `cx, cy (C,)` and radii `radius (C,)`; the polygons' obstacle indices `polygons
+    (P,)`, their vertices one polygon after another `vx, vy (V,)`, each vertex's edge to the next
+    `ex, ey (V,)` with `1 / |edge|^2` `einv (V,)`, and each polygon's vertices `spans` (`(lo, hi)`
+    per polygon)."""
+
+    count: int
+    anchors: list[list[float]]
+    reaches: list[float]
+    circles: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    radius: np.ndarray
+    polygons: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    ex: np.ndarray
+    ey: np.ndarray
+    einv: np.ndarray
+    spans: list[tuple[int, int]]
+
+    @classmethod
+    def of(cls, obstacles: Obstacles) -> _Packed:
+        items = obstacles.items
+        circles = [j for j, o in enumerate(items) if o.kind != "polygon"]
+        polygons = [j for j, o in enumerate(items) if o.kind == "polygon"]
+        centres = np.array([items[j].vertices[0] for j in circles]).reshape(-1, 2)
+        hulls = [items[j].vertices for j in polygons]
+        v = np.concatenate(hulls) if hulls else np.zeros((0, 2))
+        e = (np.concatenate([np.roll(h, -1, axis=0) for h in hulls]) if hulls else np.zeros((0, 2))) - v
+        ends = np.cumsum([h.shape[0] for h in hulls]).tolist()
+        spans = [(end - h.shape[0], end) for h, end in zip(hulls, ends, strict=True)]
+        return cls(len(items), [o.anchor.tolist() for o in items], [o.reach for o in items],
+                   np.array(circles, dtype=int), centres[:, 0].copy(), centres[:, 1].copy(),
+                   np.array([items[j].radius for j in circles], dtype=float), np.array(polygons, dtype=int),
+                   v[:, 0].copy(), v[:, 1].copy(), e[:, 0].copy(), e[:, 1].copy(),
+                   1.0 / (e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]), spans)
+
+    @property
+    def width(self) -> int:
+        """About the temporaries per link of `distances` (a bound for row blocks)."""
+        return max(8, 2 * (self.circles.size + self.vx.size))
+
+
+def _all_distances(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, inv: np.ndarray,
+                   packed: _Packed) -> np.ndarray:
+    """Distances `(M, E)` of the segments from `(ax, ay)` along `(dx, dy)` (all `(E,)`, `1 / inv`
+    their squared lengths) to each of the `M` obstacles: the same arithmetic as `_distance`, done
+    for every obstacle at once (obstacles on the first axis, so that each polygon's reductions
+    over its vertices are elementwise over whole rows, and the inner loops run along `E`)."""
+    out = np.empty((packed.count, ax.size))
+    if packed.circles.size:
+        d = _point_distance(ax, ay, dx, dy, inv, packed.cx[:, None], packed.cy[:, None])
+        d -= packed.radius[:, None]
+        out[packed.circles] = np.maximum(d, 0.0)
+    if packed.polygons.size:
+        x0, y0, ex, ey, einv = (v[:, None] for v in (packed.vx, packed.vy, packed.ex, packed.ey, packed.einv))
+        bx, by = ax + dx, ay + dy
+        apart = (((ax - x0) * ey - (ay - y0) * ex) > 0) & (((bx - x0) * ey - (by - y0) * ex) > 0)
+        cross = dx * (y0 - ay) - dy * (x0 - ax)
+        left, right = cross > 0, cross < 0
+        best = _point_distance(ax, ay, dx, dy, inv, x0, y0)
+        np.minimum(best, _point_distance(x0, y0, ex, ey, einv, ax, ay), out=best)
+        np.minimum(best, _point_distance(x0, y0, ex, ey, einv, bx, by), out=best)
+        for j, (lo, hi) in zip(packed.polygons.tolist(), packed.spans, strict=True):  # (ufunc.reduceat is slower)
+            least = best[lo:hi].min(axis=0)
+            least[~(apart[lo:hi].any(axis=0) | left[lo:hi].all(axis=0) | right[lo:hi].all(axis=0))] = 0.0
+            out[j] = least
+    return out
+
+
 def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
                    cap: object = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """For link angles `path (K, n)`: each link's distance to its nearest obstacle `(K, n)` (0
@@ -268,11 +349,11 @@ def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
     exact = not np.isfinite(caps).any()
     half = 0.5 * linkage.lengths
     inv = 1.0 / (linkage.lengths * linkage.lengths)  # a link's squared length is exact
-    anchors = [o.anchor.tolist() for o in obstacles.items]
-    reaches = [o.reach for o in obstacles.items]
     starts = np.arange(0, n, CHUNK)
     ends = np.minimum(starts + CHUNK, n)  # each chunk's last joint
-    width = 8 * n if exact else n  # about the temporaries per row: of one obstacle's distances, or of the bounds
+    packed = obstacles.packed
+    anchors, reaches = packed.anchors, packed.reaches
+    width = packed.width * n if exact else n  # about the temporaries per row: of every obstacle's distances, or of the bounds
 
     def measure(best: np.ndarray, arg: np.ndarray, j: int, d: np.ndarray, at: tuple | slice) -> None:
         """Keep obstacle `j`'s distances `d` where they are less than `best[at]`."""
@@ -285,9 +366,14 @@ def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
         ax, ay = joints[:, :-1, 0], joints[:, :-1, 1]
         dx, dy = joints[:, 1:, 0] - ax, joints[:, 1:, 1] - ay
         best, arg = dist[lo:hi], which[lo:hi]
+        if exact and packed.count == 1:
+            best[...] = _distance(ax, ay, dx, dy, inv, obstacles.items[0])
+            return
         if exact:
-            for j, o in enumerate(obstacles.items):
-                measure(best, arg, j, _distance(ax, ay, dx, dy, inv, o), slice(None))
+            fx, fy, fdx, fdy = (np.ascontiguousarray(v).ravel() for v in (ax, ay, dx, dy))
+            every = _all_distances(fx, fy, fdx, fdy, np.tile(inv, ax.shape[0]), packed)
+            arg[...] = every.argmin(axis=0).reshape(ax.shape)
+            best[...] = every.min(axis=0).reshape(ax.shape)
             return
         limit = caps[lo:hi]
         # each chunk's bounding box (its links' joints, the next chunk's first one included)

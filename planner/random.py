@@ -18,7 +18,7 @@ from ._validate import as_lengths
 from .contract import MIN_LINK_RATIO
 from .errors import LengthsError
 
-__all__ = ["FAMILIES", "Problem", "blocking_obstacles", "random_configuration", "random_lengths", "random_problem"]
+__all__ = ["FAMILIES", "Problem", "blocking_obstacles", "random_configuration", "random_lengths", "random_point", "random_problem"]
 
 #: family -> (smallest n, description)
 FAMILIES: dict[str, tuple[int, str]] = {
@@ -147,15 +147,20 @@ def random_configuration(lengths: object, rng: np.random.Generator, base_angle: 
         raise LengthsError("`lengths` admit no configuration: the longest link exceeds half the total")
     n = L.size
     chart = Chart.of_links(L, np.arange(n), float(base_angle))
-    u = rng.random(n).tolist()
+    d, sigma = random_point(L, rng)
+    return chart.angles(d[None, :], sigma)[0]
+
+
+def random_point(L: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A random point of reachable-distance space for unit lengths `L (m,)`: diagonals `(m-1,)`,
+    each uniform in its feasible interval given the ones before (O(m)), and signs `(m-2,)`."""
+    u = rng.random(L.size).tolist()
 
     def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float, fut_lo: float, fut_hi: float,
              anchor: int) -> float:
         return lo + u[i] * (hi - lo)
 
-    d = build_point(L, pick)
-    sigma = rng.choice(np.array([-1, 1], dtype=np.int8), size=n - 2)
-    return chart.angles(d[None, :], sigma)[0]
+    return build_point(L, pick), rng.choice(np.array([-1, 1], dtype=np.int8), size=L.size - 2)
 
 
 def random_problem(n: int, family: str, rng: np.random.Generator) -> Problem:

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 import planner
 from planner._grid import grid_search
+from planner._rrt import rrt_connect
 from planner._sampling import Sampling
 from planner.random import blocking_obstacles, random_problem
 from tests import truth
@@ -122,6 +123,25 @@ def test_the_grid_connects_whatever_the_table_says_is_connected(n):
             assert (found.path is not None) == truth.truth_exists(p.lengths, p.start, p.goal)
             if found.path is not None:
                 truth.check_path(p.lengths, p.start, p.goal, found.path, 0.05)
+
+
+@pytest.mark.parametrize("n", [4, 6, 9, 20])
+def test_rrt_connect_connects_whatever_the_table_says_is_connected(n):
+    """With no obstacle in reach, RRT-Connect in reachable-distance space alone finds a path
+    from start to goal whenever the Kapovich-Millson table says one exists (its straight lines
+    and flips reach every sign vector), and never one between two components."""
+    far = planner.Obstacles.of([{"point": [1e3, 1e3]}])
+    for family in ("connected", "three_long"):
+        rng = np.random.default_rng(100 + n)
+        for _ in range(6):
+            p = random_problem(n, family, rng)
+            lk = planner.Linkage(p.lengths)
+            exists = truth.truth_exists(p.lengths, p.start, p.goal)
+            found = rrt_connect(lk, p.start, p.goal, far, Sampling(0.05), time.perf_counter() + (10 if exists else 0.3))
+            assert (found.path is not None) == exists
+            if found.path is not None:
+                truth.check_path(p.lengths, p.start, p.goal, found.path, 0.05)
+                assert found.cleared.min > 0 and found.nodes >= 2
 
 
 def test_a_clear_obstacle_free_plan_is_answered_as_it_is(six_bars):

@@ -1,0 +1,63 @@
+"""Straight lines in one chart of reachable-distance space, certified clear of obstacles
+(obstacles.md sections 2 and 4): the local motions of both searches among obstacles.
+
+A line `d_from -> d_to` in D with the signs held is an exact closed motion. It is certified when
+the travel bound of section 2 holds between samples of it: endpoints and a few interior points
+first, then more (`LINE_SAMPLES`); a line on which a sample collides, or that is still uncertain
+after the last refinement, is not certified.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._chart import Chart
+from ._fast import candidate_orders
+from ._geometry import wrap
+from .clearance import is_clear
+from .linkage import Linkage
+from .obstacles import Obstacles, link_clearance
+
+__all__ = ["LINE_SAMPLES", "certify_lines", "chart_for"]
+
+#: Samples per line the check refines to (endpoints first, then these many intervals).
+LINE_SAMPLES = (4, 16)
+
+
+def chart_for(L: np.ndarray, start: np.ndarray, goal: np.ndarray) -> tuple[Chart, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The first chart of single links (`candidate_orders` of `L (n,)`, lengths normalised by
+    their sum) in which `start` and `goal` `(n,)` have usable coordinates, with their diagonals
+    `(m-1,)` and signs `(m-2,)`: `(chart, d_start, s_start, d_goal, s_goal)`; None if no order has."""
+    for order in candidate_orders(L):
+        chart = Chart.of_links(L, order, float(start[0]))
+        coords = chart.usable_coordinates(start, goal)
+        if coords is not None:
+            return chart, coords.d_x, coords.s_x, coords.d_g, coords.s_g
+    return None
+
+
+def certify_lines(chart: Chart, linkage: Linkage, obstacles: Obstacles, d_from: np.ndarray, d_to: np.ndarray,
+                  sigma: np.ndarray) -> tuple[np.ndarray, int]:
+    """Which straight lines `d_from -> d_to (E, m-1)` of `chart` with signs `sigma (E, m-2)` are
+    certified clear of `obstacles`, `(E,)` bool, and how many configurations that took."""
+    E = d_from.shape[0]
+    ok = np.zeros(E, dtype=bool)
+    todo = np.arange(E)
+    used = 0
+    for parts in LINE_SAMPLES:
+        if not todo.size:
+            break
+        t = np.tile(np.linspace(0.0, 1.0, parts + 1), todo.size)
+        which = np.repeat(np.arange(todo.size), parts + 1)
+        th = chart.line_angles(d_from[todo], d_to[todo] - d_from[todo], sigma[todo], which, t)
+        used += th.shape[0]
+        dist, _ = link_clearance(linkage, th, obstacles)
+        clear = (dist[:, 1:] - obstacles.margin).reshape(todo.size, parts + 1, -1)
+        moved = np.abs(wrap(np.diff(th.reshape(todo.size, parts + 1, -1), axis=1))) * linkage.lengths
+        half = 0.5 * np.minimum(np.cumsum(moved, axis=2), np.cumsum(moved[..., ::-1], axis=2)[..., ::-1])[..., 1:]
+        bounds = np.minimum(clear[:, :-1], clear[:, 1:]) - half
+        certified = is_clear(bounds, obstacles.margin).all(axis=(1, 2))
+        hit = ~is_clear(clear, obstacles.margin).all(axis=(1, 2))
+        ok[todo[certified]] = True
+        todo = todo[~certified & ~hit]
+    return ok, used
