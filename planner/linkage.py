@@ -102,9 +102,13 @@ class Linkage:
         row n is the end of the last link, back at the origin when the configuration closes.
         """
         th = np.asarray(theta, dtype=float)
-        steps = np.stack([self.lengths * np.cos(th), self.lengths * np.sin(th)], axis=-1)  # (..., n, 2)
-        origin = np.zeros(steps.shape[:-2] + (1, 2))
-        return np.concatenate([origin, np.cumsum(steps, axis=-2)], axis=-2)
+        joints = np.empty(th.shape[:-1] + (th.shape[-1] + 1,), dtype=complex)  # x + iy: one cumsum along the links
+        joints[..., 0] = 0.0
+        steps = joints[..., 1:]
+        np.multiply(self.lengths, np.cos(th), out=steps.real)
+        np.multiply(self.lengths, np.sin(th), out=steps.imag)
+        np.cumsum(steps, axis=-1, out=steps)
+        return joints.view(float).reshape(th.shape[:-1] + (th.shape[-1] + 1, 2))
 
     def check_path(self, path: object, max_step: float = DEFAULT_MAX_STEP, *, start: object = None,
                    goal: object = None, closure_tol: float = PATH_CLOSURE_TOL) -> np.ndarray:
