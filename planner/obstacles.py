@@ -254,8 +254,8 @@ def _distance(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, in
 @dataclass(frozen=True)
 class _Packed:
     """Every obstacle's geometry in flat arrays, so that one pass of array operations measures a
-    block of links against all of them: each obstacle's `anchors` and `reaches` (`Obstacle`'s);
-    the points' and discs' obstacle indices `circles (C,)`,
+    block of links against all of them (`_all_distances`): each obstacle's `anchors` and
+    `reaches` (as `Obstacle` gives them); the points' and discs' obstacle indices `circles (C,)`,
     centres `cx, cy (C,)` and radii `radius (C,)`; the polygons' obstacle indices `polygons
     (P,)`, their vertices one polygon after another `vx, vy (V,)`, each vertex's edge to the next
     `ex, ey (V,)` with `1 / |edge|^2` `einv (V,)`, and each polygon's vertices `spans` (`(lo, hi)`
@@ -295,7 +295,7 @@ class _Packed:
 
     @property
     def width(self) -> int:
-        """About the temporaries per link of `distances` (a bound for row blocks)."""
+        """About the temporaries per link of `_all_distances` (sizes its row blocks)."""
         return max(8, 2 * (self.circles.size + self.vx.size))
 
 

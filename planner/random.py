@@ -152,8 +152,9 @@ def random_configuration(lengths: object, rng: np.random.Generator, base_angle: 
 
 
 def random_point(L: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A random point of reachable-distance space for unit lengths `L (m,)`: diagonals `(m-1,)`,
-    each uniform in its feasible interval given the ones before (O(m)), and signs `(m-2,)`."""
+    """A random point of reachable-distance space for a chart's unit lengths `L (m,)`: diagonals
+    `(m-1,)`, each uniform in its feasible interval given the ones before (O(m)), and triangle
+    signs `(m-2,)` (int8, +1 or -1)."""
     u = rng.random(L.size).tolist()
 
     def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float, fut_lo: float, fut_hi: float,
