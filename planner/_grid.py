@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chart import MIN_DIAGONAL, Chart
-from ._flips import Leg, leg_segments, resolve_signs
-from ._lines import certify_lines, chart_for
-from ._sampling import Sampling, assemble, sample_segments
-from .clearance import Clearance, check_clearance, is_clear
+from ._flips import Leg, resolve_signs
+from ._lines import certify_legs, certify_lines, chart_for
+from ._sampling import Sampling
+from .clearance import Clearance, is_clear
 from .errors import OptionError, PathError
 from .linkage import Linkage
 from .obstacles import Obstacles, link_clearance
@@ -330,13 +330,9 @@ def grid_search(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
             owner += [(a, b)] * len(parts)
         legs.append(Leg(grid.d[last // S], d_g, resolve_signs(grid.signs[last % S], s_g), ()))
         owner.append((last, -1))
-        rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), n, sampling)
-        path = assemble(start, goal, rows)
-        try:
-            linkage.check_path(path, sampling.max_step, start=start, goal=goal)
-            cleared = check_clearance(linkage, path, obstacles, sampling.max_step, max_samples=sampling.max_samples)
-        except PathError as exc:
-            at = int(getattr(exc, "sample", 0))
+        cleared, bounds = certify_legs(chart, linkage, start, goal, obstacles, sampling, legs)
+        if isinstance(cleared, PathError):
+            at = int(getattr(cleared, "sample", 0))
             leg = int(np.clip(np.searchsorted(bounds, at, side="right") - 1, 0, len(legs) - 1))
             a, b = owner[leg]
             if a < 0 or b < 0:  # a join failed: drop that node from the ends

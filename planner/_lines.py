@@ -1,7 +1,9 @@
 """Straight lines in one chart of reachable-distance space, certified clear of obstacles
 (obstacles.md sections 2 and 4): the local motions of both searches among obstacles.
 
-A line `d_from -> d_to` in D with the signs held is an exact closed motion. It is certified when
+A line `d_from -> d_to` in D with the signs held is an exact closed motion; a search's answer is
+its legs from start to goal, sampled to the path contract and certified once more
+(`certify_legs`). It is certified when
 the travel bound of section 2 holds between samples of it: endpoints and a few interior points
 first, then more (`LINE_SAMPLES`); a line on which a sample collides, or that is still uncertain
 after the last refinement, is not certified.
@@ -13,12 +15,15 @@ import numpy as np
 
 from ._chart import Chart
 from ._fast import candidate_orders
+from ._flips import Leg, leg_segments
 from ._geometry import wrap
-from .clearance import is_clear
+from ._sampling import Sampling, assemble, sample_segments
+from .clearance import Clearance, check_clearance, is_clear
+from .errors import PathError
 from .linkage import Linkage
 from .obstacles import Obstacles, link_clearance
 
-__all__ = ["LINE_SAMPLES", "certify_lines", "chart_for"]
+__all__ = ["LINE_SAMPLES", "certify_legs", "certify_lines", "chart_for"]
 
 #: Samples per line the check refines to (endpoints first, then these many intervals).
 LINE_SAMPLES = (4, 16)
@@ -61,3 +66,18 @@ def certify_lines(chart: Chart, linkage: Linkage, obstacles: Obstacles, d_from: 
         ok[todo[certified]] = True
         todo = todo[~certified & ~hit]
     return ok, used
+
+
+def certify_legs(chart: Chart, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+                 sampling: Sampling, legs: list[Leg]) -> tuple[Clearance | PathError, np.ndarray]:
+    """The motion along `legs` of `chart` from `start` to `goal` `(n,)`, sampled to the path
+    contract (`sampling`) and certified by `check_clearance` (at most `sampling.max_samples`
+    samples): its `Clearance`, or the `PathError` that refused it (a `CollisionError` names the
+    sample); and `bounds (len(legs)+1,)`, the rows where each leg begins."""
+    rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), linkage.n, sampling)
+    path = assemble(start, goal, rows)
+    try:
+        linkage.check_path(path, sampling.max_step, start=start, goal=goal)
+        return check_clearance(linkage, path, obstacles, sampling.max_step, max_samples=sampling.max_samples), bounds
+    except PathError as exc:
+        return exc, bounds

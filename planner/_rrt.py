@@ -23,12 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chart import Chart, Coordinates
-from ._flips import EmptyFace, Leg, flip_legs, leg_segments, resolve_signs
+from ._flips import EmptyFace, Leg, flip_legs, resolve_signs
 from ._geometry import wrap
-from ._lines import certify_lines, chart_for
-from ._sampling import Sampling, assemble, sample_segments
-from .clearance import Clearance, check_clearance
-from .errors import ConstructionError, PathError
+from ._lines import certify_legs, certify_lines, chart_for
+from ._sampling import Sampling
+from .clearance import Clearance
+from .errors import ConstructionError
 from .linkage import Linkage
 from .obstacles import Obstacles
 
@@ -189,22 +189,10 @@ def rrt_connect(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
                 if joined[2]:
                     a, b = grow.route(new), other.route(met)
                     legs = a + _reversed(b) if grow is from_start else b + _reversed(a)
-                    cleared = _certified(chart, linkage, start, goal, obstacles, sampling, legs)
-                    if cleared is not None:
+                    cleared, _ = certify_legs(chart, linkage, start, goal, obstacles, sampling, legs)
+                    if isinstance(cleared, Clearance):  # else the check found what the pieces' certificates missed
                         return RrtAnswer(cleared, steer.samples + cleared.path.shape[0], len(grow) + len(other),
                                          time.perf_counter() - began)
         grow, other = other, grow
     return RrtAnswer(None, steer.samples, len(grow) + len(other), time.perf_counter() - began)
 
-
-def _certified(chart: Chart, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-               sampling: Sampling, legs: list[Leg]) -> Clearance | None:
-    """The path `(K, n)` along `legs`, sampled and certified (its `Clearance`); None where the
-    check finds what the lines' certificates missed between its own samples."""
-    rows, _ = sample_segments(leg_segments(chart, legs), len(legs), linkage.n, sampling)
-    path = assemble(start, goal, rows)
-    try:
-        linkage.check_path(path, sampling.max_step, start=start, goal=goal)
-        return check_clearance(linkage, path, obstacles, sampling.max_step, max_samples=sampling.max_samples)
-    except PathError:
-        return None
