@@ -15,6 +15,13 @@ peer found a certified path: must be 0), the median time over its solved problem
 ratio of nbar's time to the peer's on the problems both solved, and the least clearance of any
 solved path at 10x resampling (by the planner's closed-form distances).
 
+The parts of nbar's answers that do not depend on the search: for each problem nbar answered by
+a search (the obstacle-free path collides, no certificate applies) and OMPL `PHASES_PEER` solved
+too, each part every such answer has, timed alone: the obstacle-free plan, the check of both
+ends, the certified check that finds the obstacle-free path's collision, the winding numbers, and
+the path contract and certified check of the path found; their sum against a tenth of OMPL's
+time on that problem (the planning target).
+
 The grid: one seeded six-bar per seed with 3 such obstacles, planned with the default search;
 of the answers the grid gave (RRT-Connect's first try found nothing), how many found a path,
 how many exhausted the grid (null with the resolution guarantee), how many ran out of time,
@@ -29,7 +36,10 @@ strategy, the default `max_step`) and places `m` obstacles (alternately discs an
 sized to the linkage's swept box) beside the swept box, clear of every sample but within reach
 of the check's travel bound, so that steps are split and distances measured, not just bounded
 away. Medians over the
-repetitions: the plan's time, the check's, their ratio, and the samples the check added.
+repetitions: the plan's time, the check's, their ratio, the samples the check added, and the
+time to evaluate cos and sin of the certified path once (its `(K', n)` samples, `bench._floor`)
+against the plan's, on one thread (the plan and the check use the planner's threads): what
+any check of that path costs at least.
 Run: `python -m bench.obstacles` (needs the `bench` extra for OMPL; add `--quick` for the
 reduced tables CI runs).
 """
@@ -43,9 +53,11 @@ import numpy as np
 
 import planner
 from bench._cli import run_bench
+from bench._floor import trig_floor
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
-from planner.obstacles import link_clearance
+from planner._among import check_ends
+from planner.obstacles import link_clearance, winding_numbers
 from planner.random import blocking_obstacles, random_problem
 from refine._dense import closed_path
 
@@ -68,6 +80,10 @@ CASES = {"plans": PLANS, "grids": GRIDS, "checks": CHECKS, "refines": REFINES, "
 QUICK = {"plans": QUICK_PLANS, "grids": QUICK_GRIDS, "checks": QUICK_CHECKS, "refines": QUICK_REFINES,
          "budget": QUICK_BUDGET}
 MAX_STEP = planner.DEFAULT_MAX_STEP
+#: The peer whose time the phases of nbar's answers are set against (the target: 1/10 of it).
+PHASES_PEER = "projected"
+#: Each phase of nbar's answers is timed alone, best of this many runs.
+PHASE_REPEATS = 20
 
 
 def plan_problems(n: int, count: int, problems: int, seed: int) -> list[tuple[planner.random.Problem, list[dict]]]:
@@ -96,8 +112,43 @@ def _ours(p, obstacles: planner.Obstacles, budget: float) -> dict:
     res = planner.plan(p.lengths, p.start, p.goal, obstacles=obstacles, search_seconds=budget)
     seconds = time.perf_counter() - began
     clear = clearance_10x(p.lengths, res.path, obstacles) if res.exists else float("nan")
-    return {"answer": res.exists, "seconds": seconds, "clearance": clear,
-            "how": res.moves[0].kind if res.exists else (res.certificate or {}).get("kind", "null")}
+    return {"answer": res.exists, "seconds": seconds, "clearance": clear, "searched": res.searched is not None,
+            "path": res.path, "how": res.moves[0].kind if res.exists else (res.certificate or {}).get("kind", "null")}
+
+
+def _best(work, repeats: int = PHASE_REPEATS) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        began = time.perf_counter()
+        work()
+        best = min(best, time.perf_counter() - began)
+    return best
+
+
+def _phases(p, obstacles: planner.Obstacles, path: np.ndarray) -> dict:
+    """The parts of nbar's answer by a search that do not depend on the search, each timed alone
+    (best of `PHASE_REPEATS`): the obstacle-free plan, the check of both ends, the certified check
+    that finds the obstacle-free path's collision, the winding numbers, and the path contract and
+    certified check of the path found `(K, n)` (as the search checks the path it assembles)."""
+    linkage = planner.Linkage(p.lengths)
+    free = planner.plan(p.lengths, p.start, p.goal).path
+
+    def failing_check() -> None:
+        try:
+            planner.check_clearance(linkage, free, obstacles, MAX_STEP)
+        except planner.CollisionError:
+            return
+        raise RuntimeError("the obstacle-free path was expected to collide")
+
+    def found_check() -> None:
+        linkage.check_path(path, MAX_STEP, start=p.start, goal=p.goal)
+        planner.check_clearance(linkage, path, obstacles, MAX_STEP)
+
+    return {"plan": _best(lambda: planner.plan(p.lengths, p.start, p.goal)),
+            "ends": _best(lambda: check_ends(linkage, obstacles, {"start": p.start, "goal": p.goal})),
+            "failing": _best(failing_check),
+            "winding": _best(lambda: winding_numbers(linkage, np.stack([p.start, p.goal]), obstacles)),
+            "found": _best(found_check)}
 
 
 def _peer(p, obstacles: planner.Obstacles, space: str, budget: float) -> dict:
@@ -120,17 +171,23 @@ def _peer(p, obstacles: planner.Obstacles, space: str, budget: float) -> dict:
             "how": "certified"}
 
 
-def run_plans(cases: list, budget: float) -> list[dict]:
-    """Every planner on every problem of `cases`, one row per (n, planner)."""
-    rows = []
+def run_plans(cases: list, budget: float) -> tuple[list[dict], list[dict]]:
+    """Every planner on every problem of `cases`: one row per (n, planner); and, for each problem
+    nbar answered by a search and OMPL `PHASES_PEER` solved too, nbar's `_phases` there."""
+    rows, phases = [], []
     for n, counts, problems in cases:
         runs: dict[str, list[dict]] = {"nbar": [], **{f"OMPL {s}": [] for s in SPACES}}
         for count in counts:
-            for p, specs in plan_problems(n, count, problems, seed=7000 + 100 * n + count):
+            for k, (p, specs) in enumerate(plan_problems(n, count, problems, seed=7000 + 100 * n + count)):
                 obstacles = planner.Obstacles.of(specs)
-                runs["nbar"].append(_ours(p, obstacles, budget))
+                ours = _ours(p, obstacles, budget)
+                runs["nbar"].append(ours)
                 for space in SPACES:
                     runs[f"OMPL {space}"].append(_peer(p, obstacles, space, budget))
+                peer = runs[f"OMPL {PHASES_PEER}"][-1]
+                if ours["answer"] and ours["searched"] and peer["answer"]:
+                    phases.append({"n": n, "m": count, "problem": k, "peer": peer["seconds"], "nbar": ours["seconds"],
+                                   **_phases(p, obstacles, ours["path"])})
         ours = runs["nbar"]
         for name, got in runs.items():
             solved = [r for r in got if r["answer"]]
@@ -143,7 +200,7 @@ def run_plans(cases: list, budget: float) -> list[dict]:
                          "median": statistics.median([r["seconds"] for r in solved]) if solved else float("nan"),
                          "ratio": statistics.median(both) if both and name != "nbar" else float("nan"),
                          "clearance": min((r["clearance"] for r in solved), default=float("nan"))})
-    return rows
+    return rows, phases
 
 
 def plans_table(rows: list[dict], budget: float) -> str:
@@ -260,15 +317,43 @@ def grids_table(r: dict) -> str:
 
 
 def run(cases: dict) -> dict:
-    return {"plans": run_plans(cases["plans"], cases["budget"]), "grids": run_grids(cases["grids"]),
-            "refines": run_refines(cases["refines"]), "checks": run_checks(cases["checks"]), "budget": cases["budget"]}
+    plans, phases = run_plans(cases["plans"], cases["budget"])
+    return {"plans": plans, "phases": phases, "grids": run_grids(cases["grids"]), "refines": run_refines(cases["refines"]),
+            "checks": run_checks(cases["checks"]), "budget": cases["budget"]}
+
+
+def _fixed(r: dict) -> float:
+    """Seconds of a `_phases` row's five parts together."""
+    return r["plan"] + r["ends"] + r["failing"] + r["winding"] + r["found"]
+
+
+def phases_table(rows: list[dict]) -> str:
+    """nbar's parts that do not depend on the search, against a tenth of the peer's time, and the
+    lower bound they put on nbar's median ratio to the peer."""
+    lines = [header("links", "obstacles", "problem", f"OMPL {PHASES_PEER}, ms", "1/10 of it, ms", "nbar, ms",
+                    "obstacle-free plan", "ends", "failing check", "winding numbers", "check of the path found",
+                    "these five, ms", "these five / (OMPL / 10)")]
+    for r in rows:
+        lines.append(row(r["n"], r["m"], f"#{r['problem']}", f"{r['peer'] * 1e3:.1f}", f"{r['peer'] * 1e2:.2f}",
+                         f"{r['nbar'] * 1e3:.1f}", *(f"{r[k] * 1e3:.2f}" for k in ("plan", "ends", "failing", "winding", "found")),
+                         f"{_fixed(r) * 1e3:.2f}", f"{_fixed(r) / (r['peer'] / 10):.2f}"))
+    if not rows:
+        return "\n".join(lines + ["", f"No problem was answered by a search and solved by OMPL {PHASES_PEER} too."])
+    over = sum(1 for r in rows if _fixed(r) > r["peer"] / 10)
+    lines += ["", f"These five alone take longer than 1/10 of OMPL's time on {over} of the {len(rows)} problems. nbar's "
+              "time on a problem is at least theirs, and a median is at least the median of lower bounds, so nbar's median "
+              "ratio to OMPL's is at least:"]
+    for n in sorted({r["n"] for r in rows}):
+        bounds = [_fixed(r) / r["peer"] for r in rows if r["n"] == n]
+        lines.append(f"- {n} links: {statistics.median(bounds):.3f} (over {len(bounds)} problem{'s' * (len(bounds) != 1)})")
+    return "\n".join(lines)
 
 
 def run_checks(cases: list) -> list[dict]:
     rng = np.random.default_rng(2026)
     results = []
     for n, m, reps in cases:
-        plans, checks, added, ratios = [], [], [], []
+        plans, checks, added, ratios, floors = [], [], [], [], []
         for _ in range(20 * reps):
             if len(plans) == reps:
                 break
@@ -287,25 +372,29 @@ def run_checks(cases: list) -> list[dict]:
             checks.append(check_s)
             ratios.append(check_s / plan_s)
             added.append(c.added)
+            floors.append(trig_floor(c.path.shape) / plan_s)
         if len(plans) < reps:
             raise RuntimeError(f"{n} links, {m} obstacles: only {len(plans)} of {20 * reps} problems were certified clear")
         results.append({"n": n, "m": m, "reps": reps, "plan": statistics.median(plans), "check": statistics.median(checks),
-                        "ratio": statistics.median(ratios), "added": statistics.median(added)})
+                        "ratio": statistics.median(ratios), "added": statistics.median(added),
+                        "floor": statistics.median(floors)})
     return results
 
 
 def table(results: dict) -> str:
-    return (plans_table(results["plans"], results["budget"]) + "\n\nSix-bars answered by the grid:\n\n"
+    return (plans_table(results["plans"], results["budget"])
+            + "\n\nnbar's answers by a search, the parts that do not depend on the search (problems OMPL "
+            + f"{PHASES_PEER} solved too):\n\n" + phases_table(results["phases"]) + "\n\nSix-bars answered by the grid:\n\n"
             + grids_table(results["grids"]) + "\n\nRefining among discs:\n\n"
             + refines_table(results["refines"]) + "\n\nThe certified check:\n\n" + checks_table(results["checks"]))
 
 
 def checks_table(results: list[dict]) -> str:
     lines = [header("links", "obstacles", "problems", "plan, ms (median)", "check, ms (median)", "check / plan (median)",
-                    "samples added (median)")]
+                    "samples added (median)", "cos and sin of the certified path (one thread) / plan (median)")]
     for r in results:
         lines.append(row(r["n"], r["m"], r["reps"], f"{r['plan'] * 1e3:.2f}", f"{r['check'] * 1e3:.2f}", f"{r['ratio']:.2f}",
-                         f"{r['added']:.0f}"))
+                         f"{r['added']:.0f}", f"{r['floor']:.2f}"))
     return "\n".join(lines)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 import planner
 from bench._cli import run_bench
+from bench._floor import trig_floor
 from bench._table import header, row
 from planner.random import random_problem
 
@@ -44,17 +45,6 @@ RATIO_FROM = 10000
 RATIO_TARGET = 3.0
 
 
-def _floor(shape: tuple[int, int]) -> float:
-    x = np.random.default_rng(0).uniform(-3, 3, shape)
-    best = float("inf")
-    for _ in range(3):
-        began = time.perf_counter()
-        np.cos(x)
-        np.sin(x)
-        best = min(best, time.perf_counter() - began)
-    return best
-
-
 def run(cases) -> list[dict]:
     rows = []
     for n, cls, strategy, reps, target in cases:
@@ -70,7 +60,7 @@ def run(cases) -> list[dict]:
             samples.append(res.path.shape[0])
             fewest.append(res.path.shape[0] / res.stats["samples_min"])
             segments.append(len(res.moves))
-            floors.append(_floor(res.path.shape))
+            floors.append(trig_floor(res.path.shape))
         t = statistics.median(times)
         ratio = t / statistics.median(floors)
         verdicts = [] if target is None else [f"<= {target:g} s: {'met' if t <= target else 'MISSED'}"]
