@@ -112,8 +112,9 @@ def _ours(p, obstacles: planner.Obstacles, budget: float) -> dict:
     res = planner.plan(p.lengths, p.start, p.goal, obstacles=obstacles, search_seconds=budget)
     seconds = time.perf_counter() - began
     clear = clearance_10x(p.lengths, res.path, obstacles) if res.exists else float("nan")
+    found = res.path[res.clearance.kept] if res.exists else None  # the path as the answer's search assembled it
     return {"answer": res.exists, "seconds": seconds, "clearance": clear, "searched": res.searched is not None,
-            "path": res.path, "how": res.moves[0].kind if res.exists else (res.certificate or {}).get("kind", "null")}
+            "path": found, "how": res.moves[0].kind if res.exists else (res.certificate or {}).get("kind", "null")}
 
 
 def _best(work, repeats: int = PHASE_REPEATS) -> float:
@@ -129,7 +130,7 @@ def _phases(p, obstacles: planner.Obstacles, path: np.ndarray) -> dict:
     """The parts of nbar's answer by a search that do not depend on the search, each timed alone
     (best of `PHASE_REPEATS`): the obstacle-free plan, the check of both ends, the certified check
     that finds the obstacle-free path's collision, the winding numbers, and the path contract and
-    certified check of the path found `(K, n)` (as the search checks the path it assembles)."""
+    certified check of the path found `(K, n)` (the search's own, before the check added any samples)."""
     linkage = planner.Linkage(p.lengths)
     free = planner.plan(p.lengths, p.start, p.goal).path
 
