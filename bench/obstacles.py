@@ -53,7 +53,7 @@ import numpy as np
 
 import planner
 from bench._cli import run_bench
-from bench._floor import trig_floor
+from bench._floor import best_of, trig_floor
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
 from planner._among import check_ends
@@ -117,15 +117,6 @@ def _ours(p, obstacles: planner.Obstacles, budget: float) -> dict:
             "path": found, "how": res.moves[0].kind if res.exists else (res.certificate or {}).get("kind", "null")}
 
 
-def _best(work, repeats: int = PHASE_REPEATS) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        began = time.perf_counter()
-        work()
-        best = min(best, time.perf_counter() - began)
-    return best
-
-
 def _phases(p, obstacles: planner.Obstacles, path: np.ndarray) -> dict:
     """The parts of nbar's answer by a search that do not depend on the search, each timed alone
     (best of `PHASE_REPEATS`): the obstacle-free plan, the check of both ends, the certified check
@@ -145,11 +136,11 @@ def _phases(p, obstacles: planner.Obstacles, path: np.ndarray) -> dict:
         linkage.check_path(path, MAX_STEP, start=p.start, goal=p.goal)
         planner.check_clearance(linkage, path, obstacles, MAX_STEP)
 
-    return {"plan": _best(lambda: planner.plan(p.lengths, p.start, p.goal)),
-            "ends": _best(lambda: check_ends(linkage, obstacles, {"start": p.start, "goal": p.goal})),
-            "failing": _best(failing_check),
-            "winding": _best(lambda: winding_numbers(linkage, np.stack([p.start, p.goal]), obstacles)),
-            "found": _best(found_check)}
+    return {"plan": best_of(lambda: planner.plan(p.lengths, p.start, p.goal), PHASE_REPEATS),
+            "ends": best_of(lambda: check_ends(linkage, obstacles, {"start": p.start, "goal": p.goal}), PHASE_REPEATS),
+            "failing": best_of(failing_check, PHASE_REPEATS),
+            "winding": best_of(lambda: winding_numbers(linkage, np.stack([p.start, p.goal]), obstacles), PHASE_REPEATS),
+            "found": best_of(found_check, PHASE_REPEATS)}
 
 
 def _peer(p, obstacles: planner.Obstacles, space: str, budget: float) -> dict:
