@@ -18,7 +18,7 @@ from ._fast import candidate_orders
 from ._flips import Leg, leg_segments
 from ._geometry import wrap
 from ._sampling import Sampling, assemble, sample_segments
-from .clearance import Clearance, check_clearance, is_clear
+from .clearance import Clearance, check_clearance, half_travel, is_clear
 from .errors import PathError
 from .linkage import Linkage
 from .obstacles import Obstacles, link_clearance
@@ -59,7 +59,7 @@ def certify_lines(chart: Chart, linkage: Linkage, obstacles: Obstacles, d_from: 
         dist, _ = link_clearance(linkage, th, obstacles)
         clear = (dist[:, 1:] - obstacles.margin).reshape(todo.size, parts + 1, -1)
         moved = np.abs(wrap(np.diff(th.reshape(todo.size, parts + 1, -1), axis=1))) * linkage.lengths
-        half = 0.5 * np.minimum(np.cumsum(moved, axis=2), np.cumsum(moved[..., ::-1], axis=2)[..., ::-1])[..., 1:]
+        half = half_travel(moved)
         bounds = np.minimum(clear[:, :-1], clear[:, 1:]) - half
         certified = is_clear(bounds, obstacles.margin).all(axis=(1, 2))
         hit = ~is_clear(clear, obstacles.margin).all(axis=(1, 2))

@@ -26,7 +26,7 @@ from .errors import PathError, WorkLimitError
 from .linkage import Linkage
 from .obstacles import ObstacleError, Obstacles, link_clearance
 
-__all__ = ["MAX_HALVINGS", "Clearance", "CollisionError", "check_clearance", "is_clear"]
+__all__ = ["MAX_HALVINGS", "Clearance", "CollisionError", "check_clearance", "half_travel", "is_clear"]
 
 #: Halvings of a step before an uncertain step counts as a collision (obstacles.md: max_step / 64).
 MAX_HALVINGS = 6
@@ -75,13 +75,19 @@ class Clearance:
     kept: np.ndarray
 
 
+def half_travel(moved: np.ndarray) -> np.ndarray:
+    """`(..., n-1)`: the travel bound `D_i / 2` of each moving link over a step whose angles
+    move by `moved (..., n) = l_j |dtheta_j|` (the rule of the module's docstring; the last
+    axis runs along the links)."""
+    forward = np.cumsum(moved, axis=-1)
+    backward = np.cumsum(moved[..., ::-1], axis=-1)[..., ::-1]
+    return 0.5 * np.minimum(forward, backward)[..., 1:]
+
+
 def _half_travel(lengths: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
     """`(R, n-1)`: `D_i / 2` of each moving link over the steps from `before (R, n)` to
     `after (R, n)` (`path[:-1]` and `path[1:]` for a path's steps)."""
-    moved = np.abs(after - before) * lengths  # (R, n): l_j |dtheta_j|
-    forward = np.cumsum(moved, axis=1)
-    backward = np.cumsum(moved[:, ::-1], axis=1)[:, ::-1]
-    return 0.5 * np.minimum(forward, backward)[:, 1:]
+    return half_travel(np.abs(after - before) * lengths)
 
 
 def _caps(margin: float, need: np.ndarray, slack: float) -> np.ndarray:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import planner
-from planner.clearance import CollisionError
+from planner.clearance import CollisionError, half_travel
 from planner.obstacles import closest_points
 
 __all__ = ["ClearRows", "Clearing"]
@@ -55,8 +55,7 @@ class ClearRows:
 def _half_travel(lengths: np.ndarray, knots: np.ndarray) -> np.ndarray:
     """`(N-2, n-1)`: each moving link's travel bound `D_i / 2` over the larger of the two knot
     steps around each interior knot (obstacles.md section 2)."""
-    moved = np.abs(np.diff(knots, axis=0)) * lengths
-    half = 0.5 * np.minimum(np.cumsum(moved, axis=1), np.cumsum(moved[:, ::-1], axis=1)[:, ::-1])[:, 1:]
+    half = half_travel(np.abs(np.diff(knots, axis=0)) * lengths)
     return np.maximum(half[:-1], half[1:])
 
 
