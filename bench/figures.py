@@ -21,7 +21,7 @@ import planner
 import refine
 from planner.drawing import draw_joint_angles, draw_linkage, save
 from planner.examples import fig1_six_bars
-from planner.local import local_plan
+from planner.loop.local import local_plan
 from planner.random import Problem, random_configuration, random_problem
 
 

@@ -35,8 +35,7 @@ from planner.examples import fig1_six_bars
 from service.body import validate
 from service.caps import Caps
 from service.cli.client import Client
-from service.endpoints.answers import _plan, plan_answer
-from service.endpoints.mechanisms import resolve
+from service.endpoints.answers import _plan, plan_answer, resolve
 from service.jobqueue import scripts
 from service.jobqueue.packing import Packer
 from service.models import PlanRequest

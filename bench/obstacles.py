@@ -56,8 +56,7 @@ from bench._cli import run_bench
 from bench._floor import best_of, trig_floor
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
-from planner._among import check_ends
-from planner.obstacles import link_clearance, winding_numbers
+from planner.obstacles import check_ends, link_clearance, winding_numbers
 from planner.random import blocking_obstacles, random_problem
 from refine._dense import closed_path
 

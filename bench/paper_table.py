@@ -21,7 +21,7 @@ import numpy as np
 import planner
 from bench._table import header
 from bench._table import row as table_row
-from planner.local import local_plan
+from planner.loop.local import local_plan
 from planner.random import random_configuration
 
 PAPER = {4: (102, 59), 5: (160, 67), 6: (192, 87), 8: (199, 107), 10: (200, 157), 12: (200, 171), 16: (200, 191)}
@@ -70,7 +70,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="20 problems per n")
     args = parser.parse_args()
     count = 20 if args.quick else 200
-    print(f"{count} problems per n; local method: planner.local.LocalOptions() defaults\n")
+    print(f"{count} problems per n; local method: planner.loop.local.LocalOptions() defaults\n")
     print(header("links", "with a path (uniform)", "complete planner", "local method", "paper: with a path",
                  "paper: local", "with a path (wide)", "with a path (log)"))
     for n, (paper_exist, paper_local) in PAPER.items():

@@ -29,7 +29,7 @@ import planner
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
 from bench.paper_table import has_path, problems
-from planner.local import local_plan
+from planner.loop.local import local_plan
 from planner.random import random_problem
 
 SIZES = (4, 6, 10, 16, 40, 100)

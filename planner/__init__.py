@@ -1,8 +1,13 @@
 """nbar planner: complete motion planning for planar closed chains of revolute joints.
 
-`Linkage(lengths)` is the validated linkage, `Mechanism` the designer's description (pivots,
-named joints, limits, coupler points, goals by driven joints; `planner.mechanism`) (topology, closure residuals, components,
-projection, joint positions, the path check); `topology(lengths)` and
+Its rooms (docs/development.md has the map): `planner.loop`, the paper's complete planner for
+single loops; `planner.obstacles`, the obstacle model, the certified check, the certificates and
+the searches; `planner.dynamics`; `planner.mechanism`, the designer's model. This module names
+their public API.
+
+`Linkage(lengths)` is the validated linkage (topology, closure residuals, components,
+projection, joint positions, the path check), `Mechanism` the designer's description (pivots,
+named joints, limits, coupler points, goals by driven joints; `planner.mechanism`); `topology(lengths)` and
 `component(lengths, theta)` give the Kapovich-Millson structure of the configuration space;
 `plan(lengths, start, goal)` decides whether start and goal are connected and returns an exact
 path made of accordion-moves, a four-bar move or the torus move. `check_path` is the path
@@ -15,12 +20,6 @@ frame; `check_clearance` certifies a path clear of them between samples too, and
 motion changes).
 """
 
-from ._among import DEFAULT_SEARCH_SECONDS
-from ._geometry import closure_residual, joint_angles, project_closure, wrap
-from ._pieces import Move, MoveKind
-from ._plan import PlanResult, plan
-from ._topology import KINDS, Topology, topology
-from .clearance import Clearance, CollisionError, check_clearance
 from .contract import (
     ANGLE_TOL,
     DEFAULT_MAX_STEP,
@@ -42,9 +41,33 @@ from .errors import (
     PlannerError,
     WorkLimitError,
 )
-from .linkage import Linkage, check_path, component
+from .loop import (
+    KINDS,
+    Linkage,
+    Move,
+    MoveKind,
+    PlanResult,
+    Topology,
+    check_path,
+    closure_residual,
+    component,
+    joint_angles,
+    project_closure,
+    topology,
+    wrap,
+)
 from .mechanism import CouplerPoint, DriveError, Mechanism, MechanismError
-from .obstacles import Obstacle, ObstacleError, Obstacles, winding_numbers
+from .obstacles import (
+    DEFAULT_SEARCH_SECONDS,
+    Clearance,
+    CollisionError,
+    Obstacle,
+    ObstacleError,
+    Obstacles,
+    check_clearance,
+    winding_numbers,
+)
+from .planning import plan
 
 __all__ = [
     "ANGLE_TOL",

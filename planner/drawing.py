@@ -17,10 +17,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ._geometry import joint_angles
-from ._plan import PlanResult
-from .linkage import Linkage
-from .obstacles import Obstacles
+from planner.loop.complete import PlanResult
+from planner.loop.geometry import joint_angles
+from planner.loop.linkage import Linkage
+from planner.obstacles.model import Obstacles
 
 __all__ = ["draw_joint_angles", "draw_linkage", "draw_obstacles", "figure_bytes", "problem_figure", "save"]
 

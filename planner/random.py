@@ -1,4 +1,5 @@
-"""Seeded random problems for tests and benchmarks (planner-math.md, section 5).
+"""Seeded random problems for tests and benchmarks (planner-math.md, section 5): single loops
+(`planner.loop`) and obstacles their plans run into (`planner.obstacles`).
 
 Length families cover both C-space classes, near-critical lengths and four-bars; the
 configuration sampler is O(n): diagonals are drawn one by one, each uniformly in the
@@ -12,11 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import Chart, build_point
-from ._topology import TOPOLOGY_RTOL, classify
-from ._validate import as_lengths
-from .contract import MIN_LINK_RATIO
-from .errors import LengthsError
+from planner.contract import MIN_LINK_RATIO
+from planner.errors import LengthsError
+from planner.loop import Linkage, plan
+from planner.loop.chart import Chart, random_point
+from planner.loop.topology import TOPOLOGY_RTOL, classify
+from planner.loop.validate import as_lengths
+from planner.obstacles import Obstacles, link_clearance
 
 __all__ = ["FAMILIES", "Problem", "blocking_obstacles", "random_configuration", "random_lengths", "random_point", "random_problem"]
 
@@ -151,19 +154,6 @@ def random_configuration(lengths: object, rng: np.random.Generator, base_angle: 
     return chart.angles(d[None, :], sigma)[0]
 
 
-def random_point(L: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A random point of reachable-distance space for a chart's unit lengths `L (m,)`: diagonals
-    `(m-1,)`, each uniform in its feasible interval given the ones before (O(m)), and triangle
-    signs `(m-2,)` (int8, +1 or -1)."""
-    u = rng.random(L.size).tolist()
-
-    def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float, fut_lo: float, fut_hi: float,
-             anchor: int) -> float:
-        return lo + u[i] * (hi - lo)
-
-    return build_point(L, pick), rng.choice(np.array([-1, 1], dtype=np.int8), size=L.size - 2)
-
-
 def random_problem(n: int, family: str, rng: np.random.Generator) -> Problem:
     """Random lengths of `family` and two random configurations with a common random base angle."""
     lengths = random_lengths(n, family, rng)
@@ -179,10 +169,6 @@ def blocking_obstacles(problem: Problem, count: int, rng: np.random.Generator, t
     that plan, sized 1-6 % of the plan's swept box. Start and goal keep clear of them. None when
     `tries` draws all touched start or goal. Some of these problems have a winding certificate
     (start and goal wind differently about an obstacle), the others need a search."""
-    from ._plan import plan
-    from .linkage import Linkage
-    from .obstacles import Obstacles, link_clearance
-
     linkage = Linkage(problem.lengths)
     path = plan(linkage, problem.start, problem.goal).path
     if path is None:

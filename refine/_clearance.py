@@ -25,8 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import planner
-from planner.clearance import CollisionError, half_travel
-from planner.obstacles import closest_points
+from planner.obstacles import CollisionError, closest_points, half_travel
 
 __all__ = ["ClearRows", "Clearing"]
 

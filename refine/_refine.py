@@ -21,8 +21,8 @@ from enum import StrEnum
 import numpy as np
 
 import planner
-from planner._geometry import TWO_PI
 from planner.dynamics import Dynamics, Inertia, inverse_dynamics
+from planner.loop.geometry import TWO_PI
 
 from ._clearance import Clearing
 from ._dense import closed_path, densify

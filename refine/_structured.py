@@ -46,7 +46,7 @@ import numpy as np
 import scipy.linalg
 
 import planner
-from planner._cache import bytes_lru
+from planner.cache import bytes_lru
 
 from ._paths import largest_steps
 

@@ -42,7 +42,7 @@ from typing import cast
 import casadi as ca
 import numpy as np
 
-from planner._cache import BytesLRU
+from planner.cache import BytesLRU
 
 #: Transcriptions kept per process (least recently used dropped first); NBAR_REFINE_CACHE_SIZE,
 #: or `refine.set_cache_size` (the service's workers call it with their setting).

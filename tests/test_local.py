@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 import planner
-from planner.local import LocalOptions, local_plan
+from planner.loop.local import LocalOptions, local_plan
 from planner.random import random_problem
 from tests.truth import residuals, truth_exists
 

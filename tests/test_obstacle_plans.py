@@ -14,9 +14,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import planner
-from planner._grid import grid_search
-from planner._rrt import rrt_connect
-from planner._sampling import Sampling
+from planner.loop.sampling import Sampling
+from planner.obstacles._grid import grid_search
+from planner.obstacles._rrt import rrt_connect
 from planner.random import blocking_obstacles, random_problem
 from tests import truth
 

@@ -109,7 +109,7 @@ def test_a_polygon_is_its_convex_hull_counter_clockwise():
 
 @pytest.mark.parametrize("exact_up_to", [0, 1 << 14])
 def test_the_certified_clearance_holds_at_10x_resampling(rng, monkeypatch, exact_up_to):
-    from planner import clearance
+    from planner.obstacles import clearance
 
     monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
     certified = 0
@@ -225,7 +225,8 @@ def test_a_check_in_many_blocks_of_steps_is_the_check_in_one(rng, monkeypatch, e
     # blocks of a few steps each, certified on the pool's threads, against one block: each step
     # is certified (or not) on its own, so both certify the same paths, with the same samples
     # added, the same minimum and places; where one fails so does the other
-    from planner import _blocks, clearance
+    from planner import _blocks
+    from planner.obstacles import clearance
 
     monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
     compared = collided = 0
@@ -256,7 +257,7 @@ def test_a_check_in_many_blocks_of_steps_is_the_check_in_one(rng, monkeypatch, e
 
 
 def test_max_samples_bounds_the_samples_every_block_adds_together(rng, monkeypatch):
-    from planner import clearance
+    from planner.obstacles import clearance
 
     monkeypatch.setattr(clearance, "STEPS_BLOCK", 48 * 6)  # blocks of 8 steps
     lengths = np.array([2.0, 1.0, 2.0, 1.0])
@@ -273,7 +274,7 @@ def test_max_samples_bounds_the_samples_every_block_adds_together(rng, monkeypat
 
 @pytest.mark.parametrize("exact_up_to", [0, 1 << 14])  # 0: every distance capped first, as on large paths
 def test_the_reported_minimum_is_the_least_exact_bound(rng, monkeypatch, exact_up_to):
-    from planner import clearance
+    from planner.obstacles import clearance
 
     monkeypatch.setattr(clearance, "EXACT_UP_TO", exact_up_to)
     for trial in range(6):

@@ -13,11 +13,11 @@ from hypothesis import strategies as st
 
 import planner
 import planner._blocks as blocks
-import planner._sampling as sampling
-from planner._chart import Chart
-from planner._geometry import row_max
-from planner._sampling import Sampling, sample_segments
+import planner.loop.sampling as sampling
 from planner.errors import ConstructionError
+from planner.loop.chart import Chart
+from planner.loop.geometry import row_max
+from planner.loop.sampling import Sampling, sample_segments
 from planner.random import random_problem
 from tests.truth import check_path, fewest_samples, residuals
 

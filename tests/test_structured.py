@@ -213,7 +213,7 @@ def test_a_step_past_the_byte_cap_is_not_started_and_ipopt_answers(monkeypatch):
 
 
 def test_caches_are_bounded_in_bytes():
-    from planner._cache import BytesLRU
+    from planner.cache import BytesLRU
 
     cache: BytesLRU[np.ndarray] = BytesLRU(1000)
     for key in range(5):

@@ -239,9 +239,8 @@ def _serve(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     from planner.examples import fig1_six_bars
-    from service.endpoints.answers import plot_job
+    from service.endpoints.answers import plot_job, resolve
     from service.endpoints.export import csv_bytes
-    from service.endpoints.mechanisms import resolve
 
     out = sys.stdout
     folder = Path(args.out)

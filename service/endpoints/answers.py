@@ -19,11 +19,10 @@ from pydantic import BaseModel
 import planner
 import refine
 from planner import drawing
-from planner.obstacles import link_clearance
+from planner.mechanism import Problem
 from service.body import validate
 from service.caps import Caps
 from service.endpoints import export
-from service.endpoints.mechanisms import Problem, limits_in_radians, link_angles_of, resolve
 from service.endpoints.spool import SPOOL_FROM, remove
 from service.models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 from service.settings import Settings
@@ -62,41 +61,26 @@ def configure_worker(refine_cache_size: int, refine_cache_bytes: int, refine_ste
     refine.set_step_bytes(refine_step_bytes)
 
 
+#: The fields of a request that describe its problem (`planner.mechanism.Problem.of`).
+DESCRIPTION = {"lengths", "mechanism", "units", "include", "obstacles", "clearance", "link_width", "actuated", "start", "goal"}
+
+
+def resolve(req: BaseModel) -> Problem:
+    """The request's problem: its description's fields as plain data, resolved by the mechanism
+    model (`planner.mechanism.Problem.of`)."""
+    return Problem.of(req.model_dump(include=DESCRIPTION, exclude_none=True))
+
+
 def topology_answer(req: TopologyRequest) -> dict:
     """/v1/topology's answer as a dict: the C-space's structure and a report per configuration."""
-    problem = resolve(req)
-    linkage = problem.mechanism.linkage
-    topo = linkage.topology
-    obstacles = problem.planner_obstacles
-    reports = []
-    for k, form in enumerate(req.configurations or []):
-        theta = link_angles_of(problem, form, f"configurations[{k}]", closed=False)
-        residual = float(linkage.residual(theta))
-        valid = residual <= planner.INPUT_CLOSURE_TOL and topo.kind != "empty"
-        reports.append({"valid": valid, "residual": residual, "component": int(linkage.components(theta)) if valid else 0})
-        if obstacles is not None and valid:
-            reports[-1].update(_obstacle_report(linkage, theta, obstacles))
-    return {"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
-            "dimension": topo.dimension, "note": topo.note, "configurations": reports, **problem.describe(None)}
-
-
-def _obstacle_report(linkage: planner.Linkage, theta: np.ndarray, obstacles: planner.Obstacles) -> dict:
-    """A configuration among obstacles: its winding number about each (by name) and its links'
-    least distance to them less the margin (< 0: it collides; None without obstacles)."""
-    if not len(obstacles):
-        return {"winding": {}, "clearance": None}
-    dist, _ = link_clearance(linkage, theta, obstacles)
-    winding = planner.winding_numbers(linkage, theta, obstacles)
-    return {"winding": dict(zip(obstacles.names, map(int, winding), strict=True)),
-            "clearance": float(dist.min()) - obstacles.margin}
+    plain = req.model_dump(include=DESCRIPTION | {"configurations"}, exclude_none=True)
+    problem = Problem.of(plain)
+    return {**problem.topology(plain.get("configurations") or []), **problem.describe(None)}
 
 
 def _plan(problem: Problem, req: PlanRequest | RefineRequest, max_samples: int | None) -> planner.PlanResult:
-    """The plan of a resolved request: to its goal configuration or by its driven joints, among
-    its obstacles when it has them."""
-    return problem.mechanism.plan(problem.start, problem.goal, req.max_step, req.strategy, max_samples,
-                                  obstacles=problem.obstacles, search_seconds=req.search_seconds,
-                                  resolution=req.resolution, shown_in=problem.scale)
+    """The plan of a resolved request (`Problem.plan`)."""
+    return problem.plan(req.max_step, req.strategy, max_samples, req.search_seconds, req.resolution)
 
 
 def _refine_options(req: RefineRequest, time_limit_s: float) -> refine.RefineOptions:
@@ -144,7 +128,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     `described` as for `plan_answer`."""
     options = _refine_options(req, time_limit_s)
     problem = resolve(req)
-    limits = limits_in_radians(problem, None if req.limits is None else req.limits.model_dump())
+    limits = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
     keep: dict[str, Any] = {"joint_limits": list(problem.mechanism.joint_limits),
                             "joint_names": list(problem.mechanism.joint_names),
                             "obstacles": problem.planner_obstacles, "inertia": problem.inertia,

@@ -1,7 +1,7 @@
 """Serialisation of answers: fast JSON (orjson, numpy arrays natively), CSV, NumPy .npy (the
 CSV's table in binary, for paths too big for text), the ROS `trajectory_msgs/JointTrajectory`
 shape, and a CAD motor's `time,value` table. The tables' columns come from
-`service.endpoints.mechanisms.Problem.columns`."""
+`planner.mechanism.Problem.columns`."""
 
 from __future__ import annotations
 

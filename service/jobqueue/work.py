@@ -23,9 +23,8 @@ from pydantic import TypeAdapter, ValidationError
 from service.body import InvalidBody, bounded_errors, validate
 from service.caps import Caps, TooLarge
 from service.endpoints import answers
-from service.endpoints.answers import Answer
+from service.endpoints.answers import Answer, resolve
 from service.endpoints.export import JSON
-from service.endpoints.mechanisms import resolve
 from service.errors import described
 from service.jobqueue import packing
 from service.jobqueue.records import ITEM_OPERATIONS, OPERATIONS, job_id
@@ -245,7 +244,7 @@ def render_stored(operation: str, batch: bool, payload: bytes, stored: bytes, fm
     if operation == "topology":
         raise _invalid_format(fmt, "a topology answer is `json` only")
     req = validate(answers.MODELS[operation], orjson.dumps(orjson.loads(payload)[0]))
-    return answers.render(operation, resolve(req), orjson.loads(stored), fmt, joints, joint,  # type: ignore[arg-type]
+    return answers.render(operation, resolve(req), orjson.loads(stored), fmt, joints, joint,
                           value=value)
 
 

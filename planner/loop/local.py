@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._geometry import closure_residual, wrap
-from ._validate import as_configuration, as_lengths, check_closes, check_same_base
+from .geometry import closure_residual, wrap
+from .validate import as_configuration, as_lengths, check_closes, check_same_base
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._blocks import for_blocks
-from ._chart import Chart
-from ._geometry import triangle_rotation, wrap
-from ._sampling import Segments
-from .errors import ConstructionError
+from planner._blocks import for_blocks
+from planner.errors import ConstructionError
+
+from .chart import Chart
+from .geometry import triangle_rotation, wrap
+from .sampling import Segments
 
 #: Chebyshev points (minus one) at which the gap is computed exactly.
 GAP_NODES = 24

@@ -15,9 +15,10 @@ from itertools import accumulate
 
 import numpy as np
 
-from ._chart import INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, nearest_pick
-from ._sampling import Segments
-from .errors import ConstructionError
+from planner.errors import ConstructionError
+
+from .chart import INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, nearest_pick
+from .sampling import Segments
 
 #: Folded diagonals are kept at least this fraction of the total length away from zero.
 FOLD_FLOOR = 1e-6

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._geometry import closure_residual, largest_steps, project_closure, wrap
-from ._topology import Topology, classify, component_sign
-from ._validate import as_configuration, as_lengths, check_closes
-from .contract import ANGLE_TOL, DEFAULT_MAX_STEP, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL, STEP_RTOL
-from .errors import LengthsError, PathError
+from planner.contract import ANGLE_TOL, DEFAULT_MAX_STEP, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL, STEP_RTOL
+from planner.errors import LengthsError, PathError
+
+from .geometry import closure_residual, largest_steps, project_closure, wrap
+from .topology import Topology, classify, component_sign
+from .validate import as_configuration, as_lengths, check_closes
 
 __all__ = ["Linkage", "check_path", "component"]
 

@@ -15,13 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
-from ._flips import FOLD_FLOOR, Leg, flip_legs, leg_segments, resolve_signs
-from ._pieces import MoveKind, Piece
-from ._sampling import Sampling, sample_segments
-from ._topology import classify
+from planner.errors import ConstructionError
+
 from ._torus import torus_segment
-from .errors import ConstructionError
+from .chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
+from .flips import FOLD_FLOOR, Leg, flip_legs, leg_segments, resolve_signs
+from .moves import MoveKind, Piece
+from .sampling import Sampling, sample_segments
+from .topology import classify
 
 
 @dataclass

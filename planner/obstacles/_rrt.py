@@ -2,7 +2,7 @@
 
 One chart of single links (`_lines.chart_for`) gives every configuration as diagonals in the
 convex polytope D and a sign per triangle. Two trees grow from start and goal towards random
-points of D with random signs (`planner.random.random_point`); the first target is the goal
+points of D with random signs (`planner.loop.chart.random_point`); the first target is the goal
 itself. The local planner is exact: straight lines in D with the signs held, through a point of
 a face wherever a triangle whose sign differs must flip (`_flips.flip_legs`). It is cut into
 pieces of at most `PIECE` (in units of the total length), each certified clear by
@@ -22,15 +22,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import Chart, Coordinates
-from ._flips import EmptyFace, Leg, flip_legs, resolve_signs
-from ._geometry import wrap
+from planner.errors import ConstructionError
+from planner.loop.chart import Chart, Coordinates, random_point
+from planner.loop.flips import EmptyFace, Leg, flip_legs, resolve_signs
+from planner.loop.geometry import wrap
+from planner.loop.linkage import Linkage
+from planner.loop.sampling import Sampling
+
 from ._lines import certify_legs, certify_lines, chart_for
-from ._sampling import Sampling
 from .clearance import Clearance
-from .errors import ConstructionError
-from .linkage import Linkage
-from .obstacles import Obstacles
+from .model import Obstacles
 
 __all__ = ["MAX_NODES", "PIECE", "RrtAnswer", "rrt_connect"]
 
@@ -154,7 +155,6 @@ def rrt_connect(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
     component) until `deadline` (a `perf_counter` time) or `MAX_NODES` nodes per tree. The path
     `(K, n)` meets the path contract with `sampling.max_step` and has passed `check_clearance`
     (its added samples included, at most `sampling.max_samples`)."""
-    from .random import random_point
 
     began = time.perf_counter()
     L = linkage.lengths / linkage.total

@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import PlannerError
-from .linkage import Linkage
+from planner.errors import PlannerError
+from planner.loop.linkage import Linkage
 
 __all__ = ["Dynamics", "DynamicsError", "Inertia", "actuated_joints", "inverse_dynamics"]
 

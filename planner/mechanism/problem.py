@@ -1,49 +1,132 @@
-"""From a request's description to the planner's problem and back: `lengths` or a `mechanism`,
-`units`, start and goal in any of their forms (link angles, joint angles, pivots, driven joints),
-and the designer's series, limits and report of an answer's path (api.md, "Mechanisms").
+"""A request's problem, resolved once from its description (api.md, "Mechanisms"): `lengths` or a
+`mechanism`, `units`, start and goal in any of their forms (link angles, joint angles, pivots,
+driven joints), obstacles, mass properties and motors; then planned (`Problem.plan`), and an
+answer's path described as a designer reads it: names, units, series, limits, report,
+clearance, dynamics and the export tables.
 
+`Problem.of(description)` takes the description as plain data (the HTTP body's fields, as
+`model_dump(exclude_none=True)` gives them); `mechanism_of` picks the kind of mechanism by its
+description's keys (the single loop's `pivots` now), which is where another kind slots in.
 Everything inside is radians and link angles; `Problem.angle_in` / `angle_out` convert at this
 edge only, so the planner and the refiner never see degrees.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel
 
-import planner
-from planner._cache import BytesLRU
+from planner.cache import BytesLRU
+from planner.contract import INPUT_CLOSURE_TOL
 from planner.dynamics import Dynamics, DynamicsError, Inertia, actuated_joints
-from planner.mechanism import four_bar_report, singularity_distance
-from service.models import Described, DrivenGoal
+from planner.errors import ConfigurationError, OptionError
+from planner.loop import Certified, Linkage, PlanResult
+from planner.obstacles import Obstacles, link_clearance, winding_numbers
+
+from .errors import MechanismError
+from .pivots import Mechanism
+from .report import four_bar_report, singularity_distance
+
+__all__ = ["TIME_UNIT", "Problem", "mechanism_of"]
 
 #: Column units of the CSV headers.
 TIME_UNIT = "s"
 #: Bytes of the mechanisms made from plain `lengths` kept for requests that repeat them (a batch
 #: sweeps one design): validating lengths and classifying them costs about 60 us a request.
 LENGTHS_CACHE_BYTES = 4 << 20
-_by_lengths: BytesLRU[planner.Mechanism] = BytesLRU(LENGTHS_CACHE_BYTES)
+_by_lengths: BytesLRU[Mechanism] = BytesLRU(LENGTHS_CACHE_BYTES)
 
 
 @dataclass(frozen=True)
 class Problem:
     """A request resolved by its mechanism: `mechanism`, `start` `(n,)` link angles in radians
     (None when absent), `goal` `(n,)` link angles or driven joints `{"joints": {index: radians},
-    "assembly"}` (None when absent), as `planner.Mechanism.plan` takes them, `units`, `include`,
+    "assembly"}` (None when absent), as `Mechanism.plan` takes them, `units`, `include`,
     whether the request used the designer's description (`named`: names and units in CSV
     headers), and its `obstacles` (in the pivots' frame; None without)."""
 
-    mechanism: planner.Mechanism
+    mechanism: Mechanism
     start: np.ndarray | None
     goal: np.ndarray | dict | None
     units: str
     include: tuple[str, ...]
     named: bool
-    obstacles: planner.Obstacles | None = None
+    obstacles: Obstacles | None = None
     inertia: Inertia | None = None
     actuated: tuple[int, ...] | None = None
+
+    @classmethod
+    def of(cls, description: Mapping[str, Any]) -> Problem:
+        """The problem of a request's description (plain data: `lengths` or `mechanism`, `units`,
+        `include`, `obstacles`, `clearance`, `link_width`, `actuated`, `start`, `goal`). A goal
+        by driven joints stays `{"joints": {index: radians}, "assembly"}` for `plan`. Raises the
+        planner's errors (422) for a bad description or form."""
+        return _resolve(description)
+
+    def configuration(self, form: object, name: str, base: float | None = None, closed: bool = True) -> np.ndarray:
+        """Link angles `(n,)` (radians) of a configuration in any of the designer's forms (in
+        the request's units), resolved by the mechanism (`Mechanism.configuration_of`); `closed`
+        requires closure."""
+        return self.mechanism.configuration_of(form, name, base, self.scale, closed)
+
+    def plan(self, max_step: float, strategy: str, max_samples: int | None, search_seconds: float,
+             resolution: int | None) -> PlanResult:
+        """The plan of this problem: to its goal configuration or by its driven joints, among its
+        obstacles when it has them."""
+        return self.mechanism.plan(self.start, self.goal, max_step, strategy, max_samples, obstacles=self.obstacles,
+                                   search_seconds=search_seconds, resolution=resolution, shown_in=self.scale)
+
+    def topology(self, forms: Sequence[object]) -> dict:
+        """The C-space's structure (`kind`, `long_links`, `components`, `dimension`, `note`) and a
+        report per configuration of `forms`: `valid`, `residual`, `component`, and among
+        obstacles its winding number about each (by name) and its links' least distance to them
+        less the margin (< 0: it collides)."""
+        linkage = self.mechanism.linkage
+        topo = linkage.topology
+        obstacles = self.planner_obstacles
+        reports = []
+        for k, form in enumerate(forms):
+            theta = self.configuration(form, f"configurations[{k}]", closed=False)
+            residual = float(linkage.residual(theta))
+            valid = residual <= INPUT_CLOSURE_TOL and topo.kind != "empty"
+            reports.append({"valid": valid, "residual": residual, "component": int(linkage.components(theta)) if valid else 0})
+            if obstacles is not None and valid:
+                reports[-1].update(_among_report(linkage, theta, obstacles))
+        return {"kind": topo.kind, "long_links": list(topo.long_links), "components": topo.components,
+                "dimension": topo.dimension, "note": topo.note, "configurations": reports}
+
+    def refine_limits(self, limits: Mapping[str, Any] | None) -> dict | None:
+        """Velocity and acceleration limits for `refine` (radians): per-joint maps to `(n,)` arrays
+        (joints left out unlimited), values scaled from the request's units; torque limits, when
+        given, one per actuated joint (a map by joint, others unlimited), unscaled."""
+        if limits is None:
+            return None
+        out: dict = {}
+        for key in ("velocity", "acceleration"):
+            value = limits[key]
+            if isinstance(value, dict):
+                arr = np.full(self.mechanism.n, np.inf)
+                for joint, v in value.items():
+                    arr[self.mechanism.joint(joint)] = v
+                value = arr
+            out[key] = self.angle_in(value)
+        torque = limits.get("torque")
+        if isinstance(torque, dict):
+            actuated = list(self.actuated or ())
+            arr = np.full(len(actuated), np.inf)
+            for joint, v in torque.items():
+                j = self.mechanism.joint(joint)
+                if j not in actuated:
+                    raise OptionError(f"`limits.torque` limits joint {joint!r}, which has no motor "
+                                              "(`mechanism.actuated`)", "limits.torque")
+                arr[actuated.index(j)] = v
+            torque = arr
+        if torque is not None:
+            out["torque"] = torque
+        return out
 
     def dynamics_of(self, dynamics: Dynamics | None, times: np.ndarray | None, active: tuple[dict, ...] = ()) -> dict | None:
         """A timed answer's `dynamics` (api.md, "Dynamics"): torques and power `(K, a)` (NaN at
@@ -64,11 +147,11 @@ class Problem:
         return out
 
     @property
-    def planner_obstacles(self) -> planner.Obstacles | None:
+    def planner_obstacles(self) -> Obstacles | None:
         """The obstacles in the planner's frame (joint 0 at the origin)."""
         return None if self.obstacles is None else self.obstacles.moved(-self.mechanism.origin)
 
-    def clearance_of(self, cleared: planner.Clearance | None) -> dict | None:
+    def clearance_of(self, cleared: Certified | None) -> dict | None:
         """An answer's `clearance` (`{"min", "sample", "link", "obstacle"}`), with obstacles."""
         if cleared is None or self.obstacles is None or not len(self.obstacles):
             return None
@@ -134,7 +217,7 @@ class Problem:
             out["four_bar"] = four
         return out
 
-    def describe(self, path: np.ndarray | None, cleared: planner.Clearance | None = None) -> dict:
+    def describe(self, path: np.ndarray | None, cleared: Certified | None = None) -> dict:
         """What every answer with a path carries besides it: names, units, series, limits, report
         (among obstacles with the path's certified clearance, `cleared`)."""
         out: dict = {"joint_names": list(self.mechanism.joint_names), "units": self.units}
@@ -192,96 +275,76 @@ class Problem:
         return np.column_stack(blocks)
 
 
-def link_angles_of(problem: Problem, form: object, name: str, base: float | None = None, closed: bool = True) -> np.ndarray:
-    """Link angles `(n,)` (radians) of a request's configuration in any form, resolved by the
-    mechanism itself (`planner.Mechanism.configuration_of`); `closed` requires closure."""
-    plain = form.model_dump() if isinstance(form, BaseModel) else form
-    return problem.mechanism.configuration_of(plain, name, base, problem.scale, closed)
+def _among_report(linkage: Linkage, theta: np.ndarray, obstacles: Obstacles) -> dict:
+    """A configuration among obstacles: its winding number about each (by name) and its links'
+    least distance to them less the margin (< 0: it collides; None without obstacles)."""
+    if not len(obstacles):
+        return {"winding": {}, "clearance": None}
+    dist, _ = link_clearance(linkage, theta, obstacles)
+    winding = winding_numbers(linkage, theta, obstacles)
+    return {"winding": dict(zip(obstacles.names, map(int, winding), strict=True)),
+            "clearance": float(dist.min()) - obstacles.margin}
 
 
-def _dynamics(req: Described, mech: planner.Mechanism) -> tuple[Inertia | None, tuple[int, ...] | None]:
+def mechanism_of(description: Mapping[str, Any]) -> Mechanism:
+    """The mechanism a description gives: plain `lengths`, or a `mechanism` of a kind named by its
+    keys (`pivots`: the single loop, `Mechanism.from_pivots`), its joint limits in `units`."""
+    scale = np.pi / 180.0 if description.get("units", "rad") == "deg" else 1.0
+    m = description.get("mechanism")
+    if m is None:
+        key = tuple(description.get("lengths") or ())  # the model gives exactly one of lengths and mechanism
+        return _by_lengths.get(key, lambda: Mechanism.from_lengths(key), lambda m: 3 * m.linkage.lengths.nbytes + 512)[0]
+    if "pivots" not in m:
+        raise MechanismError(f"`mechanism` must give `pivots`, got keys {sorted(m)}", "mechanism")
+    given = m.get("joint_limits")
+    limits = None if given is None else [None if x is None else [v * scale for v in x] for x in given]
+    return Mechanism.from_pivots(m["pivots"], m.get("joint_names"), limits, m.get("coupler_points") or ())
+
+
+def _dynamics(description: Mapping[str, Any], mech: Mechanism) -> tuple[Inertia | None, tuple[int, ...] | None]:
     """The mechanism's mass properties and loads (`planner.dynamics.Inertia`) and its actuated
     joints, or None for each it does not give."""
-    m = req.mechanism
-    if req.actuated is not None and (m is None or m.actuated is not None):
+    m = description.get("mechanism")
+    beside = description.get("actuated")
+    if beside is not None and (m is None or m.get("actuated") is not None):
         raise DynamicsError("give the motors once: `actuated` with a `mechanism` that has no `mechanism.actuated`",
                             "actuated")
-    given = req.actuated if req.actuated is not None else None if m is None else m.actuated
-    if m is None or (m.inertia is None and given is None):
+    given = beside if beside is not None else None if m is None else m.get("actuated")
+    if m is None or (m.get("inertia") is None and given is None):
         return None, None
     inertia = None
-    if m.inertia is not None:
-        if len(m.inertia) != mech.n:
-            raise DynamicsError(f"`mechanism.inertia` has {len(m.inertia)} entries for {mech.n} links", "mechanism.inertia")
+    if m.get("inertia") is not None:
+        links = m["inertia"]
+        if len(links) != mech.n:
+            raise DynamicsError(f"`mechanism.inertia` has {len(links)} entries for {mech.n} links", "mechanism.inertia")
         points = {cp.name: (cp.link, cp.along, cp.normal) for cp in mech.coupler_points}
-        inertia = Inertia.of([x.model_dump() for x in m.inertia], m.gravity, [x.model_dump() for x in m.loads], points)
+        inertia = Inertia.of(links, m.get("gravity"), m.get("loads") or [], points)
     actuated = None
     if given is not None:
         named = [mech.joint(j) for j in given]
-        field = "actuated" if req.actuated is not None else "mechanism.actuated"
+        field = "actuated" if beside is not None else "mechanism.actuated"
         actuated = tuple(actuated_joints(np.asarray(named, dtype=int), mech.n, field).tolist())
     return inertia, actuated
 
 
-def _mechanism(req: Described) -> planner.Mechanism:
-    scale = np.pi / 180.0 if req.units == "deg" else 1.0
-    if req.mechanism is None:
-        key = tuple(req.lengths or ())  # the model gives exactly one of lengths and mechanism
-        return _by_lengths.get(key, lambda: planner.Mechanism.from_lengths(key), lambda m: 3 * m.linkage.lengths.nbytes + 512)[0]
-    m = req.mechanism
-    limits = None if m.joint_limits is None else [None if x is None else [v * scale for v in x] for x in m.joint_limits]
-    return planner.Mechanism.from_pivots(m.pivots, m.joint_names, limits, [cp.model_dump() for cp in m.coupler_points])
-
-
-def resolve(req: Described) -> Problem:
-    """The request's problem. A goal by driven joints is left to `Mechanism.plan_to_joints`
-    (`goal` None, `driven_joints` its indices). Raises the planner's errors (422) for a bad
-    description or form."""
-    mech = _mechanism(req)
-    named = req.mechanism is not None or req.units != "rad" or list(req.include) != ["link_angles"]
-    obstacles = None if req.obstacles is None else planner.Obstacles.of(
-        [o.model_dump(exclude_none=True) for o in req.obstacles], req.clearance, req.link_width)
-    inertia, actuated = _dynamics(req, mech)
-    problem = Problem(mech, mech.start, None, req.units, tuple(req.include), named, obstacles, inertia, actuated)
-    start_form, goal_form = getattr(req, "start", None), getattr(req, "goal", None)
-    start = mech.start if start_form is None else link_angles_of(problem, start_form, "start")
+def _resolve(description: Mapping[str, Any]) -> Problem:
+    """`Problem.of`."""
+    mech = mechanism_of(description)
+    units, include = description.get("units", "rad"), tuple(description.get("include") or ("link_angles",))
+    named = description.get("mechanism") is not None or units != "rad" or list(include) != ["link_angles"]
+    specs = description.get("obstacles")
+    obstacles = None if specs is None else Obstacles.of(specs, description.get("clearance", 0.0),
+                                                        description.get("link_width", 0.0))
+    inertia, actuated = _dynamics(description, mech)
+    problem = Problem(mech, mech.start, None, units, include, named, obstacles, inertia, actuated)
+    start_form, goal_form = description.get("start"), description.get("goal")
+    start = mech.start if start_form is None else problem.configuration(start_form, "start")
     if goal_form is not None and start is None:
-        raise planner.ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
+        raise ConfigurationError("give `start`, or `mechanism.pivots` to start from", "start")
     goal: np.ndarray | dict | None = None
-    if isinstance(goal_form, DrivenGoal):
-        goal = {"joints": {mech.joint(key): float(v) * problem.scale for key, v in goal_form.joints.items()},
-                "assembly": goal_form.assembly}
+    if isinstance(goal_form, Mapping) and "joints" in goal_form:
+        goal = {"joints": {mech.joint(key): float(v) * problem.scale for key, v in goal_form["joints"].items()},
+                "assembly": goal_form.get("assembly", "start")}
     elif goal_form is not None:
-        goal = link_angles_of(problem, goal_form, "goal", float(start[0]))  # type: ignore[index]
-    return Problem(mech, start, goal, problem.units, problem.include, named, obstacles, inertia, actuated)
-
-
-def limits_in_radians(problem: Problem, limits: dict | None) -> dict | None:
-    """Velocity and acceleration limits for `refine` (radians): per-joint maps to `(n,)` arrays
-    (joints left out unlimited), values scaled from the request's units; torque limits, when
-    given, one per actuated joint (a map by joint, others unlimited), unscaled."""
-    if limits is None:
-        return None
-    out: dict = {}
-    for key in ("velocity", "acceleration"):
-        value = limits[key]
-        if isinstance(value, dict):
-            arr = np.full(problem.mechanism.n, np.inf)
-            for joint, v in value.items():
-                arr[problem.mechanism.joint(joint)] = v
-            value = arr
-        out[key] = problem.angle_in(value)
-    torque = limits.get("torque")
-    if isinstance(torque, dict):
-        actuated = list(problem.actuated or ())
-        arr = np.full(len(actuated), np.inf)
-        for joint, v in torque.items():
-            j = problem.mechanism.joint(joint)
-            if j not in actuated:
-                raise planner.OptionError(f"`limits.torque` limits joint {joint!r}, which has no motor "
-                                          "(`mechanism.actuated`)", "limits.torque")
-            arr[actuated.index(j)] = v
-        torque = arr
-    if torque is not None:
-        out["torque"] = torque
-    return out
+        goal = problem.configuration(goal_form, "goal", float(start[0]))  # type: ignore[index]
+    return Problem(mech, start, goal, units, include, named, obstacles, inertia, actuated)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._blocks import BLOCK, for_blocks
+from planner._blocks import BLOCK, for_blocks
 
 TWO_PI = 2.0 * np.pi
 

@@ -11,30 +11,14 @@ or shorter on every size tried (bench/plan.py), so it is the only route.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 
-from ._chart import Chart
-from ._flips import EmptyFace, Leg, flip_legs, leg_segments
-from ._pieces import Move, MoveKind, Route
-from ._sampling import Sampling, sample_segments
-from .errors import ConstructionError
+from planner.errors import ConstructionError
 
-ORDER_TRIES = 12
-
-
-def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
-    """Link orders to try: loop order from the base, loop order from the longest link, then
-    seeded random permutations (closure does not depend on the order of the links)."""
-    n = lengths.size
-    yield np.arange(n)
-    longest = int(np.argmax(lengths))
-    if longest:
-        yield np.roll(np.arange(n), -longest)
-    rng = np.random.default_rng(20260101)
-    for _ in range(ORDER_TRIES - 2):
-        yield rng.permutation(n)
+from .chart import ORDER_TRIES, Chart, candidate_orders
+from .flips import EmptyFace, Leg, flip_legs, leg_segments
+from .moves import Move, MoveKind, Route
+from .sampling import Sampling, sample_segments
 
 
 def _route(chart: Chart, order: np.ndarray, legs: list[Leg], sampling: Sampling) -> Route:

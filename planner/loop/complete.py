@@ -1,28 +1,42 @@
-"""`plan()`: input checks, the decision (topology), the strategies, assembly and a self-check."""
+"""The single loop's complete plan (`planner.loop.plan`): input checks, the decision (topology),
+the strategies, assembly and a self-check. Obstacles are the obstacles room's
+(`planner.obstacles.plan_among`); `planner.plan` chooses between the two."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from ._among import DEFAULT_SEARCH_SECONDS, plan_among
-from ._chart import Chart
+from planner.contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
+from planner.errors import ConstructionError, LengthsError, PathError
+
 from ._fast import fast_route
-from ._geometry import project_closure, wrap
-from ._grid import grid_resolution
 from ._paper import paper_pieces
-from ._pieces import Move, MoveKind, Route
-from ._sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
-from ._topology import TOPOLOGY_RTOL, Topology
 from ._torus import torus_segment
-from ._validate import check_max_step, check_same_base, check_strategy
-from .clearance import Clearance
-from .contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
-from .errors import ConstructionError, LengthsError, OptionError, PathError
+from .chart import Chart
+from .geometry import project_closure, wrap
 from .linkage import Linkage
-from .obstacles import Obstacles
+from .moves import Move, MoveKind, Route
+from .sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
+from .topology import TOPOLOGY_RTOL, Topology
+from .validate import check_max_step, check_same_base, check_strategy
+
+
+class Certified(Protocol):
+    """What a plan among obstacles carries as its `clearance` (`planner.obstacles.Clearance`):
+    the certified least distance `min`, and the sample, link and obstacle where it is least."""
+
+    @property
+    def min(self) -> float: ...
+    @property
+    def sample(self) -> int: ...
+    @property
+    def link(self) -> int: ...
+    @property
+    def obstacle(self) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -57,18 +71,8 @@ class PlanResult:
     strategy: str
     stats: dict = field(default_factory=dict)
     certificate: dict | None = None
-    clearance: Clearance | None = None
+    clearance: Certified | None = None
     searched: dict | None = None
-
-
-def _positive(seconds: object) -> float:
-    try:
-        value = float(seconds)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise OptionError(f"`search_seconds` must be a number, got {seconds!r}", "search_seconds") from None
-    if not (value > 0 and np.isfinite(value)):
-        raise OptionError(f"`search_seconds` is {value:g}: it must be finite and > 0", "search_seconds")
-    return value
 
 
 def _degenerate_route(n: int, start: np.ndarray, goal: np.ndarray, sampling: Sampling) -> Route:
@@ -102,9 +106,7 @@ def _band_error(topo: Topology, strategy: str, why: str) -> LengthsError:
 
 
 def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
-         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None, *, obstacles: object = None,
-         clearance: float = 0.0, link_width: float = 0.0, search_seconds: float = DEFAULT_SEARCH_SECONDS,
-         resolution: int | None = None) -> PlanResult:
+         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None) -> PlanResult:
     """Decide whether `start` and `goal` are connected and, if so, return a path between them.
 
     lengths: `(n,)` positive link lengths in loop order, link 0 the base (or a `Linkage`).
@@ -116,29 +118,12 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
     max_samples: a bound on the work and the answer's size: past this many samples the
         planner stops with a `WorkLimitError` (None: no bound).
 
-    obstacles: points, discs and convex polygons in the planner's frame (an `Obstacles`, or a
-        list as `Obstacles.of` takes with `clearance` and `link_width`). Then the answer is the
-        obstacle-free plan if it is certified clear; else a certificate that no path exists
-        (`certificate`); else a search in reachable-distance space for at most `search_seconds`
-        (chains of up to seven links: RRT-Connect for 0.05 s, then a grid of `resolution`
-        cells per free diagonal, resolution complete; longer chains: RRT-Connect), `exists`
-        None when it finds nothing. Every path returned among obstacles has passed
-        `check_clearance` (`clearance`).
-
-    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input (an
-    `ObstacleError` when the base, the start or the goal is within the margin of an obstacle);
-    the returned path has passed `check_path` (a `ConstructionError` is raised instead of a path
-    that fails it).
+    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input; the returned
+    path has passed `check_path` (a `ConstructionError` is raised instead of a path that fails
+    it). Obstacles: `planner.plan`.
     """
     began = time.perf_counter()
     linkage = Linkage(lengths).require_closable()
-    if obstacles is not None:
-        obs = Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
-        resolution = grid_resolution(linkage.n - 3, resolution)
-        search_seconds = _positive(search_seconds)
-        free = plan(linkage, start, goal, max_step, strategy, max_samples)
-        S, G = linkage.configuration(start, "start"), linkage.configuration(goal, "goal")
-        return plan_among(free, linkage, S, G, obs, float(max_step), max_samples, search_seconds, resolution)
     L, n, topo = linkage.lengths, linkage.n, linkage.topology
     S = linkage.configuration(start, "start")
     G = linkage.configuration(goal, "goal")

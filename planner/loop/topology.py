@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_lengths
+from .validate import as_lengths
 
 #: Relative tolerance of the boundaries L1 = 1/2 and L2 + L3 = 1/2.
 TOPOLOGY_RTOL = 1e-9

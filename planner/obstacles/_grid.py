@@ -20,14 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._chart import MIN_DIAGONAL, Chart
-from ._flips import Leg, resolve_signs
+from planner.errors import OptionError, PathError
+from planner.loop.chart import MIN_DIAGONAL, Chart
+from planner.loop.flips import Leg, resolve_signs
+from planner.loop.linkage import Linkage
+from planner.loop.sampling import Sampling
+
 from ._lines import certify_legs, certify_lines, chart_for
-from ._sampling import Sampling
 from .clearance import Clearance, is_clear
-from .errors import OptionError, PathError
-from .linkage import Linkage
-from .obstacles import Obstacles, link_clearance
+from .model import Obstacles, link_clearance
 
 __all__ = ["DEFAULT_RESOLUTION", "GridAnswer", "MAX_NODES", "grid_resolution", "grid_search"]
 

@@ -19,12 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._blocks import BLOCK, for_blocks
-from ._geometry import closure_residual, projected_onto_closure
-from .contract import DEFAULT_MAX_STEP, PATH_CLOSURE_TOL
-from .errors import PathError, WorkLimitError
-from .linkage import Linkage
-from .obstacles import ObstacleError, Obstacles, link_clearance
+from planner._blocks import BLOCK, for_blocks
+from planner.contract import DEFAULT_MAX_STEP, PATH_CLOSURE_TOL
+from planner.errors import PathError, WorkLimitError
+from planner.loop.geometry import closure_residual, projected_onto_closure
+from planner.loop.linkage import Linkage
+
+from .model import ObstacleError, Obstacles, link_clearance
 
 __all__ = ["MAX_HALVINGS", "Clearance", "CollisionError", "check_clearance", "half_travel", "is_clear"]
 

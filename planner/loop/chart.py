@@ -10,7 +10,7 @@ polytope, so straight lines in D with the signs held are exact closed motions.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from itertools import accumulate
@@ -18,9 +18,10 @@ from typing import Protocol
 
 import numpy as np
 
-from ._blocks import for_blocks
-from ._geometry import triangle_rotation
-from .errors import ConstructionError
+from planner._blocks import for_blocks
+from planner.errors import ConstructionError
+
+from .geometry import triangle_rotation
 
 #: A triangle whose angle at the origin is within this of 0 or pi counts as degenerate.
 DEGENERATE_ANGLE = 1e-9
@@ -349,3 +350,33 @@ def faces(L: np.ndarray, floor: float = 0.0) -> tuple[np.ndarray, np.ndarray, np
     x = np.choose(best, [y - c, y + c, c - y])
     width = widths[best, cols] + INTERVAL_TOL * float(L.sum())
     return width, x, y
+
+
+#: Link orders `candidate_orders` tries.
+ORDER_TRIES = 12
+
+
+def candidate_orders(lengths: np.ndarray) -> Iterator[np.ndarray]:
+    """Link orders to try: loop order from the base, loop order from the longest link, then
+    seeded random permutations (closure does not depend on the order of the links)."""
+    n = lengths.size
+    yield np.arange(n)
+    longest = int(np.argmax(lengths))
+    if longest:
+        yield np.roll(np.arange(n), -longest)
+    rng = np.random.default_rng(20260101)
+    for _ in range(ORDER_TRIES - 2):
+        yield rng.permutation(n)
+
+
+def random_point(L: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A random point of reachable-distance space for a chart's unit lengths `L (m,)`: diagonals
+    `(m-1,)`, each uniform in its feasible interval given the ones before (O(m)), and triangle
+    signs `(m-2,)` (int8, +1 or -1)."""
+    u = rng.random(L.size).tolist()
+
+    def pick(i: int, lo: float, hi: float, tri_lo: float, tri_hi: float, fut_lo: float, fut_hi: float,
+             anchor: int) -> float:
+        return lo + u[i] * (hi - lo)
+
+    return build_point(L, pick), rng.choice(np.array([-1, 1], dtype=np.int8), size=L.size - 2)

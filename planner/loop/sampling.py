@@ -19,10 +19,11 @@ from typing import Protocol
 
 import numpy as np
 
-from ._blocks import BLOCK, for_blocks, row_blocks
-from ._cache import bytes_lru
-from ._geometry import TWO_PI, largest_steps, row_max
-from .errors import ConstructionError, WorkLimitError
+from planner._blocks import BLOCK, for_blocks, row_blocks
+from planner.cache import bytes_lru
+from planner.errors import ConstructionError, WorkLimitError
+
+from .geometry import TWO_PI, largest_steps, row_max
 
 
 class Segments(Protocol):

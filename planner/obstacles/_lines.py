@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._chart import Chart
-from ._fast import candidate_orders
-from ._flips import Leg, leg_segments
-from ._geometry import wrap
-from ._sampling import Sampling, assemble, sample_segments
+from planner.errors import PathError
+from planner.loop.chart import Chart, candidate_orders
+from planner.loop.flips import Leg, leg_segments
+from planner.loop.geometry import wrap
+from planner.loop.linkage import Linkage
+from planner.loop.sampling import Sampling, assemble, sample_segments
+
 from .clearance import Clearance, check_clearance, half_travel, is_clear
-from .errors import PathError
-from .linkage import Linkage
-from .obstacles import Obstacles, link_clearance
+from .model import Obstacles, link_clearance
 
 __all__ = ["LINE_SAMPLES", "certify_legs", "certify_lines", "chart_for"]
 

@@ -11,9 +11,10 @@ import math
 
 import numpy as np
 
-from ._geometry import TWO_PI, closure_residual
-from .contract import ANGLE_TOL, INPUT_CLOSURE_TOL, MAX_STEP_RANGE, MIN_LINK_RATIO, STRATEGIES
-from .errors import ConfigurationError, LengthsError, OptionError
+from planner.contract import ANGLE_TOL, INPUT_CLOSURE_TOL, MAX_STEP_RANGE, MIN_LINK_RATIO, STRATEGIES
+from planner.errors import ConfigurationError, LengthsError, OptionError
+
+from .geometry import TWO_PI, closure_residual
 
 
 def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:

@@ -13,13 +13,17 @@ from dataclasses import replace
 
 import numpy as np
 
-from ._grid import DEFAULT_RESOLUTION, grid_search
-from ._pieces import Move, MoveKind
+from planner.contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY
+from planner.errors import OptionError
+from planner.loop.complete import PlanResult, plan
+from planner.loop.linkage import Linkage
+from planner.loop.moves import Move, MoveKind
+from planner.loop.sampling import Sampling
+
+from ._grid import DEFAULT_RESOLUTION, grid_resolution, grid_search
 from ._rrt import RrtAnswer, rrt_connect
-from ._sampling import Sampling
 from .clearance import Clearance, CollisionError, check_clearance
-from .linkage import Linkage
-from .obstacles import ObstacleError, Obstacles, link_clearance, winding_numbers
+from .model import ObstacleError, Obstacles, link_clearance, winding_numbers
 
 __all__ = ["DEFAULT_SEARCH_SECONDS", "certified", "check_ends", "plan_among"]
 
@@ -52,7 +56,8 @@ def check_ends(linkage: Linkage, obstacles: Obstacles, ends: dict[str, np.ndarra
                                 f"less than the margin {obstacles.margin:g} (clearance + link width)", field)
 
 
-def certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, max_samples: int | None):
+def certified(result: PlanResult, linkage: Linkage, obstacles: Obstacles, max_step: float,
+              max_samples: int | None) -> PlanResult:
     """`result` (a PlanResult with a path) with its certified clearance, its path holding the
     samples the check added (the moves' sample ranges follow them)."""
     cleared = check_clearance(linkage, result.path, obstacles, max_step, max_samples=max_samples)
@@ -60,7 +65,7 @@ def certified(result, linkage: Linkage, obstacles: Obstacles, max_step: float, m
     return _with(result, cleared, tuple(Move(m.kind, int(kept[m.start]), int(kept[m.end]), m.links) for m in result.moves))
 
 
-def _with(result, cleared: Clearance, moves: tuple[Move, ...]):
+def _with(result: PlanResult, cleared: Clearance, moves: tuple[Move, ...]) -> PlanResult:
     """`result` with the certified path of `cleared`, its clearance and its `moves`."""
     stats = dict(result.stats, samples=int(cleared.path.shape[0]), clearance_samples_added=cleared.added)
     return replace(result, path=cleared.path, moves=moves, clearance=cleared, stats=stats)
@@ -71,10 +76,37 @@ def _tree_searched(tree: RrtAnswer) -> dict:
             "cell": None, "nodes": tree.nodes, "guarantee": "none"}
 
 
-def plan_among(result, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-               max_step: float, max_samples: int | None, search_seconds: float, resolution: int | None):
-    """The plan among `obstacles`, from the obstacle-free `result` (a PlanResult) of `start` to
-    `goal` `(n,)`; see the module's docstring."""
+def _positive(seconds: object) -> float:
+    try:
+        value = float(seconds)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise OptionError(f"`search_seconds` must be a number, got {seconds!r}", "search_seconds") from None
+    if not (value > 0 and np.isfinite(value)):
+        raise OptionError(f"`search_seconds` is {value:g}: it must be finite and > 0", "search_seconds")
+    return value
+
+
+def plan_among(lengths: object, start: object, goal: object, obstacles: object, max_step: float = DEFAULT_MAX_STEP,
+               strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None, *, clearance: float = 0.0,
+               link_width: float = 0.0, search_seconds: float = DEFAULT_SEARCH_SECONDS,
+               resolution: int | None = None) -> PlanResult:
+    """The plan of `start` to `goal` among `obstacles` (an `Obstacles`, or a list as
+    `Obstacles.of` takes with `clearance` and `link_width`), as `planner.plan` documents it: the
+    single loop's complete plan (`planner.loop.plan`) when it is certified clear, else a
+    certificate, else a search of at most `search_seconds`."""
+    linkage = Linkage(lengths).require_closable()
+    obs = Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
+    resolution = grid_resolution(linkage.n - 3, resolution)
+    search_seconds = _positive(search_seconds)
+    free = plan(linkage, start, goal, max_step, strategy, max_samples)
+    S, G = linkage.configuration(start, "start"), linkage.configuration(goal, "goal")
+    return _from_free(free, linkage, S, G, obs, float(max_step), max_samples, search_seconds, resolution)
+
+
+def _from_free(result: PlanResult, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+               max_step: float, max_samples: int | None, search_seconds: float, resolution: int | None) -> PlanResult:
+    """The plan among `obstacles`, from the obstacle-free `result` of `start` to `goal` `(n,)`;
+    see the module's docstring."""
     began = time.perf_counter()
     check_ends(linkage, obstacles, {"start": start, "goal": goal})
     if not result.exists:

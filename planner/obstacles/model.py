@@ -18,9 +18,9 @@ from functools import cached_property
 
 import numpy as np
 
-from ._blocks import for_blocks
-from .errors import PlannerError
-from .linkage import Linkage
+from planner._blocks import for_blocks
+from planner.errors import PlannerError
+from planner.loop.linkage import Linkage
 
 __all__ = ["Obstacle", "ObstacleError", "Obstacles", "closest_points", "link_clearance", "winding_numbers"]
 

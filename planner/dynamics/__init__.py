@@ -1,0 +1,8 @@
+"""Dynamics of the single loop: mass properties and loads (`Inertia`), the actuated joints, and
+the inverse dynamics along a timed motion (`inverse_dynamics` -> `Dynamics`: the motors' torques
+and power, every pivot's reaction). The method is in `planner.dynamics.inverse`.
+"""
+
+from .inverse import SINGULAR_CONDITION, Dynamics, DynamicsError, Inertia, PointForce, actuated_joints, inverse_dynamics
+
+__all__ = ["SINGULAR_CONDITION", "Dynamics", "DynamicsError", "Inertia", "PointForce", "actuated_joints", "inverse_dynamics"]
