@@ -7,7 +7,7 @@ motors, `K` closed samples with closure-consistent rates and accelerations; the 
 sin of the `(K, n)` angles in the same run.
 
 Timing: refined, unit-mass chains in a horizontal plane, torque limits at half the free
-motion's peak; TOPP-RA with nbar's constraint (`refine._timing`: the coefficients from three
+motion's peak; TOPP-RA with nbar's constraint (`refine.time_optimal`: the coefficients from three
 vectorised inverse-dynamics calls) against toppra's `JointTorqueConstraint`, which calls an
 inverse-dynamics function once per gridpoint and coefficient (here `inverse_dynamics` on one
 sample), on the same path, grid and limits: seconds of each and the traversal times.
@@ -86,10 +86,9 @@ def _toppra_reference(path: np.ndarray, vmax: float, amax: float, torque_of, lim
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    from refine._paths import arc_length
 
     q = planner.joint_angles(path)
-    s = arc_length(path)
+    s = refine.arc_length(path)
     s = s / s[-1]
     geometric = toppra.SplineInterpolator(s, q)
     n = q.shape[1]
@@ -116,8 +115,6 @@ def _toppra_reference(path: np.ndarray, vmax: float, amax: float, torque_of, lim
 
 
 def run_timings(cases: list) -> list[dict]:
-    from refine._refine import _torque_of
-    from refine._timing import denser, time_optimal
 
     out = []
     for n, knots in cases:
@@ -131,12 +128,12 @@ def run_timings(cases: list) -> list[dict]:
         free = refine.refine(lengths, planned.path, knots=knots, limits={"velocity": vmax, "acceleration": amax},
                              inertia=inertia, actuated=actuated)
         limit = 0.5 * np.nanmax(np.abs(free.dynamics.torques), axis=0)
-        path = denser(lengths / lengths.sum(), free.path)
-        torque_of = _torque_of(planner.Linkage(lengths), inertia, actuated, float(path[0, 0]))
+        path = refine.denser(lengths / lengths.sum(), free.path)
+        torque_of = refine.torque_of_joints(planner.Linkage(lengths), inertia, actuated, float(path[0, 0]))
         vm, am = np.full(n, vmax), np.full(n, amax)
-        time_optimal(path, vm, am, (torque_of, limit))  # toppra imported, caches warm
+        refine.time_optimal(path, vm, am, (torque_of, limit))  # toppra imported, caches warm
         began = time.perf_counter()
-        t, _, _ = time_optimal(path, vm, am, (torque_of, limit))
+        t, _, _ = refine.time_optimal(path, vm, am, (torque_of, limit))
         ours = time.perf_counter() - began
         theirs, duration = _toppra_reference(path, vmax, amax, torque_of, limit)
         out.append({"n": n, "samples": path.shape[0], "ours": ours, "theirs": theirs, "duration": float(t[-1]),

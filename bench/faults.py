@@ -28,7 +28,7 @@ import numpy as np
 from bench._table import header, row
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
-from tests.live_server import free_port, in_group, nbar, start, stop, workers
+from service.launch import free_port, in_group, nbar, start, stop, workers
 
 #: The cap on knots x links that admits the slow refinement (1000 links, 600 knots: about 7 s).
 SLOW_ENV = {"NBAR_MAX_REFINE_CELLS": "1000000"}

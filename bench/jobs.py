@@ -38,9 +38,9 @@ from service.cli.client import Client
 from service.endpoints.answers import _plan, plan_answer, resolve
 from service.jobqueue import scripts
 from service.jobqueue.packing import Packer
+from service.launch import free_port, group_cpu_s, nbar, start, start_redis, start_worker, stop
 from service.models import PlanRequest
 from service.settings import Settings
-from tests.live_server import free_port, group_cpu_s, nbar, start, start_redis, start_worker, stop
 
 
 def _items(count: int) -> list[dict]:

@@ -24,7 +24,7 @@ import planner
 from bench._table import header, row
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
-from tests.live_server import free_port, nbar, start, stop
+from service.launch import free_port, nbar, start, stop
 
 
 def _body(problem, **extra) -> dict:

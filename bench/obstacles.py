@@ -52,13 +52,13 @@ import time
 import numpy as np
 
 import planner
+import refine
 from bench._cli import run_bench
 from bench._floor import best_of, trig_floor
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
 from planner.obstacles import check_ends, link_clearance, winding_numbers
 from planner.random import blocking_obstacles, random_problem
-from refine._dense import closed_path
 
 # the check: (n links, m obstacles, repetitions)
 CHECKS = [(6, 1, 50), (6, 8, 50), (20, 8, 20), (100, 10, 10), (1000, 10, 3), (10000, 10, 2)]
@@ -153,7 +153,7 @@ def _peer(p, obstacles: planner.Obstacles, space: str, budget: float) -> dict:
     if not run.solved:
         return {"answer": None, "seconds": run.seconds, "clearance": float("nan"), "how": "timeout"}
     try:
-        path = closed_path(linkage.lengths, run.path, MAX_STEP)
+        path = refine.closed_path(linkage.lengths, run.path, MAX_STEP)
         path[-1] = p.goal + 2 * np.pi * np.round((path[-1] - p.goal) / (2 * np.pi))
         certified = planner.check_clearance(linkage, path, obstacles, MAX_STEP).path
     except (planner.PlannerError, ValueError):

@@ -389,7 +389,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         timing = "unit_duration_after_time_limit"
     else:
         try:
-            times, vel, acc = time_optimal(final, *bounds, None if torque is None else (_torque_of(linkage, inertia, actuated,
+            times, vel, acc = time_optimal(final, *bounds, None if torque is None else (torque_of_joints(linkage, inertia, actuated,
                                                                                                    final[0, 0]), torque))
             timing = "topp_ra"
         except (RuntimeError, ValueError) as exc:
@@ -434,7 +434,7 @@ def _link_rates(vel: np.ndarray, acc: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return link(vel), link(acc)
 
 
-def _torque_of(linkage: planner.Linkage, inertia: Inertia | None, actuated: Sequence[int] | None,
+def torque_of_joints(linkage: planner.Linkage, inertia: Inertia | None, actuated: Sequence[int] | None,
                base: float) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """The actuated joints' torques at joint angles, rates and accelerations `(G, n)`."""
     def torque_of(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:

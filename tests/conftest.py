@@ -9,7 +9,7 @@ import pytest
 
 from planner.examples import fig1_six_bars, grashof_four_bar, non_grashof_four_bar
 from planner.random import random_problem
-from tests.live_server import start_redis
+from service.launch import start_redis
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -63,7 +63,7 @@ def pinned():
 
 @pytest.fixture(scope="module")
 def redis_url():
-    """A `redis-server` of its own on a free port for the module's tests (`tests.live_server.start_redis`)."""
+    """A `redis-server` of its own on a free port for the module's tests (`service.launch.start_redis`)."""
     proc, url = start_redis()
     try:
         yield url

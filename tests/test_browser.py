@@ -22,7 +22,7 @@ import pytest
 
 import planner
 import refine
-from tests.live_server import free_port, nbar, start, stop
+from service.launch import free_port, nbar, start, stop
 from tests.truth import check_path
 
 CHROMIUM = os.environ.get("NBAR_CHROMIUM", "/usr/bin/chromium")

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from planner.random import random_problem
-from tests.live_server import free_port, in_group, nbar, start, stop, workers
+from service.launch import free_port, in_group, nbar, start, stop, workers
 from tests.truth import check_path
 
 #: The cap on knots x links that admits `slow_body`.

@@ -28,8 +28,8 @@ from planner.random import random_problem
 from service.caps import Caps
 from service.cli.client import Client
 from service.endpoints.answers import request_job
+from service.launch import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
 from service.settings import Settings
-from tests.live_server import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
 
 REDIS = shutil.which("redis-server")
 if REDIS is None and os.environ.get("NBAR_REQUIRE_REDIS") == "1":

@@ -8,7 +8,8 @@ import ast
 import subprocess
 import sys
 
-from tests.live_server import ROOT, RUN_DIR
+from service.launch import RUN_DIR
+from tests.live_server import ROOT
 
 
 def _imports() -> dict[str, set[str]]:

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import httpx
 
-from tests.live_server import ROOT, dockerfile_sources, free_port, nbar, start, stop
+from service.launch import free_port, nbar, start, stop
+from tests.live_server import ROOT, dockerfile_sources
 
 
 def test_nbar_serve_answers_over_http(body):

@@ -21,7 +21,8 @@ import httpx
 import orjson
 import pytest
 
-from tests.live_server import ROOT, RUN_DIR, dockerfile_sources, free_port, nbar, start, start_redis, start_worker, stop
+from service.launch import RUN_DIR, free_port, nbar, start, start_redis, start_worker, stop
+from tests.live_server import ROOT, dockerfile_sources
 
 SHIPPED = os.environ.get("NBAR_BIN")
 if SHIPPED is None and os.environ.get("NBAR_REQUIRE_SHIPPED") == "1":

@@ -15,8 +15,8 @@ import pytest
 
 from planner.random import random_problem
 from service.endpoints import answers, spool
+from service.launch import free_port, nbar, start, stop
 from service.models import PlanRequest
-from tests.live_server import free_port, nbar, start, stop
 from tests.test_faults import SLOW_ENV
 
 

@@ -18,7 +18,7 @@ import orjson
 import pytest
 
 from planner.random import random_problem
-from tests.live_server import free_port, nbar, start, stop
+from service.launch import free_port, nbar, start, stop
 
 STALL_S = 1.0
 
