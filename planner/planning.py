@@ -15,16 +15,9 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
          strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None, *, obstacles: object = None,
          clearance: float = 0.0, link_width: float = 0.0, search_seconds: float = DEFAULT_SEARCH_SECONDS,
          resolution: int | None = None) -> PlanResult:
-    """Decide whether `start` and `goal` are connected and, if so, return a path between them.
-
-    lengths: `(n,)` positive link lengths in loop order, link 0 the base (or a `Linkage`).
-    start, goal: `(n,)` absolute link angles that close (residual at most 1e-6) and share
-        the base angle.
-    max_step: largest change of any angle between consecutive samples, in [1e-4, 1] rad.
-    strategy: "fast" (few segments, each moving many diagonals) or "paper" (one accordion-
-        move per link, as in the paper). Both are complete.
-    max_samples: a bound on the work and the answer's size: past this many samples the
-        planner stops with a `WorkLimitError` (None: no bound).
+    """Decide whether `start` and `goal` are connected and, if so, return a path between them:
+    `lengths`, `start`, `goal`, `max_step`, `strategy` and `max_samples` as `planner.loop.plan`
+    takes them.
 
     obstacles: points, discs and convex polygons in the planner's frame (an `Obstacles`, or a
         list as `Obstacles.of` takes with `clearance` and `link_width`). Then the answer is the
@@ -35,10 +28,8 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         None when it finds nothing. Every path returned among obstacles has passed
         `check_clearance` (`clearance`).
 
-    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input (an
-    `ObstacleError` when the base, the start or the goal is within the margin of an obstacle);
-    the returned path has passed `check_path` (a `ConstructionError` is raised instead of a path
-    that fails it).
+    Raises what `planner.loop.plan` raises, and an `ObstacleError` when the base, the start or
+    the goal is within the margin of an obstacle.
     """
     if obstacles is None:
         return plan_loop(lengths, start, goal, max_step, strategy, max_samples)
