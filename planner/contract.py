@@ -27,10 +27,12 @@ PATH_CLOSURE_TOL = 1e-9
 ANGLE_TOL = 1e-9
 #: Relative slack on `max_step` when a path's steps are checked (rounding of the samples).
 STEP_RTOL = 1e-9
-#: The shortest link accepted, relative to the longest. A shorter link's triangle is thinner than
-#: the chart's diagonals can be placed in floating point (its angle turns by up to pi while a
-#: diagonal moves by twice its length): at 1e-9 of the longest, 34 of 50 six-bar plans failed
-#: the planner's own check; at 1e-6 none of 200 (six- to 50-bars, tests/test_odd_lengths.py).
+#: Relative to the sum of the lengths: a plan that fails to build or fails its own check is
+#: refused as a `LengthsError` naming its shortest link when that link is shorter than this (its
+#: triangles are thinner than the chart's diagonals can be placed in floating point: its angle
+#: turns by up to pi while a diagonal moves by twice its length); with every link longer, such a
+#: failure is a defect (500). Nothing is refused up front: most chains with shorter links plan
+#: correctly (the three-long family at 100,000 links has 6-36 % of them, tests/test_odd_lengths.py).
 MIN_LINK_RATIO = 1e-6
 #: Largest change of any angle between consecutive samples (radians): default and range.
 DEFAULT_MAX_STEP = 0.05

@@ -1,18 +1,23 @@
-"""The planner on odd lengths: a very short link (planned correctly down to `MIN_LINK_RATIO` of
-the longest, refused with a 422 below it), the non-manifold band around L2 + L3 = 1/2 (a path,
-or a 422 that states the margin; never a 500), and non-generic lengths."""
+"""The planner on odd lengths: very short links (every chain planned correctly, checked against
+tests/truth.py, or refused with a `LengthsError` naming the link when its plan fails because of
+it; never a 500), the non-manifold band around L2 + L3 = 1/2 (a path, or a 422 that states the
+margin), and non-generic lengths."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 import planner
 from planner.random import random_configuration, random_problem
 from service.http.app import create_app
 from service.settings import Settings
 from tests.strict import StrictClient
-from tests.truth import check_path, long_three, truth_component
+from tests.truth import check_path, long_three, truth_component, truth_exists
 
 
 @pytest.fixture(scope="module")
@@ -21,14 +26,81 @@ def client():
         yield c
 
 
+def planned_or_refused(lengths, start, goal, max_samples: int | None = None) -> bool:
+    """True when `lengths` plan from `start` to `goal` as tests/truth.py says they must (a path
+    that passes its check, or no path exactly when start and goal lie in different components);
+    False when they are refused with a `LengthsError` that names a link shorter than
+    `MIN_LINK_RATIO` of the sum of the lengths, or (with `max_samples`) with a `WorkLimitError` when the
+    path needs more samples than that. Anything else fails."""
+    lengths = np.asarray(lengths, dtype=float)
+    try:
+        result = planner.plan(lengths, start, goal, max_samples=max_samples)
+    except planner.WorkLimitError as exc:
+        assert max_samples is not None and f"the path needs more than {max_samples} samples" in str(exc)
+        return False
+    except planner.LengthsError as exc:
+        link = int(str(exc).split("`lengths[", 1)[1].split("]", 1)[0])
+        assert lengths[link] < planner.MIN_LINK_RATIO * lengths.sum(), exc
+        assert str(exc).startswith(f"`lengths[{link}]` is {lengths[link]:.3g}") and "failed its own check" in str(exc)
+        assert exc.field == "lengths"
+        return False
+    assert result.exists == truth_exists(lengths, start, goal)
+    if result.exists:
+        check_path(lengths, start, goal, result.path, 0.05)
+    return True
+
+
 @pytest.mark.parametrize("ratio", [1e-12, 1e-9, 1e-7, 9.9e-7])
-def test_a_link_shorter_than_the_limit_is_refused_up_front(ratio, client):
+def test_a_six_bar_with_a_tiny_link_plans_or_is_refused_naming_it(ratio, client):
     lengths = [1.0, ratio, 0.8, 0.7, 0.6, 0.5]
-    message = rf"`lengths\[1\]` is {ratio:.3g}, {ratio:.3g} of the longest link: links shorter than 1e-06 of the longest"
-    with pytest.raises(planner.LengthsError, match=message):
-        planner.plan(lengths, [0.0] * 6, [0.0] * 6)
-    r = client.post("/v1/plan", json={"lengths": lengths, "start": [0.0] * 6, "goal": [0.0] * 6})
-    assert r.status_code == 422 and "links shorter than 1e-06 of the longest are not supported" in str(r.json()["detail"])
+    rng = np.random.default_rng(0)
+    outcomes = []
+    for _ in range(12):
+        start, goal = random_configuration(lengths, rng), random_configuration(lengths, rng)
+        outcomes.append(planned_or_refused(lengths, start, goal))
+        r = client.post("/v1/plan", json={"lengths": lengths, "start": start.tolist(), "goal": goal.tolist()})
+        if outcomes[-1]:
+            assert r.status_code == 200 and r.json()["exists"]
+        else:
+            assert r.status_code == 422 and f"`lengths[1]` is {ratio:.3g}" in str(r.json()["detail"])
+    assert any(outcomes)  # short links are not refused up front
+
+
+@settings(max_examples=int(os.environ.get("NBAR_ODD_EXAMPLES", "60")), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(exponents=st.lists(st.floats(-12.0, 0.0), min_size=3, max_size=60), seed=st.integers(0, 2**32 - 1))
+def test_log_uniform_lengths_plan_correctly_or_name_the_link(exponents, seed):
+    lengths = 10.0 ** np.asarray(exponents)
+    # lengths inside the non-manifold band have their own test below (a path, or a 422 with the margin)
+    assume(planner.topology(lengths).kind not in ("empty", "degenerate", "non_manifold"))
+    rng = np.random.default_rng(seed)
+    start = random_configuration(lengths, rng)
+    goal = random_configuration(lengths, rng, float(start[0]))
+    planned_or_refused(lengths, start, goal)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(int(os.environ.get("NBAR_ODD_LONG", "2"))))
+def test_long_log_uniform_chains_plan_correctly_or_name_the_link(seed):
+    """10,000 links log-uniform over twelve decades: half of them below `MIN_LINK_RATIO`, each
+    flipping by up to pi along the path, so the exact path may need more samples than the
+    service allows (its default `max_plan_cells`): then a `WorkLimitError` (413) says so."""
+    rng = np.random.default_rng(seed)
+    lengths = 10.0 ** rng.uniform(-12.0, 0.0, 10_000)
+    assert (lengths < planner.MIN_LINK_RATIO * lengths.max()).mean() > 0.4  # most links are tiny
+    start = random_configuration(lengths, rng)
+    goal = random_configuration(lengths, rng, float(start[0]))
+    planned_or_refused(lengths, start, goal, Settings().max_plan_cells // lengths.size)
+
+
+@pytest.mark.parametrize("n", [10_000, 100_000])
+def test_the_three_long_family_plans_again_at_many_links(n):
+    rng = np.random.default_rng(n)
+    p = random_problem(n, "three_long", rng)
+    while planner.component(p.lengths, p.start) != planner.component(p.lengths, p.goal):
+        p = random_problem(n, "three_long", rng)
+    result = planner.plan(p.lengths, p.start, p.goal)
+    check_path(p.lengths, p.start, p.goal, result.path, 0.05)
 
 
 @pytest.mark.parametrize("n", [4, 6, 12, 50])
@@ -44,7 +116,7 @@ def test_a_link_at_the_limit_plans_correctly(n):
             check_path(p.lengths, p.start, p.goal, result.path, 0.05)
 
 
-def test_the_issues_six_bar_with_a_link_at_the_limit():
+def test_a_six_bar_with_a_link_at_the_ratio_always_plans():
     lengths = np.array([1.0, 1e-6, 0.8, 0.7, 0.6, 0.5])
     rng = np.random.default_rng(0)
     for _ in range(20):

@@ -10,7 +10,7 @@ from typing import Protocol
 
 import numpy as np
 
-from planner.contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL
+from planner.contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY, INPUT_CLOSURE_TOL, MIN_LINK_RATIO, PATH_CLOSURE_TOL
 from planner.errors import ConstructionError, LengthsError, PathError
 
 from ._fast import fast_route
@@ -105,34 +105,12 @@ def _band_error(topo: Topology, strategy: str, why: str) -> LengthsError:
         f"than {TOPOLOGY_RTOL:g} from it, to either side", "lengths")
 
 
-def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
-         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None) -> PlanResult:
-    """Decide whether `start` and `goal` are connected and, if so, return a path between them.
-
-    lengths: `(n,)` positive link lengths in loop order, link 0 the base (or a `Linkage`).
-    start, goal: `(n,)` absolute link angles that close (residual at most 1e-6) and share
-        the base angle.
-    max_step: largest change of any angle between consecutive samples, in [1e-4, 1] rad.
-    strategy: "fast" (few segments, each moving many diagonals) or "paper" (one accordion-
-        move per link, as in the paper). Both are complete.
-    max_samples: a bound on the work and the answer's size: past this many samples the
-        planner stops with a `WorkLimitError` (None: no bound).
-
-    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input; the returned
-    path has passed `check_path` (a `ConstructionError` is raised instead of a path that fails
-    it). Obstacles: `planner.plan`.
-    """
-    began = time.perf_counter()
-    linkage = Linkage(lengths).require_closable()
-    L, n, topo = linkage.lengths, linkage.n, linkage.topology
-    S = linkage.configuration(start, "start")
-    G = linkage.configuration(goal, "goal")
-    check_same_base(S, G)
-    max_step = check_max_step(max_step)
-    strategy = check_strategy(strategy)
-    sampling = Sampling(max_step, None if max_samples is None else int(max_samples))
-    L = L / linkage.total  # the geometry is scale-free: normalised, lengths of 1e-300 or 1e300 work too
-
+def _build(linkage: Linkage, L: np.ndarray, S: np.ndarray, G: np.ndarray, strategy: str, sampling: Sampling,
+           max_step: float, began: float) -> tuple[np.ndarray, Route] | PlanResult:
+    """The checked path `(K, n)` from `S` to `G` and its route, for the unit lengths `L`; or the
+    answer that no path exists (start and goal in different components). A `ConstructionError`
+    when a move cannot be built or the path fails the contract."""
+    n, topo = linkage.n, linkage.topology
     closure_tol = PATH_CLOSURE_TOL
     if topo.kind == "degenerate":
         closure_tol = INPUT_CLOSURE_TOL  # the one configuration is straight: start and goal are it
@@ -164,10 +142,64 @@ def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT
         linkage.check_path(path, max_step, start=S, goal=G, closure_tol=closure_tol)
     except PathError as exc:
         raise ConstructionError(f"internal check: {exc}") from None
+    return path, route
+
+
+def _too_thin(linkage: Linkage, exc: ConstructionError) -> LengthsError | None:
+    """What refuses a plan that failed to build or failed its own check: a link shorter than
+    `MIN_LINK_RATIO` of the sum of the lengths, whose triangles and diagonals are thinner than
+    floating point can place (the error names the shortest), or None when every link is longer
+    (then the failure is a defect)."""
+    L = linkage.lengths
+    shortest = int(np.argmin(L))
+    ratio = float(L[shortest] / linkage.total)
+    if ratio >= MIN_LINK_RATIO:
+        return None
+    return LengthsError(f"`lengths[{shortest}]` is {L[shortest]:.3g}, {ratio:.3g} of the sum of the lengths: the plan of "
+                        f"these lengths failed its own check ({exc}), since that link's triangles are thinner than "
+                        f"floating point can place; lengthen it to at least {MIN_LINK_RATIO:g} of the sum, or merge it "
+                        "into a neighbour", "lengths")
+
+
+def plan(lengths: object, start: object, goal: object, max_step: float = DEFAULT_MAX_STEP,
+         strategy: str = DEFAULT_STRATEGY, max_samples: int | None = None) -> PlanResult:
+    """Decide whether `start` and `goal` are connected and, if so, return a path between them.
+
+    lengths: `(n,)` positive link lengths in loop order, link 0 the base (or a `Linkage`).
+    start, goal: `(n,)` absolute link angles that close (residual at most 1e-6) and share
+        the base angle.
+    max_step: largest change of any angle between consecutive samples, in [1e-4, 1] rad.
+    strategy: "fast" (few segments, each moving many diagonals) or "paper" (one accordion-
+        move per link, as in the paper). Both are complete.
+    max_samples: a bound on the work and the answer's size: past this many samples the
+        planner stops with a `WorkLimitError` (None: no bound).
+
+    Raises a `PlannerError` (a `ValueError`) naming the argument for bad input; the returned
+    path has passed `check_path` (a `ConstructionError` is raised instead of a path that fails
+    it). Obstacles: `planner.plan`.
+    """
+    began = time.perf_counter()
+    linkage = Linkage(lengths).require_closable()
+    L = linkage.lengths
+    S = linkage.configuration(start, "start")
+    G = linkage.configuration(goal, "goal")
+    check_same_base(S, G)
+    max_step = check_max_step(max_step)
+    strategy = check_strategy(strategy)
+    sampling = Sampling(max_step, None if max_samples is None else int(max_samples))
+    L = L / linkage.total  # the geometry is scale-free: normalised, lengths of 1e-300 or 1e300 work too
+
+    try:
+        built = _build(linkage, L, S, G, strategy, sampling, max_step, began)
+    except ConstructionError as exc:
+        raise _too_thin(linkage, exc) or exc from None
+    if isinstance(built, PlanResult):
+        return built
+    path, route = built
     stats = {
         "seconds": time.perf_counter() - began,
         "samples": int(path.shape[0]),
         "samples_min": fewest_samples(path, [(m.start, m.end) for m in route.moves], max_step),
         "segments": len(route.moves),
     }
-    return PlanResult(True, path, route.moves, None, topo, strategy, stats)
+    return PlanResult(True, path, route.moves, None, linkage.topology, strategy, stats)

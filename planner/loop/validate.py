@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from planner.contract import ANGLE_TOL, INPUT_CLOSURE_TOL, MAX_STEP_RANGE, MIN_LINK_RATIO, STRATEGIES
+from planner.contract import ANGLE_TOL, INPUT_CLOSURE_TOL, MAX_STEP_RANGE, STRATEGIES
 from planner.errors import ConfigurationError, LengthsError, OptionError
 
 from .geometry import TWO_PI, closure_residual
@@ -19,7 +19,9 @@ from .geometry import TWO_PI, closure_residual
 
 def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
     """Return `lengths` as a float array of shape `(n,)`, `n >= 3`, every entry positive and
-    finite and at least `MIN_LINK_RATIO` of the longest."""
+    finite, their sum finite and not so large that the longest is lost in it. No ratio of
+    lengths is refused here: a plan refuses a tiny link only when it fails because of it
+    (`planner.loop.plan`)."""
     try:
         arr = np.asarray(lengths, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -38,10 +40,6 @@ def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
             raise LengthsError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: lengths must be positive", name)
     if not math.isfinite(total) or float(arr.max()) / total == 0.0:
         raise LengthsError(f"`{name}` span too many orders of magnitude: their sum is {arr.sum()!r}", name)
-    shortest = int(np.argmin(arr))
-    if arr[shortest] < MIN_LINK_RATIO * float(arr.max()):
-        raise LengthsError(f"`{name}[{shortest}]` is {arr[shortest]:.3g}, {arr[shortest] / arr.max():.3g} of the longest "
-                           f"link: links shorter than {MIN_LINK_RATIO:g} of the longest are not supported", name)
     return arr
 
 
