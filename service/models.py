@@ -97,7 +97,9 @@ class MechanismModel(Strict):
     joint_names: list[str] | None = Field(default=None, description="n distinct names (default J0, J1, ...)")
     joint_limits: list[Point | None] | None = Field(default=None, description="n entries [lo, hi] or null, on joint angles")
     coupler_points: list[CouplerPointModel] = Field(default_factory=list)
-    inertia: list[LinkInertiaModel] | None = Field(default=None, description="per link (n entries; the base's is ignored)")
+    inertia: list[LinkInertiaModel | None] | None = Field(
+        default=None, description="per link: n entries (the base's is ignored and may be null), or n - 1 for the moving "
+                                  "links 1 to n - 1")
     gravity: Point | None = Field(default=None, description="[gx, gy] in the mechanism's frame (default none)")
     loads: list[PointLoadModel | LinkTorqueModel] = Field(default_factory=list, description="constant loads")
     actuated: list[str | int] | None = Field(default=None, description="the joints that carry motors (names or indices): "

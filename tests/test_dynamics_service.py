@@ -137,3 +137,29 @@ def test_the_torques_are_in_every_export(client):
     assert np.all(effort[:, 1:] == 0.0)  # joints without a motor
     r = client.post("/v1/refine?format=motor_csv&joint=O2&value=torque", json=body)
     assert r.status_code == 422 and "needs the torque of joint 'O2'" in r.json()["detail"][0]["msg"]
+
+
+def _without_times(answer: dict) -> dict:
+    return {k: v for k, v in answer.items() if k != "metrics"}
+
+
+def test_the_base_inertia_may_be_null_or_left_out_with_the_same_answer(client):
+    given = client.post("/v1/refine", json=_body()).json()
+    for base in ("null", "left out"):
+        body = _body()
+        body["mechanism"]["inertia"] = [None, *body["mechanism"]["inertia"][1:]] if base == "null" else \
+            body["mechanism"]["inertia"][1:]
+        r = client.post("/v1/refine", json=body)
+        assert r.status_code == 200, r.text
+        assert _without_times(r.json()) == _without_times(given)
+
+
+def test_a_null_inertia_for_a_moving_link_or_a_wrong_count_is_a_422_at_the_field(client):
+    body = _body()
+    body["mechanism"]["inertia"][2] = None
+    r = client.post("/v1/refine", json=body)
+    assert r.status_code == 422 and "`mechanism.inertia[2]` must be" in str(r.json()["detail"])
+    body = _body()
+    body["mechanism"]["inertia"] = body["mechanism"]["inertia"][2:]
+    r = client.post("/v1/refine", json=body)
+    assert r.status_code == 422 and "`mechanism.inertia` has 2 entries for 4 links" in str(r.json()["detail"])

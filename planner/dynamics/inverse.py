@@ -100,7 +100,8 @@ class Inertia:
     @classmethod
     def of(cls, links: Sequence[Mapping], gravity: object = None, loads: Sequence[Mapping] = (),
            points: Mapping[str, tuple[int, float, float]] | None = None) -> Inertia:
-        """From a request's `inertia` (per link `{"mass", "com": [along, normal], "inertia"}`),
+        """From a request's `inertia` (per link `{"mass", "com": [along, normal], "inertia"}`, the
+        base's entry, `links[0]`, ignored and allowed to be None),
         `gravity` `[gx, gy]` and `loads` (`{"point": name, "force": [fx, fy]}` at a coupler point
         of `points` (name -> link, along, normal), or `{"link": i, "torque": t}`); a
         `DynamicsError` naming the field for anything malformed."""
@@ -108,6 +109,8 @@ class Inertia:
         mass, com, inertia = np.zeros(n), np.zeros((n, 2)), np.zeros(n)
         for i, link in enumerate(links):
             where = f"mechanism.inertia[{i}]"
+            if i == 0 and link is None:  # the base never moves: its entry is ignored, so it may be null
+                continue
             if not isinstance(link, Mapping) or not {"mass", "com", "inertia"} <= set(link) or len(link) != 3:
                 raise DynamicsError(f"`{where}` must be {{\"mass\", \"com\": [along, normal], \"inertia\"}}", where)
             mass[i] = _finite(link["mass"], f"{where}.mass", ())

@@ -314,9 +314,12 @@ def _dynamics(description: Mapping[str, Any], mech: Mechanism) -> tuple[Inertia 
         return None, None
     inertia = None
     if m.get("inertia") is not None:
-        links = m["inertia"]
+        links = list(m["inertia"])
+        if len(links) == mech.n - 1:  # the base's entry left out: it is ignored anyway
+            links = [None, *links]
         if len(links) != mech.n:
-            raise DynamicsError(f"`mechanism.inertia` has {len(links)} entries for {mech.n} links", "mechanism.inertia")
+            raise DynamicsError(f"`mechanism.inertia` has {len(links)} entries for {mech.n} links (give one per link, "
+                                f"the base's null or left out)", "mechanism.inertia")
         points = {cp.name: (cp.link, cp.along, cp.normal) for cp in mech.coupler_points}
         inertia = Inertia.of(links, m.get("gravity"), m.get("loads") or [], points)
     actuated = None
