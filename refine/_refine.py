@@ -54,6 +54,9 @@ class Status(StrEnum):
     OPTIMAL = "optimal"
     ACCEPTABLE = "acceptable"
     FALLBACK = "fallback"
+    #: limits were given but the times are not a timing under them (TOPP-RA failed, or the time
+    #: limit left no room for it): the path is valid, its `times` are unit-duration placeholders
+    UNTIMED = "untimed"
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,9 @@ class RefineResult:
     """Answer of `refine()`.
 
     status: OPTIMAL, ACCEPTABLE (Ipopt's acceptable level) or FALLBACK (the input path,
-        valid, returned because the solve or a check failed; `message` says which).
+        valid, returned because the solve or a check failed; `message` says which); UNTIMED
+        when `limits` were given and the times are not a timing under them (the smoothing's
+        own status is then `metrics["smoothing"]`).
     path: `(K, n)` link angles, unwrapped, base fixed, from the input's first sample (see
         `refine` for angles of more than `MAX_TURNS_KEPT` turns); same guarantees as a planner
         path (the fallback's too).
@@ -380,6 +385,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
     timing = "unit_duration"
     if torque is not None and bounds is not None:  # see TORQUE_GRID
         final = denser(unit.lengths, final)
+        _require_holding(linkage, inertia, actuated, final, torque, joint_names)  # type: ignore[arg-type]
     if bounds is None:
         times, vel, acc = unit_duration(final)
     elif time.perf_counter() + time_optimal_seconds(final.shape[0], n) > limit_at:
@@ -396,6 +402,9 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
             times, vel, acc = unit_duration(final)
             message += f"; timing failed ({exc}), unit-duration times given"
             timing = "unit_duration_after_failure"
+    if bounds is not None and timing != "topp_ra":  # the times are no timing under the limits asked for
+        metrics["smoothing"] = status.value
+        status = Status.UNTIMED
     metrics.update(
         closure_residual_max=closure_max(unit.lengths, final),
         max_step=float(largest_steps(final).max()),
@@ -444,6 +453,32 @@ def torque_of_joints(linkage: planner.Linkage, inertia: Inertia | None, actuated
         return inverse_dynamics(linkage, inertia, theta, rates, acc, actuated).torques  # type: ignore[arg-type]
 
     return torque_of
+
+
+def _require_holding(linkage: planner.Linkage, inertia: Inertia, actuated: Sequence[int], path: np.ndarray,
+                     limit: np.ndarray, joint_names: Sequence[str] | None) -> None:
+    """A `RefineOptionError` at `limits.torque` when gravity and the loads alone need more than
+    `limit (a,)` of an actuated joint to hold the mechanism still at some sample of `path (K, n)`:
+    no timing can start, stop or creep there. It names the joint, the joint angles where the
+    holding torque is largest, and the least limit that holds the whole path."""
+    zeros = np.zeros_like(path)
+    holding = np.abs(inverse_dynamics(linkage, inertia, path, zeros, zeros, actuated).torques)  # (K, a), NaN where singular
+    worst = np.nanmax(np.where(np.isnan(holding), -np.inf, holding), axis=0)
+    over = np.flatnonzero(worst > limit)
+    if not over.size:
+        return
+    col = int(over[np.argmax(worst[over] - limit[over])])
+    joint = int(actuated[col])
+    name = joint_names[joint] if joint_names is not None else f"J{joint}"
+    k = int(np.nanargmax(np.where(np.isnan(holding[:, col]), -np.inf, holding[:, col])))
+    q = path[k] - np.roll(path[k], 1)
+    q = np.pi - np.mod(np.pi - q, TWO_PI)  # joint angles, wrapped to (-pi, pi]
+    names = joint_names if joint_names is not None else [f"J{i}" for i in range(path.shape[1])]
+    where = ", ".join(f"{names[i]} = {q[i]:.6g} rad ({np.degrees(q[i]):.6g} deg)" for i in range(path.shape[1]))
+    raise RefineOptionError(f"`limits.torque` of joint {name!r} is {limit[col]:.6g}, but holding the mechanism still "
+                            f"against gravity and the loads needs {worst[col]:.6g} there at {where} (sample {k} of the "
+                            f"path): no motion along this path keeps the limit; the least limit that holds it everywhere is "
+                            f"{worst[col]:.6g}", "limits.torque")
 
 
 def _torque_limits(linkage: planner.Linkage, limits: Limits, inertia: Inertia | None, actuated: Sequence[int] | None,

@@ -163,3 +163,30 @@ def test_a_null_inertia_for_a_moving_link_or_a_wrong_count_is_a_422_at_the_field
     body["mechanism"]["inertia"] = body["mechanism"]["inertia"][2:]
     r = client.post("/v1/refine", json=body)
     assert r.status_code == 422 and "`mechanism.inertia` has 2 entries for 4 links" in str(r.json()["detail"])
+
+
+def test_a_torque_limit_that_cannot_hold_the_mechanism_still_is_a_422_naming_joint_angles_and_the_least_torque(client):
+    # under gravity and a load, half the unlimited motion's peak torque is less than what holds the crank-rocker still
+    peak = client.post("/v1/refine", json=_body()).json()["dynamics"]["motors"][0]["peak_torque"]
+    r = client.post("/v1/refine", json=_body({"crank": 0.5 * peak}))
+    assert r.status_code == 422
+    detail = r.json()["detail"]
+    assert "limits" in str(detail) and "torque" in str(detail)
+    text = str(detail)
+    assert f"`limits.torque` of joint 'crank' is {0.5 * peak:.6g}, but holding the mechanism still against gravity" in text
+    assert "crank = " in text and "O2 = " in text and "the least limit that holds it everywhere is" in text
+    least = float(text.split("the least limit that holds it everywhere is ")[1].split("'")[0].split('"')[0])
+    ok = client.post("/v1/refine", json=_body({"crank": least * 1.05}))
+    assert ok.status_code == 200 and ok.json()["status"] in ("optimal", "acceptable")
+    assert ok.json()["metrics"]["timing"] == "topp_ra"
+
+
+def test_an_untimed_refinement_says_so_in_status_and_refuses_timed_exports(client):
+    body = dict(_body(), time_limit_s=1e-3)  # no time left for TOPP-RA: unit-duration placeholder times
+    out = client.post("/v1/refine", json=body).json()
+    assert out["status"] == "untimed" and out["metrics"]["timing"] == "unit_duration_after_time_limit"
+    assert out["metrics"]["smoothing"] in ("optimal", "acceptable", "fallback") and out["dynamics"] is None
+    for query in ("format=joint_trajectory", "format=motor_csv&joint=crank", "format=csv", "format=npy"):
+        r = client.post(f"/v1/refine?{query}", json=body)
+        assert r.status_code == 422, query
+        assert "this refinement is untimed" in str(r.json()["detail"]) and "query" in str(r.json()["detail"])

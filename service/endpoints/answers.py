@@ -172,6 +172,10 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
     status = answer.get("status", "")
     if kind == "plan":
         _no_times(fmt)
+    elif status == refine.Status.UNTIMED and (fmt in export.TIMED or fmt in ("csv", "npy")):
+        raise planner.OptionError(f"this refinement is untimed ({answer.get('message', '')}), so `format={fmt}` would "
+                                  "export unit-duration times as if they kept the limits: take `format=json`, or loosen "
+                                  "the limits or raise `time_limit_s`", "query.format")
     if fmt == "json" or answer.get("path") is None:
         return Answer(export.json_bytes(answer), export.JSON, status)
     path = problem.angle_in(answer["path"])
