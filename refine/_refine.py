@@ -468,13 +468,11 @@ def _require_holding(linkage: planner.Linkage, inertia: Inertia, actuated: Seque
     if not over.size:
         return
     col = int(over[np.argmax(worst[over] - limit[over])])
-    joint = int(actuated[col])
-    name = joint_names[joint] if joint_names is not None else f"J{joint}"
+    mech = planner.Mechanism.from_lengths(linkage, joint_names)
+    name = mech.joint_names[int(actuated[col])]
     k = int(np.nanargmax(np.where(np.isnan(holding[:, col]), -np.inf, holding[:, col])))
-    q = path[k] - np.roll(path[k], 1)
-    q = np.pi - np.mod(np.pi - q, TWO_PI)  # joint angles, wrapped to (-pi, pi]
-    names = joint_names if joint_names is not None else [f"J{i}" for i in range(path.shape[1])]
-    where = ", ".join(f"{names[i]} = {q[i]:.6g} rad ({np.degrees(q[i]):.6g} deg)" for i in range(path.shape[1]))
+    q = mech.joint_angles(path[k])  # wrapped to (-pi, pi]
+    where = ", ".join(f"{joint} = {q[i]:.6g} rad ({np.degrees(q[i]):.6g} deg)" for i, joint in enumerate(mech.joint_names))
     raise RefineOptionError(f"`limits.torque` of joint {name!r} is {limit[col]:.6g}, but holding the mechanism still "
                             f"against gravity and the loads needs {worst[col]:.6g} there at {where} (sample {k} of the "
                             f"path): no motion along this path keeps the limit; the least limit that holds it everywhere is "
