@@ -7,6 +7,7 @@ from __future__ import annotations
 
 __all__ = [
     "ANGLE_TOL",
+    "DEAD_POINT_RTOL",
     "DEFAULT_MAX_STEP",
     "DEFAULT_STRATEGY",
     "INPUT_CLOSURE_TOL",
@@ -34,6 +35,9 @@ STEP_RTOL = 1e-9
 #: failure is a defect (500). Nothing is refused up front: most chains with shorter links plan
 #: correctly (the three-long family at 100,000 links has 6-36 % of them, tests/test_odd_lengths.py).
 MIN_LINK_RATIO = 1e-6
+#: Relative to an input's range: every dead point of a linkage is enclosed in an interval of the
+#: input this wide, certified to hold exactly one simple root (linkages.md section 3).
+DEAD_POINT_RTOL = 1e-9
 #: Largest change of any angle between consecutive samples (radians): default and range.
 DEFAULT_MAX_STEP = 0.05
 MAX_STEP_RANGE = (1e-4, 1.0)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 import planner
 import refine
@@ -62,7 +62,7 @@ class Strict(BaseModel):
 Point = Annotated[list[float], Field(min_length=2, max_length=2)]
 Units = Literal["rad", "deg"]
 #: the series a path's answer can carry (`include`)
-Series = Literal["link_angles", "joint_angles", "pivots", "coupler_points", "torques", "reactions"]
+Series = Literal["link_angles", "joint_angles", "pivots", "coupler_points", "torques", "reactions", "positions"]
 
 
 class CouplerPointModel(Strict):
@@ -106,6 +106,92 @@ class MechanismModel(Strict):
                                                                        "n - 3 for unique torques, more for least-norm")
 
 
+#: The most joints and links of a linkage in a request (bounds its work with the constructions' own).
+MAX_LINKAGE_PARTS = 200
+
+
+class SliderModel(Strict):
+    guide: str = Field(default="ground", description="the ground or the name of the link whose slot it runs in")
+    axis: Point = Field(description="the slot's direction [dx, dy] in the guide's frame as drawn")
+
+
+class LinkageJointModel(Strict):
+    name: str
+    at: Point = Field(description="its drawn position [x, y]")
+    ground: bool = Field(default=False, description="a ground pin")
+    slider: SliderModel | None = Field(default=None, description="a slider: the pin also runs in this slot")
+
+
+class LinkageLinkModel(Strict):
+    name: str
+    joints: list[str] = Field(description="the joints on it (two or more; a slider in its slot too)")
+
+
+class CrankInputModel(Strict):
+    name: str
+    crank: str = Field(description="the link it turns")
+    at: str = Field(description="the pin it turns about")
+    against: str = Field(default="ground", description="the link (or the ground) its angle is measured against")
+
+
+class ActuatorInputModel(Strict):
+    name: str
+    actuator: list[str] = Field(min_length=2, max_length=2, description="the two pins whose distance it drives")
+    stroke: Point = Field(description="[min, max] of that distance")
+
+
+class SliderInputModel(Strict):
+    name: str
+    slider: str = Field(description="the slider joint whose coordinate it drives")
+
+
+class LinkageCouplerPointModel(Strict):
+    name: str
+    link: str
+    along: float = Field(default=0.0, description="fraction of the vector from the link's first joint to its second")
+    normal: float = Field(default=0.0, description="fraction of that vector to its left")
+
+
+class LinkageMechanismModel(Strict):
+    """A linkage given by joints, links and inputs (api.md, "Linkages")."""
+
+    joints: list[LinkageJointModel] = Field(max_length=MAX_LINKAGE_PARTS, description="every joint, drawn")
+    links: list[LinkageLinkModel] = Field(max_length=MAX_LINKAGE_PARTS, description="the rigid bodies")
+    inputs: list[CrankInputModel | ActuatorInputModel | SliderInputModel] = Field(
+        default_factory=list, description="what is driven: as many as the mobility")
+    joint_limits: dict[str, Point] | None = Field(default=None, description="input name -> [lo, hi] (a crank's in `units`)")
+    coupler_points: list[LinkageCouplerPointModel] = Field(default_factory=list)
+
+
+class PylinkageMechanismModel(Strict):
+    pylinkage: dict[str, Any] = Field(description="pylinkage's mechanism JSON (`mechanism_to_dict`), as it is")
+
+
+def _mechanism_kind(value: Any) -> str | None:
+    keys = value if isinstance(value, dict) else value.__dict__ if isinstance(value, BaseModel) else {}
+    for tag in ("pivots", "joints", "pylinkage"):
+        if tag in keys:
+            return tag
+    return None
+
+
+AnyMechanism = Annotated[Annotated[MechanismModel, Tag("pivots")] | Annotated[LinkageMechanismModel, Tag("joints")]
+                         | Annotated[PylinkageMechanismModel, Tag("pylinkage")],
+                         Discriminator(_mechanism_kind, custom_error_type="mechanism_kind",
+                                       custom_error_message="`mechanism` gives `pivots` (a single loop), `joints` and "
+                                                            "`links` (a linkage), or `pylinkage`")]
+
+
+class PositionsForm(Strict):
+    positions: dict[str, Point] = Field(description="a linkage's every moving joint -> [x, y], matched to 1e-6")
+
+
+class InputsForm(Strict):
+    inputs: dict[str, float] = Field(description="a linkage's every input -> its value (`units` for cranks)")
+    signs: Literal["start"] | dict[str, Literal[1, -1]] = Field(
+        default="start", description="the start's orientation of every dyad, or joint -> +1 / -1 for some")
+
+
 class LinkAnglesForm(Strict):
     link_angles: Config
 
@@ -123,7 +209,7 @@ class DrivenGoal(Strict):
     assembly: Literal["start", "other"] = Field(default="start", description="the start's assembly, or the mirrored one")
 
 
-Configuration = Config | LinkAnglesForm | JointAnglesForm | PivotsForm
+Configuration = Config | LinkAnglesForm | JointAnglesForm | PivotsForm | PositionsForm | InputsForm
 
 #: The most obstacles in a request, and vertices in a polygon (bounds on a request's work).
 MAX_OBSTACLES = 1000
@@ -155,7 +241,7 @@ class Described(Strict):
     """`lengths` or `mechanism` (exactly one), the units of every angle, the series to return."""
 
     lengths: Lengths | None = Field(default=None, min_length=3, description="n positive link lengths, loop order, link 0 the base")
-    mechanism: MechanismModel | None = None
+    mechanism: AnyMechanism | None = None
     units: Units = Field(default="rad", description="of every angle in and out of this request")
     include: list[Series] = Field(default_factory=lambda: ["link_angles"],  # type: ignore[arg-type]
                                   description="the series returned with a path")
@@ -176,7 +262,15 @@ class Described(Strict):
     @property
     def links(self) -> int:
         """n, from whichever description was given."""
-        return len(self.lengths) if self.lengths is not None else len(self.mechanism.pivots)  # type: ignore[union-attr]
+        m = self.mechanism
+        if self.lengths is not None:
+            return len(self.lengths)
+        if isinstance(m, MechanismModel):
+            return len(m.pivots)
+        if isinstance(m, LinkageMechanismModel):
+            return max(1, len(m.joints) + len(m.links))
+        parts = m.pylinkage  # type: ignore[union-attr]
+        return max(1, len(parts.get("joints") or []) + len(parts.get("links") or []))
 
 
 class TopologyRequest(Described):
@@ -313,6 +407,86 @@ class PlanResponse(DescribedAnswer):
     certificate: CertificateModel | None = Field(default=None, description="why no path exists, with its numbers")
     clearance: ClearanceModel | None = Field(default=None, description="with obstacles and a path")
     searched: SearchedModel | None = Field(default=None, description="with obstacles, when the search ran")
+
+
+class LinkagePoint(BaseModel):
+    input: str
+    value: float = Field(description="the input's value there (`units` for a crank)")
+    joint: str | None = Field(description="the joint the dyad in line places")
+    links: list[str] = Field(description="the links that line up")
+    sample: int | None = Field(default=None, description="in a path: the sample at it")
+
+
+class CircuitCertificate(BaseModel):
+    kind: Literal["circuits"]
+    start: int
+    goal: int
+    ranges: dict[str, list[list[float]]] = Field(description="start, goal: the input's values on each circuit")
+
+
+class LinkagePlanResponse(BaseModel):
+    """A linkage's plan (api.md, "Linkages")."""
+
+    exists: bool
+    reason: str | None
+    stats: dict[str, float | int | str]
+    path: list[list[float]] | None = Field(description="K x c coordinates, named by `coordinates`")
+    coordinates: list[str] = Field(description="every input, every link's angle (<link>.angle), every slider's "
+                                               "coordinate (<joint>.s)")
+    positions: list[list[Point]] | None = Field(default=None, description="K x joints x 2, when `include` asks")
+    circuit: dict[str, int] = Field(description="start, goal: their circuits; count")
+    dead_points: list[LinkagePoint] = Field(description="every dead point the path passes")
+    change_points: list[LinkagePoint] = Field(description="every change point the path passes")
+    certificate: CircuitCertificate | None = None
+    joint_names: list[str]
+    units: Units
+
+
+class BranchModel(BaseModel):
+    id: int
+    signs: dict[str, int] = Field(description="the orientation of each dyad, by the joint it places")
+    range: list[float] = Field(description="the input's values on it [lo, hi] (a crank's hi may pass 180 degrees)")
+    ends: list[Literal["dead", "change", "limit"]] | None = Field(description="null: it closes after a full turn")
+
+
+class CircuitModel(BaseModel):
+    id: int
+    drawn: bool
+    full_turn: dict[str, bool]
+    ranges: dict[str, list[list[float]]]
+    dead_points: list[LinkagePoint]
+    branches: list[BranchModel]
+
+
+class LinkageConfigurationReport(BaseModel):
+    valid: bool
+    reason: str | None
+    circuit: int | None
+    branch: int | None
+
+
+class LinkageTopologyResponse(BaseModel):
+    """A linkage's topology: its circuits, certified (api.md, "Linkages")."""
+
+    mobility: int
+    inputs: list[str]
+    circuits: list[CircuitModel]
+    change_points: list[LinkagePoint]
+    certificate: dict[str, Any] = Field(description="interval: the pieces certified and the resolution of the dead points")
+    configurations: list[LinkageConfigurationReport]
+    joint_names: list[str]
+    units: Units
+    coordinates: list[str]
+
+
+class LinkageExample(BaseModel):
+    name: str
+    description: str
+    mechanism: LinkageMechanismModel
+
+
+class LinkageExamplesResponse(BaseModel):
+    examples: list[LinkageExample]
 
 
 class LimitsModel(Strict):

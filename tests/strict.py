@@ -18,10 +18,21 @@ from fastapi.routing import APIRoute
 from fastapi.testclient import TestClient
 from pydantic import TypeAdapter
 
-from service.models import ERRORS, InternalError, JointTrajectory, PlanResponse, RefineResponse, TopologyResponse, WorkLimit
+from service.models import (
+    ERRORS,
+    InternalError,
+    JointTrajectory,
+    LinkagePlanResponse,
+    LinkageTopologyResponse,
+    PlanResponse,
+    RefineResponse,
+    TopologyResponse,
+    WorkLimit,
+)
 
 #: The answers of a job's result, by what they can be.
-_RESULT = TypeAdapter(PlanResponse | RefineResponse | TopologyResponse | JointTrajectory)
+_RESULT = TypeAdapter(PlanResponse | RefineResponse | TopologyResponse | LinkagePlanResponse | LinkageTopologyResponse
+                      | JointTrajectory)
 _BATCH_LINE = re.compile(rb'^\{"index":\d+,"status":')
 
 

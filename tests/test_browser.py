@@ -480,3 +480,52 @@ def test_a_mechanism_with_inertia_plots_named_joints_against_time_torques_and_pi
     assert dynamics["actuated"] == ["crank"] and len(dynamics["reactions"][0]) == 4
     scrub(page, 500)
     assert coloured(page, "refined-canvas", (0xBF, 0x87, 0x00)) > 20  # the pivot forces' arrows
+
+
+def _joint_pixel(pg, name: str) -> tuple[float, float]:
+    """Where joint `name` of the linkage panel's description is drawn, in page coordinates."""
+    return tuple(pg.evaluate("""n => { const c = document.getElementById('linkage-canvas');
+        const j = window.nbarLinkage.description.joints.find(j => j.name === n);
+        const panel = window.nbarLinkagePanel; const [cx, cy] = panel.map.to(...j.at);
+        const r = c.getBoundingClientRect(); return [r.left + cx * r.width / c.width, r.top + cy * r.height / c.height]; }""",
+                             name))
+
+
+def test_a_linkage_shows_its_circuits_plans_through_a_dead_point_and_is_redesigned_by_dragging(page):
+    names = page.eval_on_selector_all("#linkage-example option", "os => os.map(o => o.value)")
+    assert {"slider-crank", "watt-ii", "stephenson-iii", "jansen", "klann"} <= set(names)
+    page.select_option("#linkage-example", "stephenson-iii")
+    assert inked(page, "linkage-canvas") > 500  # the linkage drawn, its coupler plate filled
+    page.click("#linkage-topology-btn")
+    page.wait_for_function("document.getElementById('linkage-status').textContent.includes('circuits, certified')")
+    report = page.inner_text("#linkage-report")
+    assert report.startswith("mobility 1, 3 circuits") and "dead points" in report and "D: link5, output in line" in report
+    assert inked(page, "linkage-ranges") > 500  # the circuits' ranges, coloured
+    # a goal on the drawn circuit's other branch: the motion passes a dead point, which the page marks
+    page.fill("#linkage-target", "100")
+    page.select_option("#linkage-signs", label="D flipped")
+    page.click("#linkage-plan-btn")
+    page.wait_for_function("document.getElementById('linkage-status').textContent.startsWith('planned')")
+    status = page.inner_text("#linkage-status")
+    assert "through 1 dead point" in status
+    plan = page.evaluate("window.nbarLinkage.plan")
+    [dead] = plan["dead_points"]
+    page.eval_on_selector("#linkage-scrubber", "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input')); }",
+                          dead["sample"])
+    assert page.evaluate("window.nbarLinkage.deadShown.joint") == "D"
+    assert "dead point at crank" in page.inner_text("#linkage-frame")
+    assert coloured(page, "linkage-canvas", (0xD1, 0x24, 0x2F)) > 30  # the links in line, drawn red
+    page.click("#linkage-play")
+    page.wait_for_function("window.nbarLinkage.frame > 20")
+    # drag joint B: the description's drawing follows and the circuits are certified again
+    page.check("#linkage-edit")
+    before = page.evaluate("window.nbarLinkage.description.joints.find(j => j.name === 'B').at")
+    x, y = _joint_pixel(page, "B")
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 10, y - 8, steps=4)
+    page.mouse.up()
+    after = page.evaluate("window.nbarLinkage.description.joints.find(j => j.name === 'B').at")
+    assert after[0] > before[0] and after[1] > before[1]
+    page.wait_for_function("document.getElementById('linkage-status').textContent.includes('circuits, certified')")
+    assert page.evaluate("window.nbarLinkage.plan") is None

@@ -12,8 +12,8 @@ transmission angle and dead points. Another kind of mechanism is another class b
 
 from .errors import DriveError, MechanismError
 from .pivots import ASSEMBLIES, CouplerPoint, Mechanism, wrap_joint
-from .problem import TIME_UNIT, Problem, mechanism_of
+from .problem import TIME_UNIT, Problem, is_linkage, mechanism_of, problem_of
 from .report import DEAD_POINT_TOL, dead_points, four_bar_report, singularity_distance
 
 __all__ = ["ASSEMBLIES", "DEAD_POINT_TOL", "TIME_UNIT", "CouplerPoint", "DriveError", "Mechanism", "MechanismError", "Problem",
-           "dead_points", "four_bar_report", "mechanism_of", "singularity_distance", "wrap_joint"]
+           "dead_points", "four_bar_report", "is_linkage", "mechanism_of", "problem_of", "singularity_distance", "wrap_joint"]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,7 +30,10 @@ from .errors import MechanismError
 from .pivots import Mechanism
 from .report import four_bar_report, singularity_distance
 
-__all__ = ["TIME_UNIT", "Problem", "mechanism_of"]
+if TYPE_CHECKING:
+    from planner.linkages.problem import LinkageProblem
+
+__all__ = ["TIME_UNIT", "Problem", "is_linkage", "mechanism_of", "problem_of"]
 
 #: Column units of the CSV headers.
 TIME_UNIT = "s"
@@ -284,6 +287,22 @@ def _among_report(linkage: Linkage, theta: np.ndarray, obstacles: Obstacles) -> 
     winding = winding_numbers(linkage, theta, obstacles)
     return {"winding": dict(zip(obstacles.names, map(int, winding), strict=True)),
             "clearance": float(dist.min()) - obstacles.margin}
+
+
+def problem_of(description: Mapping[str, Any]) -> Problem | LinkageProblem:
+    """The problem of a request's description, by its mechanism's kind: a linkage given by `joints`
+    (or `pylinkage`) is `planner.linkages.LinkageProblem`'s, anything else `Problem.of`'s."""
+    if is_linkage(description):
+        from planner.linkages.problem import LinkageProblem  # the linkages room imports this one's errors
+
+        return LinkageProblem.of(description)
+    return Problem.of(description)
+
+
+def is_linkage(description: Mapping[str, Any]) -> bool:
+    """Whether the description's mechanism is a linkage given by joints and links (or pylinkage's)."""
+    m = description.get("mechanism")
+    return isinstance(m, Mapping) and ("joints" in m or "pylinkage" in m)
 
 
 def mechanism_of(description: Mapping[str, Any]) -> Mechanism:

@@ -239,7 +239,8 @@ def _serve(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     from planner.examples import fig1_six_bars
-    from service.endpoints.answers import plot_job, resolve
+    from planner.mechanism import Problem
+    from service.endpoints.answers import plot_job
     from service.endpoints.export import csv_bytes
 
     out = sys.stdout
@@ -273,8 +274,8 @@ def _demo(args: argparse.Namespace) -> int:
                       f"largest kink {m['max_kink_before']:.3f} -> {m['max_kink_after']:.3f} rad, "
                       f"{fine.path.shape[0]} samples timed over {fine.times[-1]:.2f} s\n")
             csv = folder / f"six_bar_{name}.csv"
-            described = resolve(PlanRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),
-                                            goal=problem.goal.tolist()))
+            described = Problem.of({"lengths": problem.lengths.tolist(), "start": problem.start.tolist(),
+                                    "goal": problem.goal.tolist()})
             csv.write_bytes(csv_bytes(*described.columns("t", fine.times, fine.path)))
             out.write(f"   wrote {csv}\n")
         png = plot_job(PlotRequest(lengths=problem.lengths.tolist(), start=problem.start.tolist(),

@@ -19,7 +19,8 @@ from pydantic import BaseModel
 import planner
 import refine
 from planner import drawing
-from planner.mechanism import Problem
+from planner.linkages.problem import LinkageProblem
+from planner.mechanism import Problem, problem_of
 from service.body import validate
 from service.caps import Caps
 from service.endpoints import export
@@ -65,21 +66,36 @@ def configure_worker(refine_cache_size: int, refine_cache_bytes: int, refine_ste
 DESCRIPTION = {"lengths", "mechanism", "units", "include", "obstacles", "clearance", "link_width", "actuated", "start", "goal"}
 
 
-def resolve(req: BaseModel) -> Problem:
+#: A resolved request: a single loop's or a linkage's problem.
+AnyProblem = Problem | LinkageProblem
+
+
+def resolve(req: BaseModel) -> AnyProblem:
     """The request's problem: its description's fields as plain data, resolved by the mechanism
-    model (`planner.mechanism.Problem.of`)."""
-    return Problem.of(req.model_dump(include=DESCRIPTION, exclude_none=True))
+    model (`planner.mechanism.problem_of`: a single loop's `Problem` or a `LinkageProblem`)."""
+    return problem_of(req.model_dump(include=DESCRIPTION, exclude_none=True))
+
+
+def _single_loop(problem: AnyProblem, what: str) -> Problem:
+    """`problem`, which must be a single loop's: a linkage's is a 422 saying what it cannot do yet."""
+    if isinstance(problem, LinkageProblem):
+        raise planner.OptionError(f"{what} of a linkage given by joints and links is not available yet (plan and "
+                                  "topology are); give a single loop as `pivots`", "mechanism")
+    return problem
 
 
 def topology_answer(req: TopologyRequest) -> dict:
-    """/v1/topology's answer as a dict: the C-space's structure and a report per configuration."""
+    """/v1/topology's answer as a dict: the C-space's structure (a linkage's circuits) and a report
+    per configuration."""
     plain = req.model_dump(include=DESCRIPTION | {"configurations"}, exclude_none=True)
-    problem = Problem.of(plain)
+    problem = problem_of(plain)
+    if isinstance(problem, LinkageProblem):
+        return problem.topology(plain.get("configurations") or [])
     return {**problem.topology(plain.get("configurations") or []), **problem.describe(None)}
 
 
-def _plan(problem: Problem, req: PlanRequest | RefineRequest, max_samples: int | None) -> planner.PlanResult:
-    """The plan of a resolved request (`Problem.plan`)."""
+def _plan(problem: AnyProblem, req: PlanRequest | RefineRequest, max_samples: int | None) -> Any:
+    """The plan of a resolved request (`Problem.plan` or `LinkageProblem.plan`)."""
     return problem.plan(req.max_step, req.strategy, max_samples, req.search_seconds, req.resolution)
 
 
@@ -93,7 +109,7 @@ def _no_times(fmt: str) -> None:
                                   "`limits` (POST /v1/refine) for a timed trajectory", "query.format")
 
 
-def plan_answer(req: PlanRequest, max_samples: int | None = None, described: bool = True) -> tuple[Problem, dict]:
+def plan_answer(req: PlanRequest, max_samples: int | None = None, described: bool = True) -> tuple[AnyProblem, dict]:
     """/v1/plan's answer as a dict (angles in the request's units; arrays as numpy); without
     `described`, only names and units, no series, limits or report (a CSV or npy export
     computes its own columns)."""
@@ -101,8 +117,10 @@ def plan_answer(req: PlanRequest, max_samples: int | None = None, described: boo
     return problem, _plan_dict(problem, _plan(problem, req, max_samples), described)
 
 
-def _plan_dict(problem: Problem, res: planner.PlanResult, described: bool = True) -> dict:
+def _plan_dict(problem: AnyProblem, res: Any, described: bool = True) -> dict:
     """`plan_answer`'s dict of the plan `res` of `problem`."""
+    if isinstance(problem, LinkageProblem):
+        return problem.plan_dict(res, described)
     return {
         "exists": res.exists,
         "topology": {"kind": res.topology.kind, "long_links": list(res.topology.long_links)},
@@ -127,7 +145,7 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
     """/v1/refine's answer as a dict (planning first, within `max_samples`, without a path);
     `described` as for `plan_answer`."""
     options = _refine_options(req, time_limit_s)
-    problem = resolve(req)
+    problem = _single_loop(resolve(req), "refining and timing the motion")
     limits = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
     keep: dict[str, Any] = {"joint_limits": list(problem.mechanism.joint_limits),
                             "joint_names": list(problem.mechanism.joint_names),
@@ -161,7 +179,7 @@ def _selected(problem: Problem, joints: str | None) -> list[int]:
     return [problem.mechanism.joint(key.strip()) for key in joints.split(",")]
 
 
-def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | None = None,
+def render(kind: str, problem: AnyProblem, answer: dict, fmt: str, joints: str | None = None,
            joint: str | None = None, spool: str | None = None, value: str = "angle") -> Answer:
     """`answer` (of `plan_answer` or `refine_answer`, or the same parsed back from its JSON) in
     format `fmt`; without a path every format is the JSON answer. With `spool` (a file name), a
@@ -180,7 +198,11 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
         return Answer(export.json_bytes(answer), export.JSON, status)
     path = problem.angle_in(answer["path"])
     if fmt in ("csv", "npy"):
-        param_name, param = ("s", refine.arc_parameter(path)) if kind == "plan" else ("t", np.asarray(answer["times"]))
+        if kind != "plan":
+            param_name, param = "t", np.asarray(answer["times"])
+        else:
+            param_name = "s"
+            param = problem.path_parameter(path) if isinstance(problem, LinkageProblem) else refine.arc_parameter(path)
         media = export.CSV if fmt == "csv" else export.NPY
         names = problem.column_names(param_name)
         shape = (path.shape[0], len(names))
@@ -197,6 +219,7 @@ def render(kind: str, problem: Problem, answer: dict, fmt: str, joints: str | No
             table = np.column_stack([table, torques[1]])
         body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
         return Answer(body, media, status)
+    problem = _single_loop(problem, "a timed export")
     times = np.asarray(answer["times"], dtype=float)
     q = problem.angle_out(problem.mechanism.joint_angles(path))
     if fmt == "motor_csv":
@@ -224,7 +247,7 @@ def _torques(answer: dict) -> tuple[list[str], np.ndarray] | None:
     return list(dynamics["actuated"]), tau.reshape(-1, len(dynamics["actuated"]))
 
 
-def _torque_columns(problem: Problem, answer: dict) -> tuple[list[str], np.ndarray] | None:
+def _torque_columns(problem: AnyProblem, answer: dict) -> tuple[list[str], np.ndarray] | None:
     """The `tau_<joint>` columns when `include` asks for "torques" and the answer has them."""
     return _torques(answer) if "torques" in problem.include else None
 
@@ -252,7 +275,7 @@ def _efforts(problem: Problem, answer: dict, cols: list[int]) -> np.ndarray | No
     return out
 
 
-def _table_blocks(problem: Problem, param: np.ndarray, path: np.ndarray, width: int) -> Iterator[np.ndarray]:
+def _table_blocks(problem: AnyProblem, param: np.ndarray, path: np.ndarray, width: int) -> Iterator[np.ndarray]:
     """`problem.column_values(param, path)` in consecutive row blocks (about `TABLE_BLOCK`
     numbers each). Each block is computed with the path's first row in front, which sets the
     joint angles' 2 pi branch as for the whole path, and then dropped."""
@@ -280,7 +303,7 @@ def refine_job(req: RefineRequest, fmt: str, time_limit_s: float, max_samples: i
 def plot_job(req: PlotRequest, image: str, max_samples: int | None = None, time_limit_s: float | None = None) -> Answer:
     """The planned motion drawn (`planner.drawing.problem_figure`), refined first if asked
     (within `time_limit_s`, the caps' bound)."""
-    problem = resolve(req)
+    problem = _single_loop(resolve(req), "a plot")
     res = _plan(problem, req, max_samples)
     refined = None
     if res.path is not None and req.refine:

@@ -5,6 +5,7 @@
 import { ApiError, api as request } from "./api.js";
 import { COLOURS, COMPONENT_COLOUR, LONG_COLOUR, clear, drawArrow, drawLinkage, plotAngles, toCanvas } from "./draw.js";
 import { progressOf, sampleAt, viewBox } from "./geometry.js";
+import { LinkagePanel } from "./linkage.js";
 import { DEG, PivotEditor, defaultMechanism, drawCurve, drawPivots, jointNames, mechanismBody, normalise } from "./mechanism.js";
 import { CONTACT, ObstacleEditor, amongFields, drawObstacles, newObstacle, obstaclesOf, plannerObstacles, withObstacles } from "./obstacles.js";
 
@@ -648,7 +649,8 @@ function wire() {
       try { addObstacle(kind); } catch (err) { showError(err.message); }
     });
   }
-  const presets = () => busy("loading presets", async () => { await loadPresets(); return "ready"; });
+  const linkages = new LinkagePanel({ $, api, showError, clearError });
+  const presets = () => busy("loading presets", async () => { await loadPresets(); await linkages.load(); return "ready"; });
   $("api-key").addEventListener("change", () => { if (!viewer.presets.length) presets(); });
   presets();
 }

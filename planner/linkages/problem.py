@@ -1,0 +1,351 @@
+"""A request's problem when its mechanism is a linkage (api.md, "Linkages"): the linkage resolved
+once (cached per description, with its construction and circuits, bounded in bytes), start and
+goal in their forms, the plan along the circuits, the topology's circuits, and the answers as a
+designer reads them (coordinates by name, angles in the request's units).
+
+The service's `answers` module treats it like `planner.mechanism.Problem`: `plan`, `plan_dict`,
+`topology`, `describe`, and the export's columns.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import orjson
+
+from planner.cache import BytesLRU
+from planner.errors import ConfigurationError, OptionError
+
+from .circuits import Circuits, circuits_of
+from .construct import Construction
+from .model import JointLinkage
+from .motion import Configuration, LinkagePlan, angle_columns, coordinate_names, drive_one_input, plan_one_input
+from .pylinkage_json import from_pylinkage
+
+__all__ = ["LINKAGE_CACHE_BYTES", "LinkageModel", "LinkageProblem", "model_of"]
+
+#: Bytes of resolved linkages (their constructions and circuits) kept for requests that repeat them.
+LINKAGE_CACHE_BYTES = 16 << 20
+#: A configuration given by positions matches an assembly to this, relative to the drawing's size.
+POSITIONS_RTOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class LinkageModel:
+    """A linkage resolved once: the value object, its construction and (one input) its circuits."""
+
+    linkage: JointLinkage
+    construction: Construction
+    circuits: Circuits | None
+
+    @property
+    def nbytes(self) -> int:
+        return 4096 + 64 * len(self.construction.points) * 8 + (0 if self.circuits is None else self.circuits.nbytes)
+
+
+_models: BytesLRU[LinkageModel] = BytesLRU(LINKAGE_CACHE_BYTES)
+
+
+def _description(mechanism: Mapping[str, Any]) -> tuple[dict, bool]:
+    """The joints-and-links description, and whether it came from pylinkage (radians)."""
+    if "pylinkage" in mechanism:
+        return from_pylinkage(mechanism["pylinkage"]), True
+    return dict(mechanism), False
+
+
+def model_of(mechanism: Mapping[str, Any], scale: float = 1.0) -> LinkageModel:
+    """The resolved linkage of a `mechanism` description (cached by its content and `scale`)."""
+    key = orjson.dumps({"m": mechanism, "s": scale}, option=orjson.OPT_SORT_KEYS)
+
+    def make() -> LinkageModel:
+        d, radians = _description(mechanism)
+        linkage = JointLinkage.of(d, 1.0 if radians else scale)
+        construction = Construction(linkage)
+        circuits = circuits_of(construction, 0) if len(linkage.inputs) == 1 else None
+        return LinkageModel(linkage, construction, circuits)
+
+    return _models.get(key, make, lambda m: m.nbytes + len(key))[0]
+
+
+@dataclass(frozen=True)
+class LinkageProblem:
+    """A linkage request resolved: the `model`, `start` (a Configuration), `goal` (a Configuration,
+    a driven target `{"input": index, "value": radians or length}`, or None), `units`, `include`."""
+
+    model: LinkageModel
+    start: Configuration
+    goal: Configuration | dict | None
+    units: str
+    include: tuple[str, ...]
+
+    @classmethod
+    def of(cls, description: Mapping[str, Any]) -> LinkageProblem:
+        """The problem of a request's description whose `mechanism` gives `joints` (or `pylinkage`).
+        Raises the planner's errors (422) for a bad description or form."""
+        units = description.get("units", "rad")
+        scale = np.pi / 180.0 if units == "deg" else 1.0
+        for key in ("obstacles", "actuated", "lengths"):
+            if description.get(key) is not None:
+                raise OptionError(f"`{key}` does not apply to a linkage given by joints and links yet", key)
+        model = model_of(description["mechanism"], scale)
+        include = tuple(description.get("include") or ("link_angles",))
+        shell = cls(model, Configuration(0.0, ()), None, units, include)
+        start_form = description.get("start")
+        start = shell.drawn if start_form is None else shell.configuration(start_form, "start")
+        goal_form = description.get("goal")
+        goal: Configuration | dict | None = None
+        if isinstance(goal_form, Mapping) and "joints" in goal_form:
+            items = list(goal_form["joints"].items())
+            if len(items) != 1:
+                raise ConfigurationError("a driven goal gives one input's value, `{\"joints\": {input: value}}`", "goal.joints")
+            name, value = items[0]
+            index = shell._input_index(name, "goal.joints")
+            goal = {"input": index, "value": shell._value_in(index, float(value))}
+        elif goal_form is not None:
+            goal = shell.configuration(goal_form, "goal", start)
+        return cls(model, start, goal, units, include)
+
+    # --- forms --------------------------------------------------------------------------------
+
+    @property
+    def linkage(self) -> JointLinkage:
+        return self.model.linkage
+
+    @property
+    def construction(self) -> Construction:
+        return self.model.construction
+
+    @property
+    def scale(self) -> float:
+        return np.pi / 180.0 if self.units == "deg" else 1.0
+
+    @property
+    def drawn(self) -> Configuration:
+        u = self.linkage.input_values(self.linkage.drawn[None])[0]
+        return Configuration(float(u[0]), tuple(int(s) for s in self.construction.drawn_signs))
+
+    def _input_index(self, name: object, field: str) -> int:
+        names = [i.name for i in self.linkage.inputs]
+        if name not in names:
+            raise ConfigurationError(f"`{field}` names input {name!r}; the inputs are {names}", field)
+        return names.index(str(name))
+
+    def _value_in(self, index: int, value: float) -> float:
+        return value * self.scale if self.linkage.inputs[index].kind == "crank" else value
+
+    def _value_out(self, index: int, value: float) -> float:
+        return value / self.scale if self.linkage.inputs[index].kind == "crank" else value
+
+    def configuration(self, form: object, name: str, base: Configuration | None = None) -> Configuration:
+        """A configuration in a linkage's forms: `{"positions": {joint: [x, y]}}` (every moving
+        joint, matched to 1e-6 of the size) or `{"inputs": {name: value}, "signs": "start" |
+        {joint: +-1}}`."""
+        if not isinstance(form, Mapping):
+            raise ConfigurationError(f"`{name}` of a linkage is `{{\"positions\": ...}}` or `{{\"inputs\": ..., "
+                                     f"\"signs\": ...}}`, got {type(form).__name__}", name)
+        if "positions" in form:
+            return self._from_positions(form["positions"], name)
+        if "inputs" in form:
+            return self._from_inputs(form["inputs"], form.get("signs", "start"), name, base)
+        raise ConfigurationError(f"`{name}` must give `positions` or `inputs`, got keys {sorted(form)}", name)
+
+    def _from_positions(self, given: Mapping[str, Any], name: str) -> Configuration:
+        L, C = self.linkage, self.construction
+        moving = [j.name for j in L.joints if not j.ground]
+        missing = [m for m in moving if m not in given]
+        unknown = [g for g in given if g not in L.names]
+        if missing or unknown:
+            raise ConfigurationError(f"`{name}.positions` must give every moving joint {moving}: missing {missing}, "
+                                     f"unknown {unknown}", f"{name}.positions")
+        X = L.drawn.copy()
+        for k, j in enumerate(L.joints):
+            if j.name in given:
+                X[k] = np.asarray(given[j.name], dtype=float)
+        u = float(L.input_values(X[None])[0, 0])
+        from .circuits import all_signs
+
+        signs = all_signs(len(C.signed))
+        P, _ = C.positions(np.full((signs.shape[0], 1), u), signs)
+        err = np.abs(P[:, :len(L.joints)] - X[None]).max(axis=(1, 2))
+        best = int(np.argmin(err))
+        if not err[best] <= POSITIONS_RTOL * L.size:
+            raise ConfigurationError(f"`{name}.positions` is no assembly of the linkage: at input {u:.9g} the nearest "
+                                     f"assembly is {err[best]:.3g} away (more than {POSITIONS_RTOL:g} of its size): the "
+                                     "drawing does not close", f"{name}.positions")
+        return Configuration(u, tuple(int(s) for s in signs[best]))
+
+    def _from_inputs(self, values: Mapping[str, Any], signs: object, name: str, base: Configuration | None) -> Configuration:
+        if len(values) != len(self.linkage.inputs) or any(k not in [i.name for i in self.linkage.inputs] for k in values):
+            raise ConfigurationError(f"`{name}.inputs` must give every input {[i.name for i in self.linkage.inputs]}, got "
+                                     f"{sorted(values)}", f"{name}.inputs")
+        u = self._value_in(0, float(values[self.linkage.inputs[0].name]))
+        ref = base if base is not None else self.drawn
+        sg = list(ref.signs)
+        if isinstance(signs, Mapping):
+            by_joint = {s.joint: s.sign for s in self.construction.signed}
+            for joint, v in signs.items():
+                if joint not in by_joint or v not in (1, -1):
+                    raise ConfigurationError(f"`{name}.signs` maps a joint a dyad places ({sorted(by_joint)}) to +1 or -1, "
+                                             f"got {joint!r}: {v!r}", f"{name}.signs")
+                sg[by_joint[joint]] = int(v)
+        elif signs != "start":
+            raise ConfigurationError(f"`{name}.signs` is \"start\" or a map joint -> +-1, got {signs!r}", f"{name}.signs")
+        _, D = self.construction.positions(np.array([[u]]), np.array(sg, dtype=float))
+        bad = np.flatnonzero(D[0] < 0)
+        if bad.size:
+            step = self.construction.signed[int(bad[0])]
+            raise ConfigurationError(f"`{name}`: no assembly at input {values}: joint {step.joint!r}'s links "
+                                     f"{list(step.links)} cannot close there", f"{name}.inputs")
+        return Configuration(u, tuple(sg))
+
+    # --- planning -----------------------------------------------------------------------------
+
+    def _circuits(self) -> Circuits:
+        if self.model.circuits is None:
+            raise OptionError(f"planning a linkage with {len(self.linkage.inputs)} inputs (a certified grid over the "
+                              "inputs) is not available yet: nbar plans linkages driven by one input", "mechanism.inputs")
+        return self.model.circuits
+
+    def plan(self, max_step: float, strategy: str = "fast", max_samples: int | None = None, search_seconds: float = 0.0,
+             resolution: int | None = None) -> LinkagePlan:
+        """The plan to the goal configuration, or the input driven to its target."""
+        circuits = self._circuits()
+        if self.goal is None:
+            raise ConfigurationError("give `goal`", "goal")
+        if isinstance(self.goal, dict):
+            return drive_one_input(self.construction, circuits, self.start, self.goal["value"], max_step, max_samples,
+                                   self.root_words)
+        return plan_one_input(self.construction, circuits, self.start, self.goal, max_step, max_samples)
+
+    def root_words(self, index: int) -> str:
+        """A dead or change point in words: the input's value, the joint and the links in line."""
+        d = self.root_dict(index)
+        unit = " deg" if self.units == "deg" and self.linkage.inputs[0].kind == "crank" else ""
+        return f"{d['input']} = {d['value']:.9g}{unit} (joint {d['joint']!r}: links {d['links']} in line)"
+
+    def root_dict(self, index: int) -> dict:
+        """A dead or change point: `{"input", "value", "joint", "links"}` (value in units)."""
+        circuits = self._circuits()
+        root = circuits.roots[index]
+        steps = [root.step] if root.kind == "dead" else list(root.steps)
+        signed = [self.construction.signed[k] for k in steps if k >= 0]
+        value = _canonical(circuits, root.value)
+        return {"input": self.linkage.inputs[0].name, "value": self._value_out(0, value),
+                "joint": signed[0].joint if signed else None,
+                "links": [lk for s in signed for lk in s.links]}
+
+    # --- answers ------------------------------------------------------------------------------
+
+    @property
+    def coordinates(self) -> list[str]:
+        return coordinate_names(self.construction)
+
+    def angle_out(self, path: np.ndarray) -> np.ndarray:
+        """A path's coordinates `(K, c)` with its angle columns in the request's units."""
+        return np.where(angle_columns(self.construction), path / self.scale, path)
+
+    def angle_in(self, path: object) -> np.ndarray:
+        """A path's coordinates `(K, c)` with its angle columns in radians."""
+        arr = np.asarray(path, dtype=float)
+        return np.where(angle_columns(self.construction), arr * self.scale, arr)
+
+    def describe(self, path: np.ndarray | None = None) -> dict:
+        return {"joint_names": self.linkage.names, "units": self.units, "coordinates": self.coordinates}
+
+    def plan_dict(self, res: LinkagePlan, described: bool = True) -> dict:
+        """/v1/plan's answer of `res` (arrays as numpy, angles in units)."""
+        out: dict = {"exists": res.exists, "reason": res.reason, "stats": dict(res.stats),
+                     "path": None if res.path is None else self.angle_out(res.path), "circuit": res.circuit,
+                     "dead_points": [dict(self.root_dict(p["root"]), sample=p["sample"]) for p in res.dead_points],
+                     "change_points": [dict(self.root_dict(p["root"]), sample=p["sample"]) for p in res.change_points],
+                     **self.describe()}
+        if not res.exists:
+            circuits = self._circuits()
+            out["certificate"] = {"kind": "circuits", "start": res.circuit["start"], "goal": res.circuit["goal"],
+                                  "ranges": {"start": self._ranges(circuits, res.circuit["start"]),
+                                             "goal": self._ranges(circuits, res.circuit["goal"])}}
+        if described and res.points is not None and "positions" in self.include:
+            out["positions"] = res.points[:, :len(self.linkage.joints)]
+        return out
+
+    def _ranges(self, circuits: Circuits, circuit: int) -> list[list[float]]:
+        """The input's values on a circuit, as merged intervals within its range (in units)."""
+        spans = []
+        for arc in circuits.arcs_of(circuit):
+            if arc.full_turn:
+                spans.append((-np.pi, np.pi))
+                continue
+            lo = _canonical(circuits, arc.lo)
+            hi = lo + (arc.hi - arc.lo)
+            if circuits.periodic and hi > np.pi:
+                spans += [(lo, np.pi), (-np.pi, hi - 2 * np.pi)]
+            else:
+                spans.append((lo, hi))
+        spans.sort()
+        merged: list[list[float]] = []
+        for lo, hi in spans:
+            if merged and lo <= merged[-1][1] + 1e-12:
+                merged[-1][1] = max(merged[-1][1], hi)
+            else:
+                merged.append([lo, hi])
+        return [[self._value_out(0, lo), self._value_out(0, hi)] for lo, hi in merged]
+
+    def topology(self, forms: Sequence[object]) -> dict:
+        """/v1/topology's answer: mobility, the circuits (whether the input turns fully, its ranges,
+        dead points, branches), change points, the certificate, and a report per configuration."""
+        circuits = self._circuits()
+        name = self.linkage.inputs[0].name
+        joint_of = {s.sign: s.joint for s in self.construction.signed}
+        drawn = self.drawn
+        drawn_arc = circuits.locate(drawn.u, np.array(drawn.signs))
+        out = []
+        for c in range(circuits.count):
+            arcs = circuits.arcs_of(c)
+            dead = sorted({e.root for a in arcs for e in (a.ends or ()) if e.kind == "dead"})
+            out.append({"id": c, "drawn": drawn_arc is not None and drawn_arc.circuit == c,
+                        "full_turn": {name: any(a.full_turn for a in arcs)},
+                        "ranges": {name: self._ranges(circuits, c)},
+                        "dead_points": [self.root_dict(r) for r in dead],
+                        "branches": [{"id": a.id, "signs": {joint_of[k]: s for k, s in enumerate(a.signs)},
+                                      "range": [self._value_out(0, _canonical(circuits, a.lo)),
+                                                self._value_out(0, _canonical(circuits, a.lo) + a.hi - a.lo)],
+                                      "ends": None if a.ends is None else [e.kind for e in a.ends]} for a in arcs]})
+        reports = []
+        for k, form in enumerate(forms):
+            try:
+                conf = self.configuration(form, f"configurations[{k}]")
+            except ConfigurationError as exc:
+                reports.append({"valid": False, "reason": str(exc), "circuit": None, "branch": None})
+                continue
+            arc = circuits.locate(conf.u, np.array(conf.signs))
+            reports.append({"valid": arc is not None, "reason": None, "circuit": None if arc is None else arc.circuit,
+                            "branch": None if arc is None else arc.id})
+        changes = [self.root_dict(i) for i, r in enumerate(circuits.roots) if r.kind == "change"]
+        return {"mobility": self.linkage.mobility, "inputs": [name], "circuits": out, "change_points": changes,
+                "certificate": {"kind": "interval", "pieces": circuits.pieces,
+                                "resolution": self._value_out(0, (circuits.hi - circuits.lo) * 1e-9)},
+                "configurations": reports, **self.describe()}
+
+    # --- exports ------------------------------------------------------------------------------
+
+    def path_parameter(self, path: np.ndarray) -> np.ndarray:
+        """`s` `(K,)`: the path's summed motion so far (angles in radians, lengths in longest links)."""
+        scale = np.where(angle_columns(self.construction), 1.0, self.construction.longest)
+        d = np.abs(np.diff(path, axis=0)) / scale
+        return np.concatenate([[0.0], np.cumsum(d.sum(axis=1))])
+
+    def column_names(self, param_name: str) -> list[str]:
+        unit = "deg" if self.units == "deg" else "rad"
+        angles = angle_columns(self.construction)
+        return [param_name] + [f"{n} [{unit}]" if a else n for n, a in zip(self.coordinates, angles)]
+
+    def column_values(self, param: np.ndarray, path: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.asarray(param, dtype=float)[:, None], self.angle_out(path)])
+
+
+def _canonical(circuits: Circuits, u: float) -> float:
+    """A crank's angle that turns freely in [-pi, pi); other inputs as they are."""
+    return float((u + np.pi) % (2 * np.pi) - np.pi) if circuits.periodic else float(u)
