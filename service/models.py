@@ -434,6 +434,7 @@ class LinkagePlanResponse(BaseModel):
     coordinates: list[str] = Field(description="every input, every link's angle (<link>.angle), every slider's "
                                                "coordinate (<joint>.s)")
     positions: list[list[Point]] | None = Field(default=None, description="K x joints x 2, when `include` asks")
+    coupler_points: dict[str, list[Point]] | None = Field(default=None, description="name -> K x 2, when `include` asks")
     circuit: dict[str, int] = Field(description="start, goal: their circuits; count")
     dead_points: list[LinkagePoint] = Field(description="every dead point the path passes")
     change_points: list[LinkagePoint] = Field(description="every change point the path passes")

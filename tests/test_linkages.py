@@ -420,3 +420,38 @@ def test_circuits_of_a_construction_are_certified_to_the_resolution():
     assert c.count == m.circuits.count
     widths = [r.hi - r.lo for r in c.roots]
     assert widths and max(widths) <= 1e-9 * (c.hi - c.lo) * (1 + 1e-9)
+
+
+def _parallelogram() -> dict:
+    """Ground 4, crank 2, coupler 4, rocker 2: flat at crank angles 0 and pi, where its
+    parallelogram and anti-parallelogram branches cross (a double root)."""
+    t = 1.0
+    return {"joints": [{"name": "O2", "at": [0, 0], "ground": True}, {"name": "O4", "at": [4, 0], "ground": True},
+                       {"name": "A", "at": [2 * np.cos(t), 2 * np.sin(t)]}, {"name": "B", "at": [4 + 2 * np.cos(t), 2 * np.sin(t)]}],
+            "links": [{"name": "crank", "joints": ["O2", "A"]}, {"name": "coupler", "joints": ["A", "B"]},
+                      {"name": "rocker", "joints": ["O4", "B"]}],
+            "inputs": [{"name": "crank", "crank": "crank", "at": "O2"}],
+            "coupler_points": [{"name": "mid", "link": "coupler", "along": 0.5, "normal": 0.25}]}
+
+
+def test_a_parallelogram_reports_change_points_and_a_plan_through_one_lists_it():
+    d = _parallelogram()
+    m = model_of(d)
+    c = m.circuits
+    assert c.count == 1  # the two branches meet where it is flat (planner-math: one component)
+    changes = sorted(r.value for r in c.roots if r.kind == "change")
+    assert len(changes) == 2 and not [r for r in c.roots if r.kind == "dead"]
+    assert np.allclose(changes, [0.0, np.pi], atol=1e-6)
+    topo = LinkageProblem.of({"mechanism": d, "goal": {"joints": {"crank": 0.0}}}).topology([])
+    assert [p["joint"] for p in topo["change_points"]] == ["B", "B"]
+    # from the parallelogram at +1 rad to the anti-parallelogram at -1 rad: through the flat change point
+    p = LinkageProblem.of({"mechanism": d, "include": ["coupler_points"],
+                           "goal": {"inputs": {"crank": -1.0}, "signs": {"B": -int(m.construction.drawn_signs[0])}}})
+    res = p.plan(0.05)
+    assert res.exists and len(res.change_points) == 1 and not res.dead_points
+    _check_path(p, res, 0.05)
+    out = p.plan_dict(res)
+    mid = out["coupler_points"]["mid"]
+    A, B = res.points[:, m.linkage.index("A")], res.points[:, m.linkage.index("B")]
+    v = B - A
+    assert np.allclose(mid, A + 0.5 * v + 0.25 * np.stack([-v[:, 1], v[:, 0]], axis=1))

@@ -29,11 +29,13 @@ from .interval import mul_bounds
 __all__ = ["Arc", "Circuits", "End", "Root", "circuits_of"]
 
 #: Pieces the input's range starts cut into.
-FIRST_PIECES = 64
+FIRST_PIECES = 128
 #: Where a piece is split (not at its middle, nor the pieces at round values: a root exactly at a
 #: piece's end cannot be certified inside either piece).
 SPLIT = 0.5 + 0.0127
 OFFSET = 0.318309886
+#: Undecided pieces closer than this many resolutions are one change point.
+CHANGE_GAP = 1000
 #: Most pieces certified in one linkage's circuits (bounds the work of a degenerate linkage).
 MAX_PIECE_EVALUATIONS = 400_000
 
@@ -201,21 +203,21 @@ def _classify(construction: Construction, a: np.ndarray, b: np.ndarray, signs: n
     """Per sign vector and piece `(S, P)`: INSIDE, OUTSIDE, ROOT_UP / ROOT_DOWN (one simple root of
     step `step`, the discriminant rising / falling through it) or UNDECIDED."""
     S, P = signs.shape[0], a.size
-    boxes = construction.boxes(a, b, signs)
+    mid = 0.5 * (a + b)
+    # one evaluation: the pieces, then their ends and middles as points
+    boxes = construction.boxes(np.concatenate([a, a, b, mid]), np.concatenate([b, a, b, mid]), signs)
     if not boxes:
         return np.zeros((S, P), dtype=int), np.full((S, P), -1)
-    mid = 0.5 * (a + b)
-    points = np.concatenate([a, b, mid])
-    at = construction.boxes(points, points, signs)
-    full = (S, 3 * P)
-    plo = np.stack([np.broadcast_to(d.lo, full) for d in at])
-    phi = np.stack([np.broadcast_to(d.hi, full) for d in at])
-    dlo = np.stack([np.broadcast_to(d.dlo, (S, P)) for d in boxes])
-    dhi = np.stack([np.broadcast_to(d.dhi, (S, P)) for d in boxes])
+    full = (S, 4 * P)
+    blo = np.stack([np.broadcast_to(d.lo, full) for d in boxes])
+    bhi = np.stack([np.broadcast_to(d.hi, full) for d in boxes])
+    plo, phi = blo[..., P:], bhi[..., P:]
+    dlo = np.stack([np.broadcast_to(d.dlo, full)[:, :P] for d in boxes])
+    dhi = np.stack([np.broadcast_to(d.dhi, full)[:, :P] for d in boxes])
     # the natural enclosure, intersected with the mean-value form f(mid) + f'([a, b]) ([a, b] - mid)
     mlo, mhi = mul_bounds(dlo, dhi, a - mid, b - mid)
-    lo = np.maximum(np.stack([np.broadcast_to(d.lo, (S, P)) for d in boxes]), np.nextafter(plo[..., 2 * P:] + mlo, -np.inf))
-    hi = np.minimum(np.stack([np.broadcast_to(d.hi, (S, P)) for d in boxes]), np.nextafter(phi[..., 2 * P:] + mhi, np.inf))
+    lo = np.maximum(blo[..., :P], np.nextafter(plo[..., 2 * P:] + mlo, -np.inf))
+    hi = np.minimum(bhi[..., :P], np.nextafter(phi[..., 2 * P:] + mhi, np.inf))
     monotone = (dlo > 0) | (dhi < 0)
     at_a = plo[..., :P], phi[..., :P]
     at_b = plo[..., P:2 * P], phi[..., P:2 * P]
@@ -269,16 +271,24 @@ def _roots(construction: Construction, final, signs: np.ndarray, tol: float) -> 
         rows = np.flatnonzero(label == UNDECIDED)
         if rows.size == 0:
             continue
-        if changes and changes[-1].hi >= a:
+        if changes and changes[-1].hi >= a - CHANGE_GAP * tol:  # one change point: its undecided pieces and those between
             index = len(roots) + len(changes) - 1
             old = changes[-1]
-            changes[-1] = Root("change", old.step, (), old.lo, b, old.value, old.steps)
+            changes[-1] = Root("change", old.step, (), old.lo, b, 0.5 * (old.lo + b), old.steps)
         else:
             flat = _flat_steps(construction, a, b, signs[rows])
             changes.append(Root("change", flat[0] if flat else -1, (), a, b, 0.5 * (a + b), tuple(flat)))
             index = len(roots) + len(changes) - 1
         for row in rows.tolist():
             root_of[(p, row)] = index
+    # every piece within a change point's span belongs to it (for every sign vector)
+    for c, change in enumerate(changes):
+        index = len(roots) + c
+        for p, (a, b, label, step) in enumerate(final):
+            if change.lo <= a and b <= change.hi:
+                label[:] = UNDECIDED
+                for row in range(signs.shape[0]):
+                    root_of[(p, row)] = index
     return roots + changes, root_of
 
 
@@ -371,29 +381,32 @@ def _arcs(final, signs: np.ndarray, roots: list[Root], root_of: dict, lo: float,
         key = tuple(int(v) for v in signs[s])
         runs: list[list] = []  # [start End, start value, end End, end value]
         current: list | None = None
+        after: list | None = None  # the change point just passed: where a run that follows starts
         for p, (a, b, label, _) in enumerate(final):
             lab = label[s]
             if lab == INSIDE:
                 if current is None:
-                    current = [End("limit", a), a]
+                    current = after if after is not None else [End("limit", a), a]
+                after = None
                 continue
             if lab == ROOT_DOWN:  # feasible on the left
                 r = roots[root_of[(p, s)]]
                 if current is None:
-                    current = [End("limit", a), a] if p == 0 else None
+                    current = after if after is not None else [End("limit", a), a] if p == 0 else None
                 if current is not None:
                     runs.append([*current, End("dead", r.value, root_of[(p, s)]), r.value])
-                current = None
+                current = after = None
                 continue
             if current is not None:
                 end = End("change", a, root_of[(p, s)]) if lab == UNDECIDED else End("limit", a)
                 runs.append([*current, end, a])
                 current = None
+            after = None
             if lab == ROOT_UP:
                 idx = root_of[(p, s)]
                 current = [End("dead", roots[idx].value, idx), roots[idx].value]
             elif lab == UNDECIDED:
-                current = [End("change", b, root_of[(p, s)]), b]
+                after = [End("change", b, root_of[(p, s)]), b]
         if current is not None:
             runs.append([*current, End("limit", hi), hi])
         if periodic and len(runs) >= 1 and runs[0][0].kind == "limit" and runs[-1][2].kind == "limit" \

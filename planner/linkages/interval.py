@@ -15,6 +15,8 @@ import numpy as np
 __all__ = ["Box", "cos", "mul_bounds", "reciprocal", "sin", "sqrt0"]
 
 _INF = np.inf
+#: Where each bound rounds: the lower one down, the upper one up.
+_OUT = np.array([-_INF, _INF])
 
 
 def _down(x: np.ndarray) -> np.ndarray:
@@ -25,50 +27,69 @@ def _up(x: np.ndarray) -> np.ndarray:
     return np.nextafter(x, _INF)
 
 
+def _out(b: np.ndarray) -> np.ndarray:
+    """Bounds `(2, ...)` rounded outward by an ulp."""
+    return np.nextafter(b, _OUT.reshape((2,) + (1,) * (b.ndim - 1)))
+
+
+def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Outward-rounded bounds `(2, ...)` of the product of intervals `a` and `b` (each `(2, ...)`),
+    unbounded where a bound is 0 x inf."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        p = a[:, None] * b[None, :]
+    p = p.reshape((4,) + p.shape[2:])
+    out = np.stack([p.min(axis=0), p.max(axis=0)])
+    bad = np.isnan(out)
+    if bad.any():
+        out = np.where(bad.any(axis=0), _OUT.reshape((2,) + (1,) * (out.ndim - 1)), out)
+    return _out(out)
+
+
 def mul_bounds(alo, ahi, blo, bhi) -> tuple[np.ndarray, np.ndarray]:
     """Outward-rounded bounds of the product of `[alo, ahi]` and `[blo, bhi]` (unbounded for 0 x inf)."""
-    with np.errstate(invalid="ignore", over="ignore"):
-        p, q, r, t = alo * blo, alo * bhi, ahi * blo, ahi * bhi
-        lo = np.minimum(np.minimum(p, q), np.minimum(r, t))
-        hi = np.maximum(np.maximum(p, q), np.maximum(r, t))
-    bad = np.isnan(lo) | np.isnan(hi)
-    if bad.any():
-        return np.where(bad, -_INF, _down(lo)), np.where(bad, _INF, _up(hi))
-    return _down(lo), _up(hi)
+    a = np.stack(np.broadcast_arrays(alo, ahi, blo, bhi))
+    out = _product(a[:2], a[2:])
+    return out[0], out[1]
 
 
-def _scale(lo, hi, c: float) -> tuple[np.ndarray, np.ndarray]:
-    """Outward-rounded bounds of `[lo, hi] * c` for a float `c`."""
-    with np.errstate(invalid="ignore", over="ignore"):
-        a, b = (lo * c, hi * c) if c >= 0 else (hi * c, lo * c)
-    return _down(a), _up(b)
+def _pair(lo, hi) -> np.ndarray:
+    return np.stack(np.broadcast_arrays(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)))
 
 
 class Box:
-    """Enclosures `[lo, hi]` of values and `[dlo, dhi]` of their derivatives (arrays of one shape)."""
+    """Enclosures of values `v` `(2, ...)` ([lo, hi]) and of their derivatives `d` `(2, ...)`."""
 
-    __slots__ = ("lo", "hi", "dlo", "dhi")
+    __slots__ = ("v", "d")
 
-    def __init__(self, lo, hi, dlo, dhi) -> None:
-        self.lo, self.hi, self.dlo, self.dhi = lo, hi, dlo, dhi
+    def __init__(self, v: np.ndarray, d: np.ndarray) -> None:
+        self.v, self.d = v, d
+
+    @classmethod
+    def of(cls, lo, hi, dlo, dhi) -> Box:
+        v, d = _pair(lo, hi), _pair(dlo, dhi)
+        shape = np.broadcast_shapes(v.shape, d.shape)
+        return cls(np.broadcast_to(v, shape), np.broadcast_to(d, shape))
 
     @classmethod
     def variable(cls, lo: np.ndarray, hi: np.ndarray) -> Box:
         """The input itself over `[lo, hi]` (derivative 1)."""
-        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-        one = np.ones_like(lo)
-        return cls(lo, hi, one, one)
+        v = _pair(lo, hi)
+        return cls(v, np.ones_like(v))
+
+    lo = property(lambda self: self.v[0])
+    hi = property(lambda self: self.v[1])
+    dlo = property(lambda self: self.d[0])
+    dhi = property(lambda self: self.d[1])
 
     def __add__(self, other: Box | float | np.ndarray) -> Box:
         if isinstance(other, Box):
-            return Box(_down(self.lo + other.lo), _up(self.hi + other.hi), _down(self.dlo + other.dlo),
-                       _up(self.dhi + other.dhi))
-        return Box(_down(self.lo + other), _up(self.hi + other), self.dlo, self.dhi)
+            return Box(_out(self.v + other.v), _out(self.d + other.d))
+        return Box(_out(self.v + np.asarray(other, dtype=float)), self.d)
 
     __radd__ = __add__
 
     def __neg__(self) -> Box:
-        return Box(-self.hi, -self.lo, -self.dhi, -self.dlo)
+        return Box(-self.v[::-1], -self.d[::-1])
 
     def __sub__(self, other: Box | float | np.ndarray) -> Box:
         return self + (-other)
@@ -78,75 +99,72 @@ class Box:
 
     def __mul__(self, other: Box | float | np.ndarray) -> Box:
         if isinstance(other, Box):
-            lo, hi = mul_bounds(self.lo, self.hi, other.lo, other.hi)
-            a_lo, a_hi = mul_bounds(self.dlo, self.dhi, other.lo, other.hi)
-            b_lo, b_hi = mul_bounds(self.lo, self.hi, other.dlo, other.dhi)
-            return Box(lo, hi, _down(a_lo + b_lo), _up(a_hi + b_hi))
+            v = _product(self.v, other.v)
+            d = _out(_product(self.d, other.v) + _product(self.v, other.d))
+            return Box(v, d)
         if isinstance(other, float | int):
-            lo, hi = _scale(self.lo, self.hi, float(other))
-            dlo, dhi = _scale(self.dlo, self.dhi, float(other))
-            return Box(lo, hi, dlo, dhi)
+            c = float(other)
+            with np.errstate(invalid="ignore", over="ignore"):
+                v, d = (self.v * c, self.d * c) if c >= 0 else (self.v[::-1] * c, self.d[::-1] * c)
+            return Box(_out(v), _out(d))
         c = np.asarray(other, dtype=float)
-        lo, hi = mul_bounds(self.lo, self.hi, c, c)
-        dlo, dhi = mul_bounds(self.dlo, self.dhi, c, c)
-        return Box(lo, hi, dlo, dhi)
+        cc = np.stack([c, c])
+        return Box(_product(self.v, cc), _product(self.d, cc))
 
     __rmul__ = __mul__
 
     def sqr(self) -> Box:
         """The square, tighter than `self * self`."""
-        lo2, hi2 = self.lo * self.lo, self.hi * self.hi
-        lo = np.where(self.lo >= 0, lo2, np.where(self.hi <= 0, hi2, 0.0))
-        hi = np.maximum(lo2, hi2)
-        dlo, dhi = mul_bounds(self.lo, self.hi, self.dlo, self.dhi)
-        return Box(np.where(lo > 0, _down(lo), 0.0), _up(hi), _down(2.0 * dlo), _up(2.0 * dhi))
+        lo, hi = self.v[0], self.v[1]
+        lo2, hi2 = lo * lo, hi * hi
+        low = np.where(lo >= 0, lo2, np.where(hi <= 0, hi2, 0.0))
+        v = _out(np.stack([low, np.maximum(lo2, hi2)]))
+        v[0] = np.maximum(v[0], 0.0)
+        return Box(v, _product(self.v, self.d) * 2.0)
 
     def __truediv__(self, other: Box | float) -> Box:
         if not isinstance(other, Box):
             return self * (1.0 / np.asarray(other, dtype=float)) if np.all(np.asarray(other) != 0) else _unbounded(self)
-        inv = reciprocal(other)
-        return self * inv
+        return self * reciprocal(other)
 
     def contains_zero(self) -> np.ndarray:
-        return (self.lo <= 0.0) & (self.hi >= 0.0)
+        return (self.v[0] <= 0.0) & (self.v[1] >= 0.0)
 
     def derivative_nonzero(self) -> np.ndarray:
-        return (self.dlo > 0.0) | (self.dhi < 0.0)
+        return (self.d[0] > 0.0) | (self.d[1] < 0.0)
 
 
 def _unbounded(b: Box) -> Box:
-    inf = np.full(np.shape(b.lo), _INF)
-    return Box(-inf, inf, -inf, inf)
+    inf = np.full(b.v.shape, _INF)
+    inf[0] = -_INF
+    return Box(inf, inf.copy())
 
 
 def reciprocal(b: Box) -> Box:
     """1 / b (unbounded where b holds 0)."""
     zero = b.contains_zero()
+    lo, hi = b.v[0], b.v[1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        lo = np.where(zero, -_INF, _down(1.0 / b.hi))
-        hi = np.where(zero, _INF, _up(1.0 / b.lo))
+        v = np.stack([np.where(zero, -_INF, _down(1.0 / hi)), np.where(zero, _INF, _up(1.0 / lo))])
         # d(1/x) = -dx / x^2, x^2 >= min(lo^2, hi^2) when 0 is outside
-        x2lo = np.where(zero, 0.0, _down(np.minimum(b.lo * b.lo, b.hi * b.hi)))
-        x2hi = np.where(zero, _INF, _up(np.maximum(b.lo * b.lo, b.hi * b.hi)))
-        inv2lo = np.where(x2hi > 0, _down(1.0 / x2hi), 0.0)
-        inv2hi = np.where(x2lo > 0, _up(1.0 / x2lo), _INF)
-    dlo, dhi = mul_bounds(-b.dhi, -b.dlo, inv2lo, inv2hi)
-    return Box(lo, hi, dlo, dhi)
+        x2lo = np.where(zero, 0.0, _down(np.minimum(lo * lo, hi * hi)))
+        x2hi = np.where(zero, _INF, _up(np.maximum(lo * lo, hi * hi)))
+        inv2 = np.stack([np.where(x2hi > 0, _down(1.0 / x2hi), 0.0), np.where(x2lo > 0, _up(1.0 / x2lo), _INF)])
+    return Box(v, _product(-b.d[::-1], inv2))
 
 
 def sqrt0(b: Box) -> Box:
     """sqrt(max(b, 0)): the square root of the part of `b` that is not negative; its derivative
     is unbounded where that part reaches 0."""
-    lo = np.maximum(b.lo, 0.0)
-    hi = np.maximum(b.hi, 0.0)
+    lo = np.maximum(b.v[0], 0.0)
+    hi = np.maximum(b.v[1], 0.0)
     slo = np.where(lo > 0, _down(np.sqrt(lo)), 0.0)
     shi = _up(np.sqrt(hi))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        inv_lo = np.where(shi > 0, _down(0.5 / shi), 0.0)
-        inv_hi = np.where(slo > 0, _up(0.5 / slo), _INF)
-    dlo, dhi = mul_bounds(b.dlo, b.dhi, inv_lo, inv_hi)
-    flat = (b.dlo == 0) & (b.dhi == 0)
-    return Box(slo, shi, np.where(flat, 0.0, dlo), np.where(flat, 0.0, dhi))
+        inv = np.stack([np.where(shi > 0, _down(0.5 / shi), 0.0), np.where(slo > 0, _up(0.5 / slo), _INF)])
+    d = _product(b.d, inv)
+    flat = (b.d[0] == 0) & (b.d[1] == 0)
+    return Box(np.stack([slo, shi]), np.where(flat, 0.0, d))
 
 
 def _trig_bounds(lo: np.ndarray, hi: np.ndarray, sine: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -169,15 +187,13 @@ def _trig_bounds(lo: np.ndarray, hi: np.ndarray, sine: bool) -> tuple[np.ndarray
 
 def cos(b: Box) -> Box:
     """cos of the input (the input's own Box: derivative 1, so d cos = -sin)."""
-    lo, hi = _trig_bounds(b.lo, b.hi, False)
-    slo, shi = _trig_bounds(b.lo, b.hi, True)
-    dlo, dhi = mul_bounds(-shi, -slo, b.dlo, b.dhi)
-    return Box(lo, hi, dlo, dhi)
+    lo, hi = _trig_bounds(b.v[0], b.v[1], False)
+    slo, shi = _trig_bounds(b.v[0], b.v[1], True)
+    return Box(np.stack([lo, hi]), _product(np.stack([-shi, -slo]), b.d))
 
 
 def sin(b: Box) -> Box:
     """sin of the input (derivative cos)."""
-    lo, hi = _trig_bounds(b.lo, b.hi, True)
-    clo, chi = _trig_bounds(b.lo, b.hi, False)
-    dlo, dhi = mul_bounds(clo, chi, b.dlo, b.dhi)
-    return Box(lo, hi, dlo, dhi)
+    lo, hi = _trig_bounds(b.v[0], b.v[1], True)
+    clo, chi = _trig_bounds(b.v[0], b.v[1], False)
+    return Box(np.stack([lo, hi]), _product(np.stack([clo, chi]), b.d))

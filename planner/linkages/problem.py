@@ -58,7 +58,7 @@ def _description(mechanism: Mapping[str, Any]) -> tuple[dict, bool]:
 
 def model_of(mechanism: Mapping[str, Any], scale: float = 1.0) -> LinkageModel:
     """The resolved linkage of a `mechanism` description (cached by its content and `scale`)."""
-    key = orjson.dumps({"m": mechanism, "s": scale}, option=orjson.OPT_SORT_KEYS)
+    key = orjson.dumps({"m": mechanism, "s": scale}, option=orjson.OPT_SORT_KEYS | orjson.OPT_SERIALIZE_NUMPY)
 
     def make() -> LinkageModel:
         d, radians = _description(mechanism)
@@ -269,6 +269,18 @@ class LinkageProblem:
                                              "goal": self._ranges(circuits, res.circuit["goal"])}}
         if described and res.points is not None and "positions" in self.include:
             out["positions"] = res.points[:, :len(self.linkage.joints)]
+        if described and res.points is not None and "coupler_points" in self.include:
+            out["coupler_points"] = self.coupler(res.points)
+        return out
+
+    def coupler(self, points: np.ndarray) -> dict[str, np.ndarray]:
+        """Each coupler point's positions `(K, 2)` at points `(K, P, 2)`: `along` and `normal`
+        fractions of the vector from its link's first joint to its second (its angle's points)."""
+        out = {}
+        for cp in self.linkage.coupler_points:
+            a, b = self.construction.angle_points(cp.link)
+            v = points[:, b] - points[:, a]
+            out[cp.name] = points[:, a] + cp.along * v + cp.normal * np.stack([-v[:, 1], v[:, 0]], axis=1)
         return out
 
     def _ranges(self, circuits: Circuits, circuit: int) -> list[list[float]]:
