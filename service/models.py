@@ -414,6 +414,7 @@ class LinkagePoint(BaseModel):
     value: float = Field(description="the input's value there (`units` for a crank)")
     joint: str | None = Field(description="the joint the dyad in line places")
     links: list[str] = Field(description="the links that line up")
+    inputs: dict[str, float] | None = Field(default=None, description="two or more inputs: every input's value there")
     sample: int | None = Field(default=None, description="in a path: the sample at it")
 
 
@@ -427,7 +428,8 @@ class CircuitCertificate(BaseModel):
 class LinkagePlanResponse(BaseModel):
     """A linkage's plan (api.md, "Linkages")."""
 
-    exists: bool
+    exists: bool | None = Field(description="true with a path; false with the circuits' certificate (one input); null "
+                                            "when the grid over two or more inputs holds none (`searched` says how far)")
     reason: str | None
     stats: dict[str, float | int | str]
     path: list[list[float]] | None = Field(description="K x c coordinates, named by `coordinates`")
@@ -435,10 +437,11 @@ class LinkagePlanResponse(BaseModel):
                                                "coordinate (<joint>.s)")
     positions: list[list[Point]] | None = Field(default=None, description="K x joints x 2, when `include` asks")
     coupler_points: dict[str, list[Point]] | None = Field(default=None, description="name -> K x 2, when `include` asks")
-    circuit: dict[str, int] = Field(description="start, goal: their circuits; count")
+    circuit: dict[str, int] = Field(description="one input: start, goal: their circuits; count (empty with more inputs)")
     dead_points: list[LinkagePoint] = Field(description="every dead point the path passes")
     change_points: list[LinkagePoint] = Field(description="every change point the path passes")
     certificate: CircuitCertificate | None = None
+    searched: SearchedModel | None = Field(default=None, description="two or more inputs: the certified grid searched")
     joint_names: list[str]
     units: Units
 

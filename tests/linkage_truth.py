@@ -1,9 +1,12 @@
-"""Ground truth for linkages, from first principles (linkages.md section 6): nothing here calls
-`planner.linkages`.
+"""Ground truth for linkages, from first principles (linkages.md section 6): the equations and
+the tracer call nothing of `planner.linkages`.
 
 The linkage is read from its plain description. Each link is a body with pose `(x, y, theta)`;
 pins, ground pins and slots are equations in the poses (`Bodies.residual`, `Bodies.jacobian`).
-The tracer follows the one-dimensional solution curve from a configuration by pseudo-arclength
+`closure_error` and `check_linkage_path` check a returned path's contract from the description
+and the path itself (the sign check reads each dyad's orientation from the positions by the
+planner's own step list, as no other source names the dyads). The tracer follows the
+one-dimensional solution curve from a configuration by pseudo-arclength
 continuation (a predictor along the Jacobian's null vector, a Newton corrector), with no dyads and
 no signs, and records the input along it: its turning points are the dead points, and the
 configurations it reaches are its circuit.
@@ -14,6 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from planner.linkages.motion import angle_columns
 
 
 class Bodies:
@@ -159,7 +164,8 @@ def trace(bodies: Bodies, q0: np.ndarray, h: float = 0.02, max_steps: int = 2000
     t = _tangent(bodies, q, None)
     pts, us = [start], [bodies.input_value(q)]
     step = h
-    travelled = 0.0
+    far = 0.0  # the farthest the joints have been from where they started
+    moved = 0.0  # the largest move of a joint in one step
     for _ in range(max_steps):
         pred = q + step * t
         new = _newton(bodies, pred, (t, pred))
@@ -170,11 +176,13 @@ def trace(bodies: Bodies, q0: np.ndarray, h: float = 0.02, max_steps: int = 2000
         q = new
         t = _tangent(bodies, q, t)
         P = np.array([bodies.positions(q)[n] for n in names])
+        moved = max(moved, float(np.abs(P - pts[-1]).max()))
         pts.append(P)
         us.append(bodies.input_value(q))
-        travelled += step
         step = min(h, step * 1.5)
-        if travelled > 5 * h and np.abs(P - start).max() < 0.5 * h:
+        away = float(np.abs(P - start).max())
+        far = max(far, away)
+        if far > 20 * moved and away < 1.5 * moved:  # back where it started, after going away
             break
     else:
         raise AssertionError("the tracer did not return to its start")
@@ -190,3 +198,51 @@ def turning_points(u: np.ndarray) -> np.ndarray:
         denom = a - 2 * b + c
         out.append(b - (c - a) ** 2 / (8 * denom) if denom != 0 else b)
     return np.array(out)
+
+
+def closure_error(description: dict, X: np.ndarray) -> float:
+    """Largest error `(K,)`-wide of every link's distances and every slot's line at joint
+    positions `X` `(K, J, 2)`, relative to the drawing's size (from the description alone)."""
+    joints = {j["name"]: k for k, j in enumerate(description["joints"])}
+    at = np.array([j["at"] for j in description["joints"]], float)
+    size = float(np.ptp(at, axis=0).max())
+    guide = {j["name"]: (j.get("slider") or {}).get("guide") for j in description["joints"]}
+    err = 0.0
+    for lk in description["links"]:
+        fixed = [joints[m] for m in lk["joints"] if guide[m] != lk["name"]]
+        for i in range(len(fixed)):
+            for j in range(i + 1, len(fixed)):
+                d0 = np.hypot(*(at[fixed[i]] - at[fixed[j]]))
+                err = max(err, float(np.abs(np.hypot(*(X[:, fixed[i]] - X[:, fixed[j]]).T) - d0).max()))
+    for j in description["joints"]:
+        if guide[j["name"]] == "ground":
+            axis = np.asarray(j["slider"]["axis"], float)
+            n = np.array([-axis[1], axis[0]]) / np.hypot(*axis)
+            err = max(err, float(np.abs((X[:, joints[j["name"]]] - at[joints[j["name"]]]) @ n).max()))
+    return err / size
+
+
+def check_linkage_path(problem, res, max_step: float) -> None:
+    """The path contract at every sample: closed to 1e-9 of the size, steps within max_step (wrapped
+    angles; lengths in longest links), signs changing only at a listed dead or change point, where
+    the two configurations coincide to 1e-12."""
+    d_joints = {"joints": [{"name": j.name, "at": j.at.tolist(), **({"ground": True} if j.ground else {}),
+                            **({"slider": {"guide": j.guide, "axis": j.axis.tolist()}} if j.slider else {})}
+                           for j in problem.linkage.joints],
+                "links": [{"name": lk.name, "joints": list(lk.joints)} for lk in problem.linkage.links]}
+    J = len(problem.linkage.joints)
+    assert closure_error(d_joints, res.points[:, :J]) <= 1e-9
+    Q = res.path
+    scale = np.where(problem.angle_out(np.ones((1, Q.shape[1])))[0] == 1.0, 1.0, 1.0)
+    d = np.diff(Q, axis=0)
+    angles = angle_columns(problem.construction)
+    d = np.where(angles, d, d / problem.construction.longest) * scale
+    assert np.abs(d).max() <= max_step * (1 + 1e-9)
+    orient = problem.construction.orientations(res.points)
+    listed = {p["sample"] for p in res.dead_points + res.change_points}
+    for k in range(1, Q.shape[0]):
+        flipped = np.sign(orient[k]) != np.sign(orient[k - 1])
+        if flipped.any():
+            assert {k, k - 1} & listed, f"a sign changes between samples {k - 1} and {k}, at no listed point"
+    for p in res.dead_points:
+        assert np.abs(orient[p["sample"]]).min() <= 1e-12

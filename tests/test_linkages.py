@@ -19,31 +19,9 @@ from planner.linkages import LINKAGE_EXAMPLES, Construction, JointLinkage, circu
 from planner.linkages.circuits import all_signs
 from planner.linkages.problem import LinkageProblem, model_of
 from planner.mechanism import DriveError, MechanismError
-from tests.linkage_truth import Bodies, trace, turning_points
+from tests.linkage_truth import Bodies, check_linkage_path, trace, turning_points
 
 EXAMPLES = sorted(LINKAGE_EXAMPLES)
-
-
-def _closure(description: dict, X: np.ndarray) -> float:
-    """Largest error `(K,)`-wide of every link's distances and every slot's line at joint
-    positions `X` `(K, J, 2)`, relative to the drawing's size (from the description alone)."""
-    joints = {j["name"]: k for k, j in enumerate(description["joints"])}
-    at = np.array([j["at"] for j in description["joints"]], float)
-    size = float(np.ptp(at, axis=0).max())
-    guide = {j["name"]: (j.get("slider") or {}).get("guide") for j in description["joints"]}
-    err = 0.0
-    for lk in description["links"]:
-        fixed = [joints[m] for m in lk["joints"] if guide[m] != lk["name"]]
-        for i in range(len(fixed)):
-            for j in range(i + 1, len(fixed)):
-                d0 = np.hypot(*(at[fixed[i]] - at[fixed[j]]))
-                err = max(err, float(np.abs(np.hypot(*(X[:, fixed[i]] - X[:, fixed[j]]).T) - d0).max()))
-    for j in description["joints"]:
-        if guide[j["name"]] == "ground":
-            axis = np.asarray(j["slider"]["axis"], float)
-            n = np.array([-axis[1], axis[0]]) / np.hypot(*axis)
-            err = max(err, float(np.abs((X[:, joints[j["name"]]] - at[joints[j["name"]]]) @ n).max()))
-    return err / size
 
 
 # --- the description -------------------------------------------------------------------------
@@ -54,7 +32,7 @@ def test_each_example_reproduces_its_drawing(name):
     d = linkage_example(name)
     m = model_of(d)
     L = m.linkage
-    assert L.mobility == 1
+    assert L.mobility == len(d["inputs"])
     u = L.input_values(L.drawn[None])
     X, D = m.construction.positions(u)
     assert np.abs(X[0, :len(L.joints)] - L.drawn).max() <= 1e-12 * L.size
@@ -168,7 +146,9 @@ def _seeded_six_bar(rng: np.random.Generator) -> dict | None:
 
 def _cases():
     rng = np.random.default_rng(31)
-    out = [(name, linkage_example(name)) for name in EXAMPLES if name != "inverted-slider-crank"]
+    # the tracer poses each link by two fixed joints (not the inverted slider-crank's slot), one input
+    out = [(name, linkage_example(name)) for name in EXAMPLES
+           if name != "inverted-slider-crank" and len(linkage_example(name)["inputs"]) == 1]
     found = 0
     while found < 4:
         d = _seeded_six_bar(rng)
@@ -269,32 +249,6 @@ def test_dead_points_are_where_the_passive_jacobian_is_singular(name, d):
 # --- planning: the path contract --------------------------------------------------------------
 
 
-def _check_path(problem: LinkageProblem, res, max_step: float) -> None:
-    """The path contract at every sample: closed to 1e-9 of the size, steps within max_step (wrapped
-    angles; lengths in longest links), signs changing only at a listed dead or change point, where
-    the two configurations coincide to 1e-12."""
-    d_joints = {"joints": [{"name": j.name, "at": j.at.tolist(), **({"ground": True} if j.ground else {}),
-                            **({"slider": {"guide": j.guide, "axis": j.axis.tolist()}} if j.slider else {})}
-                           for j in problem.linkage.joints],
-                "links": [{"name": lk.name, "joints": list(lk.joints)} for lk in problem.linkage.links]}
-    J = len(problem.linkage.joints)
-    assert _closure(d_joints, res.points[:, :J]) <= 1e-9
-    Q = res.path
-    scale = np.where(problem.angle_out(np.ones((1, Q.shape[1])))[0] == 1.0, 1.0, 1.0)
-    d = np.diff(Q, axis=0)
-    angles = planner.linkages.motion.angle_columns(problem.construction)
-    d = np.where(angles, d, d / problem.construction.longest) * scale
-    assert np.abs(d).max() <= max_step * (1 + 1e-9)
-    orient = problem.construction.orientations(res.points)
-    listed = {p["sample"] for p in res.dead_points + res.change_points}
-    for k in range(1, Q.shape[0]):
-        flipped = np.sign(orient[k]) != np.sign(orient[k - 1])
-        if flipped.any():
-            assert {k, k - 1} & listed, f"a sign changes between samples {k - 1} and {k}, at no listed point"
-    for p in res.dead_points:
-        assert np.abs(orient[p["sample"]]).min() <= 1e-12
-
-
 @pytest.mark.parametrize("name", ["stephenson-iii", "jansen"])
 def test_a_plan_through_dead_points_keeps_the_contract(name):
     d = linkage_example(name)
@@ -309,7 +263,7 @@ def test_a_plan_through_dead_points_keeps_the_contract(name):
     p = LinkageProblem.of({"mechanism": d, "start": ends[0], "goal": ends[1]})
     res = p.plan(0.05)
     assert res.exists and len(res.dead_points) == 1
-    _check_path(p, res, 0.05)
+    check_linkage_path(p, res, 0.05)
     X, _ = m.construction.positions(np.array([[0.5 * (second.lo + second.hi)]]), np.array(second.signs, float))
     assert np.abs(res.points[-1] - X[0]).max() <= 1e-9 * m.linkage.size
 
@@ -338,7 +292,7 @@ def test_a_driven_goal_moves_the_input_monotonically():
     u = res.path[:, 0]
     assert np.all(np.diff(u) > 0) or np.all(np.diff(u) < 0)
     assert np.isclose((u[-1] + np.pi) % (2 * np.pi) - np.pi, np.radians(-150))
-    _check_path(p, res, 0.02)
+    check_linkage_path(p, res, 0.02)
 
 
 def test_a_configuration_that_does_not_close_is_refused():
@@ -394,7 +348,7 @@ def test_no_path_jumps_a_branch(seed, fraction):
     p = LinkageProblem.of({"mechanism": d, "goal": {"inputs": {"crank": float(u)}, "signs": signs}})
     res = p.plan(0.05)
     assert res.exists
-    _check_path(p, res, 0.05)
+    check_linkage_path(p, res, 0.05)
     size = m.linkage.size
     bodies = Bodies(_unit(d, size))
     names = list(bodies.joints)
@@ -449,7 +403,7 @@ def test_a_parallelogram_reports_change_points_and_a_plan_through_one_lists_it()
                            "goal": {"inputs": {"crank": -1.0}, "signs": {"B": -int(m.construction.drawn_signs[0])}}})
     res = p.plan(0.05)
     assert res.exists and len(res.change_points) == 1 and not res.dead_points
-    _check_path(p, res, 0.05)
+    check_linkage_path(p, res, 0.05)
     out = p.plan_dict(res)
     mid = out["coupler_points"]["mid"]
     A, B = res.points[:, m.linkage.index("A")], res.points[:, m.linkage.index("B")]

@@ -28,13 +28,24 @@ def test_the_examples_endpoint_lists_the_named_linkages(client):
     r = client.get("/v1/mechanisms/examples")
     assert r.status_code == 200
     names = {e["name"] for e in r.json()["examples"]}
-    assert {"slider-crank", "inverted-slider-crank", "watt-i", "watt-ii", "stephenson-iii", "jansen", "klann"} <= names
-    for example in r.json()["examples"]:  # each plans as it is listed
-        body = {"mechanism": example["mechanism"], "units": "deg", "goal": {"joints": {"crank": 10.0}}}
-        got = client.post("/v1/plan", json=body)
+    assert {"slider-crank", "inverted-slider-crank", "watt-i", "watt-ii", "stephenson-iii", "jansen", "klann",
+            "two-cylinder-arm"} <= names
+    for example in r.json()["examples"]:  # each plans as it is listed: its inputs driven a little from the drawing
+        m = example["mechanism"]
+        at = {j["name"]: np.array(j["at"]) for j in m["joints"]}
+        goal = {}
+        for inp in m["inputs"]:
+            if "crank" in inp:
+                goal[inp["name"]] = 10.0
+            else:
+                a, b = inp["actuator"]
+                goal[inp["name"]] = 1.02 * float(np.hypot(*(at[b] - at[a])))
+        got = client.post("/v1/plan", json={"mechanism": m, "units": "deg", "goal": {"joints": goal}})
         assert got.status_code in (200, 422), got.text
         if got.status_code == 422:
             assert "dead point" in got.json()["detail"][0]["msg"]
+        else:
+            assert got.json()["exists"] is True
 
 
 def test_plan_through_a_dead_point_lists_it(client):

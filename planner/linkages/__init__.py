@@ -10,5 +10,5 @@ from .examples import LINKAGE_EXAMPLES, linkage_example, pylinkage_watt_ii
 from .model import GROUND, Input, Joint, JointLinkage, Link, LinkCouplerPoint
 from .problem import LinkageProblem
 
-__all__ = ["GROUND", "LINKAGE_EXAMPLES", "Arc", "Circuits", "Construction", "End", "Input", "Joint", "JointLinkage", "Link", "LinkageProblem",
-           "LinkCouplerPoint", "Root", "Step", "circuits_of", "linkage_example", "pylinkage_watt_ii"]
+__all__ = ["GROUND", "LINKAGE_EXAMPLES", "Arc", "Circuits", "Construction", "End", "Input", "Joint", "JointLinkage", "Link",
+           "LinkageProblem", "LinkCouplerPoint", "Root", "Step", "circuits_of", "linkage_example", "pylinkage_watt_ii"]

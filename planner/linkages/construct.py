@@ -453,8 +453,14 @@ class Construction:
         over input intervals `[lo, hi]` `(P,)`, for each sign vector of `signs` `(S, m)`: Boxes of
         shape `(S, P)`."""
         u = interval.Box.variable(np.broadcast_to(lo, (1, lo.size)), np.broadcast_to(hi, (1, hi.size)))
+        return self.boxes_of([u], signs)
+
+    def boxes_of(self, inputs: Sequence[interval.Box], signs: np.ndarray) -> list[interval.Box]:
+        """Enclosures of every signed step's discriminant for input enclosures `inputs` (one Box
+        per input, shape `(1, P)`; their derivatives in whatever one parameter they share) and each
+        sign vector of `signs` `(S, m)`: Boxes of shape `(S, P)`."""
         cols = [signs[:, i:i + 1] for i in range(signs.shape[1])]
-        _, deltas = self.evaluate([u], cols, BOXES)
+        _, deltas = self.evaluate(list(inputs), cols, BOXES)
         return deltas
 
 

@@ -142,6 +142,23 @@ def klann() -> dict:
             "inputs": [{"name": "crank", "crank": "crank", "at": "O"}]}
 
 
+def two_cylinder_arm() -> dict:
+    """An arm on a ground pivot O: the boom raised by a cylinder from the ground pin P, the stick
+    pinned to the boom's end K and swung by a cylinder from the boom's point R; two inputs."""
+    pivot, P = [0.0, 0.0], [0.8, -0.6]
+    Q = [1.2, 0.5]     # the boom cylinder's eye on the boom
+    K = [3.0, 1.4]     # the boom's end: the stick's pin
+    R = [2.0, 1.3]     # the stick cylinder's base on the boom
+    T = [3.3, 1.9]     # the stick cylinder's eye on the stick
+    tip = [4.2, 0.2]   # the stick's tip
+    d = lambda a, b: float(np.hypot(a[0] - b[0], a[1] - b[1]))  # noqa: E731
+    return {"joints": [_pin("O", pivot, True), _pin("P", P, True), _pin("Q", Q), _pin("K", K), _pin("R", R), _pin("T", T),
+                       _pin("tip", tip)],
+            "links": [{"name": "boom", "joints": ["O", "Q", "R", "K"]}, {"name": "stick", "joints": ["K", "T", "tip"]}],
+            "inputs": [{"name": "boom_cylinder", "actuator": ["P", "Q"], "stroke": [0.6 * d(P, Q), 1.5 * d(P, Q)]},
+                       {"name": "stick_cylinder", "actuator": ["R", "T"], "stroke": [0.6 * d(R, T), 1.6 * d(R, T)]}]}
+
+
 #: name -> (what it is, its description's builder)
 LINKAGE_EXAMPLES = {
     "slider-crank": ("a crank driving a slider through a rod, the slot offset 0.25 from the crank's pivot", slider_crank),
@@ -152,6 +169,7 @@ LINKAGE_EXAMPLES = {
     "stephenson-iii": ("Stephenson III six-bar: a four-bar's ternary coupler drives a dyad to the ground", stephenson_iii),
     "jansen": ("Jansen's Strandbeest leg, his published dimensions", jansen),
     "klann": ("Klann's walking leg", klann),
+    "two-cylinder-arm": ("a boom and a stick, each swung by a hydraulic cylinder: two inputs", two_cylinder_arm),
 }
 
 

@@ -65,10 +65,12 @@ class Box:
         self.v, self.d = v, d
 
     @classmethod
-    def of(cls, lo, hi, dlo, dhi) -> Box:
-        v, d = _pair(lo, hi), _pair(dlo, dhi)
-        shape = np.broadcast_shapes(v.shape, d.shape)
-        return cls(np.broadcast_to(v, shape), np.broadcast_to(d, shape))
+    def of(cls, lo, hi, dlo: float = 0.0, dhi: float = 0.0) -> Box:
+        """Values in `[lo, hi]` (arrays of one shape), derivatives in `[dlo, dhi]` (default: a
+        constant in the parameter)."""
+        v = _pair(lo, hi)
+        d = np.stack([np.full(v.shape[1:], float(dlo)), np.full(v.shape[1:], float(dhi))])
+        return cls(v, d)
 
     @classmethod
     def variable(cls, lo: np.ndarray, hi: np.ndarray) -> Box:
@@ -103,9 +105,9 @@ class Box:
             d = _out(_product(self.d, other.v) + _product(self.v, other.d))
             return Box(v, d)
         if isinstance(other, float | int):
-            c = float(other)
+            f = float(other)
             with np.errstate(invalid="ignore", over="ignore"):
-                v, d = (self.v * c, self.d * c) if c >= 0 else (self.v[::-1] * c, self.d[::-1] * c)
+                v, d = (self.v * f, self.d * f) if f >= 0 else (self.v[::-1] * f, self.d[::-1] * f)
             return Box(_out(v), _out(d))
         c = np.asarray(other, dtype=float)
         cc = np.stack([c, c])

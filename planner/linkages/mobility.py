@@ -47,6 +47,8 @@ def constraint_jacobian(linkage: JointLinkage) -> np.ndarray:
     rows: list[np.ndarray] = []
     for joint in linkage.joints:
         on = [bodies[name] for name in linkage.links_of(joint.name)]
+        if not on:  # a ground pin that only anchors an actuator
+            continue
         first = _point_rows(linkage, on[0], joint.at)
         if joint.ground:
             rows.extend(_point_rows(linkage, b, joint.at) for b in on)

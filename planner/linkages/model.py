@@ -298,7 +298,7 @@ def _validated(d: Mapping[str, Any], scale: float) -> JointLinkage:
                                  "one point (they give the link's frame)", f"mechanism.links[{k}].joints")
     fixed_on = {m for lk in links for m in lk.joints if joints[names[m]].guide != lk.name}
     for k, j in enumerate(joints):
-        if j.name not in fixed_on:
+        if j.name not in fixed_on and not j.ground:  # a ground pin may only anchor an actuator
             raise MechanismError(f"`mechanism.joints[{k}]`: joint {j.name!r} is fixed on no link (a slider is fixed on "
                                  "a link besides running in its guide)", f"mechanism.joints[{k}]")
 

@@ -35,21 +35,23 @@ COARSE = 32
 
 @dataclass(frozen=True)
 class Configuration:
-    """An assembly: the input's value `u` (radians or length) and its sign vector `signs` `(m,)`."""
+    """An assembly: the first input's value `u` (radians or length), its sign vector `signs`
+    `(m,)`, and every input's value `values` `(a,)` (radians or lengths)."""
 
     u: float
     signs: tuple[int, ...]
+    values: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
 class LinkagePlan:
-    """A plan's answer. `exists`; `path` `(K, c)` coordinates (`coordinate_names`); `points`
+    """A plan's answer. `exists` (None: the grid over two or more inputs holds no path); `path` `(K, c)` coordinates (`coordinate_names`); `points`
     `(K, P, 2)` every point (joints first); `signs` `(K, m)` each sample's sign vector; `circuit`
     `{"start", "goal", "count"}`; `dead_points` / `change_points`: `{"sample", "root"}` for every
     one the path passes (root: the index into the circuits' roots); `reason` without a path;
     `stats`: samples, seconds."""
 
-    exists: bool
+    exists: bool | None
     path: np.ndarray | None
     points: np.ndarray | None
     signs: np.ndarray | None

@@ -18,9 +18,11 @@ import orjson
 
 from planner.cache import BytesLRU
 from planner.errors import ConfigurationError, OptionError
+from planner.obstacles import DEFAULT_SEARCH_SECONDS
 
-from .circuits import Circuits, circuits_of
+from .circuits import Circuits, all_signs, circuits_of
 from .construct import Construction
+from .grid import drive_inputs, grid_plan
 from .model import JointLinkage
 from .motion import Configuration, LinkagePlan, angle_columns, coordinate_names, drive_one_input, plan_one_input
 from .pylinkage_json import from_pylinkage
@@ -98,12 +100,15 @@ class LinkageProblem:
         goal_form = description.get("goal")
         goal: Configuration | dict | None = None
         if isinstance(goal_form, Mapping) and "joints" in goal_form:
-            items = list(goal_form["joints"].items())
-            if len(items) != 1:
-                raise ConfigurationError("a driven goal gives one input's value, `{\"joints\": {input: value}}`", "goal.joints")
-            name, value = items[0]
-            index = shell._input_index(name, "goal.joints")
-            goal = {"input": index, "value": shell._value_in(index, float(value))}
+            given = dict(goal_form["joints"])
+            names = [i.name for i in model.linkage.inputs]
+            for name in given:
+                shell._input_index(name, "goal.joints")
+            if sorted(given) != sorted(names):
+                raise ConfigurationError(f"a driven goal gives every input's value, `{{\"joints\": {{input: value}}}}`: the "
+                                         f"inputs are {names}, got {sorted(given)}", "goal.joints")
+            values = tuple(shell._value_in(i, float(given[n])) for i, n in enumerate(names))
+            goal = {"input": 0, "value": values[0], "values": values}
         elif goal_form is not None:
             goal = shell.configuration(goal_form, "goal", start)
         return cls(model, start, goal, units, include)
@@ -125,7 +130,7 @@ class LinkageProblem:
     @property
     def drawn(self) -> Configuration:
         u = self.linkage.input_values(self.linkage.drawn[None])[0]
-        return Configuration(float(u[0]), tuple(int(s) for s in self.construction.drawn_signs))
+        return Configuration(float(u[0]), tuple(int(s) for s in self.construction.drawn_signs), tuple(map(float, u)))
 
     def _input_index(self, name: object, field: str) -> int:
         names = [i.name for i in self.linkage.inputs]
@@ -164,24 +169,24 @@ class LinkageProblem:
         for k, j in enumerate(L.joints):
             if j.name in given:
                 X[k] = np.asarray(given[j.name], dtype=float)
-        u = float(L.input_values(X[None])[0, 0])
-        from .circuits import all_signs
-
+        values = L.input_values(X[None])[0]
+        u = float(values[0])
         signs = all_signs(len(C.signed))
-        P, _ = C.positions(np.full((signs.shape[0], 1), u), signs)
+        P, _ = C.positions(np.broadcast_to(values, (signs.shape[0], values.size)), signs)
         err = np.abs(P[:, :len(L.joints)] - X[None]).max(axis=(1, 2))
         best = int(np.argmin(err))
         if not err[best] <= POSITIONS_RTOL * L.size:
             raise ConfigurationError(f"`{name}.positions` is no assembly of the linkage: at input {u:.9g} the nearest "
                                      f"assembly is {err[best]:.3g} away (more than {POSITIONS_RTOL:g} of its size): the "
                                      "drawing does not close", f"{name}.positions")
-        return Configuration(u, tuple(int(s) for s in signs[best]))
+        return Configuration(u, tuple(int(s) for s in signs[best]), tuple(map(float, values)))
 
     def _from_inputs(self, values: Mapping[str, Any], signs: object, name: str, base: Configuration | None) -> Configuration:
         if len(values) != len(self.linkage.inputs) or any(k not in [i.name for i in self.linkage.inputs] for k in values):
             raise ConfigurationError(f"`{name}.inputs` must give every input {[i.name for i in self.linkage.inputs]}, got "
                                      f"{sorted(values)}", f"{name}.inputs")
-        u = self._value_in(0, float(values[self.linkage.inputs[0].name]))
+        given = tuple(self._value_in(i, float(values[inp.name])) for i, inp in enumerate(self.linkage.inputs))
+        u = given[0]
         ref = base if base is not None else self.drawn
         sg = list(ref.signs)
         if isinstance(signs, Mapping):
@@ -193,13 +198,13 @@ class LinkageProblem:
                 sg[by_joint[joint]] = int(v)
         elif signs != "start":
             raise ConfigurationError(f"`{name}.signs` is \"start\" or a map joint -> +-1, got {signs!r}", f"{name}.signs")
-        _, D = self.construction.positions(np.array([[u]]), np.array(sg, dtype=float))
+        _, D = self.construction.positions(np.array([given]), np.array(sg, dtype=float))
         bad = np.flatnonzero(D[0] < 0)
         if bad.size:
             step = self.construction.signed[int(bad[0])]
             raise ConfigurationError(f"`{name}`: no assembly at input {values}: joint {step.joint!r}'s links "
                                      f"{list(step.links)} cannot close there", f"{name}.inputs")
-        return Configuration(u, tuple(sg))
+        return Configuration(u, tuple(sg), given)
 
     # --- planning -----------------------------------------------------------------------------
 
@@ -209,12 +214,18 @@ class LinkageProblem:
                               "inputs) is not available yet: nbar plans linkages driven by one input", "mechanism.inputs")
         return self.model.circuits
 
-    def plan(self, max_step: float, strategy: str = "fast", max_samples: int | None = None, search_seconds: float = 0.0,
-             resolution: int | None = None) -> LinkagePlan:
-        """The plan to the goal configuration, or the input driven to its target."""
-        circuits = self._circuits()
+    def plan(self, max_step: float, strategy: str = "fast", max_samples: int | None = None,
+             search_seconds: float = DEFAULT_SEARCH_SECONDS, resolution: int | None = None) -> LinkagePlan:
+        """The plan to the goal configuration, or the inputs driven to their targets: along the
+        circuits with one input, over the certified grid with more (`resolution` cells per input,
+        within `search_seconds`)."""
         if self.goal is None:
             raise ConfigurationError("give `goal`", "goal")
+        if len(self.linkage.inputs) > 1:
+            if isinstance(self.goal, dict):
+                return drive_inputs(self.construction, self.start, self.goal["values"], max_step, max_samples, self.step_words)
+            return grid_plan(self.construction, self.start, self.goal, max_step, max_samples, resolution, search_seconds)
+        circuits = self._circuits()
         if isinstance(self.goal, dict):
             return drive_one_input(self.construction, circuits, self.start, self.goal["value"], max_step, max_samples,
                                    self.root_words)
@@ -225,6 +236,11 @@ class LinkageProblem:
         d = self.root_dict(index)
         unit = " deg" if self.units == "deg" and self.linkage.inputs[0].kind == "crank" else ""
         return f"{d['input']} = {d['value']:.9g}{unit} (joint {d['joint']!r}: links {d['links']} in line)"
+
+    def step_words(self, k: int) -> str:
+        """A two-solution step in words: the joint it places and its links."""
+        step = self.construction.signed[k]
+        return f"joint {step.joint!r} (links {list(step.links)})"
 
     def root_dict(self, index: int) -> dict:
         """A dead or change point: `{"input", "value", "joint", "links"}` (value in units)."""
@@ -259,10 +275,12 @@ class LinkageProblem:
         """/v1/plan's answer of `res` (arrays as numpy, angles in units)."""
         out: dict = {"exists": res.exists, "reason": res.reason, "stats": dict(res.stats),
                      "path": None if res.path is None else self.angle_out(res.path), "circuit": res.circuit,
-                     "dead_points": [dict(self.root_dict(p["root"]), sample=p["sample"]) for p in res.dead_points],
-                     "change_points": [dict(self.root_dict(p["root"]), sample=p["sample"]) for p in res.change_points],
+                     "dead_points": [self._point_dict(p) for p in res.dead_points],
+                     "change_points": [self._point_dict(p) for p in res.change_points],
                      **self.describe()}
-        if not res.exists:
+        if "searched" in res.stats:
+            out["searched"] = out["stats"].pop("searched")
+        if res.exists is False:
             circuits = self._circuits()
             out["certificate"] = {"kind": "circuits", "start": res.circuit["start"], "goal": res.circuit["goal"],
                                   "ranges": {"start": self._ranges(circuits, res.circuit["start"]),
@@ -282,6 +300,15 @@ class LinkageProblem:
             v = points[:, b] - points[:, a]
             out[cp.name] = points[:, a] + cp.along * v + cp.normal * np.stack([-v[:, 1], v[:, 0]], axis=1)
         return out
+
+    def _point_dict(self, p: dict) -> dict:
+        """A dead or change point a path passes, as the answer gives it (values in units)."""
+        if "root" in p:
+            return dict(self.root_dict(p["root"]), sample=p["sample"])
+        names = [i.name for i in self.linkage.inputs]
+        values = {n: float(self._value_out(i, v)) for i, (n, v) in enumerate(zip(names, p["values"]))}
+        return {"input": names[0], "value": values[names[0]], "inputs": values, "joint": p["joint"], "links": p["links"],
+                "sample": p["sample"]}
 
     def _ranges(self, circuits: Circuits, circuit: int) -> list[list[float]]:
         """The input's values on a circuit, as merged intervals within its range (in units)."""
@@ -307,7 +334,11 @@ class LinkageProblem:
 
     def topology(self, forms: Sequence[object]) -> dict:
         """/v1/topology's answer: mobility, the circuits (whether the input turns fully, its ranges,
-        dead points, branches), change points, the certificate, and a report per configuration."""
+        dead points, branches), change points, the certificate, and a report per configuration.
+        With two or more inputs there are no circuits of one input: the configurations are checked,
+        and plans search the certified grid."""
+        if len(self.linkage.inputs) > 1:
+            return self._grid_topology(forms)
         circuits = self._circuits()
         name = self.linkage.inputs[0].name
         joint_of = {s.sign: s.joint for s in self.construction.signed}
@@ -339,6 +370,19 @@ class LinkageProblem:
         return {"mobility": self.linkage.mobility, "inputs": [name], "circuits": out, "change_points": changes,
                 "certificate": {"kind": "interval", "pieces": circuits.pieces,
                                 "resolution": self._value_out(0, (circuits.hi - circuits.lo) * 1e-9)},
+                "configurations": reports, **self.describe()}
+
+    def _grid_topology(self, forms: Sequence[object]) -> dict:
+        reports: list[dict] = []
+        for k, form in enumerate(forms):
+            try:
+                self.configuration(form, f"configurations[{k}]")
+                reports.append({"valid": True, "reason": None, "circuit": None, "branch": None})
+            except ConfigurationError as exc:
+                reports.append({"valid": False, "reason": str(exc), "circuit": None, "branch": None})
+        return {"mobility": self.linkage.mobility, "inputs": [i.name for i in self.linkage.inputs], "circuits": [],
+                "change_points": [], "certificate": {"kind": "grid", "note": "circuits are certified for one input; with "
+                                                     "more, a plan searches a grid of certified cells over the inputs"},
                 "configurations": reports, **self.describe()}
 
     # --- exports ------------------------------------------------------------------------------
