@@ -122,14 +122,38 @@ def _circuits_and_plan(name: str, d: dict, repeats: int) -> dict:
             "jumps": jumps}
 
 
+def _grid(repeats: int) -> list[dict]:
+    """The two-cylinder arm over the certified grid: a move on its assembly, a flip of the stick
+    through its dead point, and a flip of the boom that no motion makes (the grid exhausted)."""
+    d = linkage_example("two-cylinder-arm")
+    m = model_of(d)
+    at = {j["name"]: np.asarray(j["at"], float) for j in d["joints"]}
+    drawn = {"boom_cylinder": float(np.hypot(*(at["Q"] - at["P"]))), "stick_cylinder": float(np.hypot(*(at["T"] - at["R"])))}
+    sign = dict(zip([s.joint for s in m.construction.signed], m.construction.drawn_signs))
+    cases = [("move on the assembly", {"inputs": {"boom_cylinder": 1.3 * drawn["boom_cylinder"],
+                                                  "stick_cylinder": 0.8 * drawn["stick_cylinder"]}, "signs": "start"}),
+             ("flip the stick (a dead point)", {"inputs": drawn, "signs": {"T": -int(sign["T"])}}),
+             ("flip the boom (none)", {"inputs": drawn, "signs": {"Q": -int(sign["Q"])}})]
+    out = []
+    for name, goal in cases:
+        seconds = _median(lambda g=goal: LinkageProblem.of({"mechanism": d, "goal": g}).plan(0.05), repeats)
+        res = LinkageProblem.of({"mechanism": d, "goal": goal}).plan(0.05)
+        searched = res.stats["searched"]
+        out.append({"name": name, "exists": res.exists, "seconds": seconds, "cells": searched["samples"],
+                    "guarantee": searched["guarantee"], "samples": res.stats.get("samples", 0), "dead": len(res.dead_points)})
+    return out
+
+
 def run(cases: dict) -> dict:
     rng = np.random.default_rng(31)
     linkages = [(name, linkage_example(name)) for name in LINKAGE_EXAMPLES]
     for k in range(cases["seeded"]):
         for kind, label in (("watt-ii", "six"), ("stephenson-iii", "six"), ("jansen", "eight")):
             linkages.append((f"seeded {label}-bar {kind} #{k}", _seeded(kind, rng)))
+    one = [(name, d) for name, d in linkages if len(d["inputs"]) == 1]
     return {"positions": [_positions(*p) for p in cases["positions"]],
-            "circuits": [_circuits_and_plan(name, d, cases["repeats"]) for name, d in linkages]}
+            "circuits": [_circuits_and_plan(name, d, cases["repeats"]) for name, d in one],
+            "grid": _grid(cases["repeats"])}
 
 
 def table(results: dict) -> str:
@@ -148,6 +172,11 @@ def table(results: dict) -> str:
     for r in results["circuits"]:
         lines.append(row(r["name"], r["signed"], r["circuits"], r["dead"], f"{r['first'] * 1e3:.1f}", f"{r['cached'] * 1e6:.0f}",
                          f"{r['plan'] * 1e3:.2f}", r["samples"], r["passed"], r["jumps"]))
+    lines += ["", "Two inputs: the two-cylinder arm over the certified grid (48 x 48 cells, 4 sign vectors)", "",
+              header("plan", "exists", "ms", "cells x signs certified", "guarantee", "samples", "dead points passed")]
+    for r in results["grid"]:
+        lines.append(row(r["name"], r["exists"], f"{r['seconds'] * 1e3:.1f}", f"{r['cells']:,}", r["guarantee"], r["samples"],
+                         r["dead"]))
     return "\n".join(lines)
 
 

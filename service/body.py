@@ -40,11 +40,25 @@ def _cut(value: object, limit: int) -> object:
     return value
 
 
+#: The tags pydantic puts in a location after `mechanism` (the kind of mechanism it was read as).
+MECHANISM_TAGS = ("pivots", "joints", "pylinkage")
+
+
+def _untagged(loc: Sequence[object]) -> list[object]:
+    """`loc` without the tag of the mechanism's kind: `mechanism.pivots.inertia.1` is the field
+    `mechanism.inertia.1` of a mechanism read as pivots."""
+    out = list(loc)
+    for i in range(len(out) - 2, -1, -1):
+        if out[i] == "mechanism" and out[i + 1] in MECHANISM_TAGS and i + 2 < len(out):
+            del out[i + 1]
+    return out
+
+
 def bounded_errors(errors: Sequence[Mapping[str, Any]], where: str | None = "body") -> list[dict]:
     """FastAPI's error shape for pydantic `errors` (locations prefixed with `where` unless None):
     at most `MAX_ERRORS`, no input echoed."""
     prefix = [] if where is None else [where]
-    out = [{"loc": [*prefix, *(_cut(x, LOC_CHARS) for x in e.get("loc", ()))],
+    out = [{"loc": [*prefix, *(_cut(x, LOC_CHARS) for x in _untagged(e.get("loc", ())))],
             "msg": _cut(str(e.get("msg", "")), MSG_CHARS), "type": str(e.get("type", ""))}
            for e in errors[:MAX_ERRORS]]
     if len(errors) > MAX_ERRORS:

@@ -37,12 +37,12 @@ def max_step_field() -> Any:
 
 def search_seconds_field() -> Any:
     return Field(default=planner.DEFAULT_SEARCH_SECONDS, gt=0, le=MAX_SEARCH_SECONDS,
-                 description="among obstacles: how long the search may take (seconds)")
+                 description="among obstacles, or over a linkage's inputs: how long the search may take (seconds)")
 
 
 def resolution_field() -> Any:
     return Field(default=None, ge=2, description="among obstacles: the grid's cells per free diagonal (n <= 7; "
-                                                  "default by n)")
+                                                  "default by n); a linkage with two or three inputs: cells per input")
 
 
 def strategy_field() -> Any:

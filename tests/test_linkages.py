@@ -6,6 +6,8 @@ a hypothesis property that no path jumps a branch; and every malformed descripti
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -22,6 +24,8 @@ from planner.mechanism import DriveError, MechanismError
 from tests.linkage_truth import Bodies, check_linkage_path, trace, turning_points
 
 EXAMPLES = sorted(LINKAGE_EXAMPLES)
+#: NBAR_FULL=1: more seeded six-bars against the tracer, more hypothesis examples.
+FULL = os.environ.get("NBAR_FULL") == "1"
 
 
 # --- the description -------------------------------------------------------------------------
@@ -150,7 +154,7 @@ def _cases():
     out = [(name, linkage_example(name)) for name in EXAMPLES
            if name != "inverted-slider-crank" and len(linkage_example(name)["inputs"]) == 1]
     found = 0
-    while found < 4:
+    while found < (8 if FULL else 3):
         d = _seeded_six_bar(rng)
         if d is not None:
             out.append((f"seeded-{found}", d))
@@ -199,6 +203,7 @@ def _tracer_components(d: dict, h: float):
     return m, seeds, component, turns
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, d", CASES, ids=[c[0] for c in CASES])
 def test_circuits_match_the_tracer(name, d):
     m, seeds, component, turns = _tracer_components(d, h=0.02)
@@ -329,7 +334,8 @@ def test_the_four_bar_as_joints_or_as_pivots_gets_the_same_answer():
 # --- no path jumps a branch (hypothesis) ------------------------------------------------------
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.slow
+@settings(max_examples=40 if FULL else 5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31 - 1), fraction=st.floats(0.05, 0.95))
 def test_no_path_jumps_a_branch(seed, fraction):
     """Every sample of a plan lies on the start's circuit as the tracer follows it."""
@@ -409,3 +415,22 @@ def test_a_parallelogram_reports_change_points_and_a_plan_through_one_lists_it()
     A, B = res.points[:, m.linkage.index("A")], res.points[:, m.linkage.index("B")]
     v = B - A
     assert np.allclose(mid, A + 0.5 * v + 0.25 * np.stack([-v[:, 1], v[:, 0]], axis=1))
+
+
+def _ladder(dyads: int) -> dict:
+    """A crank and `dyads` RRR dyads in series, each from the last joint and a ground pin of its own."""
+    joints = [{"name": "O", "at": [0.0, 0.0], "ground": True}, {"name": "J0", "at": [1.0, 0.2]}]
+    links = [{"name": "crank", "joints": ["O", "J0"]}]
+    for k in range(1, dyads + 1):
+        g = [3.0 * k, -2.0]
+        joints += [{"name": f"G{k}", "at": g, "ground": True}, {"name": f"J{k}", "at": [3.0 * k - 0.5, 1.0 + 0.1 * k]}]
+        links += [{"name": f"a{k}", "joints": [f"J{k - 1}", f"J{k}"]}, {"name": f"b{k}", "joints": [f"G{k}", f"J{k}"]}]
+    return {"joints": joints, "links": links, "inputs": [{"name": "crank", "crank": "crank", "at": "O"}]}
+
+
+def test_the_work_of_many_dyads_is_bounded_before_it_starts():
+    construction = Construction(JointLinkage.of(_ladder(10)))  # ten two-solution steps: its positions are fine
+    with pytest.raises(MechanismError, match="10 two-solution steps give 1024 assemblies, more than the circuits' work"):
+        circuits_of(construction)
+    with pytest.raises(MechanismError, match="11 two-solution steps, more than the 10"):
+        Construction(JointLinkage.of(_ladder(11)))

@@ -34,10 +34,14 @@ FIRST_PIECES = 128
 #: piece's end cannot be certified inside either piece).
 SPLIT = 0.5 + 0.0127
 OFFSET = 0.318309886
+#: Numbers in one interval array of an evaluation (`_classify_in_blocks`): with 2 bounds, a
+#: derivative and a linkage's points, about 2 x 2 x 8 bytes x points x this in memory at once.
+BLOCK_ELEMENTS = 1 << 16
 #: Undecided pieces closer than this many resolutions are one change point.
 CHANGE_GAP = 1000
-#: Most pieces certified in one linkage's circuits (bounds the work of a degenerate linkage).
-MAX_PIECE_EVALUATIONS = 400_000
+#: Most pieces times sign vectors certified in one linkage's circuits (bounds the work of a
+#: degenerate linkage, or of many dyads in series, whose enclosures widen down the chain).
+MAX_PIECE_EVALUATIONS = 200_000
 
 
 @dataclass(frozen=True)
@@ -167,6 +171,9 @@ def _circuits(construction: Construction, index: int) -> Circuits:
     m = len(construction.signed)
     signs = all_signs(m)
     S = signs.shape[0]
+    if S * FIRST_PIECES * 4 > MAX_PIECE_EVALUATIONS:
+        raise MechanismError(f"`mechanism`: {m} two-solution steps give {S} assemblies, more than the circuits' work "
+                             f"bound certifies ({MAX_PIECE_EVALUATIONS:,} piece certificates)", "mechanism")
     tol = DEAD_POINT_RTOL * (hi - lo)
     if periodic:  # start the circle off the round angles, where symmetric designs put their dead points
         lo, hi = lo + OFFSET * (hi - lo) / FIRST_PIECES, hi + OFFSET * (hi - lo) / FIRST_PIECES
@@ -178,9 +185,10 @@ def _circuits(construction: Construction, index: int) -> Circuits:
     while todo_a.size:
         evaluated += todo_a.size * S
         if evaluated > MAX_PIECE_EVALUATIONS:
-            raise MechanismError("`mechanism`: its circuits could not be certified within the work bound (a step that "
-                                 "is flat over a whole stretch of the input: a degenerate linkage)", "mechanism")
-        label, step = _classify(construction, todo_a, todo_b, signs)
+            raise MechanismError(f"`mechanism`: its circuits could not be certified within the work bound of "
+                                 f"{MAX_PIECE_EVALUATIONS:,} piece certificates over its {S} assemblies (a step flat over "
+                                 "a stretch of the input, or many dyads in series)", "mechanism")
+        label, step = _classify_in_blocks(construction, todo_a, todo_b, signs)
         undecided = (label == UNDECIDED).any(axis=0)
         small = (todo_b - todo_a) <= tol
         for p in np.flatnonzero(~undecided | small):
@@ -197,6 +205,23 @@ def _circuits(construction: Construction, index: int) -> Circuits:
 
 
 INSIDE, OUTSIDE, ROOT_UP, ROOT_DOWN, UNDECIDED = 0, 1, 2, 3, 4
+
+
+def _classify_in_blocks(construction: Construction, a: np.ndarray, b: np.ndarray,
+                        signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`_classify` over blocks of pieces and sign vectors small enough that every interval array of
+    the evaluation holds at most `BLOCK_ELEMENTS` numbers (the memory an evaluation takes is about
+    the linkage's points times that)."""
+    S, P = signs.shape[0], a.size
+    rows = max(1, BLOCK_ELEMENTS // (8 * P))
+    pieces = max(1, BLOCK_ELEMENTS // (8 * min(rows, S)))
+    label = np.empty((S, P), dtype=int)
+    step = np.empty((S, P), dtype=int)
+    for r0 in range(0, S, rows):
+        for p0 in range(0, P, pieces):
+            lab, stp = _classify(construction, a[p0:p0 + pieces], b[p0:p0 + pieces], signs[r0:r0 + rows])
+            label[r0:r0 + rows, p0:p0 + pieces], step[r0:r0 + rows, p0:p0 + pieces] = lab, stp
+    return label, step
 
 
 def _classify(construction: Construction, a: np.ndarray, b: np.ndarray, signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ from .model import GROUND, JointLinkage
 __all__ = ["Construction", "Step"]
 
 #: Most two-solution steps in one linkage: the circuits enumerate every sign vector (2^this).
-MAX_SIGNED_STEPS = 12
+MAX_SIGNED_STEPS = 10
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from planner.contract import STEP_RTOL
 from planner.errors import ConstructionError, WorkLimitError
 from planner.mechanism.errors import DriveError, MechanismError
 
-from .circuits import all_signs, input_range
+from .circuits import BLOCK_ELEMENTS, all_signs, input_range
 from .construct import Construction
 from .interval import Box
 from .motion import Configuration, LinkagePlan, _steps, _unit_scale, angle_columns, coordinates
@@ -39,7 +39,7 @@ __all__ = ["DEFAULT_RESOLUTION", "MAX_GRID_CELLS", "drive_inputs", "grid_plan"]
 #: Cells per input by the number of inputs (a request's `resolution` overrides it).
 DEFAULT_RESOLUTION = {2: 48, 3: 14}
 #: Most cells times sign vectors one search certifies (bounds its work and memory).
-MAX_GRID_CELLS = 2_000_000
+MAX_GRID_CELLS = 1 << 19
 #: Pieces a segment is certified in (halved where undecided, down to `SEGMENT_DEPTH` times).
 SEGMENT_PIECES = 16
 SEGMENT_DEPTH = 6
@@ -123,7 +123,8 @@ class _Lines:
         certified: every piece before the one holding it is certified positive (natural or
         mean-value enclosure), that piece is monotone with certified signs at its ends; None when
         that cannot be certified within `CROSSING_DEPTH` halvings."""
-        pieces = [(0.0, 1.0)]
+        t = np.linspace(0.0, 1.0, SEGMENT_PIECES * 4 + 1)
+        pieces = list(zip(t[:-1], t[1:]))
         for _ in range(CROSSING_DEPTH):
             a = np.array([x for x, _ in pieces])
             b = np.array([y for _, y in pieces])
@@ -186,7 +187,10 @@ class _Grid(_Lines):
         self.positive: np.ndarray = np.zeros((0, S, N), bool)  # (m, S, N): this one above 0
         self.zero: np.ndarray = np.zeros((0, S, N), bool)  # (m, S, N): this one may vanish there
         if construction.signed:
-            lo, hi = self._enclosures(cell_lo, cell_hi)
+            lo, hi = np.empty((len(construction.signed), S, N)), np.empty((len(construction.signed), S, N))
+            block = max(1, BLOCK_ELEMENTS // S)
+            for c0 in range(0, N, block):  # blocks of cells: an evaluation's arrays stay small
+                lo[:, :, c0:c0 + block], hi[:, :, c0:c0 + block] = self._enclosures(cell_lo[c0:c0 + block], cell_hi[c0:c0 + block])
             self.inside = np.asarray((lo > 0).all(axis=0))
             self.positive = np.asarray(lo > 0)
             self.zero = np.asarray((lo <= 0) & (hi >= 0))
@@ -356,10 +360,8 @@ def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[in
         zero = np.flatnonzero(grid.zero[:, row, m])
         if zero.size > 1 or (zero.size == 1 and k >= 0 and zero[0] != k):
             return None
-        if zero.size == 0:
-            if not grid.inside[row, m]:
-                return None
-            continue
+        if zero.size == 0:  # an inside cell flips from its own centre when it is popped; an outside one blocks
+            return None
         k = int(zero[0])
         other = grid.signs[row].copy()
         other[k] = -other[k]
