@@ -64,8 +64,9 @@ def _positions(name: str, K: int, repeats: int) -> dict:
     fast = _median(lambda: BUILD[name](omega).step_fast(iterations=K), max(1, repeats // 4))
     slow_k = min(K, 2000)
     slow = _median(lambda: list(BUILD[name](2 * np.pi / slow_k).step(iterations=slow_k)), 1) * K / slow_k
-    X, _ = construction.positions(angles)
-    ref = BUILD[name](omega).step_fast(iterations=K)
+    # the positions against pylinkage's own `step` (the solver tests/test_linkages.py checks) on its angles
+    ref = np.array(list(BUILD[name](2 * np.pi / slow_k).step(iterations=slow_k)), dtype=float)
+    X, _ = construction.positions((crank.initial_angle + 2 * np.pi / slow_k * np.arange(1, slow_k + 1))[:, None])
     order = [construction.linkage.index(str(j["id"])) for j in data["joints"]]
     err = float(np.nanmax(np.abs(X[:, order] - ref)))
     return {"name": name, "K": K, "ours": ours, "fast": fast, "slow": slow, "err": err / construction.linkage.size}
@@ -161,7 +162,7 @@ def table(results: dict) -> str:
     lines = ["Positions per sample: nbar's constructions against pylinkage's stepping on the same mechanism "
              f"(pylinkage's `step_fast` {'compiled by numba' if compiled else 'without numba: its solver in Python'})", "",
              header("mechanism", "samples", "nbar ms", "nbar us/sample", "pylinkage step_fast us/sample", "x faster",
-                    "pylinkage step us/sample", "x faster", "largest difference / size")]
+                    "pylinkage step us/sample", "x faster", "largest difference from pylinkage's step / size")]
     for r in results["positions"]:
         lines.append(row(r["name"], f"{r['K']:,}", f"{r['ours'] * 1e3:.2f}", f"{r['ours'] / r['K'] * 1e6:.3f}",
                          f"{r['fast'] / r['K'] * 1e6:.2f}", f"{r['fast'] / r['ours']:.0f}",
