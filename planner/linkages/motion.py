@@ -46,10 +46,11 @@ class Configuration:
 @dataclass(frozen=True)
 class LinkagePlan:
     """A plan's answer. `exists` (None: the grid over two or more inputs holds no path); `path`
-    `(K, c)` coordinates (`coordinate_names`); `points` `(K, P, 2)` every point (joints first); `signs` `(K, m)` each sample's sign vector; `circuit`
-    `{"start", "goal", "count"}`; `dead_points` / `change_points`: `{"sample", "root"}` for every
-    one the path passes (root: the index into the circuits' roots); `reason` without a path;
-    `stats`: samples, seconds."""
+    `(K, c)` coordinates (`coordinate_names`); `points` `(K, P, 2)` every point (joints first);
+    `signs` `(K, m)` each sample's sign vector; `circuit` `{"start", "goal", "count"}` (one input);
+    `dead_points` / `change_points`: `{"sample", "root"}` for every one the path passes (root: the
+    index into the circuits' roots; over the grid `{"sample", "step", "joint", "links", "values"}`);
+    `reason` without a path; `stats`: samples, segments (over the grid also `searched`)."""
 
     exists: bool | None
     path: np.ndarray | None
