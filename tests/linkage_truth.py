@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from planner.linkages.motion import angle_columns
+from planner.linkages.sampling import angle_columns
 
 
 class Bodies:

@@ -18,7 +18,7 @@ import numpy as np
 
 from planner.mechanism.errors import MechanismError
 
-from . import interval
+from .interval import Box, cos, reciprocal, sin, sqrt0
 from .model import GROUND, JointLinkage
 
 __all__ = ["Construction", "Step"]
@@ -448,14 +448,14 @@ class Construction:
         D = np.column_stack([np.broadcast_to(d, (u.shape[0],)) for d in deltas]) if deltas else np.zeros((u.shape[0], 0))
         return X, D
 
-    def boxes(self, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> list[interval.Box]:
+    def boxes(self, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> list[Box]:
         """Enclosures of every signed step's discriminant (and its derivative in the one input)
         over input intervals `[lo, hi]` `(P,)`, for each sign vector of `signs` `(S, m)`: Boxes of
         shape `(S, P)`."""
-        u = interval.Box.variable(np.broadcast_to(lo, (1, lo.size)), np.broadcast_to(hi, (1, hi.size)))
+        u = Box.variable(np.broadcast_to(lo, (1, lo.size)), np.broadcast_to(hi, (1, hi.size)))
         return self.boxes_of([u], signs)
 
-    def boxes_of(self, inputs: Sequence[interval.Box], signs: np.ndarray) -> list[interval.Box]:
+    def boxes_of(self, inputs: Sequence[Box], signs: np.ndarray) -> list[Box]:
         """Enclosures of every signed step's discriminant for input enclosures `inputs` (one Box
         per input, shape `(1, P)`; their derivatives in whatever one parameter they share) and each
         sign vector of `signs` `(S, m)`: Boxes of shape `(S, P)`."""
@@ -477,9 +477,9 @@ def _float_inv(x):
 
 
 def _box_sqrt0(x):
-    return interval.sqrt0(x) if isinstance(x, interval.Box) else float(np.sqrt(max(x, 0.0)))
+    return sqrt0(x) if isinstance(x, Box) else float(np.sqrt(max(x, 0.0)))
 
 
 FLOAT = Ops(0.0, lambda x: np.sqrt(np.maximum(x, 0.0)), lambda x: x * x, _float_inv, np.cos, np.sin)
-BOXES = Ops(0.0, _box_sqrt0, lambda x: x.sqr() if isinstance(x, interval.Box) else x * x,
-            lambda x: interval.reciprocal(x) if isinstance(x, interval.Box) else 1.0 / x, interval.cos, interval.sin)
+BOXES = Ops(0.0, _box_sqrt0, lambda x: x.sqr() if isinstance(x, Box) else x * x,
+            lambda x: reciprocal(x) if isinstance(x, Box) else 1.0 / x, cos, sin)

@@ -21,18 +21,17 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
-from planner.contract import STEP_RTOL
-from planner.errors import ConstructionError, WorkLimitError
+from planner.errors import WorkLimitError
 from planner.mechanism.errors import DriveError, MechanismError
 
 from .circuits import BLOCK_ELEMENTS, all_signs, input_range
 from .construct import Construction
 from .interval import Box
-from .motion import Configuration, LinkagePlan, _steps, _unit_scale, angle_columns, coordinates
+from .motion import Configuration, LinkagePlan
+from .sampling import Leg, LegSampler, angle_columns, coordinates
 
 __all__ = ["DEFAULT_RESOLUTION", "MAX_GRID_CELLS", "drive_inputs", "grid_plan"]
 
@@ -46,18 +45,6 @@ SEGMENT_DEPTH = 6
 #: Cells along an axis a flip may reach for its dead point, and halvings of its segment's pieces.
 FLIP_REACH = 3
 CROSSING_DEPTH = 40
-
-
-@dataclass(frozen=True)
-class _Leg:
-    """A straight stretch of the inputs from `p0` to `p1` `(a,)` with sign vector `signs`; `flat0`,
-    `flat1`: the step held in line at an end (a dead point), -1 for none."""
-
-    signs: tuple[int, ...]
-    p0: tuple[float, ...]
-    p1: tuple[float, ...]
-    flat0: int = -1
-    flat1: int = -1
 
 
 class _Lines:
@@ -285,7 +272,7 @@ def _grid_plan(construction: Construction, start: Configuration, goal: Configura
     return _assemble(construction, legs, max_step, max_samples, searched)
 
 
-def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seconds: float) -> list[_Leg] | None:
+def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seconds: float) -> list[Leg] | None:
     """A* over (sign row, cell) from the start's cells to the goal's; the legs of the path."""
     goal_nodes = {(g_row, n) for n in g_cells}
     target = grid.index[g_cells[0]] if g_cells else None
@@ -298,14 +285,14 @@ def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seco
         return float(max(d.sum() - 1, 0))
 
     dist: dict[tuple[int, int], float] = {}
-    prev: dict[tuple[int, int], tuple[tuple[int, int] | None, list[_Leg]]] = {}
+    prev: dict[tuple[int, int], tuple[tuple[int, int] | None, list[Leg]]] = {}
     heap: list[tuple[float, tuple[int, int]]] = []
     signs = [tuple(int(v) for v in grid.signs[s]) for s in range(grid.signs.shape[0])]
     for n in s_cells:
         c = grid.point(ps, grid.centres[n])
         node = (s_row, n)
         dist[node] = float(np.linalg.norm((c - ps) / grid.width))
-        prev[node] = (None, [_Leg(signs[s_row], tuple(ps), tuple(c))])
+        prev[node] = (None, [Leg(signs[s_row], tuple(ps), tuple(c))])
         heapq.heappush(heap, (dist[node] + h(n), node))
     flips_tried: set[tuple[int, int, int, int]] = set()
     while heap:
@@ -319,12 +306,12 @@ def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seco
         if node in goal_nodes:
             c = grid.centres[n]
             legs = _legs(prev, node)
-            return legs + [_Leg(signs[row], tuple(c), tuple(grid.point(c, pg)))]
+            return legs + [Leg(signs[row], tuple(c), tuple(grid.point(c, pg)))]
         here = grid.centres[n]
         for m in grid.neighbours(n):
             if grid.inside[row, m]:
                 _push(heap, dist, prev, (row, m), cost + 1.0, h(m), node,
-                      [_Leg(signs[row], tuple(here), tuple(grid.point(here, grid.centres[m])))])
+                      [Leg(signs[row], tuple(here), tuple(grid.point(here, grid.centres[m])))])
         # flips of step k: toward the cells along an axis where only step k's discriminant may vanish
         if not grid.inside_both(row, n):
             continue
@@ -343,7 +330,7 @@ def _row(grid: _Grid, signs: np.ndarray) -> int:
     return int(np.flatnonzero((grid.signs == signs[None]).all(axis=1))[0])
 
 
-def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[int, list[_Leg]] | None:
+def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[int, list[Leg]] | None:
     """From cell n's centre along `axis` (up to `FLIP_REACH` cells) to a dead point of the one step
     whose discriminant reaches 0 there, and back with that step flipped: the other row and the legs."""
     here = grid.centres[n]
@@ -381,7 +368,7 @@ def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[in
             dead = here + t * (qq - here)
             a = tuple(int(v) for v in grid.signs[row])
             b = tuple(int(v) for v in grid.signs[orow])
-            return orow, [_Leg(a, tuple(here), tuple(dead), -1, k), _Leg(b, tuple(dead), tuple(here), k, -1)]
+            return orow, [Leg(a, tuple(here), tuple(dead), -1, k), Leg(b, tuple(dead), tuple(here), k, -1)]
     return None
 
 
@@ -392,8 +379,8 @@ def _push(heap, dist, prev, node, cost, heuristic, before, legs) -> None:
         heapq.heappush(heap, (cost + heuristic, node))
 
 
-def _legs(prev, node) -> list[_Leg]:
-    out: list[_Leg] = []
+def _legs(prev, node) -> list[Leg]:
+    out: list[Leg] = []
     while node is not None:
         before, legs = prev[node]
         out = legs + out
@@ -401,61 +388,15 @@ def _legs(prev, node) -> list[_Leg]:
     return out
 
 
-def _graded(leg: _Leg, t: np.ndarray) -> np.ndarray:
-    if leg.flat0 >= 0 and leg.flat1 >= 0:
-        return t * t * (3.0 - 2.0 * t)
-    if leg.flat1 >= 0:
-        return 1.0 - (1.0 - t) ** 2
-    if leg.flat0 >= 0:
-        return t * t
-    return t
-
-
-def _sample(construction: Construction, leg: _Leg, max_step: float, scale: np.ndarray, max_samples: int | None):
-    """Inputs `(K, a)`, points `(K, P, 2)` along a leg, every coordinate's step within `max_step`."""
-    p0, p1 = np.array(leg.p0), np.array(leg.p1)
-    sg = np.array(leg.signs, dtype=float)
-
-    def at(w: np.ndarray, ends: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        U = p0 + w[:, None] * (p1 - p0)
-        keep = None
-        if ends and (leg.flat0 >= 0 or leg.flat1 >= 0):
-            keep = np.ones((w.size, sg.size))
-            if leg.flat0 >= 0:
-                keep[0, leg.flat0] = 0.0
-            if leg.flat1 >= 0:
-                keep[-1, leg.flat1] = 0.0
-        X, _ = construction.positions(U, sg, keep=keep)
-        return U, X, coordinates(construction, U, X)
-
-    w = _graded(leg, np.linspace(0.0, 1.0, 33))
-    _, _, Qc = at(w, True)
-    n = max(int(np.ceil(32 * float(_steps(Qc, scale).max(initial=0.0)) / max_step * 1.05)), 1)
-    w = _graded(leg, np.linspace(0.0, 1.0, n + 1))
-    U, X, Q = at(w, True)
-    for _ in range(80):
-        big = _steps(Q, scale) > max_step * (1.0 - STEP_RTOL)
-        if not big.any():
-            return U, X
-        if max_samples is not None and U.shape[0] + big.sum() > max_samples:
-            raise WorkLimitError(f"the path needs more than max_samples = {max_samples} samples", "max_samples")
-        mids = 0.5 * (w[:-1][big] + w[1:][big])
-        Um, Xm, Qm = at(mids, False)
-        where = np.flatnonzero(big) + 1
-        w = np.insert(w, where, mids)
-        U, X, Q = np.insert(U, where, Um, axis=0), np.insert(X, where, Xm, axis=0), np.insert(Q, where, Qm, axis=0)
-    raise ConstructionError("sampling a leg of the grid's path did not bring its steps within max_step")
-
-
-def _assemble(construction: Construction, legs: list[_Leg], max_step: float, max_samples: int | None,
+def _assemble(construction: Construction, legs: list[Leg], max_step: float, max_samples: int | None,
               searched: dict | None) -> LinkagePlan:
-    scale = _unit_scale(construction)
+    sampler = LegSampler(construction, max_step, max_samples)
     Us, Xs, signs, dead = [], [], [], []
     count = 0
     for i, leg in enumerate(legs):
         if np.allclose(leg.p0, leg.p1, rtol=0, atol=1e-15) and leg.flat0 < 0 and leg.flat1 < 0:
             continue
-        U, X = _sample(construction, leg, max_step, scale, max_samples)
+        U, X = sampler.sample(leg)
         if count:
             U, X = U[1:], X[1:]
         if leg.flat0 >= 0:
@@ -496,7 +437,7 @@ def drive_inputs(construction: Construction, start: Configuration, target: tuple
             raise DriveError(f"driving the inputs straight to {list(target)} leaves the start's assembly (or cannot be "
                              f"certified on it) near inputs {where.round(9).tolist()}: {named} at or past a dead point "
                              "there; give a goal configuration to search the grid of the inputs", "goal")
-        return _assemble(construction, [_Leg(tuple(start.signs), tuple(p), tuple(q))], max_step, max_samples, None)
+        return _assemble(construction, [Leg(tuple(start.signs), tuple(p), tuple(q))], max_step, max_samples, None)
 
 
 def check_inputs(construction: Construction) -> None:

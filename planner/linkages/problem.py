@@ -24,8 +24,9 @@ from .circuits import Circuits, all_signs, circuits_of
 from .construct import Construction
 from .grid import drive_inputs, grid_plan
 from .model import JointLinkage
-from .motion import Configuration, LinkagePlan, angle_columns, coordinate_names, drive_one_input, plan_one_input
+from .motion import Configuration, LinkagePlan, drive_one_input, plan_one_input
 from .pylinkage_json import from_pylinkage
+from .sampling import angle_columns, coordinate_names
 
 __all__ = ["LINKAGE_CACHE_BYTES", "LinkageModel", "LinkageProblem", "model_of"]
 
