@@ -10,14 +10,28 @@ naming the joints that are left free.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
 from planner.mechanism.errors import MechanismError
 
-if TYPE_CHECKING:
-    from .model import Input, JointLinkage
+
+class JointLinkage(Protocol):
+    """What the count and the rank read of a linkage (`planner.linkages.model.JointLinkage`)."""
+
+    @property
+    def joints(self) -> Sequence[Any]: ...
+    @property
+    def links(self) -> Sequence[Any]: ...
+    @property
+    def inputs(self) -> Sequence[Any]: ...
+    @property
+    def drawn(self) -> np.ndarray: ...
+    def index(self, name: str) -> int: ...
+    def fixed(self, link: Any) -> list[str]: ...
+    def links_of(self, joint: str) -> list[str]: ...
 
 __all__ = ["check_mobility", "constraint_jacobian"]
 
@@ -62,18 +76,18 @@ def constraint_jacobian(linkage: JointLinkage) -> np.ndarray:
     return np.vstack(rows) if rows else np.zeros((0, 3 * len(linkage.links)))
 
 
-def _input_row(linkage: JointLinkage, inp: Input) -> np.ndarray:
+def _input_row(linkage: JointLinkage, inp: Any) -> np.ndarray:
     bodies = _bodies(linkage)
     n3 = 3 * len(linkage.links)
     row = np.zeros(n3)
     if inp.kind == "crank":
-        row[3 * bodies[inp.link] + 2] = 1.0  # type: ignore[index]
+        row[3 * bodies[inp.link] + 2] = 1.0
         if inp.against != "ground":
             row[3 * bodies[inp.against] + 2] -= 1.0
         return row
     if inp.kind == "slider":
         joint = linkage.joints[linkage.index(inp.joints[0])]
-        guide = -1 if joint.guide == "ground" else bodies[joint.guide]  # type: ignore[index]
+        guide = -1 if joint.guide == "ground" else bodies[joint.guide]
         on = bodies[linkage.links_of(joint.name)[0]]
         return joint.axis @ (_point_rows(linkage, on, joint.at) - _point_rows(linkage, guide, joint.at))
     a, b = (linkage.joints[linkage.index(j)] for j in inp.joints)

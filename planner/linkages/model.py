@@ -21,6 +21,8 @@ import numpy as np
 
 from planner.mechanism.errors import MechanismError
 
+from .mobility import check_mobility
+
 __all__ = ["GROUND", "Input", "Joint", "JointLinkage", "Link", "LinkCouplerPoint"]
 
 #: The name of the ground as a guide or a crank's reference.
@@ -312,8 +314,6 @@ def _validated(d: Mapping[str, Any], scale: float) -> JointLinkage:
                                  f"mechanism.coupler_points[{k}].link")
         cps.append(LinkCouplerPoint(str(cp["name"]), cp["link"], float(cp.get("along", 0.0)), float(cp.get("normal", 0.0))))
     linkage = JointLinkage(tuple(joints), tuple(links), tuple(inputs), tuple(cps), 0, size)
-    from .mobility import check_mobility  # the count and the rank need the whole value object
-
     return JointLinkage(linkage.joints, linkage.links, linkage.inputs, linkage.coupler_points,
                         check_mobility(linkage), size)
 
