@@ -442,9 +442,10 @@ class Construction:
             keep[:, flat] = 0.0
         held = None if keep is None else [keep[:, i] for i in range(len(self.signed))]
         pts, deltas = self.evaluate([u[:, i] for i in range(u.shape[1])], cols, FLOAT, held)
-        X = np.empty((u.shape[0], len(pts), 2))
+        X = np.empty((len(pts), 2, u.shape[0]))  # filled row by row (contiguous), returned as (K, P, 2)
         for k, (x, y) in enumerate(pts):
-            X[:, k, 0], X[:, k, 1] = x, y
+            X[k, 0], X[k, 1] = x, y
+        X = X.transpose(2, 0, 1)
         D = np.column_stack([np.broadcast_to(d, (u.shape[0],)) for d in deltas]) if deltas else np.zeros((u.shape[0], 0))
         return X, D
 
