@@ -31,7 +31,7 @@ from .circuits import BLOCK_ELEMENTS, all_signs, input_range
 from .construct import Construction
 from .interval import Box
 from .motion import Configuration, LinkagePlan
-from .sampling import Leg, LegSampler, angle_columns, coordinates
+from .sampling import Leg, LegSampler, join
 
 __all__ = ["DEFAULT_RESOLUTION", "MAX_GRID_CELLS", "drive_inputs", "grid_plan"]
 
@@ -390,31 +390,16 @@ def _legs(prev, node) -> list[Leg]:
 
 def _assemble(construction: Construction, legs: list[Leg], max_step: float, max_samples: int | None,
               searched: dict | None) -> LinkagePlan:
-    sampler = LegSampler(construction, max_step, max_samples)
-    Us, Xs, signs, dead = [], [], [], []
-    count = 0
-    for i, leg in enumerate(legs):
-        if np.allclose(leg.p0, leg.p1, rtol=0, atol=1e-15) and leg.flat0 < 0 and leg.flat1 < 0:
-            continue
-        U, X = sampler.sample(leg)
-        if count:
-            U, X = U[1:], X[1:]
-        if leg.flat0 >= 0:
-            step = construction.signed[leg.flat0]
-            dead.append({"sample": count - 1, "step": leg.flat0, "joint": step.joint, "links": list(step.links),
-                         "values": list(leg.p0)})
-        Us.append(U)
-        Xs.append(X)
-        signs.append(np.broadcast_to(np.array(leg.signs, dtype=float), (U.shape[0], len(leg.signs))))
-        count += U.shape[0]
-    U = np.concatenate(Us)
-    X = np.concatenate(Xs)
-    Q = coordinates(construction, U, X)
-    Q = np.where(angle_columns(construction), np.unwrap(Q, axis=0), Q)
-    stats: dict = {"samples": int(U.shape[0]), "segments": len(legs)}
+    legs = [leg for leg in legs if leg.flat0 >= 0 or leg.flat1 >= 0
+            or not np.allclose(leg.p0, leg.p1, rtol=0, atol=1e-15)]  # a start or goal at a cell's centre
+    Q, X, signs, starts = join(LegSampler(construction, max_step, max_samples), legs)
+    dead = [{"sample": starts[i], "step": leg.flat0, "joint": construction.signed[leg.flat0].joint,
+             "links": list(construction.signed[leg.flat0].links), "values": list(leg.p0)}
+            for i, leg in enumerate(legs) if leg.flat0 >= 0]
+    stats: dict = {"samples": int(Q.shape[0]), "segments": len(legs)}
     if searched is not None:
         stats["searched"] = searched
-    return LinkagePlan(True, Q, X, np.concatenate(signs), {}, dead_points=dead, stats=stats)
+    return LinkagePlan(True, Q, X, signs, {}, dead_points=dead, stats=stats)
 
 
 def drive_inputs(construction: Construction, start: Configuration, target: tuple[float, ...], max_step: float,

@@ -23,7 +23,7 @@ from planner.mechanism.errors import DriveError
 
 from .circuits import Arc, Circuits, End
 from .construct import Construction
-from .sampling import Leg, LegSampler, angle_columns, coordinates
+from .sampling import Leg, LegSampler, join
 
 __all__ = ["Configuration", "LinkagePlan", "drive_one_input", "plan_one_input"]
 
@@ -198,27 +198,13 @@ def _path(prev: dict, node) -> list[Leg]:
 def _assemble(construction: Construction, circuits: Circuits, sampler: LegSampler, segments: list[Leg],
               circuit: dict) -> LinkagePlan:
     """The segments' samples joined (a dead point's sample once), the dead and change points passed."""
-    Us, Xs, signs = [], [], []
+    Q, X, signs, starts = join(sampler, segments)
     dead: list[dict] = []
     change: list[dict] = []
-    count = 0
-    for i, seg in enumerate(segments):
-        U, X = sampler.sample(seg)
-        if i > 0:
-            U, X = U[1:], X[1:]
-            root = _junction(circuits, segments[i - 1], seg)
-            entry = {"sample": count - 1, "root": root}
-            (dead if circuits.roots[root].kind == "dead" else change).append(entry)
-        Us.append(U)
-        Xs.append(X)
-        signs.append(np.broadcast_to(np.array(seg.signs, dtype=float), (U.shape[0], len(seg.signs))))
-        count += U.shape[0]
-    U = np.concatenate(Us)
-    X = np.concatenate(Xs)
-    Q = coordinates(construction, U, X)
-    Q = np.where(angle_columns(construction), np.unwrap(Q, axis=0), Q)  # a wrapped arc's input jumps a period
-    return LinkagePlan(True, Q, X, np.concatenate(signs), circuit, dead, change,
-                       stats={"samples": int(U.shape[0]), "segments": len(segments)})
+    for i in range(1, len(segments)):
+        root = _junction(circuits, segments[i - 1], segments[i])
+        (dead if circuits.roots[root].kind == "dead" else change).append({"sample": starts[i], "root": root})
+    return LinkagePlan(True, Q, X, signs, circuit, dead, change, stats={"samples": int(Q.shape[0]), "segments": len(segments)})
 
 
 def _junction(circuits: Circuits, a: Leg, b: Leg) -> int:

@@ -19,7 +19,7 @@ from planner.errors import ConstructionError, WorkLimitError
 
 from .construct import Construction
 
-__all__ = ["Leg", "LegSampler", "angle_columns", "coordinate_names", "coordinates", "step_sizes", "unit_scale"]
+__all__ = ["Leg", "LegSampler", "angle_columns", "coordinate_names", "coordinates", "join", "step_sizes", "unit_scale"]
 
 #: Rounds of halving the steps where a coordinate still moves more than `max_step`.
 MAX_REFINE_ROUNDS = 80
@@ -162,3 +162,24 @@ class LegSampler:
             U, X, Q = np.insert(U, where, Um, axis=0), np.insert(X, where, Xm, axis=0), np.insert(Q, where, Qm, axis=0)
         raise ConstructionError(f"sampling the leg from {list(leg.p0)} to {list(leg.p1)} did not bring its steps within "
                                 f"max_step = {self.max_step}")
+
+
+def join(sampler: LegSampler, legs: list[Leg]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
+    """The legs' samples joined end to end, each junction's sample once: coordinates `(K, c)` (angles
+    unwrapped: a wrapped arc's input jumps a period), points `(K, P, 2)`, signs `(K, m)`, and per
+    leg the sample it starts at (for a junction, the sample it shares with the leg before)."""
+    Us, Xs, signs, starts = [], [], [], []
+    count = 0
+    for i, leg in enumerate(legs):
+        U, X = sampler.sample(leg)
+        if i > 0:
+            U, X = U[1:], X[1:]
+        starts.append(max(count - 1, 0))
+        Us.append(U)
+        Xs.append(X)
+        signs.append(np.broadcast_to(np.array(leg.signs, dtype=float), (U.shape[0], len(leg.signs))))
+        count += U.shape[0]
+    U, X = np.concatenate(Us), np.concatenate(Xs)
+    c = sampler.c
+    Q = coordinates(c, U, X)
+    return np.where(angle_columns(c), np.unwrap(Q, axis=0), Q), X, np.concatenate(signs), starts
