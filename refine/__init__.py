@@ -8,11 +8,13 @@ path (`planner.check_path`); `plan_and_refine(lengths, start, goal)` plans first
 share. The steps `refine` is made of are public for benchmarks and scripts: `closed_path` (a
 path's dense exact samples), `denser` and `time_optimal` (TOPP-RA under velocity, acceleration
 and torque limits), `torque_of_joints` (the actuated joints' torques along joint angles).
+`refine_linkage` times a linkage's plan (`planner.linkages`) along the path itself.
 """
 
 from planner import joint_angles
 
 from ._dense import closed_path
+from ._linkage import LinkageRefineResult, refine_linkage
 from ._options import MARGINS, RANGES, SOLVERS, Limits, RefineOptions
 from ._paths import arc_length, arc_parameter
 from ._refine import RefineResult, Status, plan_and_refine, refine, torque_of_joints
@@ -26,6 +28,7 @@ __all__ = [
     "RANGES",
     "SOLVERS",
     "Limits",
+    "LinkageRefineResult",
     "PathError",
     "RefineError",
     "RefineOptionError",
@@ -39,6 +42,7 @@ __all__ = [
     "joint_angles",
     "plan_and_refine",
     "refine",
+    "refine_linkage",
     "set_cache_size",
     "set_step_bytes",
     "time_optimal",

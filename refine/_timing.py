@@ -138,12 +138,7 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
     Raises RuntimeError if TOPP-RA finds no parameterisation.
     """
     import toppra
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
-    # toppra needs finite bounds: an unlimited joint (inf) gets one far above any limited one's
-    vmax = np.where(np.isfinite(vmax), vmax, UNLIMITED * np.nanmax(np.where(np.isfinite(vmax), vmax, np.nan)))
-    amax = np.where(np.isfinite(amax), amax, UNLIMITED * np.nanmax(np.where(np.isfinite(amax), amax, np.nan)))
     q = joint_angles(path)
     s = arc_length(path)
     keep = np.concatenate([[True], np.diff(s) > 1e-12])  # the spline needs increasing s
@@ -152,15 +147,48 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
         return np.zeros(path.shape[0]), np.zeros_like(joint_angles(path)), np.zeros_like(joint_angles(path))
     s = s / s[-1]
     geometric = toppra.SplineInterpolator(s, q)
+    grid = s
+    t, sd, u = parameterize(geometric, grid, vmax, amax, torque)
+    dq = geometric(grid, 1)
+    ddq = geometric(grid, 2)
+    vel = dq * sd[:, None]
+    acc = ddq * (sd * sd)[:, None] + dq * u[:, None]
+    if not keep.all():  # repeated samples share the time and derivatives of their first copy
+        idx = np.cumsum(keep) - 1
+        t, vel, acc = t[idx], vel[idx], acc[idx]
+    return t, vel, acc
+
+
+def _finite_bounds(bound: np.ndarray) -> np.ndarray:
+    """toppra needs finite bounds: an unlimited one (inf) gets one far above any limited one's."""
+    bound = np.asarray(bound, dtype=float)
+    finite = np.isfinite(bound)
+    top = float(bound[finite].max()) if finite.any() else 1.0
+    return np.where(finite, bound, UNLIMITED * top)
+
+
+def parameterize(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
+                 torque: tuple[TorqueOf, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """TOPP-RA along the toppra path `geometric` at its gridpoints `grid` `(G,)`, with `|v| <= vmax`
+    and `|a| <= amax` per coordinate (`inf`: unlimited) and, with `torque = (torque_of, limit (a,))`,
+    the actuated joints' torques within `limit`, at rest at both ends: times `(G,)`, the path
+    speed `sd` and the path acceleration `u` `(G,)` (constant from each gridpoint to the next; the
+    last repeats).
+
+    Raises RuntimeError if TOPP-RA finds no parameterisation.
+    """
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    vmax, amax = _finite_bounds(vmax), _finite_bounds(amax)
     constraints = [
         constraint.JointVelocityConstraint(np.stack([-vmax, vmax], axis=1)),
         constraint.JointAccelerationConstraint(np.stack([-amax, amax], axis=1)),
     ]
     if torque is not None:
-        limit = np.where(np.isfinite(torque[1]), torque[1], UNLIMITED * np.nanmax(np.where(np.isfinite(torque[1]),
-                                                                                          torque[1], np.nan)))
-        constraints.append(_torque_constraint(torque[0], (1.0 - TORQUE_MARGIN) * limit, q.shape[1]))
-    instance = algo.TOPPRA(constraints, geometric, gridpoints=s)
+        limit = _finite_bounds(torque[1])
+        constraints.append(_torque_constraint(torque[0], (1.0 - TORQUE_MARGIN) * limit, vmax.size))
+    instance = algo.TOPPRA(constraints, geometric, gridpoints=grid)
     sdd, sd, *_ = instance.compute_parameterization(0.0, 0.0)
     if sd is None or sdd is None or not np.all(np.isfinite(sd)):
         raise RuntimeError("TOPP-RA found no feasible time parameterisation")
@@ -170,12 +198,4 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
     sd = np.maximum(sd, 0.0)
     dt = 2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], 1e-300)
     t = np.concatenate([[0.0], np.cumsum(dt)])
-    u = np.concatenate([sdd, sdd[-1:]])
-    dq = geometric(grid, 1)
-    ddq = geometric(grid, 2)
-    vel = dq * sd[:, None]
-    acc = ddq * (sd * sd)[:, None] + dq * u[:, None]
-    if not keep.all():  # repeated samples share the time and derivatives of their first copy
-        idx = np.cumsum(keep) - 1
-        t, vel, acc = t[idx], vel[idx], acc[idx]
-    return t, vel, acc
+    return t, sd, np.concatenate([sdd, sdd[-1:]])

@@ -560,6 +560,20 @@ class RefineResponse(DescribedAnswer):
                                                                       "and actuated joints")
 
 
+class LinkageRefineResponse(LinkagePlanResponse):
+    """A linkage's refinement (api.md, "Linkages"): its plan, timed along the path itself."""
+
+    status: Literal[(*(s.value for s in refine.Status), "no_path")] = Field(  # type: ignore[valid-type]
+        description="optimal: one input, the motion is its circuit (nothing to smooth); fallback: two or more inputs, "
+                    "the planned path not smoothed; untimed: limits given but no timing found (unit-duration times); "
+                    "no_path")
+    times: list[float] | None = Field(description="K seconds from the start (unit duration without `limits`)")
+    velocities: list[list[float]] | None = Field(description="K x c, the coordinates' rates (units/s)")
+    accelerations: list[list[float]] | None = Field(description="K x c (units/s^2)")
+    metrics: dict[str, float | int | str | bool]
+    message: str
+
+
 class PlotRequest(PlanRequest):
     refine: bool = Field(default=False, description="also refine and draw the refined trajectories")
 

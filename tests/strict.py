@@ -23,6 +23,7 @@ from service.models import (
     InternalError,
     JointTrajectory,
     LinkagePlanResponse,
+    LinkageRefineResponse,
     LinkageTopologyResponse,
     PlanResponse,
     RefineResponse,
@@ -31,7 +32,8 @@ from service.models import (
 )
 
 #: The answers of a job's result, by what they can be.
-_RESULT = TypeAdapter(PlanResponse | RefineResponse | TopologyResponse | LinkagePlanResponse | LinkageTopologyResponse
+_RESULT = TypeAdapter(PlanResponse | RefineResponse | TopologyResponse | LinkagePlanResponse | LinkageRefineResponse
+                      | LinkageTopologyResponse
                       | JointTrajectory)
 _BATCH_LINE = re.compile(rb'^\{"index":\d+,"status":')
 

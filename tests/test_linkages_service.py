@@ -126,9 +126,8 @@ def test_bad_linkage_bodies_are_422_naming_the_field(client, body, field, match)
     assert ".".join(str(x) for x in detail["loc"][1:]).replace(".[", "[") .startswith(field.split("[")[0])
 
 
-def test_refine_and_plot_of_a_linkage_say_they_are_not_available_yet(client):
+def test_a_plot_of_a_linkage_says_it_is_not_available_yet(client):
     body = {"mechanism": linkage_example("four-bar"), "goal": {"joints": {"crank": 1.0}}}
-    for path in ("/v1/refine", "/v1/plot"):
-        r = client.post(path, json=body)
-        assert r.status_code == 422, r.text
-        assert "not available yet" in r.json()["detail"][0]["msg"]
+    r = client.post("/v1/plot", json=body)
+    assert r.status_code == 422, r.text
+    assert "not available yet" in r.json()["detail"][0]["msg"]

@@ -190,12 +190,22 @@ class JointLinkage:
     def slider_coordinate(self, name: str, X: np.ndarray) -> np.ndarray:
         """A slider's coordinate `(K,)`: its signed distance along its axis from its drawn position
         (in the guide's frame)."""
+        origin, direction = self.slider_line(name, X)
+        return np.einsum("ki,ki->k", X[:, self.index(name)] - origin, direction)
+
+    def slider_line(self, name: str, X: np.ndarray, rates: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """A slider's slot at positions `X` `(K, J, 2)`: the point of its drawn position and its unit
+        axis, each `(K, 2)` (in the guide's frame as it moves). Both are linear in the guide's
+        points, so with `rates` and `X` the points' derivatives they are the slot's derivatives
+        (zero on the ground)."""
         joint = self.joints[self.index(name)]
-        p = X[:, self.index(name)]
         assert joint.guide is not None and joint.axis is not None
         frame = self.guide_frame(joint.guide, X)
         if frame is None:
-            return (p - joint.at) @ joint.axis
+            shape = (X.shape[0], 2)
+            if rates:
+                return np.zeros(shape), np.zeros(shape)
+            return np.broadcast_to(joint.at, shape), np.broadcast_to(joint.axis, shape)
         a, b = frame
         ad, bd = self.drawn[self.index(self.fixed(self.link(joint.guide))[0])], \
             self.drawn[self.index(self.fixed(self.link(joint.guide))[1])]
@@ -203,8 +213,7 @@ class JointLinkage:
         axis = _local(joint.axis, bd - ad)
         v = b - a
         origin = a + local[0] * v + local[1] * _perp(v)
-        direction = axis[0] * v + axis[1] * _perp(v)
-        return np.einsum("ki,ki->k", p - origin, direction)
+        return origin, axis[0] * v + axis[1] * _perp(v)
 
 
 def _perp(v: np.ndarray) -> np.ndarray:

@@ -23,6 +23,7 @@ from planner.obstacles import DEFAULT_SEARCH_SECONDS
 from .circuits import Circuits, all_signs, circuits_of
 from .construct import Construction
 from .grid import drive_inputs, grid_plan
+from .joints import limit_vector, motion_joints
 from .model import JointLinkage
 from .motion import Configuration, LinkagePlan, drive_one_input, plan_one_input
 from .pylinkage_json import from_pylinkage
@@ -385,6 +386,43 @@ class LinkageProblem:
                 "change_points": [], "certificate": {"kind": "grid", "note": "circuits are certified for one input; with "
                                                      "more, a plan searches a grid of certified cells over the inputs"},
                 "configurations": reports, **self.describe()}
+
+    # --- timing -------------------------------------------------------------------------------
+
+    def refine_limits(self, limits: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """The velocity and acceleration limits `(c,)` per coordinate (radians, the drawing's
+        lengths) of a request's `limits` (`joints.limit_vector`), or None without limits."""
+        if limits is None:
+            return None
+        if limits.get("torque") is not None:
+            raise OptionError("`limits.torque` needs a linkage's dynamics (its inertia, the inputs' torques), which are "
+                              "not available yet for a linkage given by joints and links", "limits.torque")
+        return (limit_vector(self.construction, limits["velocity"], "limits.velocity", self.scale),
+                limit_vector(self.construction, limits["acceleration"], "limits.acceleration", self.scale))
+
+    def timed_dict(self, res: LinkagePlan, fields: Mapping[str, Any], described: bool = True) -> dict:
+        """/v1/refine's answer: the plan's (`plan_dict`) with a timing's `fields` (`status`,
+        `times`, `velocities` and `accelerations` in radians, `metrics`, `message`), in units."""
+        out = self.plan_dict(res, described)
+        out.update(fields)
+        for key in ("velocities", "accelerations"):
+            if out.get(key) is not None:
+                out[key] = self.angle_out(out[key])
+        return out
+
+    def motion_joints(self, selected: str | None = None) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """The joints of a timed export (`joints.motion_joints`), those `?joints=A,B` names when
+        given: names, weights `(c, e)` from the coordinates, which are angles `(e,)`."""
+        names, weights, angles = motion_joints(self.construction)
+        if selected is None or not selected.strip():
+            return names, weights, angles
+        keys = [key.strip() for key in selected.split(",")]
+        unknown = [key for key in keys if key not in names]
+        if unknown:
+            raise OptionError(f"`joints` names {unknown}, which this linkage's timed export does not carry: its joints "
+                              f"are {names}", "query.joints")
+        idx = [names.index(key) for key in keys]
+        return keys, weights[:, idx], angles[idx]
 
     # --- exports ------------------------------------------------------------------------------
 

@@ -141,11 +141,14 @@ def _among(problem: Problem, res: planner.PlanResult) -> dict:
 
 
 def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | None = None,
-                  described: bool = True) -> tuple[Problem, dict]:
+                  described: bool = True) -> tuple[AnyProblem, dict]:
     """/v1/refine's answer as a dict (planning first, within `max_samples`, without a path);
     `described` as for `plan_answer`."""
     options = _refine_options(req, time_limit_s)
-    problem = _single_loop(resolve(req), "refining and timing the motion")
+    resolved = resolve(req)
+    if isinstance(resolved, LinkageProblem):
+        return resolved, _refine_linkage(resolved, req, time_limit_s, max_samples, described)
+    problem = resolved
     limits = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
     keep: dict[str, Any] = {"joint_limits": list(problem.mechanism.joint_limits),
                             "joint_names": list(problem.mechanism.joint_names),
@@ -170,6 +173,25 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
                      **({} if problem.obstacles is None else {"clearance": problem.clearance_of(out.clearance)}),
                      **({} if problem.inertia is None else {"dynamics": problem.dynamics_of(out.dynamics, out.times, out.active)}),
                      **problem.describe(out.path if described else None, out.clearance)}
+
+
+def _refine_linkage(problem: LinkageProblem, req: RefineRequest, time_limit_s: float, max_samples: int | None,
+                    described: bool) -> dict:
+    """/v1/refine's answer for a linkage: its plan (from `start`, or the drawing, to `goal`) timed
+    along the path itself (`refine.refine_linkage`)."""
+    if req.path is not None:
+        raise refine.PathError("a linkage's refinement times its own plan: give `goal` (and `start`, or none for the "
+                               "drawing) instead of `path`")
+    limits = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
+    started = time.perf_counter()
+    planned = _plan(problem, req, max_samples)
+    if planned.path is None:
+        return problem.timed_dict(planned, {"status": "no_path", "times": None, "velocities": None, "accelerations": None,
+                                            "metrics": {}, "message": planned.reason or ""}, described)
+    out = refine.refine_linkage(problem.construction, planned, limits, time_limit_s - (time.perf_counter() - started))
+    return problem.timed_dict(planned, {"status": out.status.value, "times": out.times, "velocities": out.velocities,
+                                        "accelerations": out.accelerations, "metrics": out.metrics,
+                                        "message": out.message}, described)
 
 
 def _selected(problem: Problem, joints: str | None) -> list[int]:
@@ -219,8 +241,9 @@ def render(kind: str, problem: AnyProblem, answer: dict, fmt: str, joints: str |
             table = np.column_stack([table, torques[1]])
         body = export.csv_bytes(names, table) if fmt == "csv" else export.npy_bytes(table)
         return Answer(body, media, status)
-    problem = _single_loop(problem, "a timed export")
     times = np.asarray(answer["times"], dtype=float)
+    if isinstance(problem, LinkageProblem):
+        return _linkage_timed(problem, answer, path, times, fmt, joints, joint, value, status)
     q = problem.angle_out(problem.mechanism.joint_angles(path))
     if fmt == "motor_csv":
         if joint is None:
@@ -235,6 +258,24 @@ def render(kind: str, problem: AnyProblem, answer: dict, fmt: str, joints: str |
     effort = _efforts(problem, answer, cols)
     return Answer(export.json_bytes(export.joint_trajectory(names, times, q[:, cols], vel[:, cols], acc[:, cols], effort)),
                   export.JSON, status)
+
+
+def _linkage_timed(problem: LinkageProblem, answer: dict, path: np.ndarray, times: np.ndarray, fmt: str,
+                   joints: str | None, joint: str | None, value: str, status: str) -> Answer:
+    """A linkage's timed export: a motor table of one of its joints (`joint=`), or a
+    JointTrajectory of its inputs, revolute joints and sliders (`joints=` selects them)."""
+    if value == "torque":
+        raise planner.OptionError("`value=torque` needs a linkage's dynamics (its inputs' torques), which are not "
+                                  "available yet for a linkage given by joints and links", "query.value")
+    if fmt == "motor_csv" and joint is None:
+        raise planner.OptionError("`format=motor_csv` exports one joint: give `joint=` (an input's or a joint's name)",
+                                  "query.joint")
+    names, weights, angles = problem.motion_joints(joint if fmt == "motor_csv" else joints)
+    radians = [path, problem.angle_in(answer["velocities"]), problem.angle_in(answer["accelerations"])]
+    q, vel, acc = (np.where(angles, (x @ weights) / problem.scale, x @ weights) for x in radians)
+    if fmt == "motor_csv":
+        return Answer(export.motor_csv_bytes(times, q[:, 0]), export.CSV, status)
+    return Answer(export.json_bytes(export.joint_trajectory(names, times, q, vel, acc, None)), export.JSON, status)
 
 
 def _torques(answer: dict) -> tuple[list[str], np.ndarray] | None:

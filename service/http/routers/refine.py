@@ -7,12 +7,12 @@ from fastapi import APIRouter, Request
 from service.body import request_body
 from service.http.deps import Format, Joint, Joints, Value
 from service.http.routers._run import answer
-from service.models import EXPORT_RESPONSES, JointTrajectory, RefineRequest, RefineResponse
+from service.models import EXPORT_RESPONSES, JointTrajectory, LinkageRefineResponse, RefineRequest, RefineResponse
 
 router = APIRouter(prefix="/v1", tags=["refine"])
 
 
-@router.post("/refine", response_model=RefineResponse | JointTrajectory, openapi_extra=request_body(RefineRequest),
+@router.post("/refine", response_model=RefineResponse | LinkageRefineResponse | JointTrajectory, openapi_extra=request_body(RefineRequest),
              responses=EXPORT_RESPONSES)
 async def refine(request: Request, format: Format = "json", joints: Joints = None, joint: Joint = None,
                  value: Value = "angle"):

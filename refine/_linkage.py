@@ -1,0 +1,143 @@
+"""Timing a linkage's planned path (linkages.md section 5): TOPP-RA in the path's own length
+(`planner.linkages.arclength`), under velocity and acceleration limits per coordinate, at rest at
+both ends and at every corner (where a grid plan's legs meet at an angle), with the exact
+derivatives of the velocity analysis at every sample; without limits, unit duration in the
+path's length.
+
+The samples are the plan's own, every one exact: the timing adds times, velocities and
+accelerations, never a point of its own.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.linkages.arclength import PathRates, path_rates
+from planner.linkages.construct import Construction
+from planner.linkages.motion import LinkagePlan
+
+from ._refine import Status
+from ._timing import parameterize, time_optimal_seconds
+
+__all__ = ["LinkageRefineResult", "LinkageTiming", "refine_linkage", "time_linkage"]
+
+
+@dataclass(frozen=True)
+class LinkageTiming:
+    """A timed linkage path: `times` `(K,)` seconds from the start, the coordinates' `velocities`
+    and `accelerations` `(K, c)` (at a corner, where the motion stops, the acceleration leaving it),
+    and whether TOPP-RA `timed` it (False: unit duration in the path's length)."""
+
+    times: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    timed: bool
+
+
+class _Sampled:
+    """A toppra geometric path that knows its values and derivatives at its gridpoints only
+    (exact ones, from the velocity analysis): `s` `(G,)`, `q`, `dq`, `ddq` `(G, c)`."""
+
+    def __init__(self, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
+        self.s, self.values = s, (q, dq, ddq)
+
+    @property
+    def dof(self) -> int:
+        return self.values[0].shape[1]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.s[0], self.s[-1]])
+
+    def __call__(self, x, order: int = 0) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        i = np.clip(np.searchsorted(self.s, x), 0, self.s.size - 1)
+        lower = np.clip(i - 1, 0, self.s.size - 1)
+        i = np.where(np.abs(self.s[lower] - x) < np.abs(self.s[i] - x), lower, i)
+        if not np.allclose(self.s[i], x, rtol=0.0, atol=1e-9 * max(self.s[-1], 1e-300)):
+            raise ValueError("a sampled linkage path is known at its own samples only")
+        return self.values[order][i]
+
+
+def time_linkage(rates: PathRates, vmax: np.ndarray | None, amax: np.ndarray | None) -> LinkageTiming:
+    """The path `rates` timed under `|velocity| <= vmax` and `|acceleration| <= amax` `(c,)` per
+    coordinate (inf: unlimited; None for both: unit duration), stopping at each corner.
+
+    Raises RuntimeError if TOPP-RA finds no parameterisation of a stretch.
+    """
+    K, c = rates.Q.shape
+    if vmax is None or amax is None:
+        total = max(float(rates.s[-1]), 1e-300)
+        dQ, ddQ = rates.dQ[1].copy(), rates.ddQ[1].copy()
+        return LinkageTiming(rates.s / total, dQ * total, ddQ * total * total, False)
+    times, vel, acc = np.zeros(K), np.zeros((K, c)), np.zeros((K, c))
+    offset = 0.0
+    for a, b in rates.segments:
+        dq, ddq = rates.dQ[1, a:b + 1].copy(), rates.ddQ[1, a:b + 1].copy()
+        dq[-1], ddq[-1] = rates.dQ[0, b], rates.ddQ[0, b]  # the stretch arrives at its last sample
+        s = rates.s[a:b + 1] - rates.s[a]
+        t, sd, u = parameterize(_Sampled(s, rates.Q[a:b + 1], dq, ddq), s, vmax, amax)
+        times[a:b + 1] = offset + t
+        vel[a:b + 1] = dq * sd[:, None]
+        acc[a:b] = (ddq * (sd * sd)[:, None] + dq * u[:, None])[:-1]
+        acc[b] = ddq[-1] * sd[-1] ** 2 + dq[-1] * u[-1]
+        offset = times[b]
+    return LinkageTiming(times, vel, acc, True)
+
+
+@dataclass(frozen=True)
+class LinkageRefineResult:
+    """`refine_linkage`'s answer. status: OPTIMAL with one input (the motion is its circuit: nothing
+    to smooth), FALLBACK with more (the planned path, not smoothed), UNTIMED when limits were given
+    but TOPP-RA found no timing or the time limit left no room for it (unit-duration times).
+    times `(K,)`, velocities and accelerations `(K, c)` of the plan's coordinates; metrics:
+    samples, corners, dead_points, timing ("toppra" or "unit duration"), seconds."""
+
+    status: Status
+    times: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    message: str
+    metrics: dict = field(default_factory=dict)
+
+
+def refine_linkage(construction: Construction, plan: LinkagePlan, limits: tuple[np.ndarray, np.ndarray] | None,
+                   time_limit_s: float = float("inf")) -> LinkageRefineResult:
+    """The plan `plan` (with a path) of `construction`'s linkage timed under `limits` (`(vmax,
+    amax)` per coordinate, or None for unit duration) within `time_limit_s` seconds."""
+    started = time.perf_counter()
+    assert plan.path is not None and plan.points is not None and plan.signs is not None
+    inputs = len(construction.linkage.inputs)
+    rates = path_rates(construction, plan.path[:, :inputs], plan.signs, plan.path, plan.points)
+    status = Status.OPTIMAL if inputs == 1 else Status.FALLBACK
+    words = ["one input: the motion is its circuit, nothing to smooth" if inputs == 1 else
+             "not smoothed (smoothing a motion of two or more inputs is not available yet): the planned path"]
+    timing = None
+    if limits is not None:
+        left = time_limit_s - (time.perf_counter() - started)
+        if time_optimal_seconds(plan.path.shape[0], plan.path.shape[1]) > left:
+            words.append(f"untimed: timing {plan.path.shape[0]} samples would take longer than the {left:.3g} s left")
+        else:
+            try:
+                timing = time_linkage(rates, *limits)
+            except RuntimeError as exc:
+                words.append(f"untimed: {exc}")
+        if timing is None:
+            status = Status.UNTIMED
+        else:
+            corners = f", stopping at its {len(rates.corners)} corners" if rates.corners else ""
+            words.append(f"timed by TOPP-RA under the limits{corners}")
+    if timing is None:
+        timing = time_linkage(rates, None, None)
+        if limits is None:
+            words.append("unit duration in the path's length (give `limits` for a timing)")
+    if plan.dead_points:
+        words.append(f"the path passes {len(plan.dead_points)} dead point(s) of the input, where it cannot drive the "
+                     "mechanism alone (its rate is 0 there while the links move)")
+    metrics = {"samples": int(plan.path.shape[0]), "corners": len(rates.corners), "dead_points": len(plan.dead_points),
+               "timing": "toppra" if timing.timed else "unit duration", "seconds": time.perf_counter() - started}
+    return LinkageRefineResult(status, timing.times, timing.velocities, timing.accelerations, "; ".join(words) + ".",
+                               metrics)
