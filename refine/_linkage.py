@@ -1,8 +1,9 @@
 """Timing a linkage's planned path (linkages.md section 5): TOPP-RA in the path's own length
-(`planner.linkages.arclength`), under velocity and acceleration limits per coordinate, at rest at
-both ends and at every corner (where a grid plan's legs meet at an angle), with the exact
-derivatives of the velocity analysis at every sample; without limits, unit duration in the
-path's length.
+(`planner.linkages.arclength`), under velocity and acceleration limits per coordinate and the
+inputs' torque or force limits, at rest at both ends and at every corner (where a grid plan's legs
+meet at an angle), with the exact derivatives of the velocity analysis at every sample; without
+limits, unit duration in the path's length. With mass properties, the inverse dynamics along the
+timed motion (`planner.linkages.dynamics`).
 
 The samples are the plan's own, every one exact: the timing adds times, velocities and
 accelerations, never a point of its own.
@@ -17,10 +18,11 @@ import numpy as np
 
 from planner.linkages.arclength import PathRates, path_rates
 from planner.linkages.construct import Construction
+from planner.linkages.dynamics import LinkageDynamics, LinkageInertia, inverse_dynamics, torque_coefficients
 from planner.linkages.motion import LinkagePlan
 
 from ._refine import Status
-from ._timing import parameterize, time_optimal_seconds
+from ._timing import active_limits, parameterize, time_optimal_seconds
 
 __all__ = ["LinkageRefineResult", "LinkageTiming", "refine_linkage", "time_linkage"]
 
@@ -29,11 +31,14 @@ __all__ = ["LinkageRefineResult", "LinkageTiming", "refine_linkage", "time_linka
 class LinkageTiming:
     """A timed linkage path: `times` `(K,)` seconds from the start, the coordinates' `velocities`
     and `accelerations` `(K, c)` (at a corner, where the motion stops, the acceleration leaving it),
-    and whether TOPP-RA `timed` it (False: unit duration in the path's length)."""
+    the path speed `sd` and acceleration `sdd` `(K,)` in its length (leaving each sample), and
+    whether TOPP-RA `timed` it (False: unit duration in the path's length)."""
 
     times: np.ndarray
     velocities: np.ndarray
     accelerations: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
     timed: bool
 
 
@@ -52,19 +57,30 @@ class _Sampled:
     def path_interval(self) -> np.ndarray:
         return np.array([self.s[0], self.s[-1]])
 
-    def __call__(self, x, order: int = 0) -> np.ndarray:
+    def index(self, x) -> np.ndarray:
+        """The samples at path positions `x` (which must be the gridpoints)."""
         x = np.asarray(x, dtype=float)
         i = np.clip(np.searchsorted(self.s, x), 0, self.s.size - 1)
         lower = np.clip(i - 1, 0, self.s.size - 1)
         i = np.where(np.abs(self.s[lower] - x) < np.abs(self.s[i] - x), lower, i)
         if not np.allclose(self.s[i], x, rtol=0.0, atol=1e-9 * max(self.s[-1], 1e-300)):
             raise ValueError("a sampled linkage path is known at its own samples only")
-        return self.values[order][i]
+        return i
+
+    def __call__(self, x, order: int = 0) -> np.ndarray:
+        return self.values[order][self.index(x)]
 
 
-def time_linkage(rates: PathRates, vmax: np.ndarray | None, amax: np.ndarray | None) -> LinkageTiming:
+#: The inputs' torque or force coefficients along a path, `(a, b, c)` each `(2, K, a)` (arriving,
+#: leaving each sample): the forces are `a sdd + b sd^2 + c`.
+ForceCoefficients = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def time_linkage(rates: PathRates, vmax: np.ndarray | None, amax: np.ndarray | None,
+                 torque: tuple[ForceCoefficients, np.ndarray] | None = None) -> LinkageTiming:
     """The path `rates` timed under `|velocity| <= vmax` and `|acceleration| <= amax` `(c,)` per
-    coordinate (inf: unlimited; None for both: unit duration), stopping at each corner.
+    coordinate (inf: unlimited; None for both: unit duration) and, with `torque = (coefficients,
+    limit (a,))`, the inputs' forces within `limit`, stopping at each corner.
 
     Raises RuntimeError if TOPP-RA finds no parameterisation of a stretch.
     """
@@ -72,20 +88,27 @@ def time_linkage(rates: PathRates, vmax: np.ndarray | None, amax: np.ndarray | N
     if vmax is None or amax is None:
         total = max(float(rates.s[-1]), 1e-300)
         dQ, ddQ = rates.dQ[1].copy(), rates.ddQ[1].copy()
-        return LinkageTiming(rates.s / total, dQ * total, ddQ * total * total, False)
+        return LinkageTiming(rates.s / total, dQ * total, ddQ * total * total, np.full(K, total), np.zeros(K), False)
     times, vel, acc = np.zeros(K), np.zeros((K, c)), np.zeros((K, c))
+    speed, accel = np.zeros(K), np.zeros(K)
     offset = 0.0
     for a, b in rates.segments:
         dq, ddq = rates.dQ[1, a:b + 1].copy(), rates.ddQ[1, a:b + 1].copy()
         dq[-1], ddq[-1] = rates.dQ[0, b], rates.ddQ[0, b]  # the stretch arrives at its last sample
         s = rates.s[a:b + 1] - rates.s[a]
-        t, sd, u = parameterize(_Sampled(s, rates.Q[a:b + 1], dq, ddq), s, vmax, amax)
+        path = _Sampled(s, rates.Q[a:b + 1], dq, ddq)
+        limit = None
+        if torque is not None:
+            stretch = tuple(np.concatenate([x[1, a:b], x[0, b:b + 1]]) for x in torque[0])
+            limit = (lambda _path, grid, cf=stretch, p=path: tuple(x[p.index(grid)] for x in cf), torque[1])
+        t, sd, u = parameterize(path, s, vmax, amax, limit)
         times[a:b + 1] = offset + t
         vel[a:b + 1] = dq * sd[:, None]
         acc[a:b] = (ddq * (sd * sd)[:, None] + dq * u[:, None])[:-1]
         acc[b] = ddq[-1] * sd[-1] ** 2 + dq[-1] * u[-1]
+        speed[a:b + 1], accel[a:b + 1] = sd, u
         offset = times[b]
-    return LinkageTiming(times, vel, acc, True)
+    return LinkageTiming(times, vel, acc, speed, accel, True)
 
 
 @dataclass(frozen=True)
@@ -93,8 +116,11 @@ class LinkageRefineResult:
     """`refine_linkage`'s answer. status: OPTIMAL with one input (the motion is its circuit: nothing
     to smooth), FALLBACK with more (the planned path, not smoothed), UNTIMED when limits were given
     but TOPP-RA found no timing or the time limit left no room for it (unit-duration times).
-    times `(K,)`, velocities and accelerations `(K, c)` of the plan's coordinates; metrics:
-    samples, corners, dead_points, timing ("toppra" or "unit duration"), seconds."""
+    times `(K,)`, velocities and accelerations `(K, c)` of the plan's coordinates; dynamics with
+    mass properties (`LinkageDynamics`: the inputs' forces `(K, a)`, the pins' reactions); active:
+    runs of samples where a limit is active (`_timing.active_limits`: velocity and acceleration by
+    coordinate, torque by input); metrics: samples, corners, dead_points, timing ("toppra" or
+    "unit duration"), seconds."""
 
     status: Status
     times: np.ndarray
@@ -102,12 +128,33 @@ class LinkageRefineResult:
     accelerations: np.ndarray
     message: str
     metrics: dict = field(default_factory=dict)
+    dynamics: LinkageDynamics | None = None
+    active: tuple[dict, ...] = ()
+
+
+def _coefficients(construction: Construction, inertia: LinkageInertia, plan: LinkagePlan, rates: PathRates
+                  ) -> ForceCoefficients:
+    """The inputs' force coefficients `(2, K, a)` each, arriving at and leaving every sample."""
+    assert plan.path is not None and plan.signs is not None
+    a, B = len(construction.linkage.inputs), len(construction.linkage.links)
+    U = plan.path[:, :a]
+    sides: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for side in (0, 1):
+        if side == 1 and not rates.corners:
+            sides.append(sides[0])
+            continue
+        sides.append(torque_coefficients(construction, inertia, U, plan.signs, rates.X, rates.dX[side], rates.ddX[side],
+                                         rates.dQ[side][:, a:a + B], rates.ddQ[side][:, a:a + B]))
+    return tuple(np.stack([sides[0][k], sides[1][k]]) for k in range(3))  # type: ignore[return-value]
 
 
 def refine_linkage(construction: Construction, plan: LinkagePlan, limits: tuple[np.ndarray, np.ndarray] | None,
-                   time_limit_s: float = float("inf")) -> LinkageRefineResult:
+                   time_limit_s: float = float("inf"), inertia: LinkageInertia | None = None,
+                   torque: np.ndarray | None = None) -> LinkageRefineResult:
     """The plan `plan` (with a path) of `construction`'s linkage timed under `limits` (`(vmax,
-    amax)` per coordinate, or None for unit duration) within `time_limit_s` seconds."""
+    amax)` per coordinate, or None for unit duration) and, with `inertia`, `torque` `(a,)` (the
+    inputs' torque or force limits, inf: unlimited), within `time_limit_s` seconds; with `inertia`,
+    its inverse dynamics."""
     started = time.perf_counter()
     assert plan.path is not None and plan.points is not None and plan.signs is not None
     inputs = len(construction.linkage.inputs)
@@ -115,6 +162,7 @@ def refine_linkage(construction: Construction, plan: LinkagePlan, limits: tuple[
     status = Status.OPTIMAL if inputs == 1 else Status.FALLBACK
     words = ["one input: the motion is its circuit, nothing to smooth" if inputs == 1 else
              "not smoothed (smoothing a motion of two or more inputs is not available yet): the planned path"]
+    coefficients = None if inertia is None or torque is None else _coefficients(construction, inertia, plan, rates)
     timing = None
     if limits is not None:
         left = time_limit_s - (time.perf_counter() - started)
@@ -122,7 +170,8 @@ def refine_linkage(construction: Construction, plan: LinkagePlan, limits: tuple[
             words.append(f"untimed: timing {plan.path.shape[0]} samples would take longer than the {left:.3g} s left")
         else:
             try:
-                timing = time_linkage(rates, *limits)
+                timing = time_linkage(rates, *limits, None if coefficients is None or torque is None
+                                      else (coefficients, torque))
             except RuntimeError as exc:
                 words.append(f"untimed: {exc}")
         if timing is None:
@@ -137,7 +186,21 @@ def refine_linkage(construction: Construction, plan: LinkagePlan, limits: tuple[
     if plan.dead_points:
         words.append(f"the path passes {len(plan.dead_points)} dead point(s) of the input, where it cannot drive the "
                      "mechanism alone (its rate is 0 there while the links move)")
+    dynamics = None
+    active: tuple[dict, ...] = ()
+    if inertia is not None and timing.timed:
+        B = len(construction.linkage.links)
+        sd, sdd = timing.sd, timing.sdd
+        acc = rates.dX[1] * sdd[:, None, None] + rates.ddX[1] * (sd * sd)[:, None, None]
+        alpha = rates.dQ[1][:, inputs:inputs + B] * sdd[:, None] + rates.ddQ[1][:, inputs:inputs + B] * (sd * sd)[:, None]
+        dynamics = inverse_dynamics(construction, inertia, plan.path[:, :inputs], plan.signs, plan.points, acc, alpha,
+                                    timing.velocities[:, :inputs])
+    if timing.timed and limits is not None:
+        values = {"velocity": (timing.velocities, limits[0]), "acceleration": (timing.accelerations, limits[1])}
+        if dynamics is not None and torque is not None:
+            values["torque"] = (dynamics.forces, torque)
+        active = tuple(active_limits(values))
     metrics = {"samples": int(plan.path.shape[0]), "corners": len(rates.corners), "dead_points": len(plan.dead_points),
                "timing": "toppra" if timing.timed else "unit duration", "seconds": time.perf_counter() - started}
     return LinkageRefineResult(status, timing.times, timing.velocities, timing.accelerations, "; ".join(words) + ".",
-                               metrics)
+                               metrics, dynamics, active)

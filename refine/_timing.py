@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import sys
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -96,8 +97,27 @@ def unit_duration(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 TorqueOf = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def _torque_constraint(torque_of: TorqueOf, limit: np.ndarray, dof: int):
-    """toppra's linear second-order constraint `|tau| <= limit` from `torque_of`, vectorised over
+#: The torque constraint's coefficients at gridpoints: `coefficients(path, gridpoints)` gives `a`,
+#: `b`, `c` `(G, a)` with the actuated joints' torques `a sdd + b sd^2 + c` (NaN rows where singular).
+Coefficients = Callable[[Any, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def joint_coefficients(torque_of: TorqueOf) -> Coefficients:
+    """The torque constraint's coefficients of a chain's `torque_of(q, qd, qdd)`, linear in the
+    accelerations and quadratic in the rates: `c = tau(q, 0, 0)`, `a = tau(q, 0, q') - c`,
+    `b = tau(q, q', q'') - c`."""
+
+    def coefficients(path, gridpoints):
+        q, qs, qss = path(gridpoints), path(gridpoints, 1), path(gridpoints, 2)
+        zero = np.zeros_like(q)
+        c = torque_of(q, zero, zero)
+        return torque_of(q, zero, qs) - c, torque_of(q, qs, qss) - c, c
+
+    return coefficients
+
+
+def _torque_constraint(coefficients: Coefficients, limit: np.ndarray, dof: int):
+    """toppra's linear second-order constraint `|tau| <= limit` from `coefficients`, vectorised over
     the gridpoints (a singular gridpoint, with no torques, is left unconstrained), discretised by
     interpolation: each interval's constant path acceleration keeps the limits at both its ends
     (by collocation the last gridpoint's torques, reached with the last interval's deceleration,
@@ -113,11 +133,7 @@ def _torque_constraint(torque_of: TorqueOf, limit: np.ndarray, dof: int):
             self.set_discretization_type(DiscretizationType.Interpolation)
 
         def compute_constraint_params(self, path, gridpoints):
-            q, qs, qss = path(gridpoints), path(gridpoints, 1), path(gridpoints, 2)
-            zero = np.zeros_like(q)
-            c = torque_of(q, zero, zero)
-            a = torque_of(q, zero, qs) - c
-            b = torque_of(q, qs, qss) - c
+            a, b, c = (np.array(x, dtype=float) for x in coefficients(path, gridpoints))
             bad = ~np.isfinite(a).all(axis=1) | ~np.isfinite(b).all(axis=1) | ~np.isfinite(c).all(axis=1)
             a[bad], b[bad], c[bad] = 0.0, 0.0, 0.0
             m = limit.size
@@ -148,7 +164,8 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
     s = s / s[-1]
     geometric = toppra.SplineInterpolator(s, q)
     grid = s
-    t, sd, u = parameterize(geometric, grid, vmax, amax, torque)
+    t, sd, u = parameterize(geometric, grid, vmax, amax,
+                            None if torque is None else (joint_coefficients(torque[0]), torque[1]))
     dq = geometric(grid, 1)
     ddq = geometric(grid, 2)
     vel = dq * sd[:, None]
@@ -168,10 +185,10 @@ def _finite_bounds(bound: np.ndarray) -> np.ndarray:
 
 
 def parameterize(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
-                 torque: tuple[TorqueOf, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 torque: tuple[Coefficients, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """TOPP-RA along the toppra path `geometric` at its gridpoints `grid` `(G,)`, with `|v| <= vmax`
-    and `|a| <= amax` per coordinate (`inf`: unlimited) and, with `torque = (torque_of, limit (a,))`,
-    the actuated joints' torques within `limit`, at rest at both ends: times `(G,)`, the path
+    and `|a| <= amax` per coordinate (`inf`: unlimited) and, with `torque = (coefficients, limit
+    (a,))`, the actuated joints' torques within `limit`, at rest at both ends: times `(G,)`, the path
     speed `sd` and the path acceleration `u` `(G,)` (constant from each gridpoint to the next; the
     last repeats).
 

@@ -152,6 +152,27 @@ class LinkageCouplerPointModel(Strict):
     normal: float = Field(default=0.0, description="fraction of that vector to its left")
 
 
+class JointMassModel(Strict):
+    mass: float = Field(ge=0, description="a point mass at the joint (a piston, a load); it rides on the first link "
+                                          "the joint is fixed on")
+
+
+class LinkagePointLoadModel(Strict):
+    point: str = Field(description="a joint's or a coupler point's name")
+    force: Point = Field(description="a constant force [fx, fy] there, in the mechanism's frame")
+
+
+class LinkageLinkTorqueModel(Strict):
+    link: str = Field(description="a link's name")
+    torque: float = Field(description="a constant torque on it")
+
+
+class BetweenForceModel(Strict):
+    between: list[str] = Field(min_length=2, max_length=2, description="two joints")
+    force: float = Field(description="a constant force along their line, positive pushing them apart (a spring, a "
+                                     "passive cylinder)")
+
+
 class LinkageMechanismModel(Strict):
     """A linkage given by joints, links and inputs (api.md, "Linkages")."""
 
@@ -161,6 +182,13 @@ class LinkageMechanismModel(Strict):
         default_factory=list, description="what is driven: as many as the mobility")
     joint_limits: dict[str, Point] | None = Field(default=None, description="input name -> [lo, hi] (a crank's in `units`)")
     coupler_points: list[LinkageCouplerPointModel] = Field(default_factory=list)
+    inertia: dict[str, LinkInertiaModel | JointMassModel] | None = Field(
+        default=None, description="for the dynamics: a link's name -> {mass, com: [along, normal] (fractions of the "
+                                  "vector from its first joint to its second), inertia}; a joint's name -> {mass}")
+    gravity: Point | None = Field(default=None, description="[gx, gy] in the mechanism's frame (default none)")
+    loads: list[LinkagePointLoadModel | LinkageLinkTorqueModel | BetweenForceModel] = Field(
+        default_factory=list, description="constant loads: a force at a joint or coupler point, a torque on a link, a "
+                                          "force between two joints")
 
 
 class PylinkageMechanismModel(Strict):
@@ -560,6 +588,15 @@ class RefineResponse(DescribedAnswer):
                                                                       "and actuated joints")
 
 
+class LinkageDynamicsReport(DynamicsReport):
+    """A linkage's dynamics: the single loop's fields, the inputs as `actuated` (a crank's torque, an
+    actuator's or a slider input's force), and the pins of `reactions`."""
+
+    reactions: list[list[Point]] | None = Field(default=None, description="K x pins x 2, the force on each pin's link at "
+                                                                          "its joint, when `include` asks")
+    pins: list[list[str]] | None = Field(default=None, description="[joint, link] of each column of `reactions`")
+
+
 class LinkageRefineResponse(LinkagePlanResponse):
     """A linkage's refinement (api.md, "Linkages"): its plan, timed along the path itself."""
 
@@ -572,6 +609,7 @@ class LinkageRefineResponse(LinkagePlanResponse):
     accelerations: list[list[float]] | None = Field(description="K x c (units/s^2)")
     metrics: dict[str, float | int | str | bool]
     message: str
+    dynamics: LinkageDynamicsReport | None = Field(default=None, description="a timed answer of a linkage with inertia")
 
 
 class PlotRequest(PlanRequest):

@@ -189,7 +189,7 @@ def test_a_two_input_path_stops_at_its_corners():
     goal = {"inputs": {"boom_cylinder": drawn.values[0] + 0.25, "stick_cylinder": drawn.values[1] - 0.12},
             "signs": "start"}
     problem, res = _plan(m, goal)
-    limits = problem.refine_limits({"velocity": {"boom_cylinder": 0.1, "stick_cylinder": 0.1},
+    limits, _ = problem.refine_limits({"velocity": {"boom_cylinder": 0.1, "stick_cylinder": 0.1},
                                     "acceleration": {"boom_cylinder": 0.2, "stick_cylinder": 0.2}})
     out = refine.refine_linkage(problem.construction, res, limits)
     assert out.status == refine.Status.FALLBACK and "not smoothed" in out.message
@@ -252,9 +252,9 @@ def test_a_linkage_refinement_exports_its_table_trajectory_and_motor(client):
 @pytest.mark.parametrize("query, extra, field, match", [
     ("", {"limits": {"velocity": {"nope": 1.0}, "acceleration": 1.0}}, "limits.velocity", "'nope', which is not a coordinate"),
     ("", {"limits": {"velocity": [1.0, 2.0], "acceleration": 1.0}}, "limits.velocity", "gives 2 limits, but the linkage has 4"),
-    ("", {"limits": {"velocity": 1.0, "acceleration": 1.0, "torque": 2.0}}, "limits.torque", "needs a linkage's dynamics"),
+    ("", {"limits": {"velocity": 1.0, "acceleration": 1.0, "torque": 2.0}}, "limits.torque", "need the mechanism's `inertia`"),
     ("", {"path": [[0.0, 0.0, 0.0, 0.0]] * 2}, "path", "times its own plan"),
-    ("?format=motor_csv&joint=rocker&value=torque", {}, "query.value", "needs a linkage's dynamics"),
+    ("?format=motor_csv&joint=rocker&value=torque", {}, "query.value", "needs the torque or force of input 'rocker'"),
     ("?format=motor_csv", {}, "query.joint", "exports one joint"),
     ("?format=joint_trajectory&joints=Z", {}, "query.joints", "names ['Z']"),
 ])

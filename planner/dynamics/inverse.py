@@ -38,7 +38,7 @@ import numpy as np
 from planner.errors import PlannerError
 from planner.loop.linkage import Linkage
 
-__all__ = ["Dynamics", "DynamicsError", "Inertia", "actuated_joints", "inverse_dynamics"]
+__all__ = ["Dynamics", "DynamicsError", "Inertia", "actuated_joints", "inverse_dynamics", "motor_summary"]
 
 #: A sample is singular (the actuated joints cannot drive the chain there, and no torques are
 #: given for it) when the three passive pivots' triangle has a quality (4 sqrt(3) area over the sum
@@ -163,19 +163,27 @@ class Dynamics:
     def summary(self, times: np.ndarray | None = None) -> list[dict]:
         """Per motor: `peak_torque` (largest magnitude), `rms_torque` (over time when `times (K,)`
         are given, else over samples) and `peak_power`, over the regular samples."""
-        ok = ~self.singular
-        out = []
-        for c, joint in enumerate(self.actuated.tolist()):
-            tau, power = self.torques[ok, c], self.power[ok, c]
-            if times is not None and ok.sum() > 1:
-                t = np.asarray(times, dtype=float)[ok]
-                span = float(t[-1] - t[0])
-                rms = math.sqrt(float(np.trapezoid(tau * tau, t)) / span) if span > 0 else float(np.sqrt(np.mean(tau * tau)))
-            else:
-                rms = float(np.sqrt(np.mean(tau * tau))) if tau.size else float("nan")
-            out.append({"joint": int(joint), "peak_torque": float(np.abs(tau).max(initial=0.0)), "rms_torque": rms,
-                        "peak_power": float(np.abs(power).max(initial=0.0))})
-        return out
+        return [dict(m, joint=int(joint)) for m, joint in
+                zip(motor_summary(self.torques, self.power, self.singular, times), self.actuated.tolist(), strict=True)]
+
+
+def motor_summary(torques: np.ndarray, power: np.ndarray, singular: np.ndarray, times: np.ndarray | None = None
+                  ) -> list[dict]:
+    """Per column of `torques` and `power` `(K, a)`: `peak_torque`, `rms_torque` (over time when
+    `times (K,)` are given, else over samples) and `peak_power`, over the samples not `singular` `(K,)`."""
+    ok = ~np.asarray(singular, dtype=bool)
+    out = []
+    for c in range(torques.shape[1]):
+        tau, pw = torques[ok, c], power[ok, c]
+        if times is not None and ok.sum() > 1:
+            t = np.asarray(times, dtype=float)[ok]
+            span = float(t[-1] - t[0])
+            rms = math.sqrt(float(np.trapezoid(tau * tau, t)) / span) if span > 0 else float(np.sqrt(np.mean(tau * tau)))
+        else:
+            rms = float(np.sqrt(np.mean(tau * tau))) if tau.size else float("nan")
+        out.append({"peak_torque": float(np.abs(tau).max(initial=0.0)), "rms_torque": rms,
+                    "peak_power": float(np.abs(pw).max(initial=0.0))})
+    return out
 
 
 def actuated_joints(actuated: object, n: int, field: str = "actuated") -> np.ndarray:

@@ -17,11 +17,13 @@ import numpy as np
 import orjson
 
 from planner.cache import BytesLRU
+from planner.dynamics import motor_summary
 from planner.errors import ConfigurationError, OptionError
 from planner.obstacles import DEFAULT_SEARCH_SECONDS
 
 from .circuits import Circuits, all_signs, circuits_of
 from .construct import Construction
+from .dynamics import LinkageDynamics, LinkageInertia
 from .grid import drive_inputs, grid_plan
 from .joints import limit_vector, motion_joints
 from .model import JointLinkage
@@ -77,13 +79,15 @@ def model_of(mechanism: Mapping[str, Any], scale: float = 1.0) -> LinkageModel:
 @dataclass(frozen=True)
 class LinkageProblem:
     """A linkage request resolved: the `model`, `start` (a Configuration), `goal` (a Configuration,
-    a driven target `{"input": index, "value": radians or length}`, or None), `units`, `include`."""
+    a driven target `{"input": index, "value": radians or length}`, or None), `units`, `include`,
+    and the mechanism's mass properties and loads (`inertia`, when it gives `inertia`)."""
 
     model: LinkageModel
     start: Configuration
     goal: Configuration | dict | None
     units: str
     include: tuple[str, ...]
+    inertia: LinkageInertia | None = None
 
     @classmethod
     def of(cls, description: Mapping[str, Any]) -> LinkageProblem:
@@ -94,8 +98,16 @@ class LinkageProblem:
         for key in ("obstacles", "actuated", "lengths"):
             if description.get(key) is not None:
                 raise OptionError(f"`{key}` does not apply to a linkage given by joints and links yet", key)
-        model = model_of(description["mechanism"], scale)
+        mechanism = description["mechanism"]
+        model = model_of(mechanism, scale)
         include = tuple(description.get("include") or ("link_angles",))
+        inertia = None
+        if isinstance(mechanism, Mapping) and mechanism.get("inertia") is not None:
+            inertia = LinkageInertia.of(model.construction, mechanism["inertia"], mechanism.get("gravity"),
+                                        mechanism.get("loads") or ())
+        elif isinstance(mechanism, Mapping) and (mechanism.get("gravity") is not None or mechanism.get("loads")):
+            raise OptionError("`mechanism.gravity` and `mechanism.loads` act on masses: give `mechanism.inertia` too",
+                              "mechanism.inertia")
         shell = cls(model, Configuration(0.0, ()), None, units, include)
         start_form = description.get("start")
         start = shell.drawn if start_form is None else shell.configuration(start_form, "start")
@@ -113,7 +125,7 @@ class LinkageProblem:
             goal = {"input": 0, "value": values[0], "values": values}
         elif goal_form is not None:
             goal = shell.configuration(goal_form, "goal", start)
-        return cls(model, start, goal, units, include)
+        return cls(model, start, goal, units, include, inertia)
 
     # --- forms --------------------------------------------------------------------------------
 
@@ -303,6 +315,13 @@ class LinkageProblem:
             out[cp.name] = points[:, a] + cp.along * v + cp.normal * np.stack([-v[:, 1], v[:, 0]], axis=1)
         return out
 
+    def point_words(self, p: dict) -> str:
+        """A dead or change point a path passes, in words (`root_words` with one input)."""
+        if "root" in p:
+            return self.root_words(p["root"])
+        d = self._point_dict(p)
+        return f"inputs {d['inputs']} (joint {d['joint']!r}: links {d['links']} in line)"
+
     def _point_dict(self, p: dict) -> dict:
         """A dead or change point a path passes, as the answer gives it (values in units)."""
         if "root" in p:
@@ -389,16 +408,61 @@ class LinkageProblem:
 
     # --- timing -------------------------------------------------------------------------------
 
-    def refine_limits(self, limits: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray] | None:
+    def refine_limits(self, limits: Mapping[str, Any] | None) -> tuple[tuple[np.ndarray, np.ndarray] | None,
+                                                                       np.ndarray | None]:
         """The velocity and acceleration limits `(c,)` per coordinate (radians, the drawing's
-        lengths) of a request's `limits` (`joints.limit_vector`), or None without limits."""
+        lengths) of a request's `limits` (`joints.limit_vector`), or None without limits; and the
+        inputs' torque or force limits `(a,)` (a number for every input, one per input, or a map
+        by input name, others unlimited; unscaled), or None."""
         if limits is None:
+            return None, None
+        motion = (limit_vector(self.construction, limits["velocity"], "limits.velocity", self.scale),
+                  limit_vector(self.construction, limits["acceleration"], "limits.acceleration", self.scale))
+        value = limits.get("torque")
+        if value is None:
+            return motion, None
+        if self.inertia is None:
+            raise OptionError("`limits.torque` limits the inputs' torques or forces, which need the mechanism's "
+                              "`inertia`", "limits.torque")
+        names = [i.name for i in self.linkage.inputs]
+        if isinstance(value, Mapping):
+            torque = np.full(len(names), np.inf)
+            for key, v in value.items():
+                if key not in names:
+                    raise OptionError(f"`limits.torque` limits {key!r}, which is not an input (the inputs are {names})",
+                                      "limits.torque")
+                torque[names.index(key)] = float(v)
+        elif isinstance(value, (list, tuple)):
+            if len(value) != len(names):
+                raise OptionError(f"`limits.torque` gives {len(value)} limits for {len(names)} inputs {names}",
+                                  "limits.torque")
+            torque = np.asarray(value, dtype=float)
+        else:
+            torque = np.full(len(names), float(value))
+        if np.any(~(torque > 0)):
+            raise OptionError(f"`limits.torque` must be positive, got {value!r}", "limits.torque")
+        return motion, torque
+
+    def dynamics_of(self, dynamics: LinkageDynamics | None, times: np.ndarray, active: Sequence[dict]) -> dict | None:
+        """A timed answer's `dynamics`, with the single loop's names (api.md, "Dynamics"): the
+        inputs (`actuated`), their torques or forces and power `(K, a)` (NaN where singular), every
+        pin's reaction `(K, R, 2)` with its `pins` (joint, link) when `include` asks, the singular
+        samples, per input the peak and RMS and the peak power, and where each limit is active."""
+        if dynamics is None:
             return None
-        if limits.get("torque") is not None:
-            raise OptionError("`limits.torque` needs a linkage's dynamics (its inertia, the inputs' torques), which are "
-                              "not available yet for a linkage given by joints and links", "limits.torque")
-        return (limit_vector(self.construction, limits["velocity"], "limits.velocity", self.scale),
-                limit_vector(self.construction, limits["acceleration"], "limits.acceleration", self.scale))
+        names = list(dynamics.inputs)
+        coords = self.coordinates
+        runs = [{"limit": r["limit"], "joint": names[r["column"]] if r["limit"] == "torque" else coords[r["column"]],
+                 "first": r["first"], "last": r["last"]} for r in active]
+        motors = [dict(m, joint=name) for m, name in
+                  zip(motor_summary(dynamics.forces, dynamics.power, dynamics.singular, times), names, strict=True)]
+        out = {"actuated": names, "torques": dynamics.forces, "power": dynamics.power,
+               "singular": np.flatnonzero(dynamics.singular).tolist(), "least_norm": False, "motors": motors,
+               "active": runs}
+        if "reactions" in self.include:
+            out["reactions"] = dynamics.reactions
+            out["pins"] = [list(p) for p in dynamics.pins]
+        return out
 
     def timed_dict(self, res: LinkagePlan, fields: Mapping[str, Any], described: bool = True) -> dict:
         """/v1/refine's answer: the plan's (`plan_dict`) with a timing's `fields` (`status`,

@@ -182,16 +182,24 @@ def _refine_linkage(problem: LinkageProblem, req: RefineRequest, time_limit_s: f
     if req.path is not None:
         raise refine.PathError("a linkage's refinement times its own plan: give `goal` (and `start`, or none for the "
                                "drawing) instead of `path`")
-    limits = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
+    limits, torque = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
     started = time.perf_counter()
     planned = _plan(problem, req, max_samples)
     if planned.path is None:
         return problem.timed_dict(planned, {"status": "no_path", "times": None, "velocities": None, "accelerations": None,
                                             "metrics": {}, "message": planned.reason or ""}, described)
-    out = refine.refine_linkage(problem.construction, planned, limits, time_limit_s - (time.perf_counter() - started))
-    return problem.timed_dict(planned, {"status": out.status.value, "times": out.times, "velocities": out.velocities,
-                                        "accelerations": out.accelerations, "metrics": out.metrics,
-                                        "message": out.message}, described)
+    if torque is not None and planned.dead_points:
+        where = problem.point_words(planned.dead_points[0])
+        raise planner.OptionError(f"`limits.torque`: the path passes a dead point of its input at {where}, where the input "
+                                  "alone cannot drive the mechanism (no torque or force moves it there): time it "
+                                  "without a torque limit, or plan a motion that stays on one branch", "limits.torque")
+    out = refine.refine_linkage(problem.construction, planned, limits, time_limit_s - (time.perf_counter() - started),
+                                problem.inertia, torque)
+    fields: dict[str, Any] = {"status": out.status.value, "times": out.times, "velocities": out.velocities,
+              "accelerations": out.accelerations, "metrics": out.metrics, "message": out.message}
+    if problem.inertia is not None:
+        fields["dynamics"] = problem.dynamics_of(out.dynamics, out.times, out.active)
+    return problem.timed_dict(planned, fields, described)
 
 
 def _selected(problem: Problem, joints: str | None) -> list[int]:
@@ -264,18 +272,28 @@ def _linkage_timed(problem: LinkageProblem, answer: dict, path: np.ndarray, time
                    joints: str | None, joint: str | None, value: str, status: str) -> Answer:
     """A linkage's timed export: a motor table of one of its joints (`joint=`), or a
     JointTrajectory of its inputs, revolute joints and sliders (`joints=` selects them)."""
-    if value == "torque":
-        raise planner.OptionError("`value=torque` needs a linkage's dynamics (its inputs' torques), which are not "
-                                  "available yet for a linkage given by joints and links", "query.value")
     if fmt == "motor_csv" and joint is None:
         raise planner.OptionError("`format=motor_csv` exports one joint: give `joint=` (an input's or a joint's name)",
                                   "query.joint")
     names, weights, angles = problem.motion_joints(joint if fmt == "motor_csv" else joints)
     radians = [path, problem.angle_in(answer["velocities"]), problem.angle_in(answer["accelerations"])]
     q, vel, acc = (np.where(angles, (x @ weights) / problem.scale, x @ weights) for x in radians)
+    found = _torques(answer)
     if fmt == "motor_csv":
+        if value == "torque":
+            if found is None or names[0] not in found[0]:
+                raise planner.OptionError(f"`value=torque` needs the torque or force of input {names[0]!r}: give the "
+                                          "mechanism `inertia` and `limits` (which time the motion), and name an input",
+                                          "query.value")
+            return Answer(export.motor_csv_bytes(times, found[1][:, found[0].index(names[0])]), export.CSV, status)
         return Answer(export.motor_csv_bytes(times, q[:, 0]), export.CSV, status)
-    return Answer(export.json_bytes(export.joint_trajectory(names, times, q, vel, acc, None)), export.JSON, status)
+    effort = None
+    if found is not None:  # each input's torque or force; 0 for the joints without a motor
+        effort = np.zeros((times.size, len(names)))
+        for c, name in enumerate(names):
+            if name in found[0]:
+                effort[:, c] = found[1][:, found[0].index(name)]
+    return Answer(export.json_bytes(export.joint_trajectory(names, times, q, vel, acc, effort)), export.JSON, status)
 
 
 def _torques(answer: dict) -> tuple[list[str], np.ndarray] | None:
