@@ -453,6 +453,14 @@ class CircuitCertificate(BaseModel):
     ranges: dict[str, list[list[float]]] = Field(description="start, goal: the input's values on each circuit")
 
 
+class LinkageClearanceModel(BaseModel):
+    min: float = Field(description="the certified least clearance over the whole motion, between samples too, less "
+                                   "the margin (clearance + link width)")
+    sample: int = Field(description="the step (sample to sample + 1) where it is least")
+    link: str = Field(description="the link's name")
+    obstacle: str
+
+
 class LinkagePlanResponse(BaseModel):
     """A linkage's plan (api.md, "Linkages")."""
 
@@ -470,6 +478,8 @@ class LinkagePlanResponse(BaseModel):
     change_points: list[LinkagePoint] = Field(description="every change point the path passes")
     certificate: CircuitCertificate | None = None
     searched: SearchedModel | None = Field(default=None, description="two or more inputs: the certified grid searched")
+    clearance: LinkageClearanceModel | None = Field(default=None, description="among obstacles: the path's certified "
+                                                                              "clearance")
     joint_names: list[str]
     units: Units
 

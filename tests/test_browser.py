@@ -529,3 +529,25 @@ def test_a_linkage_shows_its_circuits_plans_through_a_dead_point_and_is_redesign
     assert after[0] > before[0] and after[1] > before[1]
     page.wait_for_function("document.getElementById('linkage-status').textContent.includes('circuits, certified')")
     assert page.evaluate("window.nbarLinkage.plan") is None
+
+
+def test_a_linkage_motion_is_timed_with_its_torque_plotted_and_its_pin_forces_drawn(page):
+    page.select_option("#linkage-example", "slider-crank")
+    page.fill("#linkage-target", "160")
+    page.click("#linkage-time-btn")
+    page.wait_for_function("document.getElementById('linkage-status').textContent.startsWith('timed')", timeout=60_000)
+    status = page.inner_text("#linkage-status")
+    assert "crank peak" in status and "N·m" in status
+    answer = page.evaluate("window.nbarLinkage.plan")
+    assert page.evaluate("window.nbarLinkage.timed") is True
+    dyn = answer["dynamics"]
+    assert dyn["actuated"] == ["crank"] and len(dyn["torques"]) == len(answer["path"]) == len(answer["times"])
+    assert [p[0] for p in dyn["pins"]] == ["O", "A", "A", "B"]
+    assert inked(page, "linkage-torque") > 300  # the crank's torque over time, plotted
+    assert "crank: torque or force over" in page.inner_text("#linkage-torque-caption")
+    middle = len(answer["path"]) // 2
+    page.eval_on_selector("#linkage-scrubber", "(el, v) => { el.value = String(v); el.dispatchEvent(new Event('input')); }",
+                          middle)
+    assert page.evaluate("window.nbarLinkage.arrows") == 3  # O, A and B: one arrow per pin
+    assert coloured(page, "linkage-canvas", (0xBF, 0x87, 0x00)) > 20  # the pin forces' arrows
+    assert " s, crank torque or force " in page.inner_text("#linkage-frame")

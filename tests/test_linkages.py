@@ -434,3 +434,32 @@ def test_the_work_of_many_dyads_is_bounded_before_it_starts():
         circuits_of(construction)
     with pytest.raises(MechanismError, match="11 two-solution steps, more than the 10"):
         Construction(JointLinkage.of(_ladder(11)))
+
+
+@pytest.mark.parametrize("name", ["jansen", "klann", "watt-ii"])
+def test_centred_enclosures_hold_every_value_and_are_no_wider(name, rng):
+    """Each step's mean-value tightening keeps the enclosures sound: every discriminant sampled
+    inside a piece lies in its centred enclosure, which is never wider than the plain one."""
+    construction = Construction(JointLinkage.of(linkage_example(name)))
+    signs = np.array([construction.drawn_signs])
+    lo = rng.uniform(-np.pi, np.pi, 64)
+    hi = lo + rng.uniform(1e-4, 0.3, 64)
+    plain = construction.boxes(lo, hi, signs)
+    centred = construction.boxes(lo, hi, signs, centred=True)
+    t = rng.uniform(0.0, 1.0, (16, 1))
+    u = (lo + t * (hi - lo)).reshape(-1, 1)
+    _, D = construction.positions(u, construction.drawn_signs)
+    D = D.reshape(16, 64, -1)
+    for k, (p, c) in enumerate(zip(plain, centred, strict=True)):
+        assert np.all(c.lo <= p.hi) and np.all(c.hi >= p.lo)
+        width_p, width_c = p.hi - p.lo, c.hi - c.lo
+        assert np.all(np.nan_to_num(width_c, nan=np.inf) <= np.nan_to_num(width_p, nan=np.inf) * (1 + 1e-12))
+        feasible = (D >= 0).all(axis=-1)  # where every step closes, the floats are the discriminants
+        inside = (D[..., k] >= c.lo[0] - 1e-12 * np.abs(D[..., k])) & (D[..., k] <= c.hi[0] + 1e-12 * np.abs(D[..., k]))
+        assert inside[feasible].all()
+
+
+def test_a_chain_of_four_dyads_certifies_with_centred_enclosures():
+    construction = Construction(JointLinkage.of(_ladder(4)))
+    circuits = circuits_of(construction)
+    assert circuits.count >= 1 and all(a.full_turn for a in circuits.arcs)

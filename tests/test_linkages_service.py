@@ -111,7 +111,8 @@ def test_the_csv_export_names_the_coordinates(client):
     ({"mechanism": {"foo": 1}, "goal": {"joints": {"crank": 1}}}, "mechanism", "gives `pivots`"),
     ({"goal": {"joints": {"crank": 1}}}, "mechanism.links[1].joints", "unknown joint 'Q'"),
     ({"goal": {"joints": {"nope": 1}}}, "goal.joints", "names input 'nope'"),
-    ({"goal": {"joints": {"crank": 1}}, "obstacles": [{"point": [0, 0]}]}, "obstacles", "does not apply to a linkage"),
+    ({"goal": {"joints": {"crank": 1}}, "obstacles": [{"point": [0, 0]}]}, "obstacles", "meets obstacle '#0' at sample 0"),
+    ({"goal": {"joints": {"crank": 1}}, "obstacles": [], "actuated": [1]}, "actuated", "does not apply to a linkage"),
 ])
 def test_bad_linkage_bodies_are_422_naming_the_field(client, body, field, match):
     if "mechanism" not in body:

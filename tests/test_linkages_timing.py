@@ -20,7 +20,7 @@ from planner.linkages.rates import coordinate_rates, point_rates
 from planner.linkages.sampling import coordinates, unit_scale
 from service.http.app import create_app
 from service.settings import Settings
-from tests.linkage_truth import Bodies
+from tests.linkage_truth import Bodies, check_linkage_path
 from tests.strict import StrictClient
 
 ONE_INPUT = ["slider-crank", "inverted-slider-crank", "four-bar", "watt-i", "watt-ii", "stephenson-iii", "jansen", "klann"]
@@ -183,20 +183,68 @@ def test_without_limits_the_motion_has_unit_duration():
     assert out.times[0] == 0 and out.times[-1] == 1 and np.all(np.diff(out.times) > 0)
 
 
-def test_a_two_input_path_stops_at_its_corners():
+def _arm(goal_of) -> tuple[LinkageProblem, object]:
     m = linkage_example("two-cylinder-arm")
     drawn = LinkageProblem.of({"mechanism": m}).drawn
-    goal = {"inputs": {"boom_cylinder": drawn.values[0] + 0.25, "stick_cylinder": drawn.values[1] - 0.12},
-            "signs": "start"}
-    problem, res = _plan(m, goal)
-    limits, _ = problem.refine_limits({"velocity": {"boom_cylinder": 0.1, "stick_cylinder": 0.1},
-                                    "acceleration": {"boom_cylinder": 0.2, "stick_cylinder": 0.2}})
+    return _plan(m, goal_of(drawn))
+
+
+ARM_LIMITS = {"velocity": {"boom_cylinder": 0.1, "stick_cylinder": 0.1},
+              "acceleration": {"boom_cylinder": 0.2, "stick_cylinder": 0.2}}
+
+
+def _kink(problem: LinkageProblem, Q: np.ndarray) -> float:
+    """The largest turn between consecutive steps, degrees (in the metric of the coordinates)."""
+    d = np.diff(Q / unit_scale(problem.construction), axis=0)
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    return float(np.degrees(np.arccos(np.clip((d[1:] * d[:-1]).sum(axis=1), -1.0, 1.0))).max())
+
+
+def test_a_two_input_path_is_smoothed_on_its_assembly_and_timed():
+    problem, res = _arm(lambda drawn: {"inputs": {"boom_cylinder": drawn.values[0] + 0.25,
+                                                  "stick_cylinder": drawn.values[1] - 0.12}, "signs": "start"})
+    limits, _ = problem.refine_limits(ARM_LIMITS)
+    out = refine.refine_linkage(problem.construction, res, limits, knots=48, max_step=0.05)
+    assert out.status == refine.Status.OPTIMAL and "smoothed over 48 knots" in out.message
+    assert _kink(problem, res.path) > 20 and _kink(problem, out.path) < 1  # the grid's corners are gone
+    # the contract at every dense sample, checked from the description (closure) and the positions
+    smoothed = type(res)(True, out.path, out.points, out.signs, res.circuit)
+    check_linkage_path(problem, smoothed, 0.05)
+    assert (problem.construction.signs_at(out.points)[0] == res.signs[0]).all()  # the planned assembly throughout
+    assert np.allclose(out.path[[0, -1]], res.path[[0, -1]], atol=1e-12)
+    assert out.metrics["corners"] == 0
+    assert np.all(np.abs(out.velocities[:, :2]) <= 0.1 * (1 + 1e-6))
+    assert np.allclose(out.velocities[[0, -1]], 0.0, atol=1e-9)
+
+
+def test_a_two_input_path_through_a_dyad_flip_is_timed_as_planned_stopping_at_its_corners():
+    problem, res = _arm(lambda drawn: {"inputs": {"boom_cylinder": drawn.values[0],
+                                                  "stick_cylinder": drawn.values[1]},
+                                       "signs": {"T": -drawn.signs[1]}})
+    assert res.dead_points
+    limits, _ = problem.refine_limits(ARM_LIMITS)
     out = refine.refine_linkage(problem.construction, res, limits)
-    assert out.status == refine.Status.FALLBACK and "not smoothed" in out.message
+    assert out.status == refine.Status.FALLBACK and "flips a dyad" in out.message
     rates = path_rates(problem.construction, res.path[:, :2], res.signs, res.path, res.points)
     assert out.metrics["corners"] == len(rates.corners) > 0
     assert np.allclose(out.velocities[list(rates.corners)], 0.0, atol=1e-9)  # at rest at each corner
     assert np.all(np.abs(out.velocities[:, :2]) <= 0.1 * (1 + 1e-6))
+
+
+def test_the_excavator_arm_is_smoothed_over_three_inputs_closed_at_every_sample():
+    m = linkage_example("excavator-arm")
+    v = LinkageProblem.of({"mechanism": m}).drawn.values
+    goal = {"joints": {"boom_cylinder": 1.2 * v[0], "stick_cylinder": 0.85 * v[1], "bucket_cylinder": 1.15 * v[2]}}
+    problem, res = _plan(m, goal)
+    cylinders = {"boom_cylinder": 0.1, "stick_cylinder": 0.1, "bucket_cylinder": 0.1}
+    limits, _ = problem.refine_limits({"velocity": cylinders, "acceleration": 0.5})
+    out = refine.refine_linkage(problem.construction, res, limits, knots=100, max_step=0.05)
+    assert out.status in (refine.Status.OPTIMAL, refine.Status.ACCEPTABLE), out.message
+    assert out.metrics["knots"] == 100 and out.metrics["timing"] == "toppra"
+    check_linkage_path(problem, type(res)(True, out.path, out.points, out.signs, res.circuit), 0.05)
+    assert (problem.construction.signs_at(out.points)[0] == res.signs[0]).all()
+    assert np.allclose(out.path[-1, :3], [1.2 * v[0], 0.85 * v[1], 1.15 * v[2]], atol=1e-12)
+    assert np.all(np.abs(out.velocities[:, :3]) <= 0.1 * (1 + 1e-6))
 
 
 @pytest.fixture(scope="module")
@@ -266,7 +314,7 @@ def test_bad_linkage_refinements_are_422_naming_the_field(client, query, extra, 
     assert ".".join(str(x) for x in detail["loc"] if x != "body").startswith(field)
 
 
-def test_a_linkage_refinement_with_two_inputs_is_the_timed_plan_not_smoothed(client):
+def test_a_linkage_refinement_with_two_inputs_is_smoothed(client):
     m = linkage_example("two-cylinder-arm")
     drawn = LinkageProblem.of({"mechanism": m}).drawn
     body = {"mechanism": m, "goal": {"joints": {"boom_cylinder": drawn.values[0] + 0.2,
@@ -275,5 +323,6 @@ def test_a_linkage_refinement_with_two_inputs_is_the_timed_plan_not_smoothed(cli
     r = client.post("/v1/refine", json=body)
     assert r.status_code == 200, r.text
     out = r.json()
-    assert out["status"] == "fallback" and "not smoothed" in out["message"]
+    assert out["status"] in ("optimal", "acceptable") and "smoothed over" in out["message"], out["message"]
     assert np.isclose(out["path"][-1][0], drawn.values[0] + 0.2)
+    assert len(out["path"]) == len(out["times"]) > out["stats"]["samples"]  # the smoothed motion's dense samples

@@ -22,7 +22,7 @@ from .construct import Construction
 from .rates import coordinate_rates, point_rates
 from .sampling import angle_columns, coordinates, unit_scale
 
-__all__ = ["PathRates", "path_rates"]
+__all__ = ["PathRates", "curve_rates", "path_rates"]
 
 #: How far into a leg, in units of the input (radians; longest links), the derivatives at a sample
 #: with a step in line are taken: the error of their mean is of this order.
@@ -60,11 +60,13 @@ def _input_scale(construction: Construction) -> np.ndarray:
     return np.array([1.0 if i.kind == "crank" else construction.longest for i in construction.linkage.inputs])
 
 
-def _in_s(construction: Construction, g: np.ndarray, U: np.ndarray, D: np.ndarray, signs: np.ndarray):
-    """Derivatives in the path's length at inputs `U` `(k, a)` moving along `D` `(k, a)` with signs
-    `(k, m)`: coordinates' `(k, c)` first and second, points' `(k, P, 2)` first and second."""
-    X, dXw, ddXw = point_rates(construction, U, D, signs)
-    dQw, ddQw = coordinate_rates(construction, D, X, dXw, ddXw)
+def _in_s(construction: Construction, g: np.ndarray, U: np.ndarray, D: np.ndarray, signs: np.ndarray,
+          DD: np.ndarray | None = None):
+    """Derivatives in the path's length at inputs `U` `(k, a)` moving along `D` `(k, a)` (with
+    acceleration `DD`, default none) with signs `(k, m)`: the points `(k, P, 2)`, the coordinates'
+    `(k, c)` first and second derivatives, the points' first and second."""
+    X, dXw, ddXw = point_rates(construction, U, D, signs, DD)
+    dQw, ddQw = coordinate_rates(construction, D, X, dXw, ddXw, DD)
     sw = np.sqrt(((dQw * g) ** 2).sum(axis=1))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         dQ = dQw / sw[:, None]
@@ -125,6 +127,18 @@ def path_rates(construction: Construction, U: np.ndarray, signs: np.ndarray, Q: 
         arr[0, smooth] = arr[1, smooth] = mean
     s = np.concatenate([[0.0], np.cumsum(_arcs(Q, g, dQ))])
     return PathRates(s, Q, X, dQ, ddQ, dX, ddX, corners)
+
+
+def curve_rates(construction: Construction, U: np.ndarray, dU: np.ndarray, ddU: np.ndarray, signs: np.ndarray,
+                Q: np.ndarray, X: np.ndarray) -> PathRates:
+    """A smooth motion of the inputs in its own length: inputs `U` `(K, a)` with their first and
+    second derivatives in any parameter `dU`, `ddU` `(K, a)`, signs `(K, m)` (no step in line
+    anywhere), coordinates `Q` `(K, c)` (unwrapped) and points `X` `(K, P, 2)`. No corners."""
+    g = 1.0 / unit_scale(construction)
+    _, dQ, ddQ, dX, ddX = _in_s(construction, g, U, dU, signs, ddU)
+    dQ, ddQ, dX, ddX = (np.stack([a, a]) for a in (dQ, ddQ, dX, ddX))
+    s = np.concatenate([[0.0], np.cumsum(_arcs(Q, g, dQ))])
+    return PathRates(s, Q, X, dQ, ddQ, dX, ddX, ())
 
 
 def _arcs(Q: np.ndarray, g: np.ndarray, dQ: np.ndarray) -> np.ndarray:

@@ -161,12 +161,24 @@ def all_signs(m: int) -> np.ndarray:
 
 
 def circuits_of(construction: Construction, index: int = 0) -> Circuits:
-    """The certified circuits of input `index` (the linkage's only input)."""
+    """The certified circuits of input `index` (the linkage's only input): with plain enclosures,
+    and where they cannot be certified within the work bound (a chain of dyads in series, whose
+    enclosures widen down the chain), again with every step's enclosure centred."""
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # unbounded enclosures are infinite on purpose
-        return _circuits(construction, index)
+        try:
+            return _circuits(construction, index, False)
+        except _OverBound:
+            try:
+                return _circuits(construction, index, True)
+            except _OverBound as exc:
+                raise MechanismError(str(exc), "mechanism") from None
 
 
-def _circuits(construction: Construction, index: int) -> Circuits:
+class _OverBound(Exception):
+    """The circuits' certificates passed the work bound."""
+
+
+def _circuits(construction: Construction, index: int, centred: bool) -> Circuits:
     lo, hi, periodic = input_range(construction, index)
     m = len(construction.signed)
     signs = all_signs(m)
@@ -185,10 +197,10 @@ def _circuits(construction: Construction, index: int) -> Circuits:
     while todo_a.size:
         evaluated += todo_a.size * S
         if evaluated > MAX_PIECE_EVALUATIONS:
-            raise MechanismError(f"`mechanism`: its circuits could not be certified within the work bound of "
-                                 f"{MAX_PIECE_EVALUATIONS:,} piece certificates over its {S} assemblies (a step flat over "
-                                 "a stretch of the input, or many dyads in series)", "mechanism")
-        label, step = _classify_in_blocks(construction, todo_a, todo_b, signs)
+            raise _OverBound(f"`mechanism`: its circuits could not be certified within the work bound of "
+                             f"{MAX_PIECE_EVALUATIONS:,} piece certificates over its {S} assemblies (a step flat over a "
+                             "stretch of the input, or many dyads in series)")
+        label, step = _classify_in_blocks(construction, todo_a, todo_b, signs, centred)
         undecided = (label == UNDECIDED).any(axis=0)
         small = (todo_b - todo_a) <= tol
         for p in np.flatnonzero(~undecided | small):
@@ -207,8 +219,8 @@ def _circuits(construction: Construction, index: int) -> Circuits:
 INSIDE, OUTSIDE, ROOT_UP, ROOT_DOWN, UNDECIDED = 0, 1, 2, 3, 4
 
 
-def _classify_in_blocks(construction: Construction, a: np.ndarray, b: np.ndarray,
-                        signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _classify_in_blocks(construction: Construction, a: np.ndarray, b: np.ndarray, signs: np.ndarray,
+                        centred: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """`_classify` over blocks of pieces and sign vectors small enough that every interval array of
     the evaluation holds at most `BLOCK_ELEMENTS` numbers (the memory an evaluation takes is about
     the linkage's points times that)."""
@@ -219,18 +231,20 @@ def _classify_in_blocks(construction: Construction, a: np.ndarray, b: np.ndarray
     step = np.empty((S, P), dtype=int)
     for r0 in range(0, S, rows):
         for p0 in range(0, P, pieces):
-            lab, stp = _classify(construction, a[p0:p0 + pieces], b[p0:p0 + pieces], signs[r0:r0 + rows])
+            lab, stp = _classify(construction, a[p0:p0 + pieces], b[p0:p0 + pieces], signs[r0:r0 + rows], centred)
             label[r0:r0 + rows, p0:p0 + pieces], step[r0:r0 + rows, p0:p0 + pieces] = lab, stp
     return label, step
 
 
-def _classify(construction: Construction, a: np.ndarray, b: np.ndarray, signs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _classify(construction: Construction, a: np.ndarray, b: np.ndarray, signs: np.ndarray,
+              centred: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Per sign vector and piece `(S, P)`: INSIDE, OUTSIDE, ROOT_UP / ROOT_DOWN (one simple root of
-    step `step`, the discriminant rising / falling through it) or UNDECIDED."""
+    step `step`, the discriminant rising / falling through it) or UNDECIDED; `centred`: the pieces'
+    enclosures centred step by step (`Construction.boxes`)."""
     S, P = signs.shape[0], a.size
     mid = 0.5 * (a + b)
     # one evaluation: the pieces, then their ends and middles as points
-    boxes = construction.boxes(np.concatenate([a, a, b, mid]), np.concatenate([b, a, b, mid]), signs)
+    boxes = construction.boxes(np.concatenate([a, a, b, mid]), np.concatenate([b, a, b, mid]), signs, centred)
     if not boxes:
         return np.zeros((S, P), dtype=int), np.full((S, P), -1)
     full = (S, 4 * P)

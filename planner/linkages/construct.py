@@ -18,7 +18,7 @@ import numpy as np
 
 from planner.mechanism.errors import MechanismError
 
-from .interval import Box, cos, reciprocal, sin, sqrt0
+from .interval import Box, cos, mul_bounds, reciprocal, sin, sqrt0
 from .model import GROUND, JointLinkage
 
 __all__ = ["Construction", "Step"]
@@ -349,41 +349,70 @@ class Construction:
 
     # --- evaluation ---------------------------------------------------------------------------
 
-    def evaluate(self, inputs: Sequence[Any], signs: Any, ops: Ops, keep: Sequence[Any] | None = None) -> tuple[list, list]:
+    def evaluate(self, inputs: Sequence[Any], signs: Any, ops: Ops, keep: Sequence[Any] | None = None,
+                 centre: tuple[Sequence[Box], np.ndarray] | None = None) -> tuple[list, list]:
         """The points (a list of (x, y) per point, each an array or Box) and the discriminants
         (per signed step) for input values `inputs` (one per input) and `signs` (per signed step,
         arrays that broadcast with the inputs). `keep` (floats only): per signed step, 1 or 0 per
         sample; 0 holds the step at its dead point (its root's square root taken as 0, so both of
-        its signs give the same point there)."""
+        its signs give the same point there). `centre` (Boxes only): the inputs at the middle of
+        the parameter's interval and that interval's half-width `r`; every point and discriminant
+        is then intersected with its mean-value form about the middle (the middle's enclosure plus
+        its derivative's times `[-r, r]`), step by step, which keeps a chain of dyads from
+        widening the later steps' enclosures."""
         pts: list[Any] = [None] * len(self.points)
         deltas: list[Any] = [None] * len(self.signed)
+        if centre is None:
+            for s in self.steps:
+                self._step(s, inputs, signs, ops, keep, pts, deltas)
+            return pts, deltas
+        mid_inputs, r = centre
+        mid_pts: list[Any] = [None] * len(self.points)
+        mid_deltas: list[Any] = [None] * len(self.signed)
         for s in self.steps:
-            k = s.kind
-            if k == "ground":
-                x, y = self.points[s.places[0]]
-                pts[s.places[0]] = (x + ops.zero, y + ops.zero)
-            elif k == "rigid":
-                (ax, ay), (bx, by) = pts[s.uses[0]], pts[s.uses[1]]
-                lam, mu = s.consts
-                vx, vy = bx - ax, by - ay
-                pts[s.places[0]] = (ax + vx * lam - vy * mu, ay + vy * lam + vx * mu)
-            elif k == "crank":
-                u = inputs[s.input]
-                cu, su = ops.cos(u), ops.sin(u)
-                ox, oy = pts[s.uses[0]]
-                r, scale = s.consts
-                if len(s.uses) == 1:
-                    pts[s.places[0]] = (ox + cu * r, oy + su * r)
-                else:
-                    (gx, gy), (hx, hy) = pts[s.uses[1]], pts[s.uses[2]]
-                    f = r / scale
-                    vx, vy = (hx - gx) * f, (hy - gy) * f
-                    pts[s.places[0]] = (ox + cu * vx - su * vy, oy + cu * vy + su * vx)
-            elif k == "slider":
-                (qx, qy), (ex, ey) = self._line_of(s.consts, s.uses, pts, ops)
-                u = inputs[s.input]
-                pts[s.places[0]] = (qx + ex * u, qy + ey * u)
-            elif k == "rrr":
+            self._step(s, mid_inputs, signs, ops, None, mid_pts, mid_deltas)
+
+            def tight(value: Any, index: int, point: bool) -> Any:
+                ref = mid_pts[index] if point else mid_deltas[index]
+                return tuple(_centred(v, c, r) for v, c in zip(value, ref, strict=True)) if point \
+                    else _centred(value, ref, r)
+
+            self._step(s, inputs, signs, ops, None, pts, deltas, tight)
+        return pts, deltas
+
+    def _step(self, s: Step, inputs: Sequence[Any], signs: Any, ops: Ops, keep: Sequence[Any] | None, pts: list,
+              deltas: list, tight: Callable[[Any, int, bool], Any] | None = None) -> None:
+        """Step `s` of `evaluate`: its points into `pts`, its discriminant into `deltas`; `tight`
+        (value, index, is a point) tightens each before later steps use it."""
+        k = s.kind
+        if k == "ground":
+            x, y = self.points[s.places[0]]
+            pts[s.places[0]] = (x + ops.zero, y + ops.zero)
+            return
+        if k == "rigid":
+            (ax, ay), (bx, by) = pts[s.uses[0]], pts[s.uses[1]]
+            lam, mu = s.consts
+            vx, vy = bx - ax, by - ay
+            out = (ax + vx * lam - vy * mu, ay + vy * lam + vx * mu)
+        elif k == "crank":
+            u = inputs[s.input]
+            cu, su = ops.cos(u), ops.sin(u)
+            ox, oy = pts[s.uses[0]]
+            r, scale = s.consts
+            if len(s.uses) == 1:
+                out = (ox + cu * r, oy + su * r)
+            else:
+                (gx, gy), (hx, hy) = pts[s.uses[1]], pts[s.uses[2]]
+                f = r / scale
+                vx, vy = (hx - gx) * f, (hy - gy) * f
+                out = (ox + cu * vx - su * vy, oy + cu * vy + su * vx)
+        elif k == "slider":
+            (qx, qy), (ex, ey) = self._line_of(s.consts, s.uses, pts, ops)
+            u = inputs[s.input]
+            out = (qx + ex * u, qy + ey * u)
+        else:
+            sign = signs[s.sign] if keep is None else signs[s.sign] * keep[s.sign]
+            if k == "rrr":
                 (ax, ay), (bx, by) = pts[s.uses[0]], pts[s.uses[1]]
                 a2 = ops.sqr(inputs[s.input]) if s.input >= 0 else s.consts[0] ** 2
                 b2 = s.consts[1] ** 2
@@ -391,10 +420,12 @@ class Construction:
                 d2 = ops.sqr(vx) + ops.sqr(vy)
                 kk = d2 + (a2 - b2)
                 delta = d2 * (4.0 * a2) - ops.sqr(kk)
+                if tight is not None:
+                    delta = tight(delta, s.sign, False)
                 deltas[s.sign] = delta
-                h = ops.sqrt0(delta) * (signs[s.sign] if keep is None else signs[s.sign] * keep[s.sign])
+                h = ops.sqrt0(delta) * sign
                 inv = ops.inv(d2 * 2.0)
-                pts[s.places[0]] = (ax + (kk * vx - h * vy) * inv, ay + (kk * vy + h * vx) * inv)
+                out = (ax + (kk * vx - h * vy) * inv, ay + (kk * vy + h * vx) * inv)
             elif k == "rrp":
                 ax, ay = pts[s.uses[0]]
                 (qx, qy), (ex, ey) = self._line_of(s.consts[1], s.uses[1:], pts, ops)
@@ -402,20 +433,24 @@ class Construction:
                 p = wx * ex + wy * ey
                 c = wx * ey - wy * ex
                 delta = s.consts[0] ** 2 - ops.sqr(c)
+                if tight is not None:
+                    delta = tight(delta, s.sign, False)
                 deltas[s.sign] = delta
-                t = p + ops.sqrt0(delta) * (signs[s.sign] if keep is None else signs[s.sign] * keep[s.sign])
-                pts[s.places[0]] = (qx + ex * t, qy + ey * t)
+                t = p + ops.sqrt0(delta) * sign
+                out = (qx + ex * t, qy + ey * t)
             else:  # rpr
                 (bx, by), (ax, ay) = pts[s.uses[0]], pts[s.uses[1]]
                 e, ell = s.consts
                 vx, vy = ax - bx, ay - by
                 r2 = ops.sqr(vx) + ops.sqr(vy)
                 delta = r2 - e * e
+                if tight is not None:
+                    delta = tight(delta, s.sign, False)
                 deltas[s.sign] = delta
-                sa = ops.sqrt0(delta) * (signs[s.sign] if keep is None else signs[s.sign] * keep[s.sign])
+                sa = ops.sqrt0(delta) * sign
                 inv = ops.inv(r2) * ell
-                pts[s.places[0]] = (bx + (sa * vx + vy * e) * inv, by + (sa * vy - vx * e) * inv)
-        return pts, deltas
+                out = (bx + (sa * vx + vy * e) * inv, by + (sa * vy - vx * e) * inv)
+        pts[s.places[0]] = out if tight is None else tight(out, s.places[0], True)
 
     @staticmethod
     def _line_of(consts, uses, pts, ops):
@@ -449,20 +484,62 @@ class Construction:
         D = np.column_stack([np.broadcast_to(d, (u.shape[0],)) for d in deltas]) if deltas else np.zeros((u.shape[0], 0))
         return X, D
 
-    def boxes(self, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> list[Box]:
+    def boxes(self, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray, centred: bool = False) -> list[Box]:
         """Enclosures of every signed step's discriminant (and its derivative in the one input)
         over input intervals `[lo, hi]` `(P,)`, for each sign vector of `signs` `(S, m)`: Boxes of
-        shape `(S, P)`."""
-        u = Box.variable(np.broadcast_to(lo, (1, lo.size)), np.broadcast_to(hi, (1, hi.size)))
-        return self.boxes_of([u], signs)
+        shape `(S, P)`; with `centred`, every step's tightened by its mean-value form about each
+        interval's middle (`evaluate`: about twice the work, far narrower down a chain of dyads)."""
+        lo, hi = np.broadcast_to(lo, (np.size(lo),)), np.broadcast_to(hi, (np.size(hi),))
+        wide = hi > lo
+        if not centred:
+            return self._boxes(lo, hi, signs, False)
+        if wide.all() or not wide.any():
+            return self._boxes(lo, hi, signs, bool(wide.any()))
+        w, n = self._boxes(lo[wide], hi[wide], signs, True), self._boxes(lo[~wide], hi[~wide], signs, False)
+        out = []
+        for a, b in zip(w, n, strict=True):  # back in the given order: the thin ones need no centring
+            v = np.empty(a.v.shape[:-1] + (lo.size,))
+            d = np.empty(a.d.shape[:-1] + (lo.size,))
+            v[..., wide], v[..., ~wide] = a.v, b.v
+            d[..., wide], d[..., ~wide] = a.d, b.d
+            out.append(Box(v, d))
+        return out
 
-    def boxes_of(self, inputs: Sequence[Box], signs: np.ndarray) -> list[Box]:
+    def _boxes(self, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray, centred: bool) -> list[Box]:
+        u = Box.variable(lo[None], hi[None])
+        if not centred:
+            return self.boxes_of([u], signs)
+        mid = 0.5 * (lo + hi)[None]
+        return self.boxes_of([u], signs, ([Box.of(mid, mid, 1.0, 1.0)], half_width(lo[None], hi[None], mid)))
+
+    def boxes_of(self, inputs: Sequence[Box], signs: np.ndarray,
+                 centre: tuple[Sequence[Box], np.ndarray] | None = None) -> list[Box]:
         """Enclosures of every signed step's discriminant for input enclosures `inputs` (one Box
         per input, shape `(1, P)`; their derivatives in whatever one parameter they share) and each
-        sign vector of `signs` `(S, m)`: Boxes of shape `(S, P)`."""
+        sign vector of `signs` `(S, m)`: Boxes of shape `(S, P)`. `centre`: the inputs at the
+        parameter's middle and its half-width (`evaluate`)."""
         cols = [signs[:, i:i + 1] for i in range(signs.shape[1])]
-        _, deltas = self.evaluate(list(inputs), cols, BOXES)
+        _, deltas = self.evaluate(list(inputs), cols, BOXES, centre=centre)
         return deltas
+
+
+def half_width(lo: np.ndarray, hi: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    """A bound, rounded up, on `|t - mid|` for `t` in `[lo, hi]`."""
+    return np.nextafter(np.maximum(mid - lo, hi - mid), np.inf)
+
+
+def _centred(value: Any, mid: Any, r: np.ndarray) -> Any:
+    """`value` (a Box over the parameter's interval) intersected with its mean-value form about the
+    interval's middle: `mid`'s enclosure plus `value`'s derivative enclosure times `[-r, r]`,
+    rounded outward. Constants pass through."""
+    if not isinstance(value, Box) or not isinstance(mid, Box):
+        return value
+    lo, hi = mul_bounds(value.d[0], value.d[1], -r, r)
+    with np.errstate(invalid="ignore"):
+        mlo = np.nextafter(mid.v[0] + lo, -np.inf)
+        mhi = np.nextafter(mid.v[1] + hi, np.inf)
+    v = np.stack(np.broadcast_arrays(np.fmax(value.v[0], mlo), np.fmin(value.v[1], mhi)))
+    return Box(v, np.broadcast_to(value.d, v.shape) if value.d.shape != v.shape else value.d)
 
 
 class Ops:

@@ -159,6 +159,35 @@ def two_cylinder_arm() -> dict:
                        {"name": "stick_cylinder", "actuator": ["R", "T"], "stroke": [0.6 * d(R, T), 1.6 * d(R, T)]}]}
 
 
+def excavator_arm() -> dict:
+    """An excavator's arm: the boom on the ground pivot O raised by a cylinder from the ground pin
+    P, the stick on the boom's end K swung by a cylinder from the boom's point R, and the bucket
+    on the stick's end L turned by a third cylinder from the stick's point U through a four-bar
+    (the side link from the stick's point M to the cylinder's eye E, the dogbone from E to the
+    bucket's pin N); three inputs."""
+    pivot, P = [0.0, 0.0], [0.8, -0.6]
+    Q = [1.2, 0.5]     # the boom cylinder's eye on the boom
+    K = [3.0, 1.4]     # the boom's end: the stick's pin
+    R = [2.0, 1.3]     # the stick cylinder's base on the boom
+    T = [3.3, 1.9]     # the stick cylinder's eye on the stick
+    U = [3.5, 1.3]     # the bucket cylinder's base on the stick
+    M = [3.95, 0.62]   # the side link's pin on the stick
+    L = [4.2, 0.2]     # the stick's end: the bucket's pin
+    E = [4.25, 0.75]   # the bucket cylinder's eye: side link and dogbone
+    N = [4.45, 0.35]   # the dogbone's pin on the bucket
+    tooth = [4.7, -0.4]
+    d = lambda a, b: float(np.hypot(a[0] - b[0], a[1] - b[1]))  # noqa: E731
+    return {"joints": [_pin("O", pivot, True), _pin("P", P, True), _pin("Q", Q), _pin("K", K), _pin("R", R), _pin("T", T),
+                       _pin("U", U), _pin("M", M), _pin("L", L), _pin("E", E), _pin("N", N), _pin("tooth", tooth)],
+            "links": [{"name": "boom", "joints": ["O", "Q", "R", "K"]}, {"name": "stick", "joints": ["K", "T", "U", "M", "L"]},
+                      {"name": "side_link", "joints": ["M", "E"]}, {"name": "dogbone", "joints": ["E", "N"]},
+                      {"name": "bucket", "joints": ["L", "N", "tooth"]}],
+            "inputs": [{"name": "boom_cylinder", "actuator": ["P", "Q"], "stroke": [0.6 * d(P, Q), 1.5 * d(P, Q)]},
+                       {"name": "stick_cylinder", "actuator": ["R", "T"], "stroke": [0.6 * d(R, T), 1.6 * d(R, T)]},
+                       {"name": "bucket_cylinder", "actuator": ["U", "E"], "stroke": [0.7 * d(U, E), 1.3 * d(U, E)]}],
+            "coupler_points": [{"name": "tooth_tip", "link": "bucket", "along": 0.0, "normal": 0.0}]}
+
+
 #: name -> (what it is, its description's builder)
 LINKAGE_EXAMPLES = {
     "slider-crank": ("a crank driving a slider through a rod, the slot offset 0.25 from the crank's pivot", slider_crank),
@@ -170,6 +199,8 @@ LINKAGE_EXAMPLES = {
     "jansen": ("Jansen's Strandbeest leg, his published dimensions", jansen),
     "klann": ("Klann's walking leg", klann),
     "two-cylinder-arm": ("a boom and a stick, each swung by a hydraulic cylinder: two inputs", two_cylinder_arm),
+    "excavator-arm": ("an excavator's boom and stick, each swung by a cylinder, and its bucket turned by a third "
+                      "through a four-bar: three inputs", excavator_arm),
 }
 
 

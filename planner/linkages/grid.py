@@ -28,7 +28,7 @@ from planner.errors import WorkLimitError
 from planner.mechanism.errors import DriveError, MechanismError
 
 from .circuits import BLOCK_ELEMENTS, all_signs, input_range
-from .construct import Construction
+from .construct import Construction, half_width
 from .interval import Box
 from .motion import Configuration, LinkagePlan
 from .sampling import Leg, LegSampler, join
@@ -67,10 +67,14 @@ class _Lines:
         return p + d
 
     def segment_boxes(self, p: np.ndarray, q: np.ndarray, t0: np.ndarray, t1: np.ndarray, row: np.ndarray) -> list[Box]:
-        """The discriminants (derivatives in t) over `p + t (q - p)`, t in `[t0, t1]` `(P,)`."""
+        """The discriminants (derivatives in t) over `p + t (q - p)`, t in `[t0, t1]` `(P,)`, each
+        step tightened by its mean-value form about the piece's middle."""
         t = Box.variable(t0[None], t1[None])
+        mid = 0.5 * (t0 + t1)[None]
+        tm = Box.of(mid, mid, 1.0, 1.0)
         inputs = [t * float(q[i] - p[i]) + float(p[i]) for i in range(self.a)]
-        return self.c.boxes_of(inputs, row[None])
+        centre = [tm * float(q[i] - p[i]) + float(p[i]) for i in range(self.a)]
+        return self.c.boxes_of(inputs, row[None], (centre, half_width(t0[None], t1[None], mid)))
 
     def first_uncertified(self, p: np.ndarray, q: np.ndarray, row: np.ndarray) -> tuple[float, list[int]] | None:
         """None when every discriminant of sign vector `row` is certified above 0 along `p -> q`

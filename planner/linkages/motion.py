@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,8 @@ class LinkagePlan:
     `signs` `(K, m)` each sample's sign vector; `circuit` `{"start", "goal", "count"}` (one input);
     `dead_points` / `change_points`: `{"sample", "root"}` for every one the path passes (root: the
     index into the circuits' roots; over the grid `{"sample", "step", "joint", "links", "values"}`);
-    `reason` without a path; `stats`: samples, segments (over the grid also `searched`)."""
+    `reason` without a path; `stats`: samples, segments (over the grid also `searched`);
+    `clearance`: among obstacles, the path's certified `clearance.LinkageClearance`."""
 
     exists: bool | None
     path: np.ndarray | None
@@ -56,6 +58,7 @@ class LinkagePlan:
     change_points: list[dict] = field(default_factory=list)
     reason: str | None = None
     stats: dict = field(default_factory=dict)
+    clearance: Any = None
 
 
 def _end_segment(arc: Arc, side: int, u: float, circuits: Circuits, toward_end: bool) -> Leg:

@@ -10,7 +10,7 @@ The service's `answers` module treats it like `planner.mechanism.Problem`: `plan
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -19,9 +19,10 @@ import orjson
 from planner.cache import BytesLRU
 from planner.dynamics import motor_summary
 from planner.errors import ConfigurationError, OptionError
-from planner.obstacles import DEFAULT_SEARCH_SECONDS
+from planner.obstacles import DEFAULT_SEARCH_SECONDS, Obstacles
 
 from .circuits import Circuits, all_signs, circuits_of
+from .clearance import LinkageClearance, check_linkage_clearance
 from .construct import Construction
 from .dynamics import LinkageDynamics, LinkageInertia
 from .grid import drive_inputs, grid_plan
@@ -88,6 +89,7 @@ class LinkageProblem:
     units: str
     include: tuple[str, ...]
     inertia: LinkageInertia | None = None
+    obstacles: Obstacles | None = None
 
     @classmethod
     def of(cls, description: Mapping[str, Any]) -> LinkageProblem:
@@ -95,7 +97,7 @@ class LinkageProblem:
         Raises the planner's errors (422) for a bad description or form."""
         units = description.get("units", "rad")
         scale = np.pi / 180.0 if units == "deg" else 1.0
-        for key in ("obstacles", "actuated", "lengths"):
+        for key in ("actuated", "lengths"):
             if description.get(key) is not None:
                 raise OptionError(f"`{key}` does not apply to a linkage given by joints and links yet", key)
         mechanism = description["mechanism"]
@@ -125,7 +127,11 @@ class LinkageProblem:
             goal = {"input": 0, "value": values[0], "values": values}
         elif goal_form is not None:
             goal = shell.configuration(goal_form, "goal", start)
-        return cls(model, start, goal, units, include, inertia)
+        obstacles = None
+        if description.get("obstacles") is not None:
+            obstacles = Obstacles.of(description["obstacles"], description.get("clearance", 0.0),
+                                     description.get("link_width", 0.0))
+        return cls(model, start, goal, units, include, inertia, obstacles)
 
     # --- forms --------------------------------------------------------------------------------
 
@@ -232,7 +238,30 @@ class LinkageProblem:
              search_seconds: float = DEFAULT_SEARCH_SECONDS, resolution: int | None = None) -> LinkagePlan:
         """The plan to the goal configuration, or the inputs driven to their targets: along the
         circuits with one input, over the certified grid with more (`resolution` cells per input,
-        within `search_seconds`)."""
+        within `search_seconds`); among obstacles its clearance certified between samples too
+        (a CollisionError, 422, names the first contact: planning around them is not done)."""
+        res = self._plan(max_step, strategy, max_samples, search_seconds, resolution)
+        if self.obstacles is None or res.path is None:
+            return res
+        assert res.signs is not None and res.points is not None
+        a = len(self.linkage.inputs)
+        cleared = check_linkage_clearance(self.construction, res.path[:, :a], res.signs, res.points, self.obstacles,
+                                          self.inputs_words)
+        return replace(res, clearance=cleared)
+
+    def inputs_words(self, u: np.ndarray) -> str:
+        """Input values `(a,)` in words, in the request's units."""
+        return ", ".join(f"{inp.name} = {self._value_out(i, float(v)):.6g}" for i, (inp, v) in
+                         enumerate(zip(self.linkage.inputs, u, strict=True)))
+
+    def clearance_of(self, cleared: LinkageClearance | None) -> dict | None:
+        """An answer's `clearance` (`{"min", "sample", "link", "obstacle"}`), among obstacles."""
+        if cleared is None or self.obstacles is None or not len(self.obstacles):
+            return None
+        return {"min": cleared.min, "sample": cleared.sample, "link": cleared.link, "obstacle": cleared.obstacle}
+
+    def _plan(self, max_step: float, strategy: str, max_samples: int | None, search_seconds: float,
+              resolution: int | None) -> LinkagePlan:
         if self.goal is None:
             raise ConfigurationError("give `goal`", "goal")
         if len(self.linkage.inputs) > 1:
@@ -294,6 +323,8 @@ class LinkageProblem:
                      **self.describe()}
         if "searched" in res.stats:
             out["searched"] = out["stats"].pop("searched")
+        if self.obstacles is not None:
+            out["clearance"] = self.clearance_of(res.clearance)
         if res.exists is False:
             circuits = self._circuits()
             out["certificate"] = {"kind": "circuits", "start": res.circuit["start"], "goal": res.circuit["goal"],
@@ -464,14 +495,21 @@ class LinkageProblem:
             out["pins"] = [list(p) for p in dynamics.pins]
         return out
 
-    def timed_dict(self, res: LinkagePlan, fields: Mapping[str, Any], described: bool = True) -> dict:
-        """/v1/refine's answer: the plan's (`plan_dict`) with a timing's `fields` (`status`,
-        `times`, `velocities` and `accelerations` in radians, `metrics`, `message`), in units."""
+    def timed_dict(self, res: LinkagePlan, fields: Mapping[str, Any], described: bool = True,
+                   points: np.ndarray | None = None) -> dict:
+        """/v1/refine's answer: the plan's (`plan_dict`) with a refinement's `fields` (`status`,
+        `path`, `times`, `velocities` and `accelerations` in radians, `metrics`, `message`) and
+        its `points` `(K, P, 2)` (for `include`'s positions and coupler points), in units."""
         out = self.plan_dict(res, described)
         out.update(fields)
-        for key in ("velocities", "accelerations"):
-            if out.get(key) is not None:
-                out[key] = self.angle_out(out[key])
+        for key in ("path", "velocities", "accelerations"):
+            if fields.get(key) is not None:
+                out[key] = self.angle_out(fields[key])
+        if points is not None and described:
+            if "positions" in self.include:
+                out["positions"] = points[:, :len(self.linkage.joints)]
+            if "coupler_points" in self.include:
+                out["coupler_points"] = self.coupler(points)
         return out
 
     def motion_joints(self, selected: str | None = None) -> tuple[list[str], np.ndarray, np.ndarray]:

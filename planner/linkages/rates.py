@@ -99,16 +99,18 @@ def _parts(value: Any, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return v, np.zeros(k), np.zeros(k)
 
 
-def point_rates(construction: Construction, inputs: np.ndarray, direction: np.ndarray, signs: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def point_rates(construction: Construction, inputs: np.ndarray, direction: np.ndarray, signs: np.ndarray,
+                curvature: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every point `(K, P, 2)` and its first and second derivatives, along the inputs moving from
-    `inputs` `(K, a)` with velocity `direction` `(K, a)` (no acceleration), with sign vectors `signs`
-    `(K, m)`. Non-finite derivatives where a step is exactly in line."""
+    `inputs` `(K, a)` with velocity `direction` `(K, a)` and acceleration `curvature` `(K, a)`
+    (default none), with sign vectors `signs` `(K, m)`. Non-finite derivatives where a step is
+    exactly in line."""
     U = np.atleast_2d(np.asarray(inputs, dtype=float))
     D = np.broadcast_to(np.asarray(direction, dtype=float), U.shape)
+    DD = np.zeros(U.shape) if curvature is None else np.broadcast_to(np.asarray(curvature, dtype=float), U.shape)
     K = U.shape[0]
     sg = np.broadcast_to(np.asarray(signs, dtype=float), (K, len(construction.signed)))
-    jets = [Jet(U[:, i], D[:, i], np.zeros(K)) for i in range(U.shape[1])]
+    jets = [Jet(U[:, i], D[:, i], DD[:, i]) for i in range(U.shape[1])]
     with np.errstate(invalid="ignore", over="ignore"):
         pts, _ = construction.evaluate(jets, [sg[:, i] for i in range(sg.shape[1])], JETS)
     out = np.empty((3, K, len(pts), 2))
@@ -126,13 +128,15 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ki,ki->k", a, b)
 
 
-def coordinate_rates(construction: Construction, direction: np.ndarray, X: np.ndarray, dX: np.ndarray, ddX: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def coordinate_rates(construction: Construction, direction: np.ndarray, X: np.ndarray, dX: np.ndarray, ddX: np.ndarray,
+                     curvature: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The first and second derivatives `(K, c)` of the coordinates (`sampling.coordinate_names`)
-    along the inputs' velocity `direction` `(K, a)`, from the points' derivatives `(K, P, 2)`."""
+    along the inputs' velocity `direction` and acceleration `curvature` `(K, a)` (default none),
+    from the points' derivatives `(K, P, 2)`."""
     L = construction.linkage
     K = X.shape[0]
-    d1, d2 = [np.asarray(direction, dtype=float).reshape(K, -1)], [np.zeros((K, len(L.inputs)))]
+    d1 = [np.asarray(direction, dtype=float).reshape(K, -1)]
+    d2 = [np.zeros((K, len(L.inputs))) if curvature is None else np.asarray(curvature, dtype=float).reshape(K, -1)]
     a1, a2 = np.empty((K, len(L.links))), np.empty((K, len(L.links)))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for c, lk in enumerate(L.links):

@@ -194,12 +194,14 @@ def _refine_linkage(problem: LinkageProblem, req: RefineRequest, time_limit_s: f
                                   "alone cannot drive the mechanism (no torque or force moves it there): time it "
                                   "without a torque limit, or plan a motion that stays on one branch", "limits.torque")
     out = refine.refine_linkage(problem.construction, planned, limits, time_limit_s - (time.perf_counter() - started),
-                                problem.inertia, torque)
-    fields: dict[str, Any] = {"status": out.status.value, "times": out.times, "velocities": out.velocities,
+                                problem.inertia, torque, req.knots, req.max_step, problem.obstacles, problem.inputs_words)
+    fields: dict[str, Any] = {"path": out.path, "status": out.status.value, "times": out.times, "velocities": out.velocities,
               "accelerations": out.accelerations, "metrics": out.metrics, "message": out.message}
     if problem.inertia is not None:
         fields["dynamics"] = problem.dynamics_of(out.dynamics, out.times, out.active)
-    return problem.timed_dict(planned, fields, described)
+    if problem.obstacles is not None:
+        fields["clearance"] = problem.clearance_of(out.clearance)
+    return problem.timed_dict(planned, fields, described, out.points)
 
 
 def _selected(problem: Problem, joints: str | None) -> list[int]:

@@ -1,9 +1,11 @@
 // Linkages in the viewer (api.md, "Linkages"): a linkage given by joints and links, drawn with its
 // plates as polygons, its ground pins and its slots; joints dragged to redesign it; its circuits
 // coloured on the input's range with their dead points; a plan animated, the dead points it passes
-// marked with the links that line up. Everything comes from the service's own API (units: degrees).
+// marked with the links that line up; the motion timed (refine, with unit masses and gravity), its
+// input's torque or force plotted over time and the pin forces drawn as arrows on the animated
+// linkage. Everything comes from the service's own API (units: degrees).
 
-import { COLOURS, clear } from "./draw.js";
+import { COLOURS, clear, drawArrow, plotAngles } from "./draw.js";
 
 const INK = "#1d2433", GROUND = "#57606a", DEAD = "#d1242f";
 
@@ -13,7 +15,9 @@ export const linkage = {
   description: null,  // the linkage being edited: {joints, links, inputs}
   topology: null,     // POST /v1/topology answer
   drawnBranch: null,  // the drawn assembly's {circuit, branch}
-  plan: null,         // POST /v1/plan answer (with positions)
+  plan: null,         // POST /v1/plan answer (with positions), or POST /v1/refine's (timed, with dynamics)
+  timed: false,       // whether `plan` is a timed refinement
+  arrows: 0,          // pin-force arrows drawn in the last frame
   frame: 0,
   deadShown: null,    // the dead point the frame shows, or null
   playing: false,
@@ -129,6 +133,7 @@ export class LinkagePanel {
     $("linkage-example").addEventListener("change", () => this.choose($("linkage-example").value));
     $("linkage-topology-btn").addEventListener("click", () => this.run(() => this.topology()));
     $("linkage-plan-btn").addEventListener("click", () => this.run(() => this.planned()));
+    $("linkage-time-btn").addEventListener("click", () => this.run(() => this.timedMotion()));
     $("linkage-play").addEventListener("click", () => this.play());
     $("linkage-scrubber").addEventListener("input", () => { this.stop(); this.show(+$("linkage-scrubber").value); });
     this.canvas.addEventListener("pointerdown", (e) => this.down(e));
@@ -158,7 +163,8 @@ export class LinkagePanel {
   }
 
   reset() {
-    linkage.plan = null; linkage.topology = null; linkage.drawnBranch = null; linkage.deadShown = null;
+    linkage.plan = null; linkage.timed = false; linkage.topology = null; linkage.drawnBranch = null; linkage.deadShown = null;
+    clear(this.$("linkage-torque"));
     this.stop();
     this.$("linkage-scrubber").disabled = true; this.$("linkage-play").disabled = true;
     this.$("linkage-report").textContent = "Press Circuits or Plan.";
@@ -212,24 +218,71 @@ export class LinkagePanel {
     select.disabled = false;
   }
 
-  async planned() {
-    if (!linkage.topology) await this.topology();
+  goal() {
     const value = +this.$("linkage-target").value;
     const flip = this.$("linkage-signs").value;
-    const goal = this.$("linkage-driven").checked ? { joints: { [this.inputName()]: value } }
+    return this.$("linkage-driven").checked ? { joints: { [this.inputName()]: value } }
       : { inputs: { [this.inputName()]: value }, signs: flip ? JSON.parse(flip) : "start" };
-    const plan = await this.api("/v1/plan", { body: { mechanism: linkage.description, units: "deg", include: ["positions"], goal } });
-    linkage.plan = plan;
+  }
+
+  async planned() {
+    if (!linkage.topology) await this.topology();
+    const plan = await this.api("/v1/plan", { body: { mechanism: linkage.description, units: "deg", include: ["positions"],
+                                                      goal: this.goal() } });
+    linkage.plan = plan; linkage.timed = false;
+    clear(this.$("linkage-torque"));
     if (!plan.exists) {
       this.draw();
       return `no motion: ${plan.reason}`;
     }
+    this.scrubFrom(plan);
+    const passes = plan.dead_points.length ? `, through ${plan.dead_points.length} dead point${plan.dead_points.length > 1 ? "s" : ""}` : "";
+    return `planned: ${plan.path.length} samples on circuit ${plan.circuit.start}${passes}`;
+  }
+
+  // refine: the planned motion timed (60 °/s and 120 °/s² on every angle), every link given a unit
+  // mass at its middle, under gravity; the input's torque or force plotted, the pin forces animated
+  async timedMotion() {
+    if (!linkage.topology) await this.topology();
+    const d = linkage.description;
+    const inertia = Object.fromEntries(d.links.map((l) => [l.name, { mass: 1.0, com: [0.5, 0.0], inertia: 0.01 }]));
+    const mechanism = { ...d, inertia, gravity: [0.0, -9.81] };
+    const answer = await this.api("/v1/refine", { body: { mechanism, units: "deg", include: ["positions", "reactions", "torques"],
+                                                          goal: this.goal(), limits: { velocity: 60.0, acceleration: 120.0 } } });
+    linkage.plan = answer; linkage.timed = true;
+    if (!answer.path) {
+      this.draw();
+      return `no motion: ${answer.message}`;
+    }
+    this.scrubFrom(answer);
+    this.plotTorque(answer);
+    const dyn = answer.dynamics;
+    const unit = d.inputs[0].crank ? "N·m" : "N";
+    const peak = dyn ? dyn.motors[0].peak_torque : NaN;
+    return `timed: ${answer.times[answer.times.length - 1].toFixed(2)} s (${answer.status}); ${this.inputName()} peak ${peak.toFixed(2)} ${unit}`;
+  }
+
+  plotTorque(answer) {
+    const canvas = this.$("linkage-torque");
+    const ctx = clear(canvas);
+    const dyn = answer.dynamics;
+    if (!dyn) return;
+    const span = answer.times[answer.times.length - 1];
+    const s = answer.times.map((t) => (span > 0 ? t / span : 0));
+    const rows = dyn.torques.map((r) => r.map((v) => (v === null ? NaN : v)));
+    const units = linkage.description.inputs.map((i) => (i.crank ? "N·m" : "N"));
+    plotAngles(ctx, canvas.width, canvas.height, [{ s, rows }], null, dyn.actuated.map((_, i) => i),
+               dyn.actuated.map((n, i) => `${n} [${units[i]}]`), span);
+    this.$("linkage-torque-caption").textContent = `${dyn.actuated.join(", ")}: torque or force over ${span.toFixed(2)} s; ` +
+      `the pin forces drawn as arrows on the animated linkage`;
+  }
+
+  scrubFrom(plan) {
     const scrub = this.$("linkage-scrubber");
     scrub.max = String(plan.path.length - 1); scrub.value = "0"; scrub.disabled = false;
     this.$("linkage-play").disabled = false;
+    this.map = null;
     this.show(0);
-    const passes = plan.dead_points.length ? `, through ${plan.dead_points.length} dead point${plan.dead_points.length > 1 ? "s" : ""}` : "";
-    return `planned: ${plan.path.length} samples on circuit ${plan.circuit.start}${passes}`;
   }
 
   // frame `k` of the plan, with the dead point it is at (within two samples) marked
@@ -241,6 +294,11 @@ export class LinkagePanel {
     this.$("linkage-frame").textContent = dead
       ? `sample ${k}: dead point at ${dead.input} = ${dead.value.toFixed(2)}°, links ${dead.links.join(" and ")} in line`
       : `sample ${k} of ${linkage.plan.path.length - 1}, ${this.inputName()} = ${linkage.plan.path[k][0].toFixed(1)}°`;
+    if (linkage.timed) {
+      const tau = linkage.plan.dynamics ? linkage.plan.dynamics.torques[k][0] : null;
+      this.$("linkage-frame").textContent += `, t = ${linkage.plan.times[k].toFixed(2)} s` +
+        (tau === null ? " (the input cannot drive it here)" : `, ${this.inputName()} torque or force ${tau.toFixed(2)}`);
+    }
     this.draw();
   }
 
@@ -282,6 +340,30 @@ export class LinkagePanel {
     }
     const at = plan ? positionsAt(linkage.frame) : positionsAt(0);
     drawLinkage(ctx, this.map, at, { colour, hot: linkage.deadShown ? linkage.deadShown.links : [] });
+    linkage.arrows = plan && linkage.timed ? this.drawForces(ctx, plan, at) : 0;
+  }
+
+  // the pin forces of the frame as arrows at the joints (the force on each pin's first link there),
+  // the largest over the motion a sixth of the canvas; returns how many were drawn
+  drawForces(ctx, answer, at) {
+    const dyn = answer.dynamics;
+    if (!dyn || !dyn.reactions) return 0;
+    if (!answer.forceScale) {
+      let top = 0;
+      for (const row of dyn.reactions) for (const f of row) if (f && f[0] !== null) top = Math.max(top, Math.hypot(f[0], f[1]));
+      answer.forceScale = top > 0 ? this.canvas.height / 6 / top : 0;
+    }
+    const row = dyn.reactions[linkage.frame];
+    let drawn = 0;
+    const seen = new Set();
+    dyn.pins.forEach(([joint], r) => {
+      if (seen.has(joint) || !row[r] || row[r][0] === null) return;
+      seen.add(joint);
+      const [cx, cy] = this.map.to(...at[joint]);
+      drawArrow(ctx, cx, cy, answer.forceScale * row[r][0], -answer.forceScale * row[r][1], "#bf8700");
+      drawn += 1;
+    });
+    return drawn;
   }
 
   // dragging joints (with "drag joints" on): the description's drawn positions follow
