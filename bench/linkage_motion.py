@@ -11,7 +11,15 @@ spline through them, `JointVelocityConstraint` and `JointAccelerationConstraint`
 gridpoints), with both traversal times; the timing with the inputs' torque limited to half of the
 free motion's peak as well (nbar's second-order constraint from the virtual-power coefficients);
 the inverse dynamics with every pin's reaction. Median of the repetitions.
-Run: `python -m bench.linkage_motion` (`--quick` for the reduced table CI runs).
+
+Refine of two and three inputs (the two-cylinder arm and the excavator arm, each cylinder driven
+straight from its drawn length by a few tenths): nbar's transcription (`refine._linkage_smooth`:
+the inputs at the knots, the joints by the constructions), its first call (building the NLP) and
+a second (built), the whole refinement with dense samples and timing, against the reference
+natural-coordinate NLP handed to Ipopt without that structure (`refine._linkage_natural`: every
+point a variable, every step's equations as rows; built and solved), and how far apart their
+knots are.
+Run: `python -m bench.linkage_motion` (`--quick` for the reduced tables CI runs).
 """
 
 from __future__ import annotations
@@ -33,8 +41,12 @@ from refine._linkage import time_linkage
 MOTIONS = [("four-bar", 1000, 5), ("slider-crank", 1000, 5), ("watt-ii", 1000, 5), ("stephenson-iii", 1000, 5),
            ("jansen", 1000, 5), ("klann", 1000, 5)]
 QUICK_MOTIONS = [("watt-ii", 300, 1)]
-CASES = {"motions": MOTIONS}
-QUICK = {"motions": QUICK_MOTIONS}
+#: (example, each input's goal as a factor of its drawn value, knots, repetitions)
+REFINES = [("two-cylinder-arm", (1.2, 0.9), 64, 3), ("two-cylinder-arm", (1.2, 0.9), 100, 3),
+           ("excavator-arm", (1.2, 0.85, 1.15), 64, 3), ("excavator-arm", (1.2, 0.85, 1.15), 100, 3)]
+QUICK_REFINES = [("excavator-arm", (1.2, 0.85, 1.15), 32, 1)]
+CASES = {"motions": MOTIONS, "refines": REFINES}
+QUICK = {"motions": QUICK_MOTIONS, "refines": QUICK_REFINES}
 
 
 def _median(fn, repeats: int):
@@ -123,13 +135,47 @@ def run(cases: dict) -> list[dict]:
     return out
 
 
+def refines(cases: dict) -> list[dict]:
+    import refine
+    from refine._linkage_natural import natural_smooth
+    from refine._linkage_smooth import smooth_inputs
+
+    out = []
+    for name, factors, knots, repeats in cases["refines"]:
+        m = linkage_example(name)
+        p0 = LinkageProblem.of({"mechanism": m})
+        names = [i.name for i in p0.linkage.inputs]
+        goal = dict(zip(names, (np.array(p0.drawn.values) * np.array(factors)).tolist()))
+        problem = LinkageProblem.of({"mechanism": m, "goal": {"joints": goal}})
+        res = problem.plan(0.05)
+        c, a = problem.construction, len(names)
+        args = (c, res.path[:, :a], res.path, res.signs[0], knots, 0.05)
+        t = time.perf_counter()
+        first = smooth_inputs(*args, time.perf_counter() + 60)
+        t_first = time.perf_counter() - t
+        t_solve, again = _median(lambda: smooth_inputs(*args, time.perf_counter() + 60), repeats)
+        limits, _ = problem.refine_limits({"velocity": dict.fromkeys(names, 0.1), "acceleration": 0.5})
+        t_refine, whole = _median(lambda: refine.refine_linkage(c, res, limits, knots=knots, max_step=0.05), repeats)
+        t_natural, natural = _median(lambda: natural_smooth(c, res.path[:, :a], res.path, res.signs[0], knots), 1)
+        closure = max(float(np.abs(np.hypot(*(whole.points[:, c.linkage.index(lk.joints[1])]
+                                               - whole.points[:, c.linkage.index(lk.joints[0])]).T)
+                                      - np.hypot(*(c.drawn_points[c.linkage.index(lk.joints[1])]
+                                                   - c.drawn_points[c.linkage.index(lk.joints[0])]))).max())
+                      for lk in c.linkage.links) / c.longest
+        out.append({"name": name, "inputs": a, "knots": knots, "status": again.status, "first": t_first, "solve": t_solve,
+                    "refine": t_refine, "samples": whole.path.shape[0], "closure": closure, "natural": t_natural,
+                    "natural_status": natural[1], "apart": float(np.abs(natural[0] - first.knots).max() / c.longest)})
+    return out
+
+
 def _warm():
     problem = LinkageProblem.of({"mechanism": linkage_example("four-bar"), "goal": {"joints": {"crank": 1.0}}})
     res = problem.plan(0.2)
     return problem.construction, res.path[:, :1], res.signs, res.path, res.points
 
 
-def table(results: list[dict]) -> str:
+def table(both) -> str:
+    results, smoothed = both
     lines = ["Linkage motion: one input, seeded masses and gravity; times in ms (median); T: traversal seconds", "",
              header("example", "samples", "rates ms", "timing ms", "toppra ms", "timing / toppra", "T", "T toppra",
                     "torque-limited ms", "T torque-limited", "dynamics ms", "pins")]
@@ -138,8 +184,17 @@ def table(results: list[dict]) -> str:
                          f"{1e3 * r['toppra']:.2f}", f"{r['ours'] / r['toppra']:.2f}", f"{r['T']:.4f}",
                          f"{r['T_toppra']:.4f}", f"{1e3 * r['torque']:.2f}", f"{r['T_torque']:.4f}",
                          f"{1e3 * r['dynamics']:.2f}", r["pins"]))
+    lines += ["", "Refine of two or more inputs: smoothing, then dense exact samples and timing; the natural-coordinate "
+              "reference handed to Ipopt (built and solved); times in ms", "",
+              header("example", "inputs", "knots", "Ipopt", "first call ms", "solve ms", "refine ms", "samples",
+                     "closure / size", "natural ms", "natural Ipopt", "natural / solve", "knots apart / size")]
+    for r in smoothed:
+        lines.append(row(r["name"], r["inputs"], r["knots"], r["status"], f"{1e3 * r['first']:.0f}", f"{1e3 * r['solve']:.1f}",
+                         f"{1e3 * r['refine']:.1f}", r["samples"], f"{r['closure']:.1e}", f"{1e3 * r['natural']:.0f}",
+                         r["natural_status"], f"{r['natural'] / r['solve']:.1f}", f"{r['apart']:.1e}"))
     return "\n".join(lines)
 
 
 if __name__ == "__main__":
-    run_bench(__doc__, run, table, CASES, QUICK, "reduced table (one example, fewer samples)")
+    run_bench(__doc__, lambda cases: (run(cases), refines(cases)), table, CASES, QUICK,
+              "reduced tables (one example each, fewer samples and knots)")

@@ -326,3 +326,26 @@ def test_a_linkage_refinement_with_two_inputs_is_smoothed(client):
     assert out["status"] in ("optimal", "acceptable") and "smoothed over" in out["message"], out["message"]
     assert np.isclose(out["path"][-1][0], drawn.values[0] + 0.2)
     assert len(out["path"]) == len(out["times"]) > out["stats"]["samples"]  # the smoothed motion's dense samples
+
+
+@pytest.mark.parametrize("name, factors", [("two-cylinder-arm", [1.2, 0.9]), ("excavator-arm", [1.2, 0.85, 1.15])])
+def test_the_smoothing_finds_the_optimum_of_the_natural_coordinate_problem(name, factors):
+    """The shipped transcription (the inputs at the knots, the joints by the constructions) and
+    the reference one (every point a variable, every step's equations as rows, handed to Ipopt
+    without nbar's structure) reach the same knots where no margin is active."""
+    import time
+
+    from refine._linkage_natural import natural_smooth
+    from refine._linkage_smooth import smooth_inputs
+
+    m = linkage_example(name)
+    p0 = LinkageProblem.of({"mechanism": m})
+    names = [i.name for i in p0.linkage.inputs]
+    problem, res = _plan(m, {"joints": dict(zip(names, (np.array(p0.drawn.values) * factors).tolist()))})
+    a = len(names)
+    ours = smooth_inputs(problem.construction, res.path[:, :a], res.path, res.signs[0], 32, 0.05, time.perf_counter() + 60)
+    assert ours.ok
+    knots, status, _, _ = natural_smooth(problem.construction, res.path[:, :a], res.path, res.signs[0], 32)
+    assert status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    scale = np.array([problem.construction.longest] * a)
+    assert np.abs((knots - ours.knots) / scale).max() < 1e-6
