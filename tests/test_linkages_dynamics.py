@@ -309,3 +309,66 @@ def test_bad_linkage_dynamics_are_422_naming_the_field(client, mechanism, limits
     detail = r.json()["detail"][0]
     assert match in detail["msg"]
     assert ".".join(str(x) for x in detail["loc"] if x != "body").replace(".[", "[").startswith(field.split("[")[0])
+
+
+def _kinematics(problem: LinkageProblem, res, out):
+    """The timed motion's points' velocities and accelerations `(K, P, 2)` and the links' angular
+    rates and accelerations `(K, B)`, from the path's rates in its length and the path speed."""
+    c = problem.construction
+    a, B = len(problem.linkage.inputs), len(problem.linkage.links)
+    rates = path_rates(c, res.path[:, :a], res.signs, res.path, res.points)
+    sd = np.sqrt(((out.velocities / unit_scale(c)) ** 2).sum(axis=1))
+    sdd = np.gradient(sd * sd, rates.s) / 2.0  # d(sd^2)/ds = 2 sdd
+    v = rates.dX[1] * sd[:, None, None]
+    acc = rates.dX[1] * sdd[:, None, None] + rates.ddX[1] * (sd * sd)[:, None, None]
+    w = rates.dQ[1][:, a:a + B] * sd[:, None]
+    alpha = rates.dQ[1][:, a:a + B] * sdd[:, None] + rates.ddQ[1][:, a:a + B] * (sd * sd)[:, None]
+    return v, acc, w, alpha
+
+
+@pytest.mark.parametrize("name", ["four-bar", "watt-ii"])
+def test_the_power_balance_holds_at_every_sample_and_every_body_is_in_balance(name, rng):
+    """At every sample the input's power is the rate of the kinetic and potential energy (computed
+    from the motion along the path, not the inputs' partial rates), to 1e-6 of the peak power; and
+    with the pins' reactions and the input's torque every body's Newton-Euler equations hold to
+    1e-9 (assembled here, body by body)."""
+    problem, res, masses, out = _timed(name, 2.0, rng)
+    c, L = problem.construction, problem.linkage
+    v, acc, w, alpha = _kinematics(problem, res, out)
+    inertia = problem.inertia
+    dyn = inverse_dynamics(c, inertia, res.path[:, :1], res.signs, res.points, acc, alpha, out.velocities[:, :1])
+    fp = np.array([c.angle_points(lk.name) for lk in L.links])
+
+    def com(arr):
+        a0, b0 = arr[:, fp[:, 0]], arr[:, fp[:, 1]]
+        d = b0 - a0
+        return a0 + inertia.com[:, 0, None] * d + inertia.com[:, 1, None] * np.stack([-d[..., 1], d[..., 0]], axis=-1)
+
+    vc, ac, xc = com(v), com(acc), com(res.points)
+    m, I = inertia.mass, inertia.inertia
+    pm = inertia.point_mass
+    rate = ((m[None, :, None] * (ac - GRAVITY) * vc).sum(axis=(1, 2)) + (I * w * alpha).sum(axis=1)
+            + (pm[None, :, None] * (acc - GRAVITY) * v).sum(axis=(1, 2)))
+    power = dyn.power[:, 0]
+    assert np.abs(power - rate).max() < 1e-6 * np.abs(power).max()
+    # every body: the pins' pulls balance its inertia and weight, their moments and the motor's its rotation
+    scale = float(np.abs(m[None, :, None] * (ac - GRAVITY)).max())
+    inp = L.inputs[0]
+    for b, lk in enumerate(L.links):
+        force = m[b] * (ac[:, b] - GRAVITY)
+        moment = I[b] * alpha[:, b]
+        for p in range(len(L.joints)):  # a point mass rides on the first link its joint is fixed on
+            if pm[p] and L.links_of(L.joints[p].name)[0] == lk.name:
+                force = force + pm[p] * (acc[:, p] - GRAVITY)
+                moment = moment + _cross(res.points[:, p] - xc[:, b], pm[p] * (acc[:, p] - GRAVITY))
+        pulls, turns = np.zeros_like(force), np.zeros_like(moment)
+        for r, (joint, link) in enumerate(dyn.pins):
+            if link == lk.name:
+                pulls += dyn.reactions[:, r]
+                turns += _cross(res.points[:, L.index(joint)] - xc[:, b], dyn.reactions[:, r])
+        if inp.link == lk.name:
+            turns += dyn.forces[:, 0]
+        if inp.against == lk.name:
+            turns -= dyn.forces[:, 0]
+        assert np.abs(pulls - force).max() < 1e-9 * scale, lk.name
+        assert np.abs(turns - moment).max() < 1e-9 * scale * c.longest, lk.name
