@@ -5,7 +5,7 @@ constraint classes on the same paths.
 Each example is given seeded mass properties and gravity, and planned from its drawing to its
 input turned by 2.5 rad (a crank) with `max_step` set so that the path has about `K` samples.
 Columns: the path in its own length with its exact rates (`planner.linkages.arclength`); nbar's
-TOPP-RA under velocity and acceleration limits (`refine._linkage.time_linkage`: the plan's own
+TOPP-RA under velocity and acceleration limits (`refine.time_linkage`: the plan's own
 samples, exact derivatives) against toppra as its users call it on the same samples (a cubic
 spline through them, `JointVelocityConstraint` and `JointAccelerationConstraint`, the same
 gridpoints), with both traversal times; the timing with the inputs' torque limited to half of the
@@ -13,10 +13,10 @@ free motion's peak as well (nbar's second-order constraint from the virtual-powe
 the inverse dynamics with every pin's reaction. Median of the repetitions.
 
 Refine of two and three inputs (the two-cylinder arm and the excavator arm, each cylinder driven
-straight from its drawn length by a few tenths): nbar's transcription (`refine._linkage_smooth`:
+straight from its drawn length by a few tenths): nbar's transcription (`refine.smooth_inputs`:
 the inputs at the knots, the joints by the constructions), its first call (building the NLP) and
 a second (built), the whole refinement with dense samples and timing, against the reference
-natural-coordinate NLP handed to Ipopt without that structure (`refine._linkage_natural`: every
+natural-coordinate NLP handed to Ipopt without that structure (`refine.natural_smooth`: every
 point a variable, every step's equations as rows; built and solved), and how far apart their
 knots are.
 Run: `python -m bench.linkage_motion` (`--quick` for the reduced tables CI runs).
@@ -35,7 +35,7 @@ from planner.linkages import linkage_example
 from planner.linkages.arclength import path_rates
 from planner.linkages.dynamics import inverse_dynamics, torque_coefficients
 from planner.linkages.problem import LinkageProblem
-from refine._linkage import time_linkage
+from refine import natural_smooth, smooth_inputs, time_linkage
 
 #: (example, samples K, repetitions)
 MOTIONS = [("four-bar", 1000, 5), ("slider-crank", 1000, 5), ("watt-ii", 1000, 5), ("stephenson-iii", 1000, 5),
@@ -137,8 +137,6 @@ def run(cases: dict) -> list[dict]:
 
 def refines(cases: dict) -> list[dict]:
     import refine
-    from refine._linkage_natural import natural_smooth
-    from refine._linkage_smooth import smooth_inputs
 
     out = []
     for name, factors, knots, repeats in cases["refines"]:

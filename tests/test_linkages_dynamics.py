@@ -345,9 +345,9 @@ def test_the_power_balance_holds_at_every_sample_and_every_body_is_in_balance(na
         return a0 + inertia.com[:, 0, None] * d + inertia.com[:, 1, None] * np.stack([-d[..., 1], d[..., 0]], axis=-1)
 
     vc, ac, xc = com(v), com(acc), com(res.points)
-    m, I = inertia.mass, inertia.inertia
+    m, moments = inertia.mass, inertia.inertia
     pm = inertia.point_mass
-    rate = ((m[None, :, None] * (ac - GRAVITY) * vc).sum(axis=(1, 2)) + (I * w * alpha).sum(axis=1)
+    rate = ((m[None, :, None] * (ac - GRAVITY) * vc).sum(axis=(1, 2)) + (moments * w * alpha).sum(axis=1)
             + (pm[None, :, None] * (acc - GRAVITY) * v).sum(axis=(1, 2)))
     power = dyn.power[:, 0]
     assert np.abs(power - rate).max() < 1e-6 * np.abs(power).max()
@@ -356,7 +356,7 @@ def test_the_power_balance_holds_at_every_sample_and_every_body_is_in_balance(na
     inp = L.inputs[0]
     for b, lk in enumerate(L.links):
         force = m[b] * (ac[:, b] - GRAVITY)
-        moment = I[b] * alpha[:, b]
+        moment = moments[b] * alpha[:, b]
         for p in range(len(L.joints)):  # a point mass rides on the first link its joint is fixed on
             if pm[p] and L.links_of(L.joints[p].name)[0] == lk.name:
                 force = force + pm[p] * (acc[:, p] - GRAVITY)

@@ -335,8 +335,7 @@ def test_the_smoothing_finds_the_optimum_of_the_natural_coordinate_problem(name,
     without nbar's structure) reach the same knots where no margin is active."""
     import time
 
-    from refine._linkage_natural import natural_smooth
-    from refine._linkage_smooth import smooth_inputs
+    from refine import natural_smooth, smooth_inputs
 
     m = linkage_example(name)
     p0 = LinkageProblem.of({"mechanism": m})
