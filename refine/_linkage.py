@@ -187,7 +187,8 @@ def _smoothed(construction: Construction, plan: LinkagePlan, knots: int, max_ste
     out = smooth_inputs(construction, plan.path[:, :a], plan.path, plan.signs[0], knots, max_step, deadline)
     metrics.update(smoothing=out.status, iterations=out.iterations, solves=out.solves, knots=knots)
     if not out.ok or out.U is None or out.dU is None or out.ddU is None or out.X is None or out.Q is None:
-        words.append(f"not smoothed (Ipopt: {out.status}): the planned path")
+        why = out.status if out.status.startswith("time limit") else f"Ipopt: {out.status}"
+        words.append(f"not smoothed ({why}): the planned path")
         return None, Status.FALLBACK, None
     signs = np.broadcast_to(plan.signs[0], (out.U.shape[0], plan.signs.shape[1]))
     cleared = None

@@ -10,8 +10,9 @@ constant of the construction).
 - Rows: every dyad's discriminant at every interior knot at least a margin (a share of its
   smallest value along the planned path), so the motion stays on the planned assembly, away from
   its dead curves; the inputs' ranges (strokes, joint limits) as bounds.
-- Built once per linkage and number of knots (an LRU of `MAX_BUILT`); start, goal and margins are
-  set per request; the request's deadline stops Ipopt (`_transcription._Deadline`).
+- Built once per linkage, number of knots and assembly (an LRU bounded in bytes,
+  `SMOOTH_CACHE_BYTES`); start, goal and margins are set per request; the request's deadline
+  stops Ipopt (`_transcription._Deadline`), and a build that would not fit before it is not begun.
 
 The motion between knots is a cubic spline of the inputs; its dense samples are the
 constructions at the spline's inputs, every one exact. A sample whose dyad comes closer to a dead
@@ -22,14 +23,13 @@ curve than the margin allows sends the solve round again with the margins double
 from __future__ import annotations
 
 import time
-import weakref
-from collections import OrderedDict
 from dataclasses import dataclass
 from threading import Lock
 
 import casadi as ca
 import numpy as np
 
+from planner.cache import BytesLRU
 from planner.contract import STEP_RTOL
 from planner.linkages.construct import Construction, Ops
 from planner.linkages.sampling import angle_columns, coordinates, step_sizes, unit_scale
@@ -39,8 +39,6 @@ from ._transcription import _Deadline
 
 __all__ = ["SmoothedInputs", "smooth_inputs"]
 
-#: Built transcriptions kept per process, by linkage and knots (least recently used dropped first).
-MAX_BUILT = 8
 #: A dyad's discriminant is kept above this share of its smallest value along the planned path.
 MARGIN_SHARE = 0.5
 #: Rounds of doubling the margins after dense samples came too close to a dead curve.
@@ -58,7 +56,6 @@ SYMBOLS = Ops(0.0, _sqrt0, lambda x: x * x, lambda x: 1.0 / x, ca.cos, ca.sin)
 
 @dataclass(frozen=True)
 class _Built:
-    owner: weakref.ref  # the construction it was built for (an id alone may be reused)
     solver: ca.Function
     knots: int
     inputs: int
@@ -67,8 +64,15 @@ class _Built:
     busy: Lock
 
 
-_BUILT: OrderedDict[tuple[int, int, tuple[int, ...]], _Built] = OrderedDict()
-_BUILT_LOCK = Lock()
+#: Built transcriptions kept per process, by linkage, knots and assembly, least recently used
+#: dropped first past this many bytes (`built_bytes`).
+SMOOTH_CACHE_BYTES = 256 << 20
+#: A built transcription's bytes per knot and point, and its build's seconds per knot and point,
+#: on the safe side (measured: the excavator arm, 12 points, 40-70 MB and 1.3-2.1 s at 64-150 knots).
+BYTES_PER_KNOT_POINT = 48 << 10
+BUILD_SECONDS_PER_KNOT_POINT = 2e-3
+
+_BUILT: BytesLRU[_Built] = BytesLRU(SMOOTH_CACHE_BYTES)
 
 
 def _build(construction: Construction, knots: int, signs: tuple[int, ...]) -> _Built:
@@ -99,21 +103,27 @@ def _build(construction: Construction, knots: int, signs: tuple[int, ...]) -> _B
                "ipopt.max_iter": 200, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "iteration_callback": deadline}
     nlp = {"x": ca.vec(U), "p": ca.vertcat(ca.vec(ends), margin, per), "f": objective, "g": g}
     solver = ca.nlpsol("linkage_smooth", "ipopt", nlp, options)  # type: ignore[arg-type]  # casadi's stubs
-    return _Built(weakref.ref(construction), solver, knots, a, m, deadline, Lock())
+    return _Built(solver, knots, a, m, deadline, Lock())
+
+
+def built_bytes(construction: Construction, knots: int) -> int:
+    """The bytes a transcription of `knots` knots of `construction`'s linkage is estimated to hold."""
+    return BYTES_PER_KNOT_POINT * knots * len(construction.points)
+
+
+def build_seconds(construction: Construction, knots: int) -> float:
+    """An estimate, on the safe side, of the seconds building that transcription takes."""
+    return BUILD_SECONDS_PER_KNOT_POINT * knots * len(construction.points)
 
 
 def _built(construction: Construction, knots: int, signs: tuple[int, ...]) -> _Built:
-    key = (id(construction), knots, signs)
-    with _BUILT_LOCK:
-        if key in _BUILT and _BUILT[key].owner() is construction:
-            _BUILT.move_to_end(key)
-            return _BUILT[key]
-    built = _build(construction, knots, signs)
-    with _BUILT_LOCK:
-        _BUILT[key] = built
-        while len(_BUILT) > MAX_BUILT:
-            _BUILT.popitem(last=False)
+    built, _ = _BUILT.get((construction, knots, signs), lambda: _build(construction, knots, signs),
+                          lambda _: built_bytes(construction, knots))
     return built
+
+
+def _cached(construction: Construction, knots: int, signs: tuple[int, ...]) -> bool:
+    return (construction, knots, signs) in _BUILT.keys()
 
 
 @dataclass(frozen=True)
@@ -172,6 +182,10 @@ def smooth_inputs(construction: Construction, U: np.ndarray, Q: np.ndarray, sign
     `signs` `(m,)` smoothed over `knots` knots, before `deadline` (a `time.perf_counter()` value)."""
     a = U.shape[1]
     sg = tuple(int(x) for x in signs)
+    if not _cached(construction, knots, sg) and time.perf_counter() + build_seconds(construction, knots) > deadline:
+        return SmoothedInputs(f"time limit: building the transcription of {knots} knots would take about "
+                              f"{build_seconds(construction, knots):.2g} s", U[[0, -1]], None, None, None, None, None, 0, 0,
+                              False)
     built = _built(construction, knots, sg)
     scale = unit_scale(construction)
     x0 = _resample(U, Q, scale, knots)
