@@ -19,11 +19,12 @@ path in its length `s`, accelerations are `a = X_s sdd + X_ss sd^2`, so `tau_i` 
 and `sd^2`: the coefficients TOPP-RA's torque constraint takes (`torque_coefficients`).
 
 Reactions by Newton-Euler: per moving link three equations (forces, moment about its centre of
-mass), per pin that is not on the ground two (the massless pin in equilibrium: the links' pulls,
-a slot's normal force, an actuator's or a load's force), unknowns the force on each link at each of
-its pins, each slider's normal force and the inputs: square when the mobility equals the inputs,
-one dense solve per sample, singular exactly where a dyad is in line (the inputs cannot drive the
-mechanism there): such samples are reported, with no values.
+mass); every pin that is not on the ground is massless and in equilibrium (the links' pulls, a
+slot's normal force, an actuator's or a load's force), which gives the force on its first link
+from the rest; the unknowns are the force on each other link at each of its pins, each slider's
+normal force and the inputs: square when the mobility equals the inputs, one dense solve per
+sample, singular exactly where a dyad is in line (the inputs cannot drive the mechanism there):
+such samples are reported, with no values.
 """
 
 from __future__ import annotations
@@ -297,19 +298,25 @@ def inverse_dynamics(construction: Construction, inertia: LinkageInertia, U: np.
 def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndarray, acc: np.ndarray,
                  alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every pin's reaction `(K, R, 2)` (in `pins` order) and the inputs' forces `(K, a)` from the
-    square Newton-Euler system per sample (see the module's docstring); NaN where singular."""
+    square Newton-Euler system per sample (see the module's docstring); NaN where singular.
+
+    Each pin that is not on the ground is in equilibrium, so the force on its first link is the
+    others' with the opposite sign plus what acts on the pin itself (a slot's normal force, an
+    actuator's or a slider input's force, a load): it is substituted, which leaves three rows per
+    link and as many unknowns."""
     L = construction.linkage
     pins = _pins(construction)
     singular = singular_samples(construction, X)
     K = X.shape[0]
     B = len(L.links)
     links = {lk.name: b for b, lk in enumerate(L.links)}
-    free_pins = [k for k, j in enumerate(L.joints) if not j.ground]
-    pin_row = {k: 3 * B + 2 * r for r, k in enumerate(free_pins)}
+    first: dict[int, int] = {}  # a free pin -> the link whose force at it is substituted
+    for k, b in pins:
+        if not L.joints[k].ground:
+            first.setdefault(k, b)
+    unknown = [r for r, (k, b) in enumerate(pins) if k not in first or first[k] != b]
     sliders = [k for k, j in enumerate(L.joints) if j.slider]
-    R = len(pins)
-    n_rows = 3 * B + 2 * len(free_pins)
-    n_cols = 2 * R + len(sliders) + len(L.inputs)
+    n_rows, n_cols = 3 * B, 2 * len(unknown) + len(sliders) + len(L.inputs)
     if n_rows != n_cols:
         raise DynamicsError(f"the linkage's Newton-Euler system has {n_rows} equations for {n_cols} unknowns: its "
                             "inputs do not match its mobility", "mechanism.inputs")
@@ -319,33 +326,48 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
     c_acc = _coms(construction, inertia, acc)
     g = inertia.gravity
     size = construction.longest
+    on_pin: dict[int, list[tuple[int, np.ndarray | None, float]]] = {k: [] for k in first}  # (column, direction, sign)
+    known = {k: np.zeros((K, 2)) for k in first}  # the loads on each free pin
 
-    def on_link(b: int, col: int, at: np.ndarray, direction: np.ndarray | None) -> None:
-        """Unknown `col` acts on link `b` at points `at` `(K, 2)`: along `direction` `(K, 2)` (one
-        column) or as a free 2-vector (columns col, col + 1). Moments are in units of `size`."""
+    def on_link(b: int, col: int, at: np.ndarray, direction: np.ndarray | None, sign: float = 1.0) -> None:
+        """Unknown `col` acts on link `b` at points `at` `(K, 2)`, times `sign`: along `direction`
+        `(K, 2)` (one column) or as a free 2-vector (columns col, col + 1). Moments are in units of
+        `size`."""
         r = at - c[:, b]
         if direction is None:
-            A[:, 3 * b, col] += 1.0
-            A[:, 3 * b + 1, col + 1] += 1.0
-            A[:, 3 * b + 2, col] += -r[:, 1] / size
-            A[:, 3 * b + 2, col + 1] += r[:, 0] / size
+            A[:, 3 * b, col] += sign
+            A[:, 3 * b + 1, col + 1] += sign
+            A[:, 3 * b + 2, col] += -sign * r[:, 1] / size
+            A[:, 3 * b + 2, col + 1] += sign * r[:, 0] / size
         else:
-            A[:, 3 * b, col] += direction[:, 0]
-            A[:, 3 * b + 1, col] += direction[:, 1]
-            A[:, 3 * b + 2, col] += _cross(r, direction) / size
+            A[:, 3 * b, col] += sign * direction[:, 0]
+            A[:, 3 * b + 1, col] += sign * direction[:, 1]
+            A[:, 3 * b + 2, col] += sign * _cross(r, direction) / size
+
+    def through_pin(k: int, col: int, direction: np.ndarray | None, sign: float = 1.0) -> None:
+        """Unknown `col` acts on free pin `k` (passed on to its first link); on a ground pin, the ground takes it."""
+        if k in first:
+            on_link(first[k], col, X[:, k], direction, sign)
+            on_pin[k].append((col, direction, sign))
+
+    def load_on_pin(k: int, force: np.ndarray) -> None:
+        if k in first:
+            b = first[k]
+            rhs[:, 3 * b:3 * b + 2] -= force
+            rhs[:, 3 * b + 2] -= _cross(X[:, k] - c[:, b], np.broadcast_to(force, (K, 2))) / size
+            known[k] = known[k] + force
 
     # inertia and known loads on each link: sum F = m (a_c - g) - F_ext, sum M_c = I alpha - T - r x F_ext
     for b in range(B):
         rhs[:, 3 * b:3 * b + 2] = inertia.mass[b] * (c_acc[:, b] - g)
         rhs[:, 3 * b + 2] = (inertia.inertia[b] * alpha[:, b] - inertia.torques[b]) / size
-    for k, (point, link, along, normal, force) in enumerate(inertia.forces):
-        at = _load_points(construction, inertia, X)[:, k]
-        if point is not None:  # on the pin
-            if point in pin_row:
-                rhs[:, pin_row[point]:pin_row[point] + 2] -= force
+    points = _load_points(construction, inertia, X)
+    for k, (point, link, _, _, force) in enumerate(inertia.forces):
+        if point is not None:
+            load_on_pin(point, np.broadcast_to(force, (K, 2)))
             continue
         rhs[:, 3 * link:3 * link + 2] -= force
-        rhs[:, 3 * link + 2] -= _cross(at - c[:, link], np.broadcast_to(force, at.shape)) / size
+        rhs[:, 3 * link + 2] -= _cross(points[:, k] - c[:, link], np.broadcast_to(force, (K, 2))) / size
     for p in range(len(L.joints)):
         m = float(inertia.point_mass[p])
         if m:
@@ -353,30 +375,25 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
             f = m * (acc[:, p] - g)
             rhs[:, 3 * b:3 * b + 2] += f
             rhs[:, 3 * b + 2] += _cross(X[:, p] - c[:, b], f) / size
-    for p, q, push in inertia.between:  # on the pins (a ground pin's share goes to the ground)
+    for p, q, push in inertia.between:
         e = X[:, p] - X[:, q]
         e = e / np.hypot(e[:, 0], e[:, 1])[:, None]
-        for k, sign in ((p, 1.0), (q, -1.0)):
-            if k in pin_row:
-                rhs[:, pin_row[k]:pin_row[k] + 2] -= sign * push * e
-    # pin forces: +f on the link, -f on the pin
-    for r, (k, b) in enumerate(pins):
-        on_link(b, 2 * r, X[:, k], None)
-        if k in pin_row:
-            A[:, pin_row[k], 2 * r] -= 1.0
-            A[:, pin_row[k] + 1, 2 * r + 1] -= 1.0
-    # slots: a normal force lam n on the pin, -lam n on the guide
-    col = 2 * R
-    for k in sliders:
+        load_on_pin(p, push * e)
+        load_on_pin(q, -push * e)
+    # pin forces: +f on its link, and (a free pin's) -f on its first link in the substituted force
+    for i, r in enumerate(unknown):
+        k, b = pins[r]
+        on_link(b, 2 * i, X[:, k], None)
+        through_pin(k, 2 * i, None, -1.0)
+    col = 2 * len(unknown)
+    for k in sliders:  # a slot's normal force lam n on the pin, -lam n on the guide
         j = L.joints[k]
         _, axis = L.slider_line(j.name, X)
         n = _perp(axis)
-        A[:, pin_row[k], col] += n[:, 0]
-        A[:, pin_row[k] + 1, col] += n[:, 1]
+        through_pin(k, col, n)
         if j.guide in links:
             on_link(links[j.guide], col, X[:, k], -n)
         col += 1
-    # inputs
     for inp in L.inputs:
         if inp.kind == "crank":
             assert inp.link is not None
@@ -387,15 +404,12 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
             p, q = (L.index(name) for name in inp.joints)
             e = X[:, p] - X[:, q]
             e = e / np.hypot(e[:, 0], e[:, 1])[:, None]
-            for k, sign in ((p, 1.0), (q, -1.0)):
-                if k in pin_row:
-                    A[:, pin_row[k], col] += sign * e[:, 0]
-                    A[:, pin_row[k] + 1, col] += sign * e[:, 1]
+            through_pin(p, col, e)
+            through_pin(q, col, -e)
         else:
             k = L.index(inp.joints[0])
             _, axis = L.slider_line(inp.joints[0], X)
-            A[:, pin_row[k], col] += axis[:, 0]
-            A[:, pin_row[k] + 1, col] += axis[:, 1]
+            through_pin(k, col, axis)
             guide = L.joints[k].guide
             if guide in links:
                 on_link(links[guide], col, X[:, k], -axis)
@@ -410,4 +424,13 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
                 sol[i] = np.linalg.solve(A[i], rhs[i])
             except np.linalg.LinAlgError:
                 continue
-    return sol[:, :2 * R].reshape(K, R, 2), sol[:, n_cols - len(L.inputs):]
+    reactions = np.empty((K, len(pins), 2))
+    for i, r in enumerate(unknown):
+        reactions[:, r] = sol[:, 2 * i:2 * i + 2]
+    for r, (k, b) in enumerate(pins):  # the substituted forces, from the pins' equilibrium
+        if k in first and first[k] == b:
+            f = known[k].copy()
+            for col, direction, sign in on_pin[k]:
+                f += sign * (sol[:, col:col + 2] if direction is None else sol[:, col:col + 1] * direction)
+            reactions[:, r] = f
+    return reactions, sol[:, n_cols - len(L.inputs):]
