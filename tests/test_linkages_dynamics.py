@@ -372,3 +372,14 @@ def test_the_power_balance_holds_at_every_sample_and_every_body_is_in_balance(na
             turns -= dyn.forces[:, 0]
         assert np.abs(pulls - force).max() < 1e-9 * scale, lk.name
         assert np.abs(turns - moment).max() < 1e-9 * scale * c.longest, lk.name
+
+
+def test_a_torque_limit_below_what_holds_the_mechanism_is_untimed_and_not_exported(client):
+    body = _body(limits={"velocity": 2.0, "acceleration": 5.0, "torque": 0.01})
+    r = client.post("/v1/refine", json=body)
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["status"] == "untimed" and "no feasible time parameterisation" in out["message"]
+    assert out["times"][0] == 0 and out["times"][-1] == 1  # unit-duration placeholders, said so
+    r = client.post("/v1/refine?format=csv", json=body)
+    assert r.status_code == 422 and "this refinement is untimed" in r.json()["detail"][0]["msg"]
