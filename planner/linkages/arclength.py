@@ -29,8 +29,6 @@ __all__ = ["PathRates", "curve_rates", "path_rates"]
 EDGE = 1e-8
 #: Two sides' unit directions differing by more than this make a corner.
 CORNER = 1e-6
-#: Two steps of the inputs in the same direction to this (cosine) continue one straight leg.
-STRAIGHT = 1e-12
 
 
 @dataclass(frozen=True)
