@@ -463,3 +463,103 @@ def test_a_chain_of_four_dyads_certifies_with_centred_enclosures():
     construction = Construction(JointLinkage.of(_ladder(4)))
     circuits = circuits_of(construction)
     assert circuits.count >= 1 and all(a.full_turn for a in circuits.arcs)
+
+
+# --- PRP and RPP dyads: a link sliding on two shoes ------------------------------------------
+
+
+def _shaper(radius: float) -> dict:
+    """Whitworth's quick return with the crank `radius` about O1 = (0, 1) and the rocker about the
+    origin: the rocker swings (radius < 1) or turns fully (radius > 1), its slot passing level then."""
+    O1 = np.array([0.0, 1.0])
+    C = O1 + radius * np.array([np.cos(0.5), np.sin(0.5)])
+    axis = C / np.hypot(*C)
+    F = axis * (2.0 / axis[1])
+
+    def slider(name, at, guide, ax):
+        return {"name": name, "at": [float(at[0]), float(at[1])], "slider": {"guide": guide, "axis": [float(ax[0]), float(ax[1])]}}
+
+    return {"joints": [{"name": "O1", "at": O1.tolist(), "ground": True}, {"name": "O2", "at": [0.0, 0.0], "ground": True},
+                       slider("C", C, "rocker", axis), {"name": "T", "at": (2.2 * axis).tolist()}, slider("F", F, "rocker", axis),
+                       slider("E1", [F[0] - 0.6, 2.0], "ground", [1, 0]), slider("E2", [F[0] + 0.6, 2.0], "ground", [1, 0])],
+            "links": [{"name": "crank", "joints": ["O1", "C"]}, {"name": "rocker", "joints": ["O2", "T", "C", "F"]},
+                      {"name": "ram", "joints": ["E1", "E2", "F"]}],
+            "inputs": [{"name": "crank", "crank": "crank", "at": "O1"}]}
+
+
+def test_a_scotch_yoke_slides_as_the_crank_s_cosine_on_one_circuit():
+    """RPP: the yoke's shoes on the ground's track, the crank's pin in the yoke's upright slot."""
+    d = linkage_example("scotch-yoke")
+    m = model_of(d)
+    L, C = m.linkage, m.construction
+    assert [s.kind for s in C.steps if s.kind in ("pp", "translate")] == ["pp", "translate"] and not C.signed
+    u = np.linspace(-np.pi, np.pi, 721)[:, None]
+    X, _ = C.positions(u)
+    drawn = L.drawn[L.index("D1"), 0] - L.drawn[L.index("C"), 0]
+    for shoe in ("D1", "D2"):
+        x0 = L.drawn[L.index(shoe), 0] - L.drawn[L.index("C"), 0]
+        assert np.abs(X[:, L.index(shoe), 0] - (x0 + np.cos(u[:, 0]))).max() <= 1e-12
+        assert np.abs(X[:, L.index(shoe), 1]).max() <= 1e-15
+    assert drawn == pytest.approx(1.5)
+    bodies = Bodies(d)
+    for x in X[::40]:
+        assert np.abs(bodies.residual(bodies.poses_of({n: x[L.index(n)] for n in bodies.joints}))).max() <= 1e-12
+    circuits = m.circuits
+    assert circuits.count == 1 and circuits.arcs[0].full_turn and not circuits.roots
+
+
+def test_a_crank_shaper_returns_twice_as_fast_as_it_cuts():
+    """PRP: the ram's shoes on the ground's track, its pin F in the rocker's slot. With the crank
+    half the pivots' distance the rocker swings 30 degrees each side, the ram's x is
+    cos u / (1 + sin u / 2) (F at height 2 on the rocker's line through the crank's pin), and the
+    cutting stroke takes 240 degrees of the crank, the return 120."""
+    d = linkage_example("crank-shaper")
+    m = model_of(d)
+    L, C = m.linkage, m.construction
+    assert [s.kind for s in C.steps if s.kind in ("pp", "translate", "rpr")] == ["rpr", "pp", "translate"]
+    u = np.linspace(-np.pi, np.pi, 3601)[:, None]
+    for sg in ([1.0], [-1.0]):
+        X, D = C.positions(u, np.array(sg))
+        assert (D > 0).all()
+        x = X[:, L.index("F"), 0]
+        assert np.abs(x - np.cos(u[:, 0]) / (1 + 0.5 * np.sin(u[:, 0]))).max() <= 1e-12
+        assert np.abs(X[:, [L.index("E1"), L.index("E2"), L.index("F")], 1] - 2.0).max() <= 1e-14
+    rising = np.diff(x) > 0
+    assert np.degrees(np.count_nonzero(rising) * (u[1, 0] - u[0, 0])) == pytest.approx(120, abs=0.2)
+    circuits = m.circuits
+    assert circuits.count == 2 and all(a.full_turn for a in circuits.arcs) and not circuits.roots
+
+
+def test_a_shaper_whose_rocker_turns_level_is_refused_unless_its_crank_is_limited():
+    with pytest.raises(MechanismError, match=r"link 'ram' slides along 'ground' and joint 'F' in a slot that can turn "
+                                             r"parallel to that track \(near input -(0\.7|2\.4)"):
+        model_of(_shaper(1.5)).circuits
+    d = {**_shaper(1.5), "joint_limits": {"crank": [0.0, 3.0]}}  # the rocker's slot is level at -0.73 and -2.41
+    circuits = model_of(d).circuits
+    assert circuits.count == 2 and not circuits.roots
+    p = LinkageProblem.of({"mechanism": d, "goal": {"joints": {"crank": 2.5}}})
+    res = p.plan(0.02)
+    check_linkage_path(p, res, 0.02)
+    x = res.points[:, p.linkage.index("F"), 0]
+    c = res.points[:, p.linkage.index("C")]
+    assert np.abs(x - 2 * c[:, 0] / c[:, 1]).max() <= 1e-12
+
+
+def test_shoes_in_a_track_parallel_to_the_second_slot_are_refused_as_left_free():
+    d = linkage_example("scotch-yoke")
+    d["joints"][1]["slider"]["axis"] = [1.0, 0.0]  # the yoke's slot along its own track: nothing holds the yoke
+    with pytest.raises(MechanismError, match=r"the inputs \['crank'\] do not fix the linkage at its drawn assembly; the "
+                                             r"joints \['D1', 'D2'\] are left free") as err:
+        model_of(d)
+    assert err.value.field == "mechanism.inputs"
+
+
+def test_two_inputs_with_a_shaper_s_turning_slot_are_refused_by_the_grid():
+    d = _shaper(0.5)
+    d["joints"] += [{"name": "A", "at": [3.0, 0.0], "ground": True}, {"name": "B", "at": [3.0, 1.0]}]
+    d["links"] += [{"name": "arm", "joints": ["A", "B"]}]
+    d["inputs"] += [{"name": "arm", "crank": "arm", "at": "A"}]
+    p = LinkageProblem.of({"mechanism": d, "goal": {"joints": {"crank": 1.0, "arm": 2.0}}})
+    with pytest.raises(MechanismError, match=r"with two or more inputs nbar plans such a PRP dyad only when both slots "
+                                             r"are on one body"):
+        p.plan(0.05)

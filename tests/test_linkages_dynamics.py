@@ -138,7 +138,7 @@ def _timed(name: str, goal_offset: float, rng: np.random.Generator, max_step: fl
     return problem, res, masses, out
 
 
-@pytest.mark.parametrize("name", ["four-bar", "watt-ii", "slider-crank"])
+@pytest.mark.parametrize("name", ["four-bar", "watt-ii", "slider-crank", "crank-shaper"])
 def test_the_energy_balance_holds_at_every_sample_of_a_timed_motion(name, rng):
     problem, res, masses, out = _timed(name, 2.0, rng)
     assert out.dynamics is not None and not out.dynamics.singular.any()
@@ -326,7 +326,7 @@ def _kinematics(problem: LinkageProblem, res, out):
     return v, acc, w, alpha
 
 
-@pytest.mark.parametrize("name", ["four-bar", "watt-ii"])
+@pytest.mark.parametrize("name", ["four-bar", "watt-ii", "inverted-slider-crank", "scotch-yoke", "crank-shaper"])
 def test_the_power_balance_holds_at_every_sample_and_every_body_is_in_balance(name, rng):
     """At every sample the input's power is the rate of the kinetic and potential energy (computed
     from the motion along the path, not the inputs' partial rates), to 1e-6 of the peak power; and

@@ -23,8 +23,8 @@ from planner.contract import DEAD_POINT_RTOL
 from planner.errors import ConstructionError
 from planner.mechanism.errors import MechanismError
 
-from .construct import Construction, link_diameter
-from .interval import mul_bounds
+from .construct import BOXES, Construction, link_diameter
+from .interval import Box, mul_bounds
 
 __all__ = ["Arc", "Circuits", "End", "Root", "circuits_of"]
 
@@ -210,6 +210,7 @@ def _circuits(construction: Construction, index: int, centred: bool) -> Circuits
         mid = a + SPLIT * (b - a)
         todo_a, todo_b = np.concatenate([a, mid]), np.concatenate([mid, b])
     final.sort(key=lambda f: f[0])
+    _check_guards(construction, final, signs, tol)
     roots, root_of = _roots(construction, final, signs, tol)
     arcs = _arcs(final, signs, roots, root_of, lo, hi, periodic)
     arcs, count = _connect(arcs, roots, construction)
@@ -217,6 +218,54 @@ def _circuits(construction: Construction, index: int, centred: bool) -> Circuits
 
 
 INSIDE, OUTSIDE, ROOT_UP, ROOT_DOWN, UNDECIDED = 0, 1, 2, 3, 4
+
+#: Halvings of a piece where a PRP dyad's two slots are not yet certified apart in angle.
+GUARD_DEPTH = 24
+
+
+def _check_guards(construction: Construction, final, signs: np.ndarray, tol: float) -> None:
+    """Every PRP dyad whose slots turn against each other (`Construction.guarded`) certified off
+    parallel wherever an assembly may exist (every piece not certified outside, halved where
+    needed); a MechanismError naming the dyad where its link would run off to infinity."""
+    guarded = construction.guarded
+    if not guarded:
+        return
+    todo = [(a, b, np.flatnonzero(label != OUTSIDE)) for a, b, label, _ in final]
+    todo = [(a, b, rows) for a, b, rows in todo if rows.size]
+    for _ in range(GUARD_DEPTH):
+        if not todo:
+            return
+        a = np.array([t[0] for t in todo])
+        b = np.array([t[1] for t in todo])
+        pts, deltas = construction.evaluate([Box.variable(a[None], b[None])], [signs[:, i:i + 1] for i in range(signs.shape[1])],
+                                            BOXES)
+        guards = construction.guards(pts, BOXES)
+        nxt = []
+        for p, (x, y, rows) in enumerate(todo):
+            out = np.zeros(rows.size, bool)
+            for d in deltas:
+                out |= np.broadcast_to(d.hi, (signs.shape[0], a.size))[rows, p] < 0
+            near = np.zeros(rows.size, bool)
+            for g in guards:
+                near |= np.broadcast_to(g.contains_zero(), (signs.shape[0], a.size))[rows, p]
+            rows = rows[near & ~out]
+            if rows.size == 0:
+                continue
+            if y - x <= tol:
+                k = next(i for i, g in enumerate(guards)
+                         if np.broadcast_to(g.contains_zero(), (signs.shape[0], a.size))[rows, p].any())
+                s = guarded[k]
+                raise MechanismError(f"`mechanism`: link {s.links[0]!r} slides along {s.links[1]!r} and joint {s.joint!r} in "
+                                     f"a slot that can turn parallel to that track (near input {0.5 * (x + y):.6g}), where "
+                                     "the link would run off to infinity: limit the input (`joint_limits`) to keep the "
+                                     "slots apart", "mechanism")
+            mid = x + SPLIT * (y - x)
+            nxt += [(x, mid, rows), (mid, y, rows)]
+        todo = nxt
+    if todo:
+        s = guarded[0]
+        raise MechanismError(f"`mechanism`: the slots of the dyad of link {s.links[0]!r} and joint {s.joint!r} could not be "
+                             "certified apart in angle within the circuits' work bound", "mechanism")
 
 
 def _classify_in_blocks(construction: Construction, a: np.ndarray, b: np.ndarray, signs: np.ndarray,

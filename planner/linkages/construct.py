@@ -3,6 +3,14 @@ found once per linkage (an Assur decomposition into ground, crank, slider-input,
 and RPR steps), then evaluated in closed form, vectorised over samples, for floats or for
 interval enclosures (`planner.linkages.interval.Box`) alike.
 
+A link with two sliders in parallel slots of one guide translates along them (its angle is the
+guide's): a `translate` step gives it a frame once one of those sliders is known, and a `pp` step
+(the PRP and RPP dyads, one solution) finds that slider where the link meets a second line: a
+slot of another known body that one of its joints runs in (PRP), or its own slot through a known
+pin that runs in it (RPP, a Scotch yoke). The two lines must not be parallel: `guards` encloses
+each such step's cross product of their directions, which the circuits and the grid certify away
+from zero where it can change.
+
 A two-solution step has a sign `sigma = +-1` (the orientation of its triangle, taken from the
 drawing) and a discriminant `Delta`: it is feasible where `Delta >= 0`, and its two solutions
 coincide where `Delta = 0` (a dead point, the links of the dyad in line).
@@ -98,14 +106,98 @@ class Construction:
         n_joints = len(L.joints)
         while len(known & set(range(n_joints))) < n_joints or len(body_known) < len(L.links):
             if self._rigid(fixed, known, body_known) or self._inputs(fixed, known, body_known) \
-                    or self._rrp(fixed, known, body_known) or self._rrr(fixed, known, body_known) \
-                    or self._rpr(fixed, known, body_known):
+                    or self._translate(fixed, known, body_known) or self._rrp(fixed, known, body_known) \
+                    or self._rrr(fixed, known, body_known) or self._rpr(fixed, known, body_known) \
+                    or self._pp(fixed, known, body_known):
                 continue
             left = [L.joints[k].name for k in range(n_joints) if k not in known]
             bodies = [lk.name for lk in L.links if lk.name not in body_known]
             raise MechanismError(f"`mechanism`: the joints {left} (links {bodies}) form a part that no dyad construction "
                                  "places: an Assur group of higher class, such as a triad, which nbar does not solve yet",
                                  "mechanism.links")
+
+    def _translating(self, lk_name: str, fixed, body_known) -> tuple[str, list[int]] | None:
+        """A link's guide and its sliders in parallel slots of that known guide (at least two), if it
+        translates on one."""
+        L = self.linkage
+        by_guide: dict[str, list[int]] = {}
+        for k in fixed[lk_name]:
+            j = L.joints[k]
+            if j.guide is not None and j.guide != lk_name and self._guide(j.guide, body_known) is not False:
+                by_guide.setdefault(j.guide, []).append(k)
+        for guide, ks in by_guide.items():
+            axis = L.joints[ks[0]].axis
+            parallel = [k for k in ks if abs(float(axis[0] * L.joints[k].axis[1] - axis[1] * L.joints[k].axis[0])) <= 1e-9]  # type: ignore[index]
+            if len(parallel) >= 2:
+                return guide, parallel
+        return None
+
+    def _translate(self, fixed, known, body_known) -> bool:
+        """A link that translates on a known guide, one of whose sliders there is known: its frame
+        (that slider and a virtual point a longest link along the slot)."""
+        L = self.linkage
+        for lk in L.links:
+            if lk.name in body_known or lk.name in self.frames:
+                continue
+            moving = self._translating(lk.name, fixed, body_known)
+            if moving is None:
+                continue
+            d = next((k for k in moving[1] if k in known), None)
+            if d is None:
+                continue
+            consts, uses = self._line(d, body_known)  # type: ignore[misc]
+            ell = L.size
+            f = len(self.points)
+            self.points.append(self.points[d] + ell * L.joints[d].axis)  # type: ignore[operator]
+            self.steps.append(Step("translate", (f,), (d, *uses), (ell, consts)))
+            self.frames[lk.name] = (d, f)
+            known.add(f)
+            return True
+        return False
+
+    def _pp(self, fixed, known, body_known) -> bool:
+        """A PRP or RPP dyad: a link that translates on a known guide, none of its joints known,
+        meeting a second known line (see the module's docstring)."""
+        L = self.linkage
+        for lk in L.links:
+            if lk.name in body_known or lk.name in self.frames or any(k in known for k in fixed[lk.name]):
+                continue
+            moving = self._translating(lk.name, fixed, body_known)
+            if moving is None:
+                continue
+            guide, sliders = moving
+            d = sliders[0]
+            axis = L.joints[d].axis
+            assert axis is not None
+            found = None
+            for k in fixed[lk.name]:  # PRP: a joint of the link runs in a slot of another known body
+                j = L.joints[k]
+                if j.guide is not None and j.guide != guide and self._guide(j.guide, body_known) is not False:
+                    found = ("line", k, j.axis)
+                    break
+            if found is None:  # RPP: a known pin runs in the link's own slot
+                for k in known:
+                    j = L.joints[k] if k < len(L.joints) else None
+                    if j is not None and j.guide == lk.name:
+                        found = ("point", k, j.axis)
+                        break
+            if found is None:
+                continue
+            mode, k, e2 = found  # not parallel to the track as drawn: the mobility's rank check refuses that
+            line_d, uses_d = self._line(d, body_known)  # type: ignore[misc]
+            w = self.points[k] - self.points[d]
+            along = (float(w @ axis), float(-w[0] * axis[1] + w[1] * axis[0]))
+            if mode == "line":
+                line_k, uses_k = self._line(k, body_known)  # type: ignore[misc]
+                second: tuple = ("line", line_k)
+            else:
+                uses_k = (k,)
+                second = ("point", (float(e2 @ axis), float(-e2[0] * axis[1] + e2[1] * axis[0])))
+            self.steps.append(Step("pp", (d,), (*uses_d, *uses_k), (line_d, len(uses_d), along, second),
+                                   joint=L.joints[k].name, links=(lk.name, str(guide))))
+            known.add(d)
+            return True
+        return False
 
     def _rigid(self, fixed, known, body_known) -> bool:
         for lk in self.linkage.links:
@@ -410,6 +502,18 @@ class Construction:
             (qx, qy), (ex, ey) = self._line_of(s.consts, s.uses, pts, ops)
             u = inputs[s.input]
             out = (qx + ex * u, qy + ey * u)
+        elif k == "translate":
+            ell, line = s.consts
+            dx, dy = pts[s.uses[0]]
+            _, (ex, ey) = self._line_of(line, s.uses[1:], pts, ops)
+            out = (dx + ex * ell, dy + ey * ell)
+        elif k == "pp":
+            (qx, qy), (ex, ey), (px, py), (fx, fy) = self._pp_lines(s, pts, ops)
+            alpha, beta = s.consts[2]
+            wx, wy = ex * alpha - ey * beta, ey * alpha + ex * beta
+            num = (px - qx - wx) * fy - (py - qy - wy) * fx
+            t = num * ops.inv(ex * fy - ey * fx)
+            out = (qx + ex * t, qy + ey * t)
         else:
             sign = signs[s.sign] if keep is None else signs[s.sign] * keep[s.sign]
             if k == "rrr":
@@ -451,6 +555,41 @@ class Construction:
                 inv = ops.inv(r2) * ell
                 out = (bx + (sa * vx + vy * e) * inv, by + (sa * vy - vx * e) * inv)
         pts[s.places[0]] = out if tight is None else tight(out, s.places[0], True)
+
+    def _pp_lines(self, s: Step, pts, ops):
+        """A pp step's lines: the translating link's track (point, direction) and the second line
+        (point, direction) it meets."""
+        line_d, n, _, second = s.consts
+        q, e = self._line_of(line_d, s.uses[:n], pts, ops)
+        if second[0] == "line":
+            p, f = self._line_of(second[1], s.uses[n:], pts, ops)
+        else:
+            gamma, delta = second[1]
+            p = pts[s.uses[n]]
+            f = (e[0] * gamma - e[1] * delta, e[1] * gamma + e[0] * delta)
+        return q, e, p, f
+
+    @property
+    def guarded(self) -> list[Step]:
+        """The pp steps whose two lines can turn against each other (on different moving bodies):
+        where their directions' cross product reaches 0 the link runs off to infinity."""
+        out = []
+        for s in self.steps:
+            if s.kind == "pp" and s.consts[3][0] == "line":
+                g1, g2 = s.consts[0][0], s.consts[3][1][0]
+                n = s.consts[1]
+                if not (g1 == g2 == "ground" or (g1 == g2 == "link" and s.uses[:n] == s.uses[n:])):
+                    out.append(s)
+        return out
+
+    def guards(self, pts, ops) -> list:
+        """Per guarded step (`guarded`), the cross product of its lines' directions at evaluated
+        points `pts` (from `evaluate`, floats or Boxes)."""
+        out = []
+        for s in self.guarded:
+            _, (ex, ey), _, (fx, fy) = self._pp_lines(s, pts, ops)
+            out.append(ex * fy - ey * fx)
+        return out
 
     @staticmethod
     def _line_of(consts, uses, pts, ops):

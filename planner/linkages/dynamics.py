@@ -38,9 +38,10 @@ import numpy as np
 from planner.dynamics import DynamicsError
 
 from .construct import Construction
+from .model import GROUND
 from .rates import coordinate_rates, point_rates
 
-__all__ = ["LinkageDynamics", "LinkageInertia", "inverse_dynamics", "newton_euler", "singular_samples",
+__all__ = ["LinkageDynamics", "LinkageInertia", "inverse_dynamics", "newton_euler", "reaction_pins", "singular_samples",
            "torque_coefficients"]
 
 #: A sample is singular (the inputs cannot drive the mechanism) where a dyad's orientation, the
@@ -157,7 +158,9 @@ class LinkageDynamics:
     inputs: `(a,)` the inputs' names; forces: `(K, a)` each input's torque (a crank) or force
         (an actuator, a slider input), NaN where singular; power: `(K, a)` force times rate.
     pins: `(R,)` of `(joint, link)`: reactions `(K, R, 2)` is the force on that link at that joint
-        (from the pin, the slot and the ground together), NaN where singular.
+        (from the pin, the slot and the ground together; for a slider in a link's slot, listed
+        after the fixed joints with its guide link, the slot's force on the guide), NaN where
+        singular.
     singular: `(K,)` samples where the inputs cannot drive the mechanism (a dyad in line).
     """
 
@@ -278,6 +281,14 @@ def _pins(construction: Construction) -> list[tuple[int, int]]:
     return [(k, links[name]) for k, j in enumerate(L.joints) for name in L.links_of(j.name)]
 
 
+def reaction_pins(construction: Construction) -> tuple[tuple[str, str], ...]:
+    """The `(joint, link)` of each reaction `newton_euler` gives: every joint fixed on a link, then
+    every slider in a link's slot with that guide link (its slot's force on the guide)."""
+    L = construction.linkage
+    fixed = tuple((L.joints[k].name, L.links[b].name) for k, b in _pins(construction))
+    return fixed + tuple((j.name, str(j.guide)) for j in L.joints if j.slider and j.guide != GROUND)
+
+
 def inverse_dynamics(construction: Construction, inertia: LinkageInertia, U: np.ndarray, signs: np.ndarray,
                      X: np.ndarray, acc: np.ndarray, alpha: np.ndarray, rates: np.ndarray) -> LinkageDynamics:
     """The inputs' forces (virtual power) and every pin's reaction (Newton-Euler) along a motion:
@@ -289,15 +300,14 @@ def inverse_dynamics(construction: Construction, inertia: LinkageInertia, U: np.
     dXu, dthu = _input_partials(construction, U, signs)
     forces = _generalised(construction, inertia, X, dXu, dthu, acc, alpha)
     forces[singular] = np.nan
-    pins = _pins(construction)
     reactions, _ = newton_euler(construction, inertia, X, acc, alpha)
-    return LinkageDynamics(tuple(i.name for i in L.inputs), forces, forces * rates,
-                           tuple((L.joints[k].name, L.links[b].name) for k, b in pins), reactions, singular)
+    return LinkageDynamics(tuple(i.name for i in L.inputs), forces, forces * rates, reaction_pins(construction), reactions,
+                           singular)
 
 
 def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndarray, acc: np.ndarray,
                  alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Every pin's reaction `(K, R, 2)` (in `pins` order) and the inputs' forces `(K, a)` from the
+    """Every pin's reaction `(K, R, 2)` (in `reaction_pins` order) and the inputs' forces `(K, a)` from the
     square Newton-Euler system per sample (see the module's docstring); NaN where singular.
 
     Each pin that is not on the ground is in equilibrium, so the force on its first link is the
@@ -386,6 +396,7 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
         on_link(b, 2 * i, X[:, k], None)
         through_pin(k, 2 * i, None, -1.0)
     col = 2 * len(unknown)
+    on_guide: dict[int, list[tuple[int, np.ndarray]]] = {}  # a slider in a link's slot -> (column, direction on the guide)
     for k in sliders:  # a slot's normal force lam n on the pin, -lam n on the guide
         j = L.joints[k]
         _, axis = L.slider_line(j.name, X)
@@ -393,6 +404,7 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
         through_pin(k, col, n)
         if j.guide in links:
             on_link(links[j.guide], col, X[:, k], -n)
+            on_guide.setdefault(k, []).append((col, -n))
         col += 1
     for inp in L.inputs:
         if inp.kind == "crank":
@@ -413,6 +425,7 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
             guide = L.joints[k].guide
             if guide in links:
                 on_link(links[guide], col, X[:, k], -axis)
+                on_guide[k].append((col, -axis))
         col += 1
     sol = np.full((K, n_cols), np.nan)
     ok = np.flatnonzero(~singular)
@@ -424,7 +437,9 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
                 sol[i] = np.linalg.solve(A[i], rhs[i])
             except np.linalg.LinAlgError:
                 continue
-    reactions = np.empty((K, len(pins), 2))
+    reactions = np.empty((K, len(pins) + len(on_guide), 2))
+    for r, cols in enumerate(on_guide.values(), start=len(pins)):  # the slots' forces on their guides
+        reactions[:, r] = sum(sol[:, col:col + 1] * direction for col, direction in cols)
     for i, r in enumerate(unknown):
         reactions[:, r] = sol[:, 2 * i:2 * i + 2]
     for r, (k, b) in enumerate(pins):  # the substituted forces, from the pins' equilibrium

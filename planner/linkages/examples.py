@@ -1,7 +1,8 @@
 """Named, dimensioned linkages (api.md, "Linkages": `GET /v1/mechanisms/examples`): slider-crank,
-inverted slider-crank, four-bar, Watt I and II, Stephenson III, Jansen's and Klann's linkages, as
-plain descriptions (joints with drawn positions, links, inputs). The drawn positions are built here
-from the dimensions, one dyad at a time, in the assembly each is usually drawn in.
+inverted slider-crank, four-bar, Watt I and II, Stephenson III, Jansen's and Klann's linkages, a
+Scotch yoke, a crank shaper and arms driven by cylinders, as plain descriptions (joints with drawn
+positions, links, inputs). The drawn positions are built here from the dimensions, one dyad at a
+time, in the assembly each is usually drawn in.
 """
 
 from __future__ import annotations
@@ -188,6 +189,38 @@ def excavator_arm() -> dict:
             "coupler_points": [{"name": "tooth_tip", "link": "bucket", "along": 0.0, "normal": 0.0}]}
 
 
+def _slider(name: str, at, guide: str, axis) -> dict:
+    return {"name": name, "at": [float(at[0]), float(at[1])], "slider": {"guide": guide, "axis": [float(axis[0]), float(axis[1])]}}
+
+
+def scotch_yoke() -> dict:
+    """A Scotch yoke: the crank's pin C runs in the yoke's upright slot, the yoke slides on the
+    ground along x on two shoes (an RPP dyad): the yoke's stroke is the crank's cosine."""
+    C = _polar([0.0, 0.0], 1.0, 40)
+    D1, D2 = [C[0] + 1.5, 0.0], [C[0] + 3.0, 0.0]
+    return {"joints": [_pin("O", [0.0, 0.0], True), _slider("C", C, "yoke", [0.0, 1.0]),
+                       _slider("D1", D1, "ground", [1.0, 0.0]), _slider("D2", D2, "ground", [1.0, 0.0])],
+            "links": [{"name": "crank", "joints": ["O", "C"]}, {"name": "yoke", "joints": ["D1", "D2", "C"]}],
+            "inputs": [{"name": "crank", "crank": "crank", "at": "O"}]}
+
+
+def crank_shaper() -> dict:
+    """Whitworth's quick return (a crank shaper): the crank's pin C runs in the slotted rocker,
+    whose slot drives the ram's pin F; the ram slides on the ground along x on two shoes (a PRP
+    dyad: the ram's track and the rocker's slot, which swings at most 30 degrees off upright)."""
+    O2, O1 = np.array([0.0, 0.0]), np.array([0.0, 1.0])
+    C = np.array(_polar(O1, 0.5, 30))
+    axis = C / np.hypot(*C)
+    T = 2.2 * axis
+    F = axis * (2.0 / axis[1])
+    return {"joints": [_pin("O1", O1, True), _pin("O2", O2, True), _slider("C", C, "rocker", axis), _pin("T", T),
+                       _slider("F", F, "rocker", axis), _slider("E1", [F[0] - 0.6, 2.0], "ground", [1.0, 0.0]),
+                       _slider("E2", [F[0] + 0.6, 2.0], "ground", [1.0, 0.0])],
+            "links": [{"name": "crank", "joints": ["O1", "C"]}, {"name": "rocker", "joints": ["O2", "T", "C", "F"]},
+                      {"name": "ram", "joints": ["E1", "E2", "F"]}],
+            "inputs": [{"name": "crank", "crank": "crank", "at": "O1"}]}
+
+
 #: name -> (what it is, its description's builder)
 LINKAGE_EXAMPLES = {
     "slider-crank": ("a crank driving a slider through a rod, the slot offset 0.25 from the crank's pivot", slider_crank),
@@ -199,6 +232,9 @@ LINKAGE_EXAMPLES = {
     "jansen": ("Jansen's Strandbeest leg, his published dimensions", jansen),
     "klann": ("Klann's walking leg", klann),
     "two-cylinder-arm": ("a boom and a stick, each swung by a hydraulic cylinder: two inputs", two_cylinder_arm),
+    "scotch-yoke": ("a crank whose pin runs in the slot of a yoke sliding on the ground (an RPP dyad)", scotch_yoke),
+    "crank-shaper": ("Whitworth's quick return: a slotted rocker drives a ram sliding on the ground (a PRP dyad)",
+                     crank_shaper),
     "excavator-arm": ("an excavator's boom and stick, each swung by a cylinder, and its bucket turned by a third "
                       "through a four-bar: three inputs", excavator_arm),
 }

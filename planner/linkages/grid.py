@@ -430,7 +430,13 @@ def drive_inputs(construction: Construction, start: Configuration, target: tuple
 
 
 def check_inputs(construction: Construction) -> None:
-    """Refuse a linkage whose inputs the grid cannot cover (more than three)."""
+    """Refuse a linkage whose inputs the grid cannot cover (more than three), or with a PRP dyad
+    whose slots turn against each other (the grid's cells do not certify them apart)."""
     if len(construction.linkage.inputs) > 3:
         raise MechanismError(f"`mechanism.inputs`: the grid over the inputs covers two or three; this linkage has "
                              f"{len(construction.linkage.inputs)}", "mechanism.inputs")
+    if construction.guarded:
+        s = construction.guarded[0]
+        raise MechanismError(f"`mechanism`: link {s.links[0]!r} slides along {s.links[1]!r} and joint {s.joint!r} in a slot "
+                             "that turns against that track: with two or more inputs nbar plans such a PRP dyad only when "
+                             "both slots are on one body", "mechanism")
