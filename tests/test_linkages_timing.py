@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 
 import numpy as np
 import pytest
 
 import refine
+from planner.errors import PathError
 from planner.linkages import linkage_example
 from planner.linkages.arclength import path_rates
 from planner.linkages.problem import LinkageProblem
@@ -301,7 +303,9 @@ def test_a_linkage_refinement_exports_its_table_trajectory_and_motor(client):
     ("", {"limits": {"velocity": {"nope": 1.0}, "acceleration": 1.0}}, "limits.velocity", "'nope', which is not a coordinate"),
     ("", {"limits": {"velocity": [1.0, 2.0], "acceleration": 1.0}}, "limits.velocity", "gives 2 limits, but the linkage has 4"),
     ("", {"limits": {"velocity": 1.0, "acceleration": 1.0, "torque": 2.0}}, "limits.torque", "need the mechanism's `inertia`"),
-    ("", {"path": [[0.0, 0.0, 0.0, 0.0]] * 2}, "path", "times its own plan"),
+    ("", {"path": [[0.0, 0.0, 0.0]] * 2}, "path", "`path` of this linkage is K x 4 (K >= 2), one row per sample of its "
+                                               "coordinates ['rocker', 'crank.angle', 'coupler.angle', 'rocker.angle']"),
+    ("", {"path": [[0.0, 0.0, 0.0, 0.0]] * 2}, "path", "`path[0]` is no assembly of the linkage: no branch of its assembly holds"),
     ("?format=motor_csv&joint=rocker&value=torque", {}, "query.value", "needs the torque or force of input 'rocker'"),
     ("?format=motor_csv", {}, "query.joint", "exports one joint"),
     ("?format=joint_trajectory&joints=Z", {}, "query.joints", "names ['Z']"),
@@ -348,3 +352,104 @@ def test_the_smoothing_finds_the_optimum_of_the_natural_coordinate_problem(name,
     assert status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     scale = np.array([problem.construction.longest] * a)
     assert np.abs((knots - ours.knots) / scale).max() < 1e-6
+
+
+# --- a path given by the user ------------------------------------------------------------------
+
+
+def _stephenson_across_a_dead_point(client) -> tuple[dict, dict]:
+    """The Stephenson III's plan from the middle of one arc to the middle of the other on its
+    circuit (through one dead point), over HTTP: the request and its answer."""
+    d = linkage_example("stephenson-iii")
+    p = LinkageProblem.of({"mechanism": d})
+    circuits = p.model.circuits
+    first, second = next(circuits.arcs_of(c) for c in range(circuits.count) if len(circuits.arcs_of(c)) == 2)
+    ends = [{"inputs": {"crank": 0.5 * (arc.lo + arc.hi)},
+             "signs": {s.joint: int(v) for s, v in zip(p.construction.signed, arc.signs, strict=True)}} for arc in (first, second)]
+    body = {"mechanism": d, "start": ends[0], "goal": ends[1], "max_step": 0.05}
+    r = client.post("/v1/plan", json=body)
+    assert r.status_code == 200 and len(r.json()["dead_points"]) == 1
+    return body, r.json()
+
+
+def test_a_given_path_through_a_dead_point_is_sampled_checked_and_timed_as_the_plan_is(client):
+    body, plan = _stephenson_across_a_dead_point(client)
+    limits = {"velocity": 2.0, "acceleration": 4.0}
+    planned = client.post("/v1/refine", json={**body, "limits": limits}).json()
+    path = plan["path"]
+    dead = plan["dead_points"][0]["sample"]
+    # every tenth sample and the dead point's: sampled again within max_step, exact, timed
+    coarse = sorted({*range(0, len(path), 10), dead, len(path) - 1})
+    r = client.post("/v1/refine", json={"mechanism": body["mechanism"], "path": [path[k] for k in coarse], "max_step": 0.05,
+                                        "limits": limits})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["status"] == "optimal" and [p["joint"] for p in out["dead_points"]] == ["D"]
+    assert out["stats"]["given"] == len(coarse) and len(out["path"]) > len(coarse)
+    problem = LinkageProblem.of({"mechanism": body["mechanism"]})
+    res = problem.given([path[k] for k in coarse], 0.05)
+    check_linkage_path(problem, res, 0.05)  # closure and steps at every sample, the flip only at the dead point
+    assert np.allclose(np.array(out["path"])[[0, -1]], np.array(path)[[0, -1]], atol=1e-9)
+    assert abs(out["times"][-1] - planned["times"][-1]) <= 0.01 * planned["times"][-1]
+    # the whole plan given back, with its start and goal: the same motion
+    r = client.post("/v1/refine", json={**body, "path": path, "limits": limits})
+    assert r.status_code == 200, r.text
+    assert abs(r.json()["times"][-1] - planned["times"][-1]) <= 1e-3 * planned["times"][-1]
+
+
+@pytest.mark.parametrize("edit, match", [
+    ("drop the dead point", r"`path` changes its assembly between samples \d+ and \d+ \(joint 'D' \(links \['link5', "
+                            r"'output'\]\) flips\) away from a dead point"),
+    ("round the crank", r"`path` between samples 0 and 1: the input's step from [-0-9.]+ to [-0-9.]+ leaves the branch"),
+    ("move a sample", r"`path\[1\]` is no assembly of the linkage: its coordinates are 0.001 .* from the nearest"),
+    ("another goal", r"`path` ends away from the `goal` configuration given with it"),
+    ("not finite", r"`path\[2\]` is not finite"),
+])
+def test_a_given_linkage_path_that_breaks_the_contract_is_422_naming_why(client, edit, match):
+    body, plan = _stephenson_across_a_dead_point(client)
+    path = [list(p) for p in plan["path"]]
+    dead = plan["dead_points"][0]["sample"]
+    extra = {}
+    if edit == "drop the dead point":
+        path = path[:dead] + path[dead + 1:]
+    elif edit == "round the crank":  # the plan's second sample reached the long way round, through both dead points
+        path = [path[0], [path[1][0] + 2 * np.pi, *path[1][1:]]]
+    elif edit == "move a sample":
+        path[1][1] += 1e-3
+    elif edit == "another goal":
+        extra = {"goal": body["start"]}
+    else:
+        path[2][1] = float("nan")
+    payload = {"mechanism": body["mechanism"], "path": path, "max_step": 0.05, **extra}
+    if edit == "not finite":
+        with pytest.raises(PathError, match=match):
+            LinkageProblem.of({"mechanism": body["mechanism"]}).given(path, 0.05)
+        return
+    r = client.post("/v1/refine", json=payload)
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"][0]
+    assert detail["loc"][-1] == "path"
+    assert re.search(match, detail["msg"]), detail["msg"]
+
+
+def test_a_given_two_input_path_is_certified_leg_by_leg_and_smoothed(client):
+    m = linkage_example("two-cylinder-arm")
+    drawn = LinkageProblem.of({"mechanism": m}).drawn
+    goal = {"joints": {"boom_cylinder": drawn.values[0] + 0.2, "stick_cylinder": drawn.values[1] - 0.1}}
+    plan = client.post("/v1/plan", json={"mechanism": m, "goal": goal}).json()
+    limits = {"velocity": {"boom_cylinder": 0.1, "stick_cylinder": 0.1}, "acceleration": 0.5}
+    given = plan["path"][::4] + [plan["path"][-1]]
+    r = client.post("/v1/refine", json={"mechanism": m, "path": given, "limits": limits})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["status"] in ("optimal", "acceptable") and "smoothed over" in out["message"], out["message"]
+    assert np.allclose(out["path"][-1][:2], plan["path"][-1][:2], atol=1e-12)
+    # a flip of the stick's dyad between two samples is refused: a given path keeps one assembly
+    flip = LinkageProblem.of({"mechanism": m, "goal": {"inputs": {"boom_cylinder": drawn.values[0],
+                                                                  "stick_cylinder": drawn.values[1]},
+                                                       "signs": {"T": -drawn.signs[1]}}})
+    res = flip.plan(0.05)
+    assert res.dead_points
+    r = client.post("/v1/refine", json={"mechanism": m, "path": res.path.tolist()})
+    assert r.status_code == 422
+    assert "with two or more inputs a given path must keep one assembly" in r.json()["detail"][0]["msg"]

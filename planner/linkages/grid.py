@@ -33,7 +33,7 @@ from .interval import Box
 from .motion import Configuration, LinkagePlan
 from .sampling import Leg, LegSampler, join
 
-__all__ = ["DEFAULT_RESOLUTION", "MAX_GRID_CELLS", "drive_inputs", "grid_plan"]
+__all__ = ["DEFAULT_RESOLUTION", "MAX_GRID_CELLS", "Lines", "drive_inputs", "grid_plan"]
 
 #: Cells per input by the number of inputs (a request's `resolution` overrides it).
 DEFAULT_RESOLUTION = {2: 48, 3: 14}
@@ -47,7 +47,7 @@ FLIP_REACH = 3
 CROSSING_DEPTH = 40
 
 
-class _Lines:
+class Lines:
     """Straight segments over the inputs' space, certified by interval arithmetic."""
 
     def __init__(self, construction: Construction) -> None:
@@ -155,7 +155,7 @@ class _Lines:
         return lo_t
 
 
-class _Grid(_Lines):
+class _Grid(Lines):
     """The cells over the inputs and their certificates (for every sign vector)."""
 
     def __init__(self, construction: Construction, resolution: int | None) -> None:
@@ -414,7 +414,7 @@ def drive_inputs(construction: Construction, start: Configuration, target: tuple
     words a step)."""
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         check_inputs(construction)
-        lines = _Lines(construction)
+        lines = Lines(construction)
         p = np.array(start.values)
         q = lines.point(p, np.array(target))
         row = np.array(start.signs, dtype=float)

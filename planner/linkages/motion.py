@@ -26,7 +26,7 @@ from .circuits import Arc, Circuits, End
 from .construct import Construction
 from .sampling import Leg, LegSampler, join
 
-__all__ = ["Configuration", "LinkagePlan", "drive_one_input", "plan_one_input"]
+__all__ = ["Configuration", "LinkagePlan", "drive_one_input", "junction", "plan_one_input"]
 
 
 @dataclass(frozen=True)
@@ -205,12 +205,12 @@ def _assemble(construction: Construction, circuits: Circuits, sampler: LegSample
     dead: list[dict] = []
     change: list[dict] = []
     for i in range(1, len(segments)):
-        root = _junction(circuits, segments[i - 1], segments[i])
+        root = junction(circuits, segments[i - 1], segments[i])
         (dead if circuits.roots[root].kind == "dead" else change).append({"sample": starts[i], "root": root})
     return LinkagePlan(True, Q, X, signs, circuit, dead, change, stats={"samples": int(Q.shape[0]), "segments": len(segments)})
 
 
-def _junction(circuits: Circuits, a: Leg, b: Leg) -> int:
+def junction(circuits: Circuits, a: Leg, b: Leg) -> int:
     """The root (dead or change point) where segment `a` ends and `b` begins."""
     end = a.p1[0]
     for k, r in enumerate(circuits.roots):

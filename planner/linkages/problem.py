@@ -17,14 +17,16 @@ import numpy as np
 import orjson
 
 from planner.cache import BytesLRU
+from planner.contract import INPUT_CLOSURE_TOL
 from planner.dynamics import motor_summary
-from planner.errors import ConfigurationError, OptionError
+from planner.errors import ConfigurationError, OptionError, PathError
 from planner.obstacles import DEFAULT_SEARCH_SECONDS, Obstacles
 
 from .circuits import Circuits, all_signs, circuits_of
 from .clearance import LinkageClearance, check_linkage_clearance
 from .construct import Construction
 from .dynamics import LinkageDynamics, LinkageInertia
+from .given import check_shape, given_plan
 from .grid import drive_inputs, grid_plan
 from .joints import limit_vector, motion_joints
 from .model import JointLinkage
@@ -81,7 +83,8 @@ def model_of(mechanism: Mapping[str, Any], scale: float = 1.0) -> LinkageModel:
 class LinkageProblem:
     """A linkage request resolved: the `model`, `start` (a Configuration), `goal` (a Configuration,
     a driven target `{"input": index, "value": radians or length}`, or None), `units`, `include`,
-    and the mechanism's mass properties and loads (`inertia`, when it gives `inertia`)."""
+    the mechanism's mass properties and loads (`inertia`, when it gives `inertia`), `obstacles`, and
+    `start_given` (False: `start` is the drawing)."""
 
     model: LinkageModel
     start: Configuration
@@ -90,6 +93,7 @@ class LinkageProblem:
     include: tuple[str, ...]
     inertia: LinkageInertia | None = None
     obstacles: Obstacles | None = None
+    start_given: bool = False
 
     @classmethod
     def of(cls, description: Mapping[str, Any]) -> LinkageProblem:
@@ -131,7 +135,7 @@ class LinkageProblem:
         if description.get("obstacles") is not None:
             obstacles = Obstacles.of(description["obstacles"], description.get("clearance", 0.0),
                                      description.get("link_width", 0.0))
-        return cls(model, start, goal, units, include, inertia, obstacles)
+        return cls(model, start, goal, units, include, inertia, obstacles, start_form is not None)
 
     # --- forms --------------------------------------------------------------------------------
 
@@ -244,6 +248,33 @@ class LinkageProblem:
         if self.obstacles is None or res.path is None:
             return res
         assert res.signs is not None and res.points is not None
+        a = len(self.linkage.inputs)
+        cleared = check_linkage_clearance(self.construction, res.path[:, :a], res.signs, res.points, self.obstacles,
+                                          self.inputs_words)
+        return replace(res, clearance=cleared)
+
+    def given(self, path: object, max_step: float, max_samples: int | None = None) -> LinkagePlan:
+        """A path given by the user (`(K, c)` coordinates in the request's units) checked and taken
+        as a plan (`given.given_plan`), its ends the start and goal when those are given too;
+        among obstacles its clearance certified between samples."""
+        try:
+            arr = np.asarray(path, dtype=float)
+        except (TypeError, ValueError):
+            raise PathError("`path` must be rows of numbers, one per sample", "path") from None
+        check_shape(self.construction, arr)
+        circuits = self._circuits() if len(self.linkage.inputs) == 1 else None
+        res = given_plan(self.construction, circuits, self.angle_in(arr), max_step, max_samples, self.step_words)
+        assert res.path is not None and res.signs is not None and res.points is not None
+        for name, conf, k in (("start", self.start if self.start_given else None, 0), ("goal", self.goal, -1)):
+            if isinstance(conf, Configuration):
+                a = len(self.linkage.inputs)
+                apart = np.abs(np.asarray(conf.values) - res.path[k, :a]) / np.where(
+                    [i.kind == "crank" for i in self.linkage.inputs], 1.0, self.construction.longest)
+                if apart.max() > INPUT_CLOSURE_TOL or tuple(int(v) for v in res.signs[k]) != conf.signs:
+                    raise PathError(f"`path` {'starts' if k == 0 else 'ends'} away from the `{name}` configuration given "
+                                    "with it: give one or the other, or a path between them", "path")
+        if self.obstacles is None:
+            return res
         a = len(self.linkage.inputs)
         cleared = check_linkage_clearance(self.construction, res.path[:, :a], res.signs, res.points, self.obstacles,
                                           self.inputs_words)

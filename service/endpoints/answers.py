@@ -177,14 +177,17 @@ def refine_answer(req: RefineRequest, time_limit_s: float, max_samples: int | No
 
 def _refine_linkage(problem: LinkageProblem, req: RefineRequest, time_limit_s: float, max_samples: int | None,
                     described: bool) -> dict:
-    """/v1/refine's answer for a linkage: its plan (from `start`, or the drawing, to `goal`) timed
-    along the path itself (`refine.refine_linkage`)."""
-    if req.path is not None:
-        raise refine.PathError("a linkage's refinement times its own plan: give `goal` (and `start`, or none for the "
-                               "drawing) instead of `path`")
+    """/v1/refine's answer for a linkage: its plan (from `start`, or the drawing, to `goal`), or the
+    given `path` checked and sampled (`LinkageProblem.given`), smoothed with two or more inputs and
+    timed along the path itself (`refine.refine_linkage`)."""
     limits, torque = problem.refine_limits(None if req.limits is None else req.limits.model_dump())
     started = time.perf_counter()
-    planned = _plan(problem, req, max_samples)
+    if req.path is not None:
+        planned = problem.given(req.path, req.max_step, max_samples)
+    elif req.goal is None:
+        raise refine.PathError("give `path`, or `goal` (and `start`, or none for the drawing): the service plans first")
+    else:
+        planned = _plan(problem, req, max_samples)
     if planned.path is None:
         return problem.timed_dict(planned, {"status": "no_path", "times": None, "velocities": None, "accelerations": None,
                                             "metrics": {}, "message": planned.reason or ""}, described)
