@@ -21,6 +21,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,9 +43,11 @@ MAX_GRID_CELLS = 1 << 19
 #: Pieces a segment is certified in (halved where undecided, down to `SEGMENT_DEPTH` times).
 SEGMENT_PIECES = 16
 SEGMENT_DEPTH = 6
-#: Cells along an axis a flip may reach for its dead point, and halvings of its segment's pieces.
+#: Cells along an axis a flip may reach for its dead point; splits of its segment's first piece not
+#: certified positive, and the pieces each split makes.
 FLIP_REACH = 3
-CROSSING_DEPTH = 40
+CROSSING_DEPTH = 16
+CROSSING_SPLIT = 8
 
 
 class Lines:
@@ -109,40 +112,49 @@ class Lines:
         """Whether every discriminant of sign vector `row` is certified above 0 along `p -> q`."""
         return self.first_uncertified(p, q, row) is None
 
-    def crossing(self, p: np.ndarray, q: np.ndarray, row: np.ndarray, k: int) -> float | None:
-        """Where step k's discriminant first vanishes along `p -> q` (positive at p, negative at q),
-        certified: every piece before the one holding it is certified positive (natural or
-        mean-value enclosure), that piece is monotone with certified signs at its ends; None when
-        that cannot be certified within `CROSSING_DEPTH` halvings."""
+    def crossing(self, p: np.ndarray, q: np.ndarray, row: np.ndarray, k: int) -> tuple[float, float] | None:
+        """A bracket `[t0, t1]` of where step k's discriminant first vanishes along `p -> q`
+        (positive at p, negative at q), certified: every piece before it is certified positive
+        (natural or mean-value enclosure), and the discriminant is monotone on it with certified
+        signs at its ends; None when that cannot be certified within `CROSSING_DEPTH` splits of
+        the first piece not certified positive (each into `CROSSING_SPLIT`)."""
         t = np.linspace(0.0, 1.0, SEGMENT_PIECES * 4 + 1)
-        pieces = list(zip(t[:-1], t[1:]))
+        a, b = t[:-1], t[1:]
+        positive, root = self._crossing_status(p, q, row, k, a, b)
         for _ in range(CROSSING_DEPTH):
-            a = np.array([x for x, _ in pieces])
-            b = np.array([y for _, y in pieces])
-            mid = 0.5 * (a + b)
-            d = self.segment_boxes(p, q, a, b, row)[k]
-            m = self.segment_boxes(p, q, mid, mid, row)[k]
-            ends = self.segment_boxes(p, q, np.concatenate([a, b]), np.concatenate([a, b]), row)[k]
-            P = a.size
-            lo = np.broadcast_to(d.lo, (1, P))[0]
-            slope = np.maximum(np.abs(np.broadcast_to(d.dlo, (1, P))[0]), np.abs(np.broadcast_to(d.dhi, (1, P))[0]))
-            mv = np.nextafter(np.broadcast_to(m.lo, (1, P))[0] - np.nextafter(slope * 0.5 * (b - a), np.inf), -np.inf)
-            positive = (lo > 0) | (mv > 0)
-            mono = np.broadcast_to(d.derivative_nonzero(), (1, P))[0]
-            at_a = np.broadcast_to(ends.lo, (1, 2 * P))[0, :P] > 0
-            at_b = np.broadcast_to(ends.hi, (1, 2 * P))[0, P:] < 0
-            root = mono & at_a & at_b
-            first = int(np.argmax(~positive)) if not positive.all() else -1
-            if first < 0:
+            if positive.all():
                 return None
+            first = int(np.argmax(~positive))
             if root[first]:
-                return self._bisect(p, q, row, k, float(a[first]), float(b[first]))
-            # halve the first piece that is not certified positive; keep the others
-            x, y = pieces[first]
-            pieces = pieces[:first] + [(x, 0.5 * (x + y)), (0.5 * (x + y), y)] + pieces[first + 1:]
+                return float(a[first]), float(b[first])
+            e = np.linspace(a[first], b[first], CROSSING_SPLIT + 1)
+            pos, rt = self._crossing_status(p, q, row, k, e[:-1], e[1:])
+            a = np.concatenate([a[:first], e[:-1], a[first + 1:]])
+            b = np.concatenate([b[:first], e[1:], b[first + 1:]])
+            positive = np.concatenate([positive[:first], pos, positive[first + 1:]])
+            root = np.concatenate([root[:first], rt, root[first + 1:]])
         return None
 
-    def _bisect(self, p: np.ndarray, q: np.ndarray, row: np.ndarray, k: int, lo_t: float, hi_t: float) -> float:
+    def _crossing_status(self, p: np.ndarray, q: np.ndarray, row: np.ndarray, k: int, a: np.ndarray,
+                         b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per piece `[a, b]` of `p -> q`: step k's discriminant certified positive, and certified
+        to cross 0 once (monotone, positive at a, negative at b); one evaluation of the pieces,
+        their middles and their ends."""
+        P = a.size
+        mid = 0.5 * (a + b)
+        d = self.segment_boxes(p, q, np.concatenate([a, mid, a, b]), np.concatenate([b, mid, a, b]), row)[k]
+        lo = np.broadcast_to(d.lo, (1, 4 * P))[0]
+        hi = np.broadcast_to(d.hi, (1, 4 * P))[0]
+        slope = np.maximum(np.abs(np.broadcast_to(d.dlo, (1, 4 * P))[0, :P]), np.abs(np.broadcast_to(d.dhi, (1, 4 * P))[0, :P]))
+        mv = np.nextafter(lo[P:2 * P] - np.nextafter(slope * 0.5 * (b - a), np.inf), -np.inf)
+        positive = (lo[:P] > 0) | (mv > 0)
+        mono = np.broadcast_to(d.derivative_nonzero(), (1, 4 * P))[0, :P]
+        return positive, mono & (lo[2 * P:3 * P] > 0) & (hi[3 * P:] < 0)
+
+    def dead_point(self, p: np.ndarray, q: np.ndarray, row: np.ndarray, k: int, bracket: tuple[float, float]) -> float:
+        """Where in the certified `bracket` of `crossing` step k's float discriminant changes sign
+        (bisection to the last bit)."""
+        lo_t, hi_t = bracket
         for _ in range(200):
             mid = 0.5 * (lo_t + hi_t)
             if not lo_t < mid < hi_t:
@@ -289,7 +301,7 @@ def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seco
         return float(max(d.sum() - 1, 0))
 
     dist: dict[tuple[int, int], float] = {}
-    prev: dict[tuple[int, int], tuple[tuple[int, int] | None, list[Leg]]] = {}
+    prev: dict[tuple[int, int], tuple[tuple[int, int] | None, list[Leg] | _Flip]] = {}
     heap: list[tuple[float, tuple[int, int]]] = []
     signs = [tuple(int(v) for v in grid.signs[s]) for s in range(grid.signs.shape[0])]
     for n in s_cells:
@@ -309,7 +321,7 @@ def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seco
             continue
         if node in goal_nodes:
             c = grid.centres[n]
-            legs = _legs(prev, node)
+            legs = _legs(grid, prev, node)
             return legs + [Leg(signs[row], tuple(c), tuple(grid.point(c, pg)))]
         here = grid.centres[n]
         for m in grid.neighbours(n):
@@ -325,8 +337,8 @@ def _search(grid: _Grid, ps, s_row, s_cells, pg, g_row, g_cells, t0: float, seco
             flips_tried.add((row, n, axis, step))
             found = _flip_along(grid, row, n, axis, step)
             if found is not None:
-                orow, leg = found
-                _push(heap, dist, prev, (orow, n), cost + 0.5, h(n), node, leg)
+                orow, flip = found
+                _push(heap, dist, prev, (orow, n), cost + 0.5, h(n), node, flip)
     return None
 
 
@@ -334,7 +346,7 @@ def _row(grid: _Grid, signs: np.ndarray) -> int:
     return int(np.flatnonzero((grid.signs == signs[None]).all(axis=1))[0])
 
 
-def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[int, list[Leg]] | None:
+def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[int, _Flip] | None:
     """From cell n's centre along `axis` (up to `FLIP_REACH` cells) to a dead point of the one step
     whose discriminant reaches 0 there, and back with that step flipped: the other row and the legs."""
     here = grid.centres[n]
@@ -366,14 +378,31 @@ def _flip_along(grid: _Grid, row: int, n: int, axis: int, step: int) -> tuple[in
             _, D = grid.c.positions(qq[None], grid.signs[row])
             if not D[0, k] < 0:
                 continue
-            t = grid.crossing(here, qq, grid.signs[row], k)
-            if t is None:
+            bracket = grid.crossing(here, qq, grid.signs[row], k)
+            if bracket is None:
                 continue
-            dead = here + t * (qq - here)
-            a = tuple(int(v) for v in grid.signs[row])
-            b = tuple(int(v) for v in grid.signs[orow])
-            return orow, [Leg(a, tuple(here), tuple(dead), -1, k), Leg(b, tuple(dead), tuple(here), k, -1)]
+            return orow, _Flip(row, orow, k, here, qq, bracket)
     return None
+
+
+@dataclass(frozen=True)
+class _Flip:
+    """A flip of step `k` found by the search, from cell centre `here` toward `toward` and back:
+    its dead point is bisected in its certified `bracket` only if the path uses it."""
+
+    row: int
+    orow: int
+    k: int
+    here: np.ndarray
+    toward: np.ndarray
+    bracket: tuple[float, float]
+
+    def legs(self, grid: _Grid) -> list[Leg]:
+        t = grid.dead_point(self.here, self.toward, grid.signs[self.row], self.k, self.bracket)
+        dead = tuple(self.here + t * (self.toward - self.here))
+        a = tuple(int(v) for v in grid.signs[self.row])
+        b = tuple(int(v) for v in grid.signs[self.orow])
+        return [Leg(a, tuple(self.here), dead, -1, self.k), Leg(b, dead, tuple(self.here), self.k, -1)]
 
 
 def _push(heap, dist, prev, node, cost, heuristic, before, legs) -> None:
@@ -383,11 +412,11 @@ def _push(heap, dist, prev, node, cost, heuristic, before, legs) -> None:
         heapq.heappush(heap, (cost + heuristic, node))
 
 
-def _legs(prev, node) -> list[Leg]:
+def _legs(grid: _Grid, prev, node) -> list[Leg]:
     out: list[Leg] = []
     while node is not None:
         before, legs = prev[node]
-        out = legs + out
+        out = (legs.legs(grid) if isinstance(legs, _Flip) else legs) + out
         node = before
     return out
 
