@@ -3,10 +3,11 @@ stepping on the same mechanisms, the certified circuits' time (first call and ca
 time, on the named examples and seeded six- and eight-bars.
 
 Positions: pylinkage's four-bar, slider-crank and a Watt II six-bar (`pylinkage_watt_ii`, as
-pylinkage's builder makes it), read by nbar from pylinkage's own JSON, `K` crank angles: nbar's vectorised constructions
-(`Construction.positions`) against pylinkage's `step_fast` (its compiled solver; without numba it
-runs the same solver in Python, which the table says) and `step`, on the same mechanism and
-angles; the median of the repetitions.
+pylinkage's builder makes it), read by nbar from pylinkage's own JSON, `K` crank angles: nbar's
+constructions (`Construction.positions`: the compiled core's loop, and beside it the numpy
+reference, vectorised) against pylinkage's `step_fast` (compiled by numba, which the bench extra
+installs; without it the same solver runs in Python, which the table says) and `step`, on the
+same mechanism and angles; the median of the repetitions.
 
 Circuits and plans: the examples and seeded six- and eight-bars (the Watt II, Stephenson III and
 Jansen linkages with every moving joint moved by a seeded normal step), circuits certified on the
@@ -28,6 +29,7 @@ from pylinkage.mechanism.serialization import mechanism_from_dict, mechanism_to_
 
 from bench._cli import run_bench
 from bench._table import header, row
+from planner import core
 from planner.linkages import LINKAGE_EXAMPLES, Construction, JointLinkage, circuits_of, linkage_example, pylinkage_watt_ii
 from planner.linkages.problem import LinkageProblem, model_of
 
@@ -61,6 +63,7 @@ def _positions(name: str, K: int, repeats: int) -> dict:
     crank = next(lk for lk in mech.links if lk.id == construction.linkage.inputs[0].link)
     angles = (crank.initial_angle + omega * np.arange(1, K + 1))[:, None]
     ours = _median(lambda: construction.positions(angles), repeats)
+    reference = _median(lambda: construction.positions_reference(angles), repeats)
     fast = _median(lambda: BUILD[name](omega).step_fast(iterations=K), max(1, repeats // 4))
     slow_k = min(K, 2000)
     slow = _median(lambda: list(BUILD[name](2 * np.pi / slow_k).step(iterations=slow_k)), 1) * K / slow_k
@@ -69,7 +72,8 @@ def _positions(name: str, K: int, repeats: int) -> dict:
     X, _ = construction.positions((crank.initial_angle + 2 * np.pi / slow_k * np.arange(1, slow_k + 1))[:, None])
     order = [construction.linkage.index(str(j["id"])) for j in data["joints"]]
     err = float(np.nanmax(np.abs(X[:, order] - ref)))
-    return {"name": name, "K": K, "ours": ours, "fast": fast, "slow": slow, "err": err / construction.linkage.size}
+    return {"name": name, "K": K, "ours": ours, "reference": reference, "fast": fast, "slow": slow,
+            "err": err / construction.linkage.size}
 
 
 def _seeded(kind: str, rng: np.random.Generator) -> dict:
@@ -159,13 +163,16 @@ def run(cases: dict) -> dict:
 
 def table(results: dict) -> str:
     compiled = importlib.util.find_spec("numba") is not None
-    lines = ["Positions per sample: nbar's constructions against pylinkage's stepping on the same mechanism "
+    lines = ["Positions per sample: nbar's constructions (its core: " + core.CORE + ", and the numpy reference) against "
+             "pylinkage's stepping on the same mechanism "
              f"(pylinkage's `step_fast` {'compiled by numba' if compiled else 'without numba: its solver in Python'})", "",
-             header("mechanism", "samples", "nbar ms", "nbar us/sample", "pylinkage step_fast us/sample", "x faster",
-                    "pylinkage step us/sample", "x faster", "largest difference from pylinkage's step / size")]
+             header("mechanism", "samples", "nbar ms", "nbar us/sample", "numpy reference ms", "reference / nbar",
+                    "pylinkage step_fast us/sample", "x faster", "pylinkage step us/sample", "x faster",
+                    "largest difference from pylinkage's step / size")]
     for r in results["positions"]:
         lines.append(row(r["name"], f"{r['K']:,}", f"{r['ours'] * 1e3:.2f}", f"{r['ours'] / r['K'] * 1e6:.3f}",
-                         f"{r['fast'] / r['K'] * 1e6:.2f}", f"{r['fast'] / r['ours']:.0f}",
+                         f"{r['reference'] * 1e3:.2f}", f"{r['reference'] / r['ours']:.1f}",
+                         f"{r['fast'] / r['K'] * 1e6:.2f}", f"{r['fast'] / r['ours']:.1f}",
                          f"{r['slow'] / r['K'] * 1e6:.1f}", f"{r['slow'] / r['ours']:.0f}", f"{r['err']:.1e}"))
     lines += ["", "Circuits (certified), first call and cached, and a plan across the drawn circuit with them cached", "",
               header("linkage", "signed steps", "circuits", "dead points", "circuits first ms", "cached us", "plan ms",

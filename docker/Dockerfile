@@ -1,6 +1,17 @@
-# nbar service: slim Python 3.11, the package installed, a non-root user, uvicorn on 0.0.0.0.
+# nbar service: the wheel built (its compiled core by Cython and gcc) in a full Python 3.11 stage,
+# installed in a slim one with a non-root user, uvicorn on 0.0.0.0.
 # Build from the repository root: docker build -f docker/Dockerfile -t nbar .
 # (.dockerignore at the root keeps the context to what is copied below.)
+FROM python:3.11 AS build
+
+WORKDIR /src
+COPY pyproject.toml README.md ./
+COPY planner ./planner
+COPY refine ./refine
+COPY service ./service
+# hadolint ignore=DL3013
+RUN pip wheel --no-cache-dir --no-deps --wheel-dir /wheels .
+
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -10,12 +21,10 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     NBAR_WORKERS=2
 
 WORKDIR /app
-COPY pyproject.toml README.md ./
-COPY planner ./planner
-COPY refine ./refine
-COPY service ./service
+COPY --from=build /wheels /wheels
 # hadolint ignore=DL3013
-RUN pip install --no-cache-dir . \
+RUN pip install --no-cache-dir /wheels/*.whl \
+    && rm -r /wheels \
     && useradd --create-home --uid 10001 nbar
 
 USER 10001

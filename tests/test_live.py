@@ -12,8 +12,9 @@ from pathlib import Path
 
 import httpx
 
+from planner import core
 from service.launch import free_port, nbar, start, stop
-from tests.live_server import ROOT, dockerfile_sources
+from tests.live_server import REQUIRE_COMPILED, ROOT, dockerfile_sources
 
 
 def test_nbar_serve_answers_over_http(body):
@@ -21,7 +22,7 @@ def test_nbar_serve_answers_over_http(body):
     proc = start([nbar(), "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"], port)
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
-            assert c.get("/healthz").json() == {"status": "ok"}
+            assert c.get("/healthz").json() == {"status": "ok", "core": "compiled" if REQUIRE_COMPILED else core.CORE}
             r = c.post("/v1/plan", json=body)
             assert r.status_code == 200 and r.json()["exists"]
             r = c.post("/v1/refine", json={**body, "knots": 30})
@@ -57,6 +58,8 @@ def test_dockerfile_lints_clean_and_its_cmd_serves_healthz():
     assert lint.returncode == 0, lint.stdout + lint.stderr
     text = dockerfile.read_text()
     assert "FROM python:3.11-slim" in text and "HEALTHCHECK" in text and "\nUSER " in text
+    # the wheel, its compiled core with it, built in a stage with a compiler and installed in the slim one
+    assert "FROM python:3.11 AS build" in text and "pip wheel" in text and "COPY --from=build /wheels" in text
     assert "/readyz" in text.split("HEALTHCHECK", 1)[1].split("\n\n", 1)[0]  # sees a pool that cannot serve
     cmd = json.loads(next(line for line in text.splitlines() if line.startswith("CMD ")).removeprefix("CMD "))
     assert cmd[:2] == ["nbar", "serve"] and cmd[cmd.index("--host") + 1] == "0.0.0.0"
@@ -65,7 +68,11 @@ def test_dockerfile_lints_clean_and_its_cmd_serves_healthz():
     cmd[cmd.index("--port") + 1] = str(port)
     cmd[0] = nbar()
     proc = start(cmd, port, env={"NBAR_WORKERS": "1"}, ready="/healthz")
-    stop(proc)
+    try:
+        core = httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=10).json()["core"]
+        assert core == "compiled" or not REQUIRE_COMPILED, core
+    finally:
+        stop(proc)
 
 
 def test_compose_file_is_loopback_limited_and_checks_readiness():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import planner
+import planner.core
 from planner.random import random_problem
 from service.http.app import create_app
 from service.settings import Settings
@@ -23,7 +24,7 @@ def client():
 
 
 def test_health_ready_docs(client):
-    assert client.get("/healthz").json() == {"status": "ok"}
+    assert client.get("/healthz").json() == {"status": "ok", "core": planner.core.CORE}
     assert client.get("/readyz").json() == {"status": "ready", "jobs": {"ready": True, "backend": "embedded", "detail": None}}
     schema = client.get("/openapi.json").json()
     assert {"/v1/plan", "/v1/refine", "/v1/topology", "/v1/plot"} <= set(schema["paths"])

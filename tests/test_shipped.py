@@ -1,7 +1,7 @@
 """What ships: the wheel that `docker/Dockerfile` builds holds every module of the tree, and the
 installed `nbar` (`NBAR_BIN`, a fresh environment where `.ci/run` installs the built wheel, not
-the source tree) imports nothing from the checkout and serves, plans, runs jobs and batches from
-another working directory.
+the source tree) imports nothing from the checkout and serves (with the compiled core: `/healthz`
+says so), plans, runs jobs and batches from another working directory.
 
 Without `NBAR_BIN` the installed-package tests skip, unless NBAR_REQUIRE_SHIPPED=1 (as `.ci/run`
 sets), where they fail instead.
@@ -32,13 +32,20 @@ PACKAGES = ("planner", "refine", "service")
 
 
 def _tree_files() -> set[str]:
-    """Every file of the three packages that the package must carry: modules and the viewer."""
+    """Every file of the three packages that the package must carry: modules, stubs and the viewer
+    and the compiled core's Cython source (not what building it leaves in a checkout)."""
     found = set()
     for top in PACKAGES:
         for path in (ROOT / top).rglob("*"):
-            if path.is_file() and "__pycache__" not in path.parts and path.suffix != ".pyc":
+            if path.is_file() and "__pycache__" not in path.parts and path.suffix not in (".pyc", ".so") \
+                    and not (path.suffix == ".c" and path.with_suffix(".pyx").exists()):
                 found.add(path.relative_to(ROOT).as_posix())
     return found
+
+
+def _extensions() -> set[str]:
+    """The compiled modules a wheel must carry, one per Cython source: their names' stems."""
+    return {p.relative_to(ROOT).with_suffix("").as_posix() for top in PACKAGES for p in (ROOT / top).rglob("*.pyx")}
 
 
 def test_the_wheel_the_image_builds_holds_every_module_of_the_tree(tmp_path):
@@ -51,10 +58,13 @@ def test_the_wheel_the_image_builds_holds_every_module_of_the_tree(tmp_path):
                    check=True, capture_output=True)
     wheel = next(tmp_path.glob("nbar-*.whl"))
     names = {n for n in zipfile.ZipFile(wheel).namelist() if n.split("/", 1)[0] in PACKAGES}
+    compiled = {n for n in names if n.endswith(".so")}
+    names -= compiled
     tree = _tree_files()
     assert len(tree) > 60  # the three packages, not an empty glob
     assert tree - names == set(), f"{wheel.name} lacks {sorted(tree - names)}"
     assert names - tree == set(), f"{wheel.name} carries files the tree has not: {sorted(names - tree)}"
+    assert {n.split(".", 1)[0] for n in compiled} == _extensions() == {"planner/_core"}, compiled  # the compiled core
 
 
 def _python() -> Path:
@@ -84,6 +94,7 @@ def test_the_installed_nbar_serves_the_viewer_plans_and_runs_jobs(body):
     proc = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port)
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as c:
+            assert c.get("/healthz").json()["core"] == "compiled"  # the wheel's compiled core runs, not the references
             page = c.get("/")
             assert page.status_code == 200 and "<script" in page.text
             for asset in ("viewer.js", "api.js", "viewer.css"):

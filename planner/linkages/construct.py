@@ -20,14 +20,17 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from planner import core
 from planner.mechanism.errors import MechanismError
 
 from .interval import Box, cos, mul_bounds, reciprocal, sin, sqrt0
 from .model import GROUND, JointLinkage
+from .program import compile_steps
 
 __all__ = ["Construction", "Step"]
 
@@ -600,13 +603,38 @@ class Construction:
         vx, vy = bx - ax, by - ay
         return (ax + vx * q[0] - vy * q[1], ay + vy * q[0] + vx * q[1]), (vx * e[0] - vy * e[1], vy * e[0] + vx * e[1])
 
+    @cached_property
+    def program(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The steps compiled for the compiled core (`program.compile_steps`)."""
+        return compile_steps(self.steps, self.drawn_points)
+
     def positions(self, inputs: np.ndarray, signs: np.ndarray | None = None, flat: int = -1,
                   keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Every point `(K, P, 2)` (joints first, in the linkage's order) and every signed step's
         discriminant `(K, m)` for input values `inputs` `(K, a)` (radians, lengths) and `signs`
         `(m,)` or `(K, m)` (default the drawing's). Where a discriminant is negative the step's
         square root is taken as 0 (check `Delta >= 0`). `flat`: a signed step held in line at every
-        sample (at its dead point); `keep` `(K, m)`: 0 where a step is held in line at a sample."""
+        sample (at its dead point); `keep` `(K, m)`: 0 where a step is held in line at a sample.
+        The compiled core's loop where it is built (`planner.core`), else `positions_reference`."""
+        if core.compiled is None:
+            return self.positions_reference(inputs, signs, flat, keep)
+        u = np.ascontiguousarray(np.atleast_2d(np.asarray(inputs, dtype=float)))
+        K, m = u.shape[0], len(self.signed)
+        sg = self.drawn_signs if signs is None else np.asarray(signs, dtype=float)
+        per_sample = np.array(np.broadcast_to(sg, (K, m)), dtype=float, order="C")
+        if flat >= 0:
+            per_sample[:, flat] = 0.0
+        if keep is not None:
+            per_sample *= keep
+        X = np.empty((K, len(self.points), 2))
+        D = np.empty((K, m))
+        kinds, ints, reals = self.program
+        core.compiled.linkage_positions(kinds, ints, reals, u, np.cos(u), np.sin(u), per_sample, X, D)
+        return X, D
+
+    def positions_reference(self, inputs: np.ndarray, signs: np.ndarray | None = None, flat: int = -1,
+                            keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """`positions` by numpy (`evaluate` on float arrays): the compiled core's twin."""
         u = np.atleast_2d(np.asarray(inputs, dtype=float))
         sg = self.drawn_signs if signs is None else np.asarray(signs, dtype=float)
         sg = np.broadcast_to(sg, (u.shape[0], len(self.signed))) if sg.ndim == 2 else sg

@@ -9,6 +9,7 @@ in-flight jobs finish for `shutdown_grace_s` before it stops every worker.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 
@@ -17,7 +18,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.openapi.utils import get_openapi
 
-from planner import ConstructionError, FieldError, WorkLimitError
+from planner import ConstructionError, FieldError, WorkLimitError, core
 from service.body import InvalidBody, register_models
 from service.caps import Caps, TooLarge
 from service.endpoints import spool
@@ -52,6 +53,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if core.MISSING:  # said at every start: the numpy references run instead
+            logging.getLogger("nbar.service").warning(core.MISSING)
         if getattr(app.state, "pool", None) is None:
             app.state.pool = WorkerPool.of(settings)
         spool.sweep()  # answers a killed server left behind

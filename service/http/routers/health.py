@@ -1,10 +1,11 @@
-"""Liveness, readiness and metrics."""
+"""Liveness (with the core that runs), readiness and metrics."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, Response
 
+from planner import core
 from service.http.metrics import CONTENT_TYPE
 from service.models import Readiness
 
@@ -13,7 +14,9 @@ router = APIRouter(tags=["health"])
 
 @router.get("/healthz")
 def healthz() -> dict:
-    return {"status": "ok"}
+    """Alive; `core` says which core runs the hot loops: "compiled" (`planner._core`) or "numpy"
+    (the references, when the compiled module is missing)."""
+    return {"status": "ok", "core": core.CORE}
 
 
 @router.get("/readyz", response_model=Readiness,

@@ -1,0 +1,6 @@
+"""Type stub of the compiled core (`planner/_core.pyx`)."""
+
+import numpy as np
+
+def linkage_positions(kinds: np.ndarray, ints: np.ndarray, reals: np.ndarray, U: np.ndarray, cosines: np.ndarray,
+                      sines: np.ndarray, signs: np.ndarray, X: np.ndarray, D: np.ndarray) -> None: ...
