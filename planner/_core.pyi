@@ -2,5 +2,5 @@
 
 import numpy as np
 
-def linkage_positions(kinds: np.ndarray, ints: np.ndarray, reals: np.ndarray, U: np.ndarray, cosines: np.ndarray,
-                      sines: np.ndarray, signs: np.ndarray, X: np.ndarray, D: np.ndarray) -> None: ...
+def linkage_positions(kinds: np.ndarray, ints: np.ndarray, reals: np.ndarray, U: np.ndarray, signs: np.ndarray,
+                      X: np.ndarray, D: np.ndarray) -> None: ...

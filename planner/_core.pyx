@@ -3,12 +3,17 @@
 tests compare it with on random and adversarial inputs. Kernels take typed memoryviews (no numpy
 C-API at build time) and run without the GIL.
 
-`linkage_positions`: a linkage's constructions (`planner.linkages.construct`) evaluated sample by
-sample from the program `Construction.program` compiles: per step a kind, its integer operands and
-its constants (the layouts are in `planner/linkages/program.py`).
+`linkage_positions`: a linkage's constructions (`planner.linkages.construct`) evaluated from the
+program `Construction.program` compiles (per step a kind, its integer operands and its constants;
+the layouts are in `planner/linkages/program.py`), over blocks of samples: within a block every
+point is a row of the block's samples, so each step's loop over them is independent arithmetic
+the compiler vectorises, and the block stays in the first-level cache. The cranks' sines and
+cosines come from Cephes' polynomials in a loop that vectorises too (about an ulp from libm's,
+which takes over for huge, infinite and NaN angles).
 """
 
-from libc.math cimport sqrt
+from libc.math cimport cos, fabs, sin, sqrt
+from libc.stdlib cimport free, malloc
 
 # step kinds (planner/linkages/program.py states the same numbers and each kind's operands)
 cdef enum:
@@ -21,185 +26,291 @@ cdef enum:
     RRR = 6
     RRP = 7
     RPR = 8
-    BLOCK = 32  # samples per block of `linkage_positions`
+    BLOCK = 64  # samples per block of `linkage_positions`
+
+# Cephes' sin and cos: pi / 4 in three parts, and the polynomials on [-pi / 4, pi / 4]
+cdef double DP1 = 7.85398125648498535156E-1
+cdef double DP2 = 3.77489470793079817668E-8
+cdef double DP3 = 2.69515142907905952645E-15
+cdef double FOPI = 1.27323954473516268615  # 4 / pi
+cdef double LOSSLESS = 1.073741824e9  # below this the three-part reduction loses nothing
+
+
+cdef void _sincos_row(const double* x, Py_ssize_t nb, double* s, double* c) noexcept nogil:
+    """sin and cos of a row of `x` to about an ulp (Cephes' reduction and polynomials, branch-free so
+    that the loop vectorises), libm's beyond `LOSSLESS` and for NaN or infinite values."""
+    cdef Py_ssize_t j
+    cdef double ax, y, z, zz, ps, pc, sq, cq, neg
+    cdef int i, q
+    for j in range(nb):
+        ax = fabs(x[j])
+        ax = ax if ax < LOSSLESS else 0.0  # the rest is done by libm below
+        i = <int>(ax * FOPI)
+        i = i + (i & 1)
+        y = <double>i
+        q = (i >> 1) & 3
+        z = ((ax - y * DP1) - y * DP2) - y * DP3
+        zz = z * z
+        ps = z + z * (zz * (((((1.58962301576546568060E-10 * zz - 2.50507477628578072866E-8) * zz
+                              + 2.75573136213857245213E-6) * zz - 1.98412698295895385996E-4) * zz
+                             + 8.33333333332211858878E-3) * zz - 1.66666666666666307295E-1))
+        pc = 1.0 - 0.5 * zz + zz * zz * (((((-1.13585365213876817300E-11 * zz + 2.08757008419747316778E-9) * zz
+                                            - 2.75573141792967388112E-7) * zz + 2.48015872888517045348E-5) * zz
+                                          - 1.38888888888730564116E-3) * zz + 4.16666666666665929218E-2)
+        sq = pc if (q & 1) else ps
+        cq = ps if (q & 1) else pc
+        sq = -sq if (q & 2) else sq
+        cq = -cq if ((q + 1) & 2) else cq
+        s[j] = -sq if x[j] < 0.0 else sq
+        c[j] = cq
+    for j in range(nb):
+        if not fabs(x[j]) < LOSSLESS:
+            s[j] = sin(x[j])
+            c[j] = cos(x[j])
 
 
 cdef inline double _sqrt0(double d) noexcept nogil:
     """sqrt(max(d, 0)) with numpy's NaN: a NaN stays NaN."""
-    if d > 0.0:
-        return sqrt(d)
-    return 0.0 if d <= 0.0 else d
+    return sqrt(0.0 if d < 0.0 else d)
 
 
-cdef inline void _line(const double* x, const int* n, const double* c, double* qx, double* qy, double* ex,
-                       double* ey) noexcept nogil:
-    """A slot's point and direction at one sample's points `x` (x, y per point): operands n[0] (1: on
-    a link), n[1], n[2] (its frame points), constants c[0:4] (the point's and the direction's local
-    coordinates, or on the ground the point and the direction themselves)."""
-    cdef double vx, vy, axx, ayy
+cdef void _line(const double* xb, Py_ssize_t nb, const int* n, const double* c, double* qx, double* qy, double* ex,
+                double* ey) noexcept nogil:
+    """A slot's point and direction for each sample of a block, into rows `qx`, `qy`, `ex`, `ey`:
+    operands n[0] (1: on a link), n[1], n[2] (its frame points), constants c[0:4] (the point's
+    and the direction's local coordinates, or on the ground the point and the direction)."""
+    cdef Py_ssize_t j
+    cdef const double* ax
+    cdef const double* ay
+    cdef const double* bx
+    cdef const double* by
+    cdef double vx, vy, q0 = c[0], q1 = c[1], e0 = c[2], e1 = c[3]  # locals: no store can change them
     if n[0] == 0:
-        qx[0] = c[0]
-        qy[0] = c[1]
-        ex[0] = c[2]
-        ey[0] = c[3]
+        for j in range(nb):
+            qx[j] = q0
+            qy[j] = q1
+            ex[j] = e0
+            ey[j] = e1
         return
-    axx = x[2 * n[1]]
-    ayy = x[2 * n[1] + 1]
-    vx = x[2 * n[2]] - axx
-    vy = x[2 * n[2] + 1] - ayy
-    qx[0] = axx + vx * c[0] - vy * c[1]
-    qy[0] = ayy + vy * c[0] + vx * c[1]
-    ex[0] = vx * c[2] - vy * c[3]
-    ey[0] = vy * c[2] + vx * c[3]
+    ax = xb + 2 * n[1] * BLOCK
+    ay = ax + BLOCK
+    bx = xb + 2 * n[2] * BLOCK
+    by = bx + BLOCK
+    for j in range(nb):
+        vx = bx[j] - ax[j]
+        vy = by[j] - ay[j]
+        qx[j] = ax[j] + vx * q0 - vy * q1
+        qy[j] = ay[j] + vy * q0 + vx * q1
+        ex[j] = vx * e0 - vy * e1
+        ey[j] = vy * e0 + vx * e1
 
 
-def linkage_positions(const int[::1] kinds, const int[:, ::1] ints, const double[:, ::1] reals, const double[:, ::1] U,
-                      const double[:, ::1] cosines, const double[:, ::1] sines, const double[:, ::1] signs,
-                      double[:, :, ::1] X, double[:, ::1] D):
+cdef void _step(int kind, const int* n, const double* c, Py_ssize_t nb, double* xb, const double* ub,
+                const double* cb, const double* sb, const double* gb, double* db, double* tmp) noexcept nogil:
+    """One step for every sample of a block: the block's points `xb` (x and y rows per point),
+    inputs `ub` with their cosines `cb` and sines `sb` (a row per input), signs `gb` and
+    discriminants `db` (a row per signed step), `tmp` eight scratch rows."""
+    cdef Py_ssize_t j
+    cdef double* px = xb + 2 * n[0] * BLOCK
+    cdef double* py = px + BLOCK
+    cdef const double* ax
+    cdef const double* ay
+    cdef const double* bx
+    cdef const double* by
+    cdef const double* u
+    cdef const double* sg
+    cdef double* d
+    cdef double* qx = tmp
+    cdef double* qy = tmp + BLOCK
+    cdef double* ex = tmp + 2 * BLOCK
+    cdef double* ey = tmp + 3 * BLOCK
+    cdef double* rx = tmp + 4 * BLOCK
+    cdef double* ry = tmp + 5 * BLOCK
+    cdef double* fx = tmp + 6 * BLOCK
+    cdef double* fy = tmp + 7 * BLOCK
+    cdef double vx, vy, d2, a2, b2, kk, delta, h, inv, r, f, t, e, ell, w0, w1, num, gx, gy, lam, mu
+    if kind == GROUND:
+        gx = c[0]
+        gy = c[1]
+        for j in range(nb):
+            px[j] = gx
+            py[j] = gy
+    elif kind == RIGID:
+        ax = xb + 2 * n[1] * BLOCK
+        ay = ax + BLOCK
+        bx = xb + 2 * n[2] * BLOCK
+        by = bx + BLOCK
+        lam = c[0]
+        mu = c[1]
+        for j in range(nb):
+            vx = bx[j] - ax[j]
+            vy = by[j] - ay[j]
+            px[j] = ax[j] + vx * lam - vy * mu
+            py[j] = ay[j] + vy * lam + vx * mu
+    elif kind == CRANK:
+        ax = xb + 2 * n[1] * BLOCK
+        ay = ax + BLOCK
+        u = cb + n[2] * BLOCK
+        sg = sb + n[2] * BLOCK
+        r = c[0]
+        if n[3] < 0:
+            for j in range(nb):
+                px[j] = ax[j] + u[j] * r
+                py[j] = ay[j] + sg[j] * r
+        else:
+            bx = xb + 2 * n[3] * BLOCK
+            by = bx + BLOCK
+            f = r / c[1]
+            for j in range(nb):
+                gx = (xb[2 * n[4] * BLOCK + j] - bx[j]) * f
+                gy = (xb[(2 * n[4] + 1) * BLOCK + j] - by[j]) * f
+                px[j] = ax[j] + u[j] * gx - sg[j] * gy
+                py[j] = ay[j] + u[j] * gy + sg[j] * gx
+    elif kind == SLIDER:
+        _line(xb, nb, n + 2, c, qx, qy, ex, ey)
+        u = ub + n[1] * BLOCK
+        for j in range(nb):
+            px[j] = qx[j] + ex[j] * u[j]
+            py[j] = qy[j] + ey[j] * u[j]
+    elif kind == TRANSLATE:
+        _line(xb, nb, n + 2, c + 1, qx, qy, ex, ey)
+        ax = xb + 2 * n[1] * BLOCK
+        ay = ax + BLOCK
+        ell = c[0]
+        for j in range(nb):
+            px[j] = ax[j] + ex[j] * ell
+            py[j] = ay[j] + ey[j] * ell
+    elif kind == PP:
+        _line(xb, nb, n + 1, c, qx, qy, ex, ey)
+        w0 = c[4]
+        w1 = c[5]
+        if n[4] == 0:  # PRP: the second line is a slot of a known body
+            _line(xb, nb, n + 5, c + 6, rx, ry, fx, fy)
+        else:  # RPP: a known pin in the link's own slot
+            ax = xb + 2 * n[5] * BLOCK
+            ay = ax + BLOCK
+            lam = c[6]
+            mu = c[7]
+            for j in range(nb):
+                rx[j] = ax[j]
+                ry[j] = ay[j]
+                fx[j] = ex[j] * lam - ey[j] * mu
+                fy[j] = ey[j] * lam + ex[j] * mu
+        for j in range(nb):
+            gx = ex[j] * w0 - ey[j] * w1
+            gy = ey[j] * w0 + ex[j] * w1
+            num = (rx[j] - qx[j] - gx) * fy[j] - (ry[j] - qy[j] - gy) * fx[j]
+            t = num * (1.0 / (ex[j] * fy[j] - ey[j] * fx[j]))
+            px[j] = qx[j] + ex[j] * t
+            py[j] = qy[j] + ey[j] * t
+    elif kind == RRR:
+        ax = xb + 2 * n[1] * BLOCK
+        ay = ax + BLOCK
+        bx = xb + 2 * n[2] * BLOCK
+        by = bx + BLOCK
+        sg = gb + n[3] * BLOCK
+        d = db + n[3] * BLOCK
+        b2 = c[1] * c[1]
+        a2 = c[0] * c[0]
+        if n[4] >= 0:  # an actuator's length: the arm's squares in a scratch row
+            u = ub + n[4] * BLOCK
+            for j in range(nb):
+                rx[j] = u[j] * u[j]
+        else:
+            for j in range(nb):
+                rx[j] = a2
+        for j in range(nb):
+            vx = bx[j] - ax[j]
+            vy = by[j] - ay[j]
+            d2 = vx * vx + vy * vy
+            kk = d2 + (rx[j] - b2)
+            delta = d2 * (4.0 * rx[j]) - kk * kk
+            d[j] = delta
+            h = _sqrt0(delta) * sg[j]
+            inv = 1.0 / (d2 * 2.0)
+            px[j] = ax[j] + (kk * vx - h * vy) * inv
+            py[j] = ay[j] + (kk * vy + h * vx) * inv
+    elif kind == RRP:
+        ax = xb + 2 * n[1] * BLOCK
+        ay = ax + BLOCK
+        sg = gb + n[2] * BLOCK
+        d = db + n[2] * BLOCK
+        _line(xb, nb, n + 3, c + 1, qx, qy, ex, ey)
+        a2 = c[0] * c[0]
+        for j in range(nb):
+            vx = ax[j] - qx[j]
+            vy = ay[j] - qy[j]
+            t = vx * ex[j] + vy * ey[j]
+            e = vx * ey[j] - vy * ex[j]
+            delta = a2 - e * e
+            d[j] = delta
+            t = t + _sqrt0(delta) * sg[j]
+            px[j] = qx[j] + ex[j] * t
+            py[j] = qy[j] + ey[j] * t
+    else:  # RPR
+        bx = xb + 2 * n[1] * BLOCK
+        by = bx + BLOCK
+        ax = xb + 2 * n[2] * BLOCK
+        ay = ax + BLOCK
+        sg = gb + n[3] * BLOCK
+        d = db + n[3] * BLOCK
+        e = c[0]
+        ell = c[1]
+        for j in range(nb):
+            vx = ax[j] - bx[j]
+            vy = ay[j] - by[j]
+            r = vx * vx + vy * vy
+            delta = r - e * e
+            d[j] = delta
+            h = _sqrt0(delta) * sg[j]
+            inv = (1.0 / r) * ell
+            px[j] = bx[j] + (h * vx + vy * e) * inv
+            py[j] = by[j] + (h * vy - vx * e) * inv
+
+
+def linkage_positions(const int[::1] kinds, const int[:, ::1] ints, const double[:, ::1] reals, const double[:, :] U,
+                      const double[:, :] signs, double[:, :, ::1] X, double[:, ::1] D):
     """Every point `X` `(K, P, 2)` and every signed step's discriminant `D` `(K, m)` for inputs `U`
-    `(K, a)` (with their `cosines` and `sines` `(K, a)`, which numpy's vectorised functions give
-    faster than a call per sample) and per-sample signs `signs` `(K, m)` (each already times its
-    `keep`: 0 holds a step in line), filled in place."""
-    cdef Py_ssize_t K = U.shape[0], S = kinds.shape[0], k, s
-    cdef int kind, p, a, b, g
-    cdef double* x
-    cdef const int* n
-    cdef const double* c
-    cdef const double* uk
-    cdef const double* ck
-    cdef const double* snk
-    cdef const double* sk
-    cdef double* dk
-    cdef double ax, ay, bx, by, vx, vy, d2, a2, b2, kk, delta, h, inv, u, cu, su, r, f
-    cdef double qx, qy, ex, ey, px, py, fx, fy, wx, wy, t, e, ell, sg, w0, w1, num
-    cdef Py_ssize_t P2 = 2 * X.shape[1], m = D.shape[1], a_ = U.shape[1], k0, k1, blk
-    with nogil:
-        # blocks of samples, step by step within a block: the samples' work is independent, so each
-        # step's loop runs at the arithmetic's throughput rather than its latency chain down the
-        # steps, and a block's points stay in the first-level cache
-        for blk in range((K + BLOCK - 1) // BLOCK):
-            k0 = blk * BLOCK
-            k1 = min(k0 + BLOCK, K)
-            for s in range(S):
-                kind = kinds[s]
-                n = &ints[s, 0]
-                c = &reals[s, 0]
-                p = n[0]
-                for k in range(k0, k1):
-                    x = &X[0, 0, 0] + k * P2
-                    uk = &U[0, 0] + k * a_
-                    ck = &cosines[0, 0] + k * a_
-                    snk = &sines[0, 0] + k * a_
-                    sk = &signs[0, 0] + k * m if m else NULL
-                    dk = &D[0, 0] + k * m if m else NULL
-                    if kind == GROUND:
-                        x[2 * p] = c[0]
-                        x[2 * p + 1] = c[1]
-                    elif kind == RIGID:
-                        a = n[1]
-                        b = n[2]
-                        ax = x[2 * a]
-                        ay = x[2 * a + 1]
-                        vx = x[2 * b] - ax
-                        vy = x[2 * b + 1] - ay
-                        x[2 * p] = ax + vx * c[0] - vy * c[1]
-                        x[2 * p + 1] = ay + vy * c[0] + vx * c[1]
-                    elif kind == CRANK:
-                        cu = ck[n[2]]
-                        su = snk[n[2]]
-                        a = n[1]
-                        r = c[0]
-                        if n[3] < 0:
-                            x[2 * p] = x[2 * a] + cu * r
-                            x[2 * p + 1] = x[2 * a + 1] + su * r
-                        else:
-                            g = n[3]
-                            b = n[4]
-                            f = r / c[1]
-                            vx = (x[2 * b] - x[2 * g]) * f
-                            vy = (x[2 * b + 1] - x[2 * g + 1]) * f
-                            x[2 * p] = x[2 * a] + cu * vx - su * vy
-                            x[2 * p + 1] = x[2 * a + 1] + cu * vy + su * vx
-                    elif kind == SLIDER:
-                        _line(x, n + 2, c, &qx, &qy, &ex, &ey)
-                        u = uk[n[1]]
-                        x[2 * p] = qx + ex * u
-                        x[2 * p + 1] = qy + ey * u
-                    elif kind == TRANSLATE:
-                        _line(x, n + 2, c + 1, &qx, &qy, &ex, &ey)
-                        a = n[1]
-                        x[2 * p] = x[2 * a] + ex * c[0]
-                        x[2 * p + 1] = x[2 * a + 1] + ey * c[0]
-                    elif kind == PP:
-                        _line(x, n + 1, c, &qx, &qy, &ex, &ey)
-                        w0 = c[4]
-                        w1 = c[5]
-                        if n[4] == 0:  # PRP: the second line is a slot of a known body
-                            _line(x, n + 5, c + 6, &px, &py, &fx, &fy)
-                        else:  # RPP: a known pin in the link's own slot
-                            a = n[5]
-                            px = x[2 * a]
-                            py = x[2 * a + 1]
-                            fx = ex * c[6] - ey * c[7]
-                            fy = ey * c[6] + ex * c[7]
-                        wx = ex * w0 - ey * w1
-                        wy = ey * w0 + ex * w1
-                        num = (px - qx - wx) * fy - (py - qy - wy) * fx
-                        t = num * (1.0 / (ex * fy - ey * fx))
-                        x[2 * p] = qx + ex * t
-                        x[2 * p + 1] = qy + ey * t
-                    elif kind == RRR:
-                        a = n[1]
-                        b = n[2]
-                        g = n[3]
-                        sg = sk[g]
-                        ax = x[2 * a]
-                        ay = x[2 * a + 1]
-                        if n[4] >= 0:
-                            a2 = uk[n[4]]
-                            a2 = a2 * a2
-                        else:
-                            a2 = c[0] * c[0]
-                        b2 = c[1] * c[1]
-                        vx = x[2 * b] - ax
-                        vy = x[2 * b + 1] - ay
-                        d2 = vx * vx + vy * vy
-                        kk = d2 + (a2 - b2)
-                        delta = d2 * (4.0 * a2) - kk * kk
-                        dk[g] = delta
-                        h = _sqrt0(delta) * sg
-                        inv = 1.0 / (d2 * 2.0)
-                        x[2 * p] = ax + (kk * vx - h * vy) * inv
-                        x[2 * p + 1] = ay + (kk * vy + h * vx) * inv
-                    elif kind == RRP:
-                        a = n[1]
-                        g = n[2]
-                        sg = sk[g]
-                        _line(x, n + 3, c + 1, &qx, &qy, &ex, &ey)
-                        wx = x[2 * a] - qx
-                        wy = x[2 * a + 1] - qy
-                        t = wx * ex + wy * ey
-                        e = wx * ey - wy * ex
-                        delta = c[0] * c[0] - e * e
-                        dk[g] = delta
-                        t = t + _sqrt0(delta) * sg
-                        x[2 * p] = qx + ex * t
-                        x[2 * p + 1] = qy + ey * t
-                    else:  # RPR
-                        b = n[1]
-                        a = n[2]
-                        g = n[3]
-                        sg = sk[g]
-                        e = c[0]
-                        ell = c[1]
-                        bx = x[2 * b]
-                        by = x[2 * b + 1]
-                        vx = x[2 * a] - bx
-                        vy = x[2 * a + 1] - by
-                        r = vx * vx + vy * vy
-                        delta = r - e * e
-                        dk[g] = delta
-                        h = _sqrt0(delta) * sg
-                        inv = (1.0 / r) * ell
-                        x[2 * p] = bx + (h * vx + vy * e) * inv
-                        x[2 * p + 1] = by + (h * vy - vx * e) * inv
+    `(K, a)` and per-sample signs `signs` `(K, m)` (each already times its `keep`: 0 holds a step
+    in line; any strides, a broadcast row too), filled in place. MemoryError if its block's scratch
+    cannot be had."""
+    cdef Py_ssize_t K = U.shape[0], S = kinds.shape[0], P = X.shape[1], m = D.shape[1], a = U.shape[1]
+    cdef Py_ssize_t k0, nb, j, i, s, blk, rows = 2 * P + 3 * a + 2 * m + 8
+    cdef double* buf = <double*>malloc(rows * BLOCK * sizeof(double))
+    cdef double* xb = buf
+    cdef double* ub
+    cdef double* cb
+    cdef double* sb
+    cdef double* gb
+    cdef double* db
+    cdef double* tmp
+    if buf == NULL:
+        raise MemoryError("the compiled core's scratch for a block of samples")
+    ub = xb + 2 * P * BLOCK
+    cb = ub + a * BLOCK
+    sb = cb + a * BLOCK
+    gb = sb + a * BLOCK
+    db = gb + m * BLOCK
+    tmp = db + m * BLOCK
+    try:
+        with nogil:
+            for blk in range((K + BLOCK - 1) // BLOCK):
+                k0 = blk * BLOCK
+                nb = K - k0 if K - k0 < BLOCK else BLOCK
+                for i in range(a):
+                    for j in range(nb):
+                        ub[i * BLOCK + j] = U[k0 + j, i]
+                    _sincos_row(ub + i * BLOCK, nb, sb + i * BLOCK, cb + i * BLOCK)
+                for i in range(m):
+                    for j in range(nb):
+                        gb[i * BLOCK + j] = signs[k0 + j, i]
+                for s in range(S):
+                    _step(kinds[s], &ints[s, 0], &reals[s, 0], nb, xb, ub, cb, sb, gb, db, tmp)
+                for j in range(nb):
+                    for i in range(P):
+                        X[k0 + j, i, 0] = xb[2 * i * BLOCK + j]
+                        X[k0 + j, i, 1] = xb[(2 * i + 1) * BLOCK + j]
+                    for i in range(m):
+                        D[k0 + j, i] = db[i * BLOCK + j]
+    finally:
+        free(buf)

@@ -60,13 +60,15 @@ def test_positions_are_the_numpy_constructions_on_and_off_the_assemblies(name, K
 
 @compiled
 @pytest.mark.parametrize("name", ["watt-ii", "crank-shaper", "excavator-arm", "scotch-yoke"])
-def test_positions_propagate_nan_and_infinite_inputs_as_numpy_does(name, rng):
+def test_positions_propagate_nan_infinite_and_huge_inputs_as_numpy_does(name, rng):
     m = model_of(linkage_example(name))
     c = m.construction
     U = _inputs(m, rng, 64, 0.3)
     U[::5, 0] = np.nan
     U[1::7, -1] = np.inf
     U[2::9, 0] = -np.inf
+    U[3::11, 0] = 1e12  # a crank's angle past the polynomials' reduction: libm's sine and cosine
+    U[4::13, 0] = -0.0
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         _same(c.positions(U), c.positions_reference(U), c.longest)
 

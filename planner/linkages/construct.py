@@ -618,18 +618,19 @@ class Construction:
         The compiled core's loop where it is built (`planner.core`), else `positions_reference`."""
         if core.compiled is None:
             return self.positions_reference(inputs, signs, flat, keep)
-        u = np.ascontiguousarray(np.atleast_2d(np.asarray(inputs, dtype=float)))
+        u = np.atleast_2d(np.asarray(inputs, dtype=float))
         K, m = u.shape[0], len(self.signed)
         sg = self.drawn_signs if signs is None else np.asarray(signs, dtype=float)
-        per_sample = np.array(np.broadcast_to(sg, (K, m)), dtype=float, order="C")
-        if flat >= 0:
-            per_sample[:, flat] = 0.0
-        if keep is not None:
-            per_sample *= keep
+        per_sample = np.broadcast_to(sg, (K, m))  # a view: the kernel reads any strides
+        if flat >= 0 or keep is not None:
+            held = np.ones((K, m)) if keep is None else np.array(keep, dtype=float)
+            if flat >= 0:
+                held[:, flat] = 0.0
+            per_sample = per_sample * held
         X = np.empty((K, len(self.points), 2))
         D = np.empty((K, m))
         kinds, ints, reals = self.program
-        core.compiled.linkage_positions(kinds, ints, reals, u, np.cos(u), np.sin(u), per_sample, X, D)
+        core.compiled.linkage_positions(kinds, ints, reals, u, per_sample, X, D)
         return X, D
 
     def positions_reference(self, inputs: np.ndarray, signs: np.ndarray | None = None, flat: int = -1,
