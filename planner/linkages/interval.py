@@ -15,8 +15,8 @@ import numpy as np
 __all__ = ["Box", "cos", "mul_bounds", "reciprocal", "sin", "sqrt0"]
 
 _INF = np.inf
-#: Where each bound rounds: the lower one down, the upper one up.
-_OUT = np.array([-_INF, _INF])
+#: Where each bound rounds: the lower one down, the upper one up (by the bounds' number of axes).
+_OUTS = {nd: np.array([-_INF, _INF]).reshape((2,) + (1,) * (nd - 1)) for nd in range(1, 8)}
 
 
 def _down(x: np.ndarray) -> np.ndarray:
@@ -27,9 +27,14 @@ def _up(x: np.ndarray) -> np.ndarray:
     return np.nextafter(x, _INF)
 
 
+def _outward(nd: int) -> np.ndarray:
+    out = _OUTS.get(nd)
+    return np.array([-_INF, _INF]).reshape((2,) + (1,) * (nd - 1)) if out is None else out
+
+
 def _out(b: np.ndarray) -> np.ndarray:
     """Bounds `(2, ...)` rounded outward by an ulp."""
-    return np.nextafter(b, _OUT.reshape((2,) + (1,) * (b.ndim - 1)))
+    return np.nextafter(b, _outward(b.ndim))
 
 
 def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -38,11 +43,12 @@ def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", over="ignore"):
         p = a[:, None] * b[None, :]
     p = p.reshape((4,) + p.shape[2:])
-    out = np.stack([p.min(axis=0), p.max(axis=0)])
-    bad = np.isnan(out)
-    if bad.any():
-        out = np.where(bad.any(axis=0), _OUT.reshape((2,) + (1,) * (out.ndim - 1)), out)
-    return _out(out)
+    out = np.empty((2,) + p.shape[1:])
+    np.min(p, axis=0, out=out[0])
+    np.max(p, axis=0, out=out[1])
+    if np.isnan(out).any():
+        out = np.where(np.isnan(out).any(axis=0), _outward(out.ndim), out)
+    return np.nextafter(out, _outward(out.ndim), out=out)
 
 
 def mul_bounds(alo, ahi, blo, bhi) -> tuple[np.ndarray, np.ndarray]:
