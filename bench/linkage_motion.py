@@ -6,7 +6,7 @@ Each example is given seeded mass properties and gravity, and planned from its d
 input turned by 2.5 rad (a crank) with `max_step` set so that the path has about `K` samples.
 Columns: the path in its own length with its exact rates (`planner.linkages.arclength`); nbar's
 TOPP-RA under velocity and acceleration limits (`refine.time_linkage`: the plan's own
-samples, exact derivatives) against toppra as its users call it on the same samples (a cubic
+samples, exact derivatives, its core's TOPP-RA) against toppra as its users call it on the same samples (a cubic
 spline through them, `JointVelocityConstraint` and `JointAccelerationConstraint`, the same
 gridpoints), with both traversal times; the timing with the inputs' torque limited to half of the
 free motion's peak as well (nbar's second-order constraint from the virtual-power coefficients);
@@ -31,6 +31,7 @@ import numpy as np
 
 from bench._cli import run_bench
 from bench._table import header, row
+from planner import core
 from planner.linkages import linkage_example
 from planner.linkages.arclength import path_rates
 from planner.linkages.dynamics import inverse_dynamics, torque_coefficients
@@ -95,7 +96,9 @@ def _toppra(rates, vmax: np.ndarray, amax: np.ndarray) -> float:
 def run(cases: dict) -> list[dict]:
     rng = np.random.default_rng(5)
     out = []
-    time_linkage(path_rates(*_warm()), np.ones(4), np.ones(4))  # imports toppra outside the clock
+    warm = path_rates(*_warm())
+    time_linkage(warm, np.ones(4), np.ones(4))
+    _toppra(warm, np.ones(4), np.ones(4))  # imports toppra outside the clock
     for name, K, repeats in cases["motions"]:
         problem = _problem(name, rng)
         c = problem.construction
@@ -175,11 +178,11 @@ def _warm():
 def table(both) -> str:
     results, smoothed = both
     lines = ["Linkage motion: one input, seeded masses and gravity; times in ms (median); T: traversal seconds", "",
-             header("example", "samples", "rates ms", "timing ms", "toppra ms", "timing / toppra", "T", "T toppra",
+             header("example", "samples", "rates ms", f"timing ms ({core.CORE} core)", "toppra ms", "toppra / timing", "T", "T toppra",
                     "torque-limited ms", "T torque-limited", "dynamics ms", "pins")]
     for r in results:
         lines.append(row(r["name"], r["K"], f"{1e3 * r['rates']:.2f}", f"{1e3 * r['ours']:.2f}",
-                         f"{1e3 * r['toppra']:.2f}", f"{r['ours'] / r['toppra']:.2f}", f"{r['T']:.4f}",
+                         f"{1e3 * r['toppra']:.2f}", f"{r['toppra'] / r['ours']:.1f}", f"{r['T']:.4f}",
                          f"{r['T_toppra']:.4f}", f"{1e3 * r['torque']:.2f}", f"{r['T_torque']:.4f}",
                          f"{1e3 * r['dynamics']:.2f}", r["pins"]))
     lines += ["", "Refine of two or more inputs: smoothing, then dense exact samples and timing; the natural-coordinate "

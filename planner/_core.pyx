@@ -10,9 +10,13 @@ point is a row of the block's samples, so each step's loop over them is independ
 the compiler vectorises, and the block stays in the first-level cache. The cranks' sines and
 cosines come from Cephes' polynomials in a loop that vectorises too (about an ulp from libm's,
 which takes over for huge, infinite and NaN angles).
+
+`topp_ra` (`_topp.pxi`): TOPP-RA's backward and forward passes over a path's stages, each stage's
+polygon in (path acceleration, squared speed) projected exactly onto the squared speed; the twin of
+toppra (`refine._timing.parameterize_reference`).
 """
 
-from libc.math cimport cos, fabs, sin, sqrt
+from libc.math cimport INFINITY, cos, fabs, sin, sqrt
 from libc.stdlib cimport free, malloc
 
 # step kinds (planner/linkages/program.py states the same numbers and each kind's operands)
@@ -314,3 +318,6 @@ def linkage_positions(const int[::1] kinds, const int[:, ::1] ints, const double
                         D[k0 + j, i] = db[i * BLOCK + j]
     finally:
         free(buf)
+
+
+include "_topp.pxi"

@@ -1,11 +1,16 @@
-"""Timing of a path: TOPP-RA (toppra) under joint velocity and acceleration limits and, with the
-chain's inverse dynamics, torque limits of the actuated joints, at rest at both ends; without
-limits, a unit-duration parameterisation by arc length.
+"""Timing of a path: TOPP-RA under joint velocity and acceleration limits and, with the chain's
+inverse dynamics, torque limits of the actuated joints, at rest at both ends; without limits, a
+unit-duration parameterisation by arc length.
 
-The torque constraint is toppra's second-order form `a(s) sdd + b(s) sd^2 + c(s)` within the
-bounds, its coefficients computed for every gridpoint at once by three calls of the closed
-chain's inverse dynamics (`planner.dynamics`), which is linear in the accelerations and
-quadratic in the rates: `c = tau(q, 0, 0)`, `a = tau(q, 0, q') - c`, `b = tau(q, q', q'') - c`.
+TOPP-RA runs in the compiled core (`planner._core.topp_ra`: each stage's constraints projected
+exactly onto the squared path speed); toppra, as its users call it (`parameterize_reference`), is
+its reference. Both discretise by interpolation: a stage's constant path acceleration keeps every
+limit at both its gridpoints.
+
+The torque constraint is the second-order form `a(s) sdd + b(s) sd^2 + c(s)` within the bounds,
+its coefficients computed for every gridpoint at once by three calls of the closed chain's inverse
+dynamics (`planner.dynamics`), which is linear in the accelerations and quadratic in the rates:
+`c = tau(q, 0, 0)`, `a = tau(q, 0, q') - c`, `b = tau(q, q', q'') - c`.
 """
 
 from __future__ import annotations
@@ -18,19 +23,27 @@ from typing import Any
 import numpy as np
 
 from planner import joint_angles
+from planner.core import compiled
 
 from ._paths import arc_length, arc_parameter
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 #: An unlimited joint's bound, relative to the largest finite one.
 UNLIMITED = 1e6
-#: TOPP-RA's cost, measured (six-bar to 1000 links, 240 to 1,800 samples): about 10 ms, 45 us per
-#: sample and 2.3 us per sample and joint, and 1 s to import toppra the first time. The
-#: estimate is about 1.3 times that.
+#: toppra's cost (the reference), measured (six-bar to 1000 links, 240 to 1,800 samples): about
+#: 10 ms, 45 us per sample and 2.3 us per sample and joint, and 1 s to import toppra the first
+#: time. The estimate is about 1.3 times that.
 TOPP_SECONDS_FIXED = 0.01
 TOPP_SECONDS_PER_SAMPLE = 6e-5
 TOPP_SECONDS_PER_ENTRY = 3e-6
 TOPP_IMPORT_SECONDS = 1.5
+#: The compiled core's, on the safe side in the same way (`bench.linkage_motion`).
+CORE_SECONDS_FIXED = 0.001
+CORE_SECONDS_PER_SAMPLE = 2e-6
+CORE_SECONDS_PER_ENTRY = 1e-6
+#: The largest path speed a velocity limit allows (toppra's `JVEL_MAXSD`): where every coordinate
+#: stands still, the squared speed is bounded by its square.
+SPEED_CAP = 1e8
 #: With torque limits the path is timed, and answered, with this many samples per step of the
 #: refined path (`denser`): the torque's coefficients change faster than the path, and on the
 #: crank-rocker the refined path's own samples timed the motion 1.2 % slower than a fine-grid LP.
@@ -76,6 +89,8 @@ def denser(lengths: np.ndarray, path: np.ndarray, parts: int = TORQUE_GRID) -> n
 
 def time_optimal_seconds(samples: int, joints: int) -> float:
     """An estimate, on the safe side, of `time_optimal`'s seconds on `samples` x `joints`."""
+    if compiled is not None:
+        return CORE_SECONDS_FIXED + samples * (CORE_SECONDS_PER_SAMPLE + joints * CORE_SECONDS_PER_ENTRY)
     first = 0.0 if "toppra" in sys.modules else TOPP_IMPORT_SECONDS
     return first + TOPP_SECONDS_FIXED + samples * (TOPP_SECONDS_PER_SAMPLE + joints * TOPP_SECONDS_PER_ENTRY)
 
@@ -153,8 +168,6 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
 
     Raises RuntimeError if TOPP-RA finds no parameterisation.
     """
-    import toppra
-
     q = joint_angles(path)
     s = arc_length(path)
     keep = np.concatenate([[True], np.diff(s) > 1e-12])  # the spline needs increasing s
@@ -162,7 +175,7 @@ def time_optimal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, torque: t
     if s.size < 2 or s[-1] <= 0:
         return np.zeros(path.shape[0]), np.zeros_like(joint_angles(path)), np.zeros_like(joint_angles(path))
     s = s / s[-1]
-    geometric = toppra.SplineInterpolator(s, q)
+    geometric = Spline(s, q)
     grid = s
     t, sd, u = parameterize(geometric, grid, vmax, amax,
                             None if torque is None else (joint_coefficients(torque[0]), torque[1]))
@@ -184,16 +197,92 @@ def _finite_bounds(bound: np.ndarray) -> np.ndarray:
     return np.where(finite, bound, UNLIMITED * top)
 
 
+class Spline:
+    """A path through samples `q` `(K, n)` at path positions `s` `(K,)`, increasing: scipy's cubic
+    spline with not-a-knot ends (toppra's `SplineInterpolator`), with the interface of toppra's
+    paths (`dof`, `path_interval`, `path(x, order)` `(G, n)`)."""
+
+    def __init__(self, s: np.ndarray, q: np.ndarray) -> None:
+        from scipy.interpolate import CubicSpline
+
+        self.s, self.spline = s, CubicSpline(s, q, bc_type="not-a-knot", axis=0)
+
+    @property
+    def dof(self) -> int:
+        return self.spline.c.shape[2]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.s[0], self.s[-1]])
+
+    def __call__(self, x, order: int = 0) -> np.ndarray:
+        return self.spline(np.asarray(x, dtype=float), order)
+
+
+#: Why the compiled TOPP-RA found no parameterisation, by its status.
+_FAILURES = {1: "no speed at gridpoint {} can be brought to rest at the end",
+             2: "the start at rest lies outside the speeds that can be brought to rest (gridpoint {})",
+             3: "rounding left no acceleration at gridpoint {}"}
+
+
+def _stage_rows(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
+                torque: tuple[Coefficients, np.ndarray] | None):
+    """The compiled TOPP-RA's constraints at gridpoints `grid` `(G,)`: the squared speed's bound
+    `xmax` `(G,)` and rows `lo <= a u + b x <= hi` `(G, R)` (acceleration per coordinate, then the
+    torques; a singular gridpoint's torques left unbounded)."""
+    dq, ddq = np.asarray(geometric(grid, 1), dtype=float), np.asarray(geometric(grid, 2), dtype=float)
+    with np.errstate(divide="ignore"):
+        speed = np.min(vmax / np.abs(dq), axis=1)
+    xmax = np.minimum(speed, SPEED_CAP) ** 2
+    a, b = [dq], [ddq]
+    lo, hi = [np.broadcast_to(-amax, dq.shape)], [np.broadcast_to(amax, dq.shape)]
+    if torque is not None:
+        ta, tb, tc = (np.array(x, dtype=float) for x in torque[0](geometric, grid))
+        limit = (1.0 - TORQUE_MARGIN) * _finite_bounds(torque[1])
+        bad = ~(np.isfinite(ta).all(axis=1) & np.isfinite(tb).all(axis=1) & np.isfinite(tc).all(axis=1))
+        ta[bad], tb[bad], tc[bad] = 0.0, 0.0, 0.0
+        a += [ta]
+        b += [tb]
+        lo += [np.where(bad[:, None], -np.inf, -limit - tc)]
+        hi += [np.where(bad[:, None], np.inf, limit - tc)]
+    return xmax, *(np.ascontiguousarray(np.concatenate(x, axis=1)) for x in (a, b, lo, hi))
+
+
 def parameterize(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
                  torque: tuple[Coefficients, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """TOPP-RA along the toppra path `geometric` at its gridpoints `grid` `(G,)`, with `|v| <= vmax`
-    and `|a| <= amax` per coordinate (`inf`: unlimited) and, with `torque = (coefficients, limit
-    (a,))`, the actuated joints' torques within `limit`, at rest at both ends: times `(G,)`, the path
-    speed `sd` and the path acceleration `u` `(G,)` (constant from each gridpoint to the next; the
-    last repeats).
+    """TOPP-RA along the path `geometric` (toppra's interface: `geometric(x, order)` `(G, n)`) at its
+    gridpoints `grid` `(G,)`, with `|v| <= vmax` and `|a| <= amax` per coordinate (`inf`: unlimited)
+    and, with `torque = (coefficients, limit (a,))`, the actuated joints' torques within `limit`, at
+    rest at both ends: times `(G,)`, the path speed `sd` and the path acceleration `u` `(G,)`
+    (constant from each gridpoint to the next; the last repeats). In the compiled core
+    (`parameterize_reference` without it).
 
     Raises RuntimeError if TOPP-RA finds no parameterisation.
     """
+    if compiled is None:
+        return parameterize_reference(geometric, grid, vmax, amax, torque)
+    grid = np.ascontiguousarray(grid, dtype=float)
+    xmax, a, b, lo, hi = _stage_rows(geometric, grid, _finite_bounds(vmax), _finite_bounds(amax), torque)
+    G = grid.size
+    K, x, u = np.empty((G, 2)), np.empty(G), np.empty(G)
+    status, stage = compiled.topp_ra(np.diff(grid), xmax, a, b, lo, hi, 0.0, 0.0, K, x, u[:-1])
+    if status:
+        raise RuntimeError("TOPP-RA found no feasible time parameterisation: " + _FAILURES[status].format(stage))
+    u[-1] = u[-2] if G > 1 else 0.0
+    return _times(grid, np.sqrt(np.maximum(x, 0.0))), np.sqrt(np.maximum(x, 0.0)), u
+
+
+def _times(grid: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """Times `(G,)` at gridpoints `grid` of the path speeds `sd` `(G,)`, the path acceleration
+    constant from each to the next: dt = 2 ds / (sd_i + sd_{i+1})."""
+    dt = 2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], 1e-300)
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+def parameterize_reference(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
+                 torque: tuple[Coefficients, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`parameterize` by toppra (its `JointVelocityConstraint`, `JointAccelerationConstraint`, and
+    the torque as a `LinearConstraint`), the compiled core's reference."""
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
@@ -210,9 +299,6 @@ def parameterize(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray
     if sd is None or sdd is None or not np.all(np.isfinite(sd)):
         raise RuntimeError("TOPP-RA found no feasible time parameterisation")
     # constant path acceleration sdd[i] between gridpoints i and i+1 (toppra's ParametrizeConstAccel,
-    # which exposes no times at the gridpoints): dt = 2 ds / (sd_i + sd_{i+1})
-    grid = instance.problem_data.gridpoints
+    # which exposes no times at the gridpoints)
     sd = np.maximum(sd, 0.0)
-    dt = 2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], 1e-300)
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    return t, sd, np.concatenate([sdd, sdd[-1:]])
+    return _times(instance.problem_data.gridpoints, sd), sd, np.concatenate([sdd, sdd[-1:]])

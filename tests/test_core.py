@@ -1,6 +1,7 @@
 """The compiled core (`planner._core`) against its numpy twins, on random and adversarial inputs:
 a linkage's positions and discriminants for every example, on and off its assemblies, held at its
-dead points, with NaN and infinite inputs, in and across the kernel's blocks of samples. And what
+dead points, with NaN and infinite inputs, in and across the kernel's blocks of samples; TOPP-RA
+against toppra on random paths, limits that stand still or cannot hold, singular torques. And what
 runs: the compiled core where CI requires it, and a missing one said at the service's start and in
 `/healthz`, never silently."""
 
@@ -16,6 +17,7 @@ from planner import core
 from planner.linkages import LINKAGE_EXAMPLES, linkage_example
 from planner.linkages.circuits import all_signs
 from planner.linkages.problem import model_of
+from refine._timing import Spline, parameterize, parameterize_reference
 from service.launch import RUN_DIR
 from tests.live_server import REQUIRE_COMPILED
 
@@ -82,6 +84,86 @@ def test_positions_at_the_certified_dead_points_are_the_numpy_ones():
         u = np.array([[root.value], [root.lo], [root.hi]])
         sg = np.array(arc.signs, float)
         _same(c.positions(u, sg, root.step), c.positions_reference(u, sg, root.step), c.longest)
+
+
+def _random_path(rng: np.random.Generator, K: int, n: int) -> Spline:
+    s = np.linspace(0.0, 1.0, K)
+    freq, phase, amp = rng.uniform(1.0, 6.0, n), rng.uniform(0.0, 2 * np.pi, n), rng.uniform(0.3, 2.0, n)
+    return Spline(s, amp * np.sin(freq * s[:, None] + phase))
+
+
+def _torque(path, grid):
+    """A torque `a sdd + b sd^2 + c` of the first coordinate's motion, with gravity-like `c`."""
+    q, dq, ddq = path(grid), path(grid, 1), path(grid, 2)
+    return 2.0 * dq[:, :1] + 0.3, ddq[:, :1] + dq[:, 1:2] ** 2, 0.5 * np.sin(q[:, :1])
+
+
+def _kept(path, grid, t, sd, u, vmax, amax, torque=None) -> float:
+    """The largest share by which a limit is passed, at both gridpoints of each stage (its constant
+    path acceleration arriving and leaving)."""
+    dq, ddq = path(grid, 1), path(grid, 2)
+    worst = (np.abs(dq * sd[:, None]) / vmax).max() - 1.0
+    x = sd * sd
+    for uu in (u, np.concatenate([u[:1], u[:-1]])):
+        worst = max(worst, (np.abs(ddq * x[:, None] + dq * uu[:, None]) / amax).max() - 1.0)
+        if torque is not None:
+            a, b, c = torque[0](path, grid)
+            worst = max(worst, (np.abs(a * uu[:, None] + b * x[:, None] + c) / torque[1]).max() - 1.0)
+    return worst
+
+
+@compiled
+@pytest.mark.parametrize("K", [3, 40, 1000])
+@pytest.mark.parametrize("n", [1, 3, 7])
+@pytest.mark.parametrize("with_torque", [False, True])
+def test_topp_ra_times_as_toppra_does_keeping_every_limit(K, n, with_torque, rng):
+    path = _random_path(rng, K, n)
+    grid = path.s
+    vmax, amax = rng.uniform(0.5, 3.0, n), rng.uniform(1.0, 8.0, n)
+    torque = (_torque, np.array([3.0])) if with_torque and n > 1 else None
+    t, sd, u = parameterize(path, grid, vmax, amax, torque)
+    tr, sdr, _ = parameterize_reference(path, grid, vmax, amax, torque)
+    # toppra lowers each next speed by up to 1e-4, and bounds speeds in single precision (rounded up: up to 1e-7 faster)
+    assert tr[-1] * (1 - 1e-4) <= t[-1] <= tr[-1] * (1 + 1e-6)
+    assert np.abs(sd - sdr).max() <= 2e-4 * sdr.max()
+    assert sd[0] == 0.0 and sd[-1] == 0.0 and np.all(np.diff(t) > 0)
+    assert _kept(path, grid, t, sd, u, vmax, amax, None if torque is None else (torque[0], (1 - 0.002) * torque[1])) <= 1e-12
+
+
+@compiled
+def test_topp_ra_where_a_coordinate_stands_still_and_where_a_limit_cannot_hold(rng):
+    s = np.linspace(0.0, 1.0, 201)
+    path = Spline(s, np.stack([(s - 0.5) ** 2, s], axis=1))  # the first coordinate turns back at s = 0.5
+    vmax, amax = np.array([1.0, 0.5]), np.array([2.0, np.inf])
+    t, sd, u = parameterize(path, s, vmax, amax)
+    tr, _, _ = parameterize_reference(path, s, vmax, amax)
+    assert tr[-1] * (1 - 1e-4) <= t[-1] <= tr[-1] * (1 + 1e-6)
+    assert _kept(path, s, t, sd, u, vmax, amax) <= 1e-12
+
+    def holding(p, grid):  # a constant load no torque within the limit can hold
+        a, b, c = _torque(p, grid)
+        return a, b, c + 10.0
+
+    with pytest.raises(RuntimeError, match="no feasible time parameterisation: no speed at gridpoint 199 can be brought"):
+        parameterize(path, s, vmax, amax, (holding, np.array([3.0])))
+    with pytest.raises(RuntimeError, match="no feasible time parameterisation"):
+        parameterize_reference(path, s, vmax, amax, (holding, np.array([3.0])))
+
+
+@compiled
+def test_topp_ra_leaves_a_singular_gridpoints_torque_unconstrained(rng):
+    path = _random_path(rng, 300, 3)
+    grid = path.s
+    vmax, amax = np.full(3, 2.0), np.full(3, 4.0)
+
+    def singular(p, g):
+        a, b, c = _torque(p, g)
+        a[100:103] = np.nan  # where the input cannot drive the mechanism
+        return a, b, c
+
+    t, sd, u = parameterize(path, grid, vmax, amax, (singular, np.array([3.0])))
+    tr, _, _ = parameterize_reference(path, grid, vmax, amax, (singular, np.array([3.0])))
+    assert tr[-1] * (1 - 1e-4) <= t[-1] <= tr[-1] * (1 + 1e-6)
 
 
 def test_the_compiled_core_runs_where_it_is_required():
