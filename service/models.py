@@ -335,8 +335,9 @@ class SearchedModel(BaseModel):
     method: Literal["grid", "rrt_connect"]
     seconds: float
     samples: int = Field(description="configurations checked")
-    resolution: int | None = Field(description="grid: cells per free diagonal")
-    cell: float | None = Field(default=None, description="grid: the widest cell (the lengths' units)")
+    resolution: int | None = Field(description="grid: cells per free diagonal of the grid that found the path, or of the "
+                                               "finest one exhausted")
+    cell: float | None = Field(default=None, description="grid: that grid's widest cell (the lengths' units)")
     nodes: int | None = Field(default=None, description="rrt_connect: the trees' nodes")
     guarantee: Literal["resolution", "none"] = Field(
         description="resolution: the grid at this resolution holds no path (resolution complete); none: nothing proved")

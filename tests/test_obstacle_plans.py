@@ -65,10 +65,37 @@ def test_every_answer_among_obstacles_keeps_its_promise(n, count):
     kinds = set()
     for seed in range(6):
         p, specs = _blocked(n, count, seed)
-        res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs)
+        res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, search_seconds=2.0)
         _check_answer(p, specs, res)
         kinds.add(None if res.exists is None else (res.moves[0].kind if res.exists else res.certificate["kind"]))
     assert kinds - {None}, "every answer was null"
+
+
+def test_an_exhausted_default_grid_is_refined_and_finds_the_path_a_finer_grid_holds():
+    p, specs = _blocked(5, 3, 20)
+    sampling = Sampling(0.05, None)
+    far = time.perf_counter() + 60
+    assert grid_search(planner.Linkage(p.lengths), p.start, p.goal, planner.Obstacles.of(specs), sampling, 24, far).exhausted
+    assert grid_search(planner.Linkage(p.lengths), p.start, p.goal, planner.Obstacles.of(specs), sampling, 48, far).path is not None
+    given = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, resolution=24, search_seconds=5.0)
+    assert given.exists is None and given.searched["resolution"] == 24 and given.searched["guarantee"] == "resolution"
+    assert "no path through a grid of 24 cells per free diagonal" in given.reason
+    res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, search_seconds=5.0)  # the default grid, then finer
+    _check_answer(p, specs, res)
+    assert res.exists and (res.searched["method"] == "rrt_connect" or res.searched["resolution"] == 48)
+
+
+def test_a_null_answer_names_the_finest_grid_it_exhausted_within_the_search_time():
+    p, specs = _blocked(5, 3, 3)
+    t = time.perf_counter()
+    res = planner.plan(p.lengths, p.start, p.goal, obstacles=specs, search_seconds=1.5)
+    wall = time.perf_counter() - t
+    _check_answer(p, specs, res)
+    searched = res.searched
+    assert res.exists is None and searched["method"] == "grid" and searched["guarantee"] == "resolution"
+    assert searched["resolution"] > 24 and searched["seconds"] <= 1.5 and wall <= 1.5 + 1.0
+    finest = searched["resolution"]
+    assert f"no path through a grid of {finest} cells per free diagonal" in res.reason and "nor the coarser 24" in res.reason
 
 
 def test_long_chains_are_searched_by_rrt_connect_and_their_paths_certified():

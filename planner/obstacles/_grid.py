@@ -30,13 +30,16 @@ from ._lines import certify_legs, certify_lines, chart_for
 from .clearance import Clearance, is_clear
 from .model import Obstacles, link_clearance
 
-__all__ = ["DEFAULT_RESOLUTION", "GridAnswer", "MAX_NODES", "grid_resolution", "grid_search"]
+__all__ = ["DEFAULT_RESOLUTION", "GridAnswer", "MAX_NODES", "finer_resolution", "grid_nodes", "grid_resolution",
+           "grid_search"]
 
 #: Cells per free diagonal by the number of free diagonals (n - 3); more cells cost about
 #: `resolution ** (n - 3) * 2 ** (n - 2)` nodes.
 DEFAULT_RESOLUTION = {1: 64, 2: 24, 3: 12, 4: 7}
 #: The most nodes a grid may have (a bound on the search's memory, about 1 kB per node).
 MAX_NODES = 1 << 18
+#: A finer grid has at least this many times the cells per free diagonal (else it is not searched).
+MIN_REFINEMENT = 1.25
 #: A start or goal joins this many nearest nodes of its signs (2 ** (n - 3) plus two).
 EXTRA_JOINS = 2
 #: Edges a found path may fail the final check on before the search gives up.
@@ -62,6 +65,22 @@ class GridAnswer:
         return None if self.cleared is None else self.cleared.path
 
 
+def grid_nodes(k: int, resolution: int) -> int:
+    """The nodes of a grid of `resolution` cells per free diagonal for `k = n - 3` free diagonals
+    (at most: the cells outside the polytope are dropped)."""
+    return int(resolution) ** max(k, 0) * 2 ** max(k + 1, 0)
+
+
+def finer_resolution(k: int, resolution: int) -> int | None:
+    """The next grid the search refines to after `resolution` is exhausted: twice the cells per
+    free diagonal, or as many as `MAX_NODES` allows if that is at least `MIN_REFINEMENT` times
+    more; None when no such grid fits."""
+    finer = 2 * resolution
+    while finer > resolution and grid_nodes(k, finer) > MAX_NODES:
+        finer -= 1
+    return finer if finer >= MIN_REFINEMENT * resolution else None
+
+
 def grid_resolution(k: int, resolution: object) -> int:
     """The grid's cells per free diagonal for `k = n - 3` free diagonals: `resolution` (an
     integer >= 2 with at most `MAX_NODES` nodes), else `DEFAULT_RESOLUTION`."""
@@ -70,7 +89,7 @@ def grid_resolution(k: int, resolution: object) -> int:
     if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 2:
         raise OptionError(f"`resolution` must be an integer >= 2 (grid cells per free diagonal), got {resolution!r}",
                           "resolution")
-    nodes = int(resolution) ** max(k, 0) * 2 ** max(k + 1, 0)
+    nodes = grid_nodes(k, int(resolution))
     if k <= max(DEFAULT_RESOLUTION) and nodes > MAX_NODES:  # longer chains are not searched on a grid
         raise OptionError(f"`resolution` {resolution} gives {nodes} grid nodes for {k + 3} links, more than "
                           f"{MAX_NODES}: ask for fewer cells", "resolution")

@@ -20,7 +20,7 @@ from planner.loop.linkage import Linkage
 from planner.loop.moves import Move, MoveKind
 from planner.loop.sampling import Sampling
 
-from ._grid import DEFAULT_RESOLUTION, grid_resolution, grid_search
+from ._grid import DEFAULT_RESOLUTION, GridAnswer, finer_resolution, grid_nodes, grid_resolution, grid_search
 from ._rrt import RrtAnswer, rrt_connect
 from .clearance import Clearance, CollisionError, check_clearance
 from .model import ObstacleError, Obstacles, link_clearance, winding_numbers
@@ -34,6 +34,9 @@ DEFAULT_SEARCH_SECONDS = 10.0
 FIRST_TRY_SECONDS = 0.05
 #: The largest n - 3 searched on a grid (resolution complete); longer chains by RRT-Connect.
 GRID_DIMENSIONS = max(DEFAULT_RESOLUTION)
+#: A finer grid is searched only when its estimated time (the last grid's seconds per node times
+#: its nodes, times this) fits in what is left of `search_seconds`.
+REFINE_SAFETY = 1.5
 
 
 def check_ends(linkage: Linkage, obstacles: Obstacles, ends: dict[str, np.ndarray]) -> None:
@@ -96,11 +99,45 @@ def plan_among(lengths: object, start: object, goal: object, obstacles: object, 
     certificate, else a search of at most `search_seconds`."""
     linkage = Linkage(lengths).require_closable()
     obs = Obstacles.of(obstacles, clearance, link_width)  # type: ignore[arg-type]
-    resolution = grid_resolution(linkage.n - 3, resolution)
+    if resolution is not None:
+        grid_resolution(linkage.n - 3, resolution)
     search_seconds = _positive(search_seconds)
     free = plan(linkage, start, goal, max_step, strategy, max_samples)
     S, G = linkage.configuration(start, "start"), linkage.configuration(goal, "goal")
     return _from_free(free, linkage, S, G, obs, float(max_step), max_samples, search_seconds, resolution)
+
+
+def _grid_searches(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles, sampling: Sampling,
+                   resolution: int | None, deadline: float) -> tuple[GridAnswer, list[GridAnswer]]:
+    """The grid search at `resolution` and, when it was not given (the default) and the grid is
+    exhausted without a path, at finer grids (`finer_resolution`) while each fits before the
+    `deadline`: the last answer and every one searched, coarsest first."""
+    k = linkage.n - 3
+    answers = [grid_search(linkage, start, goal, obstacles, sampling, resolution, deadline)]
+    while resolution is None and answers[-1].cleared is None and answers[-1].exhausted:
+        last = answers[-1]
+        finer = finer_resolution(k, last.resolution)
+        if finer is None:
+            break
+        estimate = REFINE_SAFETY * last.seconds * grid_nodes(k, finer) / grid_nodes(k, last.resolution)
+        if time.perf_counter() + estimate > deadline:
+            break
+        answers.append(grid_search(linkage, start, goal, obstacles, sampling, finer, deadline))
+    return answers[-1], answers
+
+
+def _grid_why(grids: list[GridAnswer]) -> str:
+    """What the grid searches `grids` (coarsest first, none with a path) found."""
+    exhausted = [g for g in grids if g.exhausted]
+    if not exhausted:
+        return "the grid search ran out of time"
+    finest = exhausted[-1]
+    why = f"no path through a grid of {finest.resolution} cells per free diagonal (each at most {finest.cell:.3g} wide)"
+    if len(exhausted) > 1:
+        why += " nor the coarser " + ", ".join(str(g.resolution) for g in exhausted[:-1])
+    if not grids[-1].exhausted:
+        why += f"; the grid of {grids[-1].resolution} ran out of time"
+    return why
 
 
 def _from_free(result: PlanResult, linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
@@ -133,13 +170,15 @@ def _from_free(result: PlanResult, linkage: Linkage, start: np.ndarray, goal: np
         tree = rrt_connect(linkage, start, goal, obstacles, sampling, min(deadline, time.perf_counter() + FIRST_TRY_SECONDS))
         cleared, method, searched = tree.cleared, "rrt_connect", _tree_searched(tree)
         if cleared is None:
-            grid = grid_search(linkage, start, goal, obstacles, sampling, resolution, deadline)
+            grid, grids = _grid_searches(linkage, start, goal, obstacles, sampling, resolution, deadline)
             cleared, method = grid.cleared, "grid"
-            searched = {"method": method, "seconds": grid.seconds + tree.seconds, "samples": grid.samples + tree.samples,
-                        "resolution": grid.resolution, "cell": grid.cell,
-                        "guarantee": "resolution" if grid.exhausted else "none"}
-            why = (f"no path through a grid of {grid.resolution} cells per free diagonal (each at most {grid.cell:.3g} "
-                   "wide)" if grid.exhausted else "the grid search ran out of time")
+            # a path: the grid that found it; none: the finest grid exhausted
+            finest = grid if cleared is not None else next((g for g in reversed(grids) if g.exhausted), grid)
+            searched = {"method": method, "seconds": sum(g.seconds for g in grids) + tree.seconds,
+                        "samples": sum(g.samples for g in grids) + tree.samples,
+                        "resolution": finest.resolution, "cell": finest.cell,
+                        "guarantee": "resolution" if finest.exhausted else "none"}
+            why = _grid_why(grids)
     else:
         tree = rrt_connect(linkage, start, goal, obstacles, sampling, deadline)
         cleared, method, searched = tree.cleared, "rrt_connect", _tree_searched(tree)
