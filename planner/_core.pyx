@@ -14,9 +14,12 @@ which takes over for huge, infinite and NaN angles).
 `topp_ra` (`_topp.pxi`): TOPP-RA's backward and forward passes over a path's stages, each stage's
 polygon in (path acceleration, squared speed) projected exactly onto the squared speed; the twin of
 toppra (`refine._timing.parameterize_reference`).
+
+`solve_many` (`_solve.pxi`): many small dense systems, one per sample, by Gaussian elimination with
+partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
 """
 
-from libc.math cimport INFINITY, cos, fabs, sin, sqrt
+from libc.math cimport INFINITY, NAN, cos, fabs, sin, sqrt
 from libc.stdlib cimport free, malloc
 
 # step kinds (planner/linkages/program.py states the same numbers and each kind's operands)
@@ -321,3 +324,4 @@ def linkage_positions(const int[::1] kinds, const int[:, ::1] ints, const double
 
 
 include "_topp.pxi"
+include "_solve.pxi"

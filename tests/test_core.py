@@ -1,9 +1,10 @@
-"""The compiled core (`planner._core`) against its numpy twins, on random and adversarial inputs:
-a linkage's positions and discriminants for every example, on and off its assemblies, held at its
+"""The compiled core (`planner._core`) against its twins, on random and adversarial inputs: a
+linkage's positions and discriminants for every example, on and off its assemblies, held at its
 dead points, with NaN and infinite inputs, in and across the kernel's blocks of samples; TOPP-RA
-against toppra on random paths, limits that stand still or cannot hold, singular torques. And what
-runs: the compiled core where CI requires it, and a missing one said at the service's start and in
-`/healthz`, never silently."""
+against toppra on random paths, limits that stand still or cannot hold, singular torques; many
+small systems against numpy's solve, singular, ill-conditioned and non-finite among them. And what
+runs: the compiled core where CI requires it, and a missing one said at the service's start and
+in `/healthz`, never silently."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 from planner import core
+from planner.linalg import solve_many, solve_many_reference
 from planner.linkages import LINKAGE_EXAMPLES, linkage_example
 from planner.linkages.circuits import all_signs
 from planner.linkages.problem import model_of
@@ -164,6 +166,40 @@ def test_topp_ra_leaves_a_singular_gridpoints_torque_unconstrained(rng):
     t, sd, u = parameterize(path, grid, vmax, amax, (singular, np.array([3.0])))
     tr, _, _ = parameterize_reference(path, grid, vmax, amax, (singular, np.array([3.0])))
     assert tr[-1] * (1 - 1e-4) <= t[-1] <= tr[-1] * (1 + 1e-6)
+
+
+@compiled
+@pytest.mark.parametrize("K, n", [(0, 3), (1, 1), (7, 2), (1000, 15), (50, 40)])
+def test_many_small_systems_are_numpys_solutions(K, n, rng):
+    A = rng.normal(size=(K, n, n))
+    b = rng.normal(size=(K, n))
+    x = solve_many(A, b)
+    ref = solve_many_reference(A, b)
+    scale = np.abs(ref).max(axis=1, initial=1.0)[:, None]
+    assert np.abs(x - ref).max(initial=0.0) <= 1e-9 * scale.max(initial=1.0)
+    assert np.abs(np.einsum("kij,kj->ki", A, x) - b).max(initial=0.0) <= 1e-10 * max(1.0, float(np.abs(x).max(initial=1.0)))
+
+
+@compiled
+def test_many_small_systems_with_singular_ill_conditioned_and_non_finite_ones(rng):
+    A = rng.normal(size=(6, 4, 4))
+    b = rng.normal(size=(6, 4))
+    A[1, 2] = A[1, 0]  # two equal rows: singular exactly
+    A[2] = 0.0
+    A[3, :, 3] = A[3, :, 0] + 1e-9 * rng.normal(size=4)  # ill-conditioned, not singular
+    A[4, 1, 1] = np.nan
+    A[5, 0, 0] = np.inf
+    kept = A.copy()
+    x, ref = solve_many(A, b), solve_many_reference(A, b)
+    assert np.array_equal(A, kept, equal_nan=True)  # copied unless overwrite_a
+    assert np.isnan(x[2]).all() and np.isnan(ref[2]).all()
+    assert np.isnan(x[1]).all() or np.abs(x[1]).max() > 1e12  # rounding may leave a tiny pivot, as LAPACK's may
+    for k in (0, 3):
+        assert np.abs(x[k] - ref[k]).max() <= 1e-5 * np.abs(ref[k]).max()
+    assert np.isnan(x[4]).all() and not np.isfinite(ref[4]).all()  # a NaN spreads to the whole solution (LAPACK's: part of it)
+    assert np.abs(x[5] - ref[5]).max() <= 1e-12 * np.abs(ref[5]).max()  # an infinite pivot: its unknown 0, as LAPACK's
+    with pytest.raises(ValueError, match=r"A must be \(K, n, n\) and b \(K, n\), got A \(6, 4, 4\) and b \(6, 3\)"):
+        solve_many(A, b[:, :3])
 
 
 def test_the_compiled_core_runs_where_it_is_required():

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from planner.dynamics import DynamicsError
+from planner.linalg import solve_many
 
 from .construct import Construction
 from .model import GROUND
@@ -429,14 +430,7 @@ def newton_euler(construction: Construction, inertia: LinkageInertia, X: np.ndar
         col += 1
     sol = np.full((K, n_cols), np.nan)
     ok = np.flatnonzero(~singular)
-    try:
-        sol[ok] = np.linalg.solve(A[ok], rhs[ok][..., None])[..., 0]
-    except np.linalg.LinAlgError:  # a sample singular to rounding though no dyad is in line: one by one
-        for i in ok.tolist():
-            try:
-                sol[i] = np.linalg.solve(A[i], rhs[i])
-            except np.linalg.LinAlgError:
-                continue
+    sol[ok] = solve_many(A[ok], rhs[ok], overwrite_a=True)  # NaN where singular to rounding though no dyad is in line
     reactions = np.empty((K, len(pins) + len(on_guide), 2))
     for r, cols in enumerate(on_guide.values(), start=len(pins)):  # the slots' forces on their guides
         reactions[:, r] = sum(sol[:, col:col + 1] * direction for col, direction in cols)
