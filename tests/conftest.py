@@ -74,8 +74,9 @@ def redis_url():
 
 @pytest.fixture
 def slow_body():
-    """A refinement of several seconds (1000 links, 600 knots, the structured solver: about 7 s
-    alone; with 100 knots about 1 s). Servers that take it raise the cell cap (`tests.test_faults.SLOW_ENV`)."""
+    """A refinement of several seconds (1000 links, 600 knots, the structured solver: 3-7 s alone
+    on these machines; with 240 knots well under a second, too short to cancel while it runs).
+    Servers that take it raise the cell cap (`tests.test_faults.SLOW_ENV`)."""
     p = random_problem(1000, "connected", np.random.default_rng(11))
     return {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 600,
             "solver": "structured"}

@@ -20,7 +20,8 @@ from tests.strict import StrictClient
 
 @pytest.fixture(scope="module")
 def client():
-    with StrictClient(create_app(Settings(workers=2, max_batch_items=50, batch_chunk_items=4, jobs_ttl_s=600))) as c:
+    settings = Settings(workers=2, max_batch_items=50, batch_chunk_items=4, jobs_ttl_s=600, max_refine_cells=1_000_000)
+    with StrictClient(create_app(settings)) as c:  # the refine cap raised for `slow_body`
         yield c
 
 
@@ -153,12 +154,10 @@ def test_unknown_jobs_are_404_and_unfinished_ones_409(client, body):
     client.delete(f"/v1/jobs/{job}")
 
 
-def test_cancel_stops_the_running_work_within_a_second(client):
+def test_cancel_stops_the_running_work_within_a_second(client, slow_body):
     pool = client.app.state.pool
     before = pool.stats["timeouts"], set(_pids(pool))
-    p = random_problem(1000, "connected", np.random.default_rng(4))
-    slow = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 240,
-            "time_limit_s": 60}
+    slow = {**slow_body, "time_limit_s": 60}
     job = client.post("/v1/jobs", json={"operation": "refine", "request": slow}).json()["id"]
     time.sleep(1.0)
     assert client.get(f"/v1/jobs/{job}").json()["status"] == "running"

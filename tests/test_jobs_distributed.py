@@ -30,6 +30,7 @@ from service.cli.client import Client
 from service.endpoints.answers import request_job
 from service.launch import free_port, in_group, nbar, start, start_redis, start_worker, stop, workers
 from service.settings import Settings
+from tests.test_faults import SLOW_ENV
 
 REDIS = shutil.which("redis-server")
 if REDIS is None and os.environ.get("NBAR_REQUIRE_REDIS") == "1":
@@ -62,13 +63,13 @@ def _direct(items: list[dict]) -> list[dict]:
 
 
 def _worker(url: str) -> subprocess.Popen:
-    return start_worker(url, 1, {"NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S})
+    return start_worker(url, 1, {"NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S, **SLOW_ENV})
 
 
 @pytest.fixture(scope="module")
 def cluster(redis_url):
     """Two APIs and two workers on one Redis: (api urls, worker processes)."""
-    env = {"NBAR_JOBS_URL": redis_url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
+    env = {"NBAR_JOBS_URL": redis_url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S, **SLOW_ENV}
     ports = [free_port(), free_port()]
     apis = [start([nbar(), "serve", "--port", str(p), "--workers", "1"], p, env=env) for p in ports]
     procs = [_worker(redis_url), _worker(redis_url)]
@@ -118,11 +119,9 @@ def test_a_batch_survives_a_killed_worker_and_equals_the_direct_answers(cluster,
 
 
 @needs_redis
-def test_cancel_and_progress_work_across_processes(cluster):
+def test_cancel_and_progress_work_across_processes(cluster, slow_body):
     (api1, api2), procs = cluster
-    p = random_problem(1000, "connected", np.random.default_rng(9))
-    slow = {"lengths": p.lengths.tolist(), "start": p.start.tolist(), "goal": p.goal.tolist(), "knots": 240,
-            "time_limit_s": 60}
+    slow = {**slow_body, "time_limit_s": 60}
     one, two = Client(api1), Client(api2)
     job = one.submit("refine", slow)
     deadline = time.monotonic() + 30
