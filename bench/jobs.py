@@ -4,7 +4,8 @@ paper's Fig. 1 connected six-bar, goals along a random walk in its component)
 - directly: `planner.plan` in a loop in this process on the same items (the baseline, measured
   just before each row, since a shared machine's speed drifts);
 - the cost per item by stage, in this process: parsing and validating the body, resolving the
-  description, the plan, the answer's series and report, packing it for the store;
+  description, the plan, the answer's series and report, packing it for the store; and again on
+  the compiled core's numpy twins (`planner.core.reference()`);
 - through the embedded default (`nbar serve --workers 1`: one worker process) and through
   Redis with one `nbar worker` (one thread, one child process), then two: items per second from
   submission until done (long polls), against the direct loop, and the fetch of all its lines;
@@ -31,6 +32,7 @@ import redis as redis_lib
 
 import planner
 from bench._table import header, row
+from planner import core
 from planner.examples import fig1_six_bars
 from service.body import validate
 from service.caps import Caps
@@ -143,6 +145,11 @@ def _stored_answers(url: str, job: str) -> int:
 def run(count: int) -> dict:
     items = _items(count)
     stages = _stages(items[: min(count, 2000)])
+    if core.kernels() is not None:
+        with core.reference():
+            reference = _stages(items[: min(count, 2000)])
+    else:
+        reference = dict.fromkeys(stages, float("nan"))
     rows = []
     port = free_port()
     server = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port)
@@ -182,7 +189,7 @@ def run(count: int) -> dict:
         redis.wait(10)
     for r in rows:
         r["ratio"] = r["rate"] / r["direct"]
-    return {"count": count, "stages": stages, "rows": rows, "job_s": job_s, "direct_s": direct_s}
+    return {"count": count, "stages": stages, "reference": reference, "rows": rows, "job_s": job_s, "direct_s": direct_s}
 
 
 def table(res: dict) -> str:
@@ -197,10 +204,11 @@ def table(res: dict) -> str:
         lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['direct']:.0f}", f"{r['ratio']:.2f}", cpu, f"{r['ok']}/{res['count']}",
                          f"{r['fetch_s']:.2f}", f"{r['ndjson'] / 1e6:.0f}", stored, grew))
     total = sum(res["stages"].values())
-    lines += ["", header("stage of one item (in one process)", "ms per item", "share")]
+    lines += ["", header("stage of one item (in one process)", f"ms per item ({core.CORE} core)", "share",
+                         "numpy reference ms per item")]
     for name, ms in res["stages"].items():
-        lines.append(row(name, f"{ms:.3f}", f"{ms / total:.0%}"))
-    lines.append(row("all stages", f"{total:.3f}", "100%"))
+        lines.append(row(name, f"{ms:.3f}", f"{ms / total:.0%}", f"{res['reference'][name]:.3f}"))
+    lines.append(row("all stages", f"{total:.3f}", "100%", f"{sum(res['reference'].values()):.3f}"))
     lines += ["", header("one six-bar plan (embedded server)", "median ms"),
               row("POST /v1/plan", f"{res['direct_s'] * 1e3:.1f}"),
               row("as a job (service.cli.client: submit, long poll, fetch)", f"{res['job_s'] * 1e3:.1f}"),

@@ -36,7 +36,8 @@ strategy, the default `max_step`) and places `m` obstacles (alternately discs an
 sized to the linkage's swept box) beside the swept box, clear of every sample but within reach
 of the check's travel bound, so that steps are split and distances measured, not just bounded
 away. Medians over the
-repetitions: the plan's time, the check's, their ratio, the samples the check added, and the
+repetitions: the plan's time, the check's (and the check's on the compiled core's numpy twins,
+`planner.core.reference()`, in the same run), their ratio, the samples the check added, and the
 time to evaluate cos and sin of the certified path once (its `(K', n)` samples, `bench._floor`)
 against the plan's, on one thread (the plan and the check use the planner's threads): what
 any check of that path costs at least.
@@ -57,6 +58,7 @@ from bench._cli import run_bench
 from bench._floor import best_of, trig_floor
 from bench._ompl import SPACES, ompl_plan
 from bench._table import header, row
+from planner import core
 from planner.obstacles import check_ends, link_clearance, winding_numbers
 from planner.random import blocking_obstacles, random_problem
 
@@ -344,7 +346,7 @@ def run_checks(cases: list) -> list[dict]:
     rng = np.random.default_rng(2026)
     results = []
     for n, m, reps in cases:
-        plans, checks, added, ratios, floors = [], [], [], [], []
+        plans, checks, added, ratios, floors, references = [], [], [], [], [], []
         for _ in range(20 * reps):
             if len(plans) == reps:
                 break
@@ -359,6 +361,11 @@ def run_checks(cases: list) -> list[dict]:
             except planner.CollisionError:
                 continue  # an obstacle the travel bound cannot clear: draw another problem
             check_s = time.perf_counter() - began
+            if core.kernels() is not None:
+                with core.reference():
+                    began = time.perf_counter()
+                    planner.check_clearance(p.lengths, path, specs)
+                    references.append(time.perf_counter() - began)
             plans.append(plan_s)
             checks.append(check_s)
             ratios.append(check_s / plan_s)
@@ -367,6 +374,7 @@ def run_checks(cases: list) -> list[dict]:
         if len(plans) < reps:
             raise RuntimeError(f"{n} links, {m} obstacles: only {len(plans)} of {20 * reps} problems were certified clear")
         results.append({"n": n, "m": m, "reps": reps, "plan": statistics.median(plans), "check": statistics.median(checks),
+                        "reference": statistics.median(references) if references else float("nan"),
                         "ratio": statistics.median(ratios), "added": statistics.median(added),
                         "floor": statistics.median(floors)})
     return results
@@ -381,11 +389,12 @@ def table(results: dict) -> str:
 
 
 def checks_table(results: list[dict]) -> str:
-    lines = [header("links", "obstacles", "problems", "plan, ms (median)", "check, ms (median)", "check / plan (median)",
-                    "samples added (median)", "cos and sin of the certified path (one thread) / plan (median)")]
+    lines = [header("links", "obstacles", "problems", "plan, ms (median)", f"check, ms (median, {core.CORE} core)",
+                    "check on the numpy reference, ms", "check / plan (median)", "samples added (median)",
+                    "cos and sin of the certified path (one thread) / plan (median)")]
     for r in results:
-        lines.append(row(r["n"], r["m"], r["reps"], f"{r['plan'] * 1e3:.2f}", f"{r['check'] * 1e3:.2f}", f"{r['ratio']:.2f}",
-                         f"{r['added']:.0f}", f"{r['floor']:.2f}"))
+        lines.append(row(r["n"], r["m"], r["reps"], f"{r['plan'] * 1e3:.2f}", f"{r['check'] * 1e3:.2f}",
+                         f"{r['reference'] * 1e3:.2f}", f"{r['ratio']:.2f}", f"{r['added']:.0f}", f"{r['floor']:.2f}"))
     return "\n".join(lines)
 
 

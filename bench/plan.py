@@ -4,7 +4,8 @@ of plan time to the floor.
 The floor is the time to evaluate cos and sin of an array the size of the output (K x n),
 measured in the same run, so the ratio is comparable across machines. `samples / fewest` is the
 median of `stats["samples"] / stats["samples_min"]` (the fewest samples any sampling of the
-same moves could have with steps of at most `max_step`).
+same moves could have with steps of at most `max_step`). "numpy reference ms" is the same
+problems planned on the compiled core's numpy twins (`planner.core.reference()`), in the same run.
 Run: `python -m bench.plan` (add `--quick` for the reduced table CI runs).
 """
 
@@ -19,6 +20,7 @@ import planner
 from bench._cli import run_bench
 from bench._floor import trig_floor
 from bench._table import header, row
+from planner import core
 from planner.random import random_problem
 
 # (n, class, strategy, repetitions, target seconds or None)
@@ -49,7 +51,7 @@ def run(cases) -> list[dict]:
     rows = []
     for n, cls, strategy, reps, target in cases:
         rng = np.random.default_rng(n)
-        times, samples, fewest, segments, floors = [], [], [], [], []
+        times, samples, fewest, segments, floors, references = [], [], [], [], [], []
         for _ in range(reps):
             p = random_problem(n, cls, rng)
             while cls == "three_long" and planner.component(p.lengths, p.start) != planner.component(p.lengths, p.goal):
@@ -57,6 +59,11 @@ def run(cases) -> list[dict]:
             began = time.perf_counter()
             res = planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
             times.append(time.perf_counter() - began)
+            if core.kernels() is not None:
+                with core.reference():
+                    began = time.perf_counter()
+                    planner.plan(p.lengths, p.start, p.goal, strategy=strategy)
+                    references.append(time.perf_counter() - began)
             samples.append(res.path.shape[0])
             fewest.append(res.path.shape[0] / res.stats["samples_min"])
             segments.append(len(res.moves))
@@ -68,7 +75,7 @@ def run(cases) -> list[dict]:
             verdicts.append(f"floor x {RATIO_TARGET:g}: {'met' if ratio <= RATIO_TARGET else 'MISSED'}")
         rows.append({
             "n": n, "class": cls, "strategy": "torus" if res.moves[0].kind == planner.MoveKind.TORUS else res.strategy,
-            "ms": 1e3 * t,
+            "ms": 1e3 * t, "reference_ms": 1e3 * statistics.median(references) if references else float("nan"),
             "samples": int(statistics.median(samples)), "fewest": statistics.median(fewest),
             "segments": max(segments), "ratio": ratio, "target": "; ".join(verdicts),
         })
@@ -76,11 +83,12 @@ def run(cases) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    lines = [header("n", "class", "strategy", "median ms", "samples", "samples / fewest", "segments",
-                    "time/floor", "target")]
+    lines = [header("n", "class", "strategy", f"median ms ({core.CORE} core)", "numpy reference ms", "reference / core",
+                    "samples", "samples / fewest", "segments", "time/floor", "target")]
     for r in rows:
-        lines.append(row(r["n"], r["class"], r["strategy"], f"{r['ms']:.3f}", r["samples"], f"{r['fewest']:.2f}",
-                         r["segments"], f"{r['ratio']:.1f}", r["target"]))
+        lines.append(row(r["n"], r["class"], r["strategy"], f"{r['ms']:.3f}", f"{r['reference_ms']:.3f}",
+                         f"{r['reference_ms'] / r['ms']:.2f}", r["samples"], f"{r['fewest']:.2f}", r["segments"],
+                         f"{r['ratio']:.1f}", r["target"]))
     return "\n".join(lines)
 
 

@@ -7,7 +7,8 @@ fast planner's path refined with default options but the solver; medians over th
 the whole call's seconds (`metrics["seconds"]`: build, solve, dense sampling, timing), of the
 iterations, and of the objective relative to Ipopt's margin-free optimum (1 = the same optimum;
 below 1 is smoother). "fallbacks" counts problems that fell back to the input path; the target
-column checks the default solver's median against the issue's target.
+column checks the default solver's median against the issue's target. "numpy reference s" is the
+default solver's call on the compiled core's numpy twins (`planner.core.reference()`), same run.
 Run: `python -m bench.refine` (`--quick` for the reduced table CI runs).
 """
 
@@ -21,6 +22,7 @@ import planner
 import refine
 from bench._cli import run_bench
 from bench._table import header, row
+from planner import core
 from planner.random import random_problem
 
 #: (n, knots, family, target seconds of the default solver or None)
@@ -59,13 +61,20 @@ def run(cases) -> list[dict]:
             opts = options.replace(knots=knots, time_limit_s=TIME_LIMIT_S)
             refine.refine(paths[0][0], paths[0][1], options=opts)  # the first call builds what it needs
             results[label] = [refine.refine(lengths, path, options=opts) for lengths, path in paths]
+        numpy_seconds = float("nan")
+        if core.kernels() is not None:
+            opts = CONFIGS["auto (default)"].replace(knots=knots, time_limit_s=TIME_LIMIT_S)
+            with core.reference():
+                numpy_seconds = statistics.median(refine.refine(lengths, path, options=opts).metrics["seconds"]
+                                                  for lengths, path in paths)
         reference = [r.metrics.get("objective", np.nan) for r in results["ipopt"]]
         for label, outs in results.items():
             seconds = statistics.median(o.metrics["seconds"] for o in outs)
             ratio = statistics.median(o.metrics.get("objective", np.nan) / f for o, f in zip(outs, reference))
             rows.append({
                 "case": f"{n} x {knots}" + (" (three long)" if family == "three_long" else ""), "solver": label,
-                "seconds": seconds, "iterations": statistics.median(o.metrics["iterations"] for o in outs),
+                "seconds": seconds, "numpy": numpy_seconds if label == "auto (default)" else float("nan"),
+                "iterations": statistics.median(o.metrics["iterations"] for o in outs),
                 "objective": ratio, "fallbacks": sum(o.status == refine.Status.FALLBACK for o in outs),
                 "closure": max(o.metrics["closure_residual_max"] for o in outs),
                 "used": ", ".join(sorted({o.metrics["solver"] for o in outs})),
@@ -76,10 +85,11 @@ def run(cases) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    lines = [header("links x knots", "solver", "median s (whole call)", "median iterations",
-                    "objective / ipopt's", "fallbacks", "closure max", "solver that answered", "target")]
+    lines = [header("links x knots", "solver", f"median s (whole call, {core.CORE} core)", "numpy reference s",
+                    "median iterations", "objective / ipopt's", "fallbacks", "closure max", "solver that answered", "target")]
     for r in rows:
-        lines.append(row(r["case"], r["solver"], f"{r['seconds']:.3g}", f"{r['iterations']:g}", f"{r['objective']:.9f}",
+        lines.append(row(r["case"], r["solver"], f"{r['seconds']:.3g}", "" if np.isnan(r["numpy"]) else f"{r['numpy']:.3g}",
+                         f"{r['iterations']:g}", f"{r['objective']:.9f}",
                          f"{r['fallbacks']}/{PROBLEMS}", f"{r['closure']:.1e}", r["used"], r["target"]))
     return "\n".join(lines)
 
