@@ -15,11 +15,21 @@ which takes over for huge, infinite and NaN angles).
 polygon in (path acceleration, squared speed) projected exactly onto the squared speed; the twin of
 toppra (`refine._timing.parameterize_reference`).
 
+`link_clearance` (`_clearance.pxi`): each link's distance to its nearest obstacle for rows of a
+single loop's angles, exact or capped (bounding circles first), one row at a time; the twin of
+`planner.obstacles.model.link_clearance_reference`; and `half_travel`, each link's travel bound over
+a step (the twin of `planner.obstacles.clearance.half_travel`).
+
+`closure_sums`, `project_rows` and `chart_angles` (`_loop.pxi`): a single loop's closure for rows
+of angles, their Newton projection onto it, and the link angles of points of a chart of
+diagonals; the twins of `planner.loop.geometry`'s references and of `Chart._angles_into`'s numpy.
+
 `solve_many` (`_solve.pxi`): many small dense systems, one per sample, by Gaussian elimination with
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
 """
 
-from libc.math cimport INFINITY, NAN, cos, fabs, sin, sqrt
+from libc.math cimport INFINITY, NAN, atan2, cos, fabs, sin, sqrt
+from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 
 # step kinds (planner/linkages/program.py states the same numbers and each kind's operands)
@@ -325,3 +335,5 @@ def linkage_positions(const int[::1] kinds, const int[:, ::1] ints, const double
 
 include "_topp.pxi"
 include "_solve.pxi"
+include "_clearance.pxi"
+include "_loop.pxi"

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.core import compiled
+from planner.core import kernels
 
 __all__ = ["solve_many", "solve_many_reference"]
 
@@ -23,10 +23,11 @@ def solve_many(A: np.ndarray, b: np.ndarray, overwrite_a: bool = False) -> np.nd
     `A[k]` is singular. In the compiled core (`solve_many_reference` without it), which overwrites
     `A` with its factors when `overwrite_a` (and `A` is C-ordered floats) instead of copying it."""
     A, b = _checked(A, b)
-    if compiled is None:
+    core = kernels()
+    if core is None:
         return solve_many_reference(A, b)
     x = np.array(b, dtype=float, order="C")
-    compiled.solve_many(np.ascontiguousarray(A) if overwrite_a else np.array(A, dtype=float, order="C"), x)
+    core.solve_many(np.ascontiguousarray(A) if overwrite_a else np.array(A, dtype=float, order="C"), x)
     return x
 
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from planner import joint_angles
-from planner.core import compiled
+from planner.core import kernels
 
 from ._paths import arc_length, arc_parameter
 
@@ -89,7 +89,7 @@ def denser(lengths: np.ndarray, path: np.ndarray, parts: int = TORQUE_GRID) -> n
 
 def time_optimal_seconds(samples: int, joints: int) -> float:
     """An estimate, on the safe side, of `time_optimal`'s seconds on `samples` x `joints`."""
-    if compiled is not None:
+    if kernels() is not None:
         return CORE_SECONDS_FIXED + samples * (CORE_SECONDS_PER_SAMPLE + joints * CORE_SECONDS_PER_ENTRY)
     first = 0.0 if "toppra" in sys.modules else TOPP_IMPORT_SECONDS
     return first + TOPP_SECONDS_FIXED + samples * (TOPP_SECONDS_PER_SAMPLE + joints * TOPP_SECONDS_PER_ENTRY)
@@ -259,13 +259,14 @@ def parameterize(geometric, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray
 
     Raises RuntimeError if TOPP-RA finds no parameterisation.
     """
-    if compiled is None:
+    core = kernels()
+    if core is None:
         return parameterize_reference(geometric, grid, vmax, amax, torque)
     grid = np.ascontiguousarray(grid, dtype=float)
     xmax, a, b, lo, hi = _stage_rows(geometric, grid, _finite_bounds(vmax), _finite_bounds(amax), torque)
     G = grid.size
     K, x, u = np.empty((G, 2)), np.empty(G), np.empty(G)
-    status, stage = compiled.topp_ra(np.diff(grid), xmax, a, b, lo, hi, 0.0, 0.0, K, x, u[:-1])
+    status, stage = core.topp_ra(np.diff(grid), xmax, a, b, lo, hi, 0.0, 0.0, K, x, u[:-1])
     if status:
         raise RuntimeError("TOPP-RA found no feasible time parameterisation: " + _FAILURES[status].format(stage))
     u[-1] = u[-2] if G > 1 else 0.0

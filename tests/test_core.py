@@ -2,23 +2,31 @@
 linkage's positions and discriminants for every example, on and off its assemblies, held at its
 dead points, with NaN and infinite inputs, in and across the kernel's blocks of samples; TOPP-RA
 against toppra on random paths, limits that stand still or cannot hold, singular torques; many
-small systems against numpy's solve, singular, ill-conditioned and non-finite among them. And what
+small systems against numpy's solve, singular, ill-conditioned and non-finite among them; a single
+loop's closure, its projection onto it, each link's clearance from obstacles (exact and capped,
+points, discs and polygons, links through them) and travel bounds against numpy. And what
 runs: the compiled core where CI requires it, and a missing one said at the service's start and
 in `/healthz`, never silently."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
+import planner
 from planner import core
 from planner.linalg import solve_many, solve_many_reference
 from planner.linkages import LINKAGE_EXAMPLES, linkage_example
 from planner.linkages.circuits import all_signs
 from planner.linkages.problem import model_of
+from planner.loop.geometry import closure_residual, closure_residual_reference, projected_onto_closure, projected_onto_closure_reference
+from planner.obstacles.clearance import _half_travel, half_travel
+from planner.obstacles.model import link_clearance, link_clearance_reference
+from planner.random import random_problem
 from refine._timing import Spline, parameterize, parameterize_reference
 from service.launch import RUN_DIR
 from tests.live_server import REQUIRE_COMPILED
@@ -202,10 +210,117 @@ def test_many_small_systems_with_singular_ill_conditioned_and_non_finite_ones(rn
         solve_many(A, b[:, :3])
 
 
+def _single_loop(rng: np.random.Generator, n: int, K: int) -> tuple[planner.Linkage, np.ndarray]:
+    p = random_problem(n, "connected", rng)
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    rows = path[rng.integers(0, path.shape[0], K)] + rng.normal(0.0, 0.05, (K, n))  # off closure too
+    return planner.Linkage(p.lengths), rows
+
+
+@compiled
+@pytest.mark.parametrize("n, K", [(4, 1), (6, 300), (40, 50), (2000, 3)])
+def test_a_single_loops_closure_and_its_projection_are_numpys(n, K, rng):
+    L, rows = _single_loop(rng, n, K)
+    assert np.abs(closure_residual(L.lengths, rows) - closure_residual_reference(L.lengths, rows)).max() <= 1e-14
+    ours, seen = projected_onto_closure(L.lengths, rows)
+    theirs, _ = projected_onto_closure_reference(L.lengths, rows)
+    assert np.abs(ours - theirs).max() <= 1e-9 and np.array_equal(ours[:, 0], rows[:, 0])  # the base stays
+    assert closure_residual_reference(L.lengths, ours)[seen].max(initial=0.0) <= 1e-14
+
+
+def _obstacles_near(rng: np.random.Generator, L: planner.Linkage, rows: np.ndarray, m: int) -> planner.Obstacles:
+    """Points, discs and polygons about the joints, some on the links (distance 0)."""
+    joints = L.joint_positions(rows).reshape(-1, 2)
+    specs = []
+    for k in range(m):
+        scale = float(L.lengths.mean())
+        at = joints[rng.integers(joints.shape[0])] + (rng.normal(0.0, scale, 2) if k % 3 == 0 else 0.0)
+        r = float(rng.uniform(0.01, 0.5) * scale)  # discs and polygons about a joint: links pass through them
+        if k % 3 == 0:
+            specs.append({"point": at.tolist()})
+        elif k % 3 == 1:
+            specs.append({"disc": {"center": at.tolist(), "radius": r}})
+        else:
+            angles = np.sort(rng.uniform(0.0, 2 * np.pi, 6))
+            specs.append({"polygon": (at + r * np.stack([np.cos(angles), np.sin(angles)], axis=1)).tolist()})
+    return planner.Obstacles.of(specs)
+
+
+@compiled
+@pytest.mark.parametrize("n, K, m", [(4, 20, 1), (6, 200, 8), (70, 40, 5), (1000, 4, 10)])
+def test_link_clearance_is_numpys_exact_below_each_cap_and_a_bound_above(n, K, m, rng):
+    L, rows = _single_loop(rng, n, K)
+    obs = _obstacles_near(rng, L, rows, m)
+    for cap in (np.inf, rng.uniform(0.0, 0.3, rows.shape) * L.total, 0.01 * L.total):
+        d1, w1 = link_clearance(L, rows, obs, cap)
+        d2, w2 = link_clearance_reference(L, rows, obs, cap)
+        caps = np.broadcast_to(cap, rows.shape)
+        below = (d1 < caps) | (d2 < caps)
+        assert np.abs(d1 - d2)[below].max(initial=0.0) <= 1e-12 * L.total
+        same = below & (np.abs(d1 - d2) <= 1e-12 * L.total)
+        assert np.array_equal(w1[same & (d2 > 0)], w2[same & (d2 > 0)]) or m == 1
+        assert (d1[~below] >= caps[~below]).all() and (d2[~below] >= caps[~below]).all()  # lower bounds, at least the cap
+    assert (link_clearance(L, rows, obs)[0] == 0).any() or m == 1  # some links pass through an obstacle
+
+
+@compiled
+@pytest.mark.parametrize("n, K", [(3, 1), (6, 100), (10000, 3)])
+def test_travel_bounds_are_numpys(n, K, rng):
+    lengths = rng.uniform(0.1, 1.0, n)
+    before, after = rng.normal(size=(K, n)), rng.normal(size=(K, n))
+    assert np.array_equal(_half_travel(lengths, before, after), half_travel(np.abs(after - before) * lengths))
+
+
 def test_the_compiled_core_runs_where_it_is_required():
     if not REQUIRE_COMPILED:
         pytest.skip("NBAR_REQUIRE_COMPILED is not set (.ci/run sets it)")
     assert core.CORE == "compiled", core.MISSING
+
+
+@compiled
+@pytest.mark.parametrize("n", [4, 6, 9, 300])
+def test_a_charts_link_angles_are_numpys_for_many_rows_and_a_few(n, rng):
+    from planner.loop.chart import Chart
+
+    p = random_problem(n, "connected", rng)
+    path = planner.plan(p.lengths, p.start, p.goal).path
+    chart = Chart.of_links(p.lengths, np.concatenate([[0], 1 + rng.permutation(n - 1)]), float(path[0, 0]))
+    d, sigma = chart.coordinates(np.concatenate([path] * 4))
+    for count in (1, 2, n - 1, n, 3 * n):  # a few long rows (units inner) and many short ones (units outer)
+        dd, ss = d[:count], sigma[:count]
+        ours = chart.angles(dd, ss)
+        with core.reference():
+            theirs = chart.angles(dd, ss)
+        assert np.abs(ours - theirs).max() <= 1e-12
+        ours = chart.angles(dd, ss[0])  # one sign vector for every row
+        with core.reference():
+            theirs = chart.angles(dd, ss[0])
+        assert np.abs(ours - theirs).max() <= 1e-12
+
+
+@compiled
+def test_the_references_run_in_a_reference_block_and_the_compiled_core_after_it(rng):
+    L, rows = _single_loop(rng, 6, 50)
+    with core.reference():
+        assert core.kernels() is None
+        inside = closure_residual(L.lengths, rows)
+    assert core.kernels() is core.compiled
+    assert np.array_equal(inside, closure_residual_reference(L.lengths, rows))
+
+
+def test_nbar_core_numpy_runs_the_references_and_says_so():
+    code = ("from fastapi.testclient import TestClient\n"
+            "from planner import core\n"
+            "from service.app import create_app\n"
+            "from service.settings import Settings\n"
+            "assert core.kernels() is None\n"
+            "with TestClient(create_app(Settings(workers=1))) as c:\n"
+            "    print(c.get('/healthz').json())\n")
+    env = dict(os.environ, NBAR_CORE="numpy")
+    out = subprocess.run([sys.executable, "-c", code], cwd=RUN_DIR, capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "{'status': 'ok', 'core': 'numpy'}"
+    assert "NBAR_CORE=numpy: the numpy references run" in out.stderr
 
 
 def test_a_missing_compiled_core_is_said_at_start_and_in_healthz():

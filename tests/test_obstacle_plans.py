@@ -197,8 +197,9 @@ def test_a_start_or_goal_that_collides_is_refused_naming_link_obstacle_and_dista
     lk = planner.Linkage(lengths)
     joints = lk.joint_positions(start)
     on_link2 = (0.5 * (joints[2] + joints[3])).tolist()
+    post = {"disc": {"center": on_link2, "radius": 1e-9 * float(lengths.sum())}, "name": "post"}  # a point: rounding's
     with pytest.raises(planner.ObstacleError, match=r"the start collides: link 2 is within 0 of obstacle 'post'"):
-        planner.plan(lengths, start, goal, obstacles=[{"point": on_link2, "name": "post"}])
+        planner.plan(lengths, start, goal, obstacles=[post])
     on_goal = (0.5 * (lk.joint_positions(goal)[3] + lk.joint_positions(goal)[4])).tolist()
     assert truth.link_distances(lengths, start, [{"point": on_goal}]).min() > 0
     with pytest.raises(planner.ObstacleError, match=r"the goal collides: link 3 is within 0 of obstacle 'wall'") as info:

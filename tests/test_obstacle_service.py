@@ -86,9 +86,10 @@ def test_an_input_path_that_collides_is_refused(six_bars):
     p = six_bars["connected"]
     path = planner.plan(p.lengths, p.start, p.goal).path
     middle = planner.Linkage(p.lengths).joint_positions(path[path.shape[0] // 2])
-    post = {"point": (0.5 * (middle[2] + middle[3])).tolist(), "name": "post"}
+    centre = (0.5 * (middle[2] + middle[3])).tolist()  # a disc, not a point exactly on the link: rounding's
+    post = {"disc": {"center": centre, "radius": 1e-9 * float(p.lengths.sum())}, "name": "post"}
     with pytest.raises(refine.PathError, match=r"the input path is not clear of the obstacles: the path collides: "
-                                               r"link 2 comes within 0 of obstacle 'post'"):
+                                               r"link [12] comes within 0 of obstacle 'post'"):  # link 1 lies along it there too
         refine.refine(p.lengths, path, obstacles=[post])
 
 

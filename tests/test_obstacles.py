@@ -137,9 +137,10 @@ def test_a_collision_at_a_sample_names_sample_link_and_obstacle(rng):
     p, path, _, _ = _planned(6, rng)
     joints = planner.Linkage(p.lengths).joint_positions(path)
     k = path.shape[0] // 2
-    spot = joints[k, 3]  # joint 3 at sample k: links 2 and 3 touch it (distance 0)
+    spot = joints[k, 3]  # joint 3 at sample k: links 2 and 3 touch a disc about it (distance 0)
+    pin = {"disc": {"center": spot.tolist(), "radius": 1e-9 * p.lengths.sum()}, "name": "pin"}  # not a point: rounding
     with pytest.raises(planner.CollisionError, match=r"the path collides: link \d comes within .* of obstacle 'pin'") as info:
-        planner.check_clearance(p.lengths, path, [{"point": spot.tolist(), "name": "pin"}])
+        planner.check_clearance(p.lengths, path, [pin])
     assert info.value.obstacle == "pin" and info.value.distance <= 0 and info.value.sample <= k
 
 

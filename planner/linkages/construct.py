@@ -616,7 +616,8 @@ class Construction:
         square root is taken as 0 (check `Delta >= 0`). `flat`: a signed step held in line at every
         sample (at its dead point); `keep` `(K, m)`: 0 where a step is held in line at a sample.
         The compiled core's loop where it is built (`planner.core`), else `positions_reference`."""
-        if core.compiled is None:
+        kernels = core.kernels()
+        if kernels is None:
             return self.positions_reference(inputs, signs, flat, keep)
         u = np.atleast_2d(np.asarray(inputs, dtype=float))
         K, m = u.shape[0], len(self.signed)
@@ -630,7 +631,7 @@ class Construction:
         X = np.empty((K, len(self.points), 2))
         D = np.empty((K, m))
         kinds, ints, reals = self.program
-        core.compiled.linkage_positions(kinds, ints, reals, u, per_sample, X, D)
+        kernels.linkage_positions(kinds, ints, reals, u, per_sample, X, D)
         return X, D
 
     def positions_reference(self, inputs: np.ndarray, signs: np.ndarray | None = None, flat: int = -1,

@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from planner._blocks import for_blocks
+from planner.core import kernels
 from planner.errors import ConstructionError
 
 from .geometry import triangle_rotation
@@ -112,6 +113,13 @@ class Chart:
         return np.stack([vx, vy], axis=1)
 
     @cached_property
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`unit_lengths`, `unit_of_link` and `offsets` as the compiled core reads them (contiguous
+        floats, intp and floats)."""
+        return (np.ascontiguousarray(self.unit_lengths, dtype=float), np.ascontiguousarray(self.unit_of_link, dtype=np.intp),
+                np.ascontiguousarray(self.offsets, dtype=float))
+
+    @cached_property
     def links_in_order(self) -> np.ndarray | None:
         """The link at each chart position `(m,)` when every unit is a single link, else None."""
         return np.argsort(self.unit_of_link) if self.m == self.link_lengths.size else None
@@ -202,6 +210,11 @@ class Chart:
         many short rows comes with the units outer (C order, see `units_outer`), a few long rows
         as a transposed view; every temporary follows `d`'s order, so NumPy's inner loops run along the long
         axis (on `(K, m-1)` rows of six links they ran 4 entries at a time, 1.6x slower)."""
+        core = kernels()
+        if core is not None:  # the compiled core, row by row (this method's arithmetic below is its twin)
+            signs = np.broadcast_to(np.asarray(sigma, dtype=np.int8).T, (d.shape[1], self.m - 2))
+            core.chart_angles(d.T, signs, *self.kernel_arrays, float(self.base_angle), out)
+            return
         L = self.unit_lengths
         m, count = self.m, d.shape[1]
         cos, sin = triangle_rotation(d[:-1], d[1:], L[1:-1, None])

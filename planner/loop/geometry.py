@@ -1,11 +1,14 @@
 """Elementary geometry of closed chains: stable triangle angles, wrapping, closure residual and
-projection of a nearly closed configuration onto exact closure."""
+projection of a nearly closed configuration onto exact closure (the last two over rows of
+angles in the compiled core, whose numpy twins are `closure_residual_reference` and
+`projected_onto_closure_reference`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from planner._blocks import BLOCK, for_blocks
+from planner.core import kernels
 
 TWO_PI = 2.0 * np.pi
 
@@ -59,6 +62,18 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     `lengths` is `(n,)`, `theta` is `(n,)` or `(K, n)` (arrays or lists); returns a scalar
     array or `(K,)`. Rows are done in blocks (`row_blocks`).
     """
+    lengths = np.ascontiguousarray(lengths, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    core = kernels()
+    if core is None or theta.ndim != 2 or lengths.shape != theta.shape[1:]:
+        return closure_residual_reference(lengths, theta)
+    x, y = np.empty(theta.shape[0]), np.empty(theta.shape[0])
+    for_blocks(theta.shape[0], theta.shape[1], lambda lo, hi: core.closure_sums(theta[lo:hi], lengths, x[lo:hi], y[lo:hi]))
+    return np.hypot(x, y) / lengths.sum()
+
+
+def closure_residual_reference(lengths: object, theta: object) -> np.ndarray:
+    """`closure_residual` in numpy (the compiled core's twin)."""
     lengths = np.asarray(lengths, dtype=float)
     theta = np.asarray(theta, dtype=float)
     if theta.ndim < 2 or theta.size <= BLOCK:
@@ -119,7 +134,26 @@ def project_closure(lengths: object, theta: object, iterations: int = 4, tol: fl
 def projected_onto_closure(lengths: object, theta: object, iterations: int = 4,
                            tol: float = 1e-15) -> tuple[np.ndarray, np.ndarray]:
     """`project_closure`, and whether each row was seen to close to `tol` relative `(K,)`
-    (bool, or a scalar for `(n,)`): the rows not seen to need their residual measured."""
+    (bool, or a scalar for `(n,)`): the rows not seen to need their residual measured. In the
+    compiled core, row by row (`projected_onto_closure_reference` without it)."""
+    lengths = np.ascontiguousarray(lengths, dtype=float)
+    theta = np.array(theta, dtype=float, order="C", copy=True)
+    core = kernels()
+    if core is None or theta.ndim not in (1, 2) or lengths.shape != theta.shape[-1:]:
+        return projected_onto_closure_reference(lengths, theta, iterations, tol)
+    th = theta.reshape(-1, theta.shape[-1])
+    closed = np.zeros(th.shape[0], dtype=np.uint8)
+    limit = tol * float(lengths.sum())
+    for_blocks(th.shape[0], th.shape[1],
+               lambda lo, hi: core.project_rows(th[lo:hi], lengths, iterations, limit, closed[lo:hi]))
+    done = closed.astype(bool)
+    return (th[0], done[0]) if theta.ndim == 1 else (th, done)
+
+
+def projected_onto_closure_reference(lengths: object, theta: object, iterations: int = 4,
+                                     tol: float = 1e-15) -> tuple[np.ndarray, np.ndarray]:
+    """`projected_onto_closure` in numpy (the compiled core's twin): each block of rows stepped
+    together until all of them close."""
     lengths = np.asarray(lengths, dtype=float)
     theta = np.array(theta, dtype=float, copy=True)
     single = theta.ndim == 1

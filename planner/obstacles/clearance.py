@@ -21,6 +21,7 @@ import numpy as np
 
 from planner._blocks import BLOCK, for_blocks
 from planner.contract import DEFAULT_MAX_STEP, PATH_CLOSURE_TOL
+from planner.core import kernels
 from planner.errors import PathError, WorkLimitError
 from planner.loop.geometry import closure_residual, projected_onto_closure
 from planner.loop.linkage import Linkage
@@ -87,8 +88,16 @@ def half_travel(moved: np.ndarray) -> np.ndarray:
 
 def _half_travel(lengths: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
     """`(R, n-1)`: `D_i / 2` of each moving link over the steps from `before (R, n)` to
-    `after (R, n)` (`path[:-1]` and `path[1:]` for a path's steps)."""
-    return half_travel(np.abs(after - before) * lengths)
+    `after (R, n)` (`path[:-1]` and `path[1:]` for a path's steps), in the compiled core
+    (`half_travel` without it)."""
+    core = kernels()
+    if core is None:
+        return half_travel(np.abs(after - before) * lengths)
+    out = np.empty((before.shape[0], before.shape[1] - 1))
+    lengths = np.ascontiguousarray(lengths, dtype=float)
+    for_blocks(before.shape[0], before.shape[1],
+               lambda lo, hi: core.half_travel(before[lo:hi], after[lo:hi], lengths, out[lo:hi]))
+    return out
 
 
 def _caps(margin: float, need: np.ndarray, slack: float) -> np.ndarray:
@@ -208,6 +217,35 @@ class _Budget:
                                      limit=self.limit, estimate=self.samples)
 
 
+class _Growing:
+    """Arrays that share their first axis, grown at its end by doubling their capacity (a block's
+    rows while its steps are split, or its steps): `arrays` the filled part, `count` rows."""
+
+    def __init__(self, *arrays: np.ndarray) -> None:
+        self.count, self._arrays = arrays[0].shape[0], list(arrays)
+
+    @property
+    def arrays(self) -> list[np.ndarray]:
+        """The arrays' filled rows (views)."""
+        return [a[:self.count] for a in self._arrays]
+
+    def append(self, *values: np.ndarray) -> np.ndarray:
+        """Append rows, one value per array, and return their indices."""
+        added = values[0].shape[0]
+        if self.count + added > self._arrays[0].shape[0]:
+            size = max(2 * self._arrays[0].shape[0], self.count + added)
+            grown = []
+            for arr in self._arrays:
+                bigger = np.empty((size,) + arr.shape[1:], dtype=arr.dtype)
+                bigger[:self.count] = arr[:self.count]
+                grown.append(bigger)
+            self._arrays = grown
+        for arr, value in zip(self._arrays, values, strict=True):
+            arr[self.count:self.count + added] = value
+        self.count += added
+        return np.arange(self.count - added, self.count)
+
+
 class _Steps:
     """A block of a path's steps, certified when built: samples `offset .. offset + k - 1` of
     the path, `arr (k, n)` (the `CollisionError`s name those), split where uncertain.
@@ -262,46 +300,63 @@ class _Steps:
         return self.dist[:, 1:] >= self.capped_at[:, 1:]
 
     def _split(self, budget: _Budget) -> None:
-        L, obs = self.linkage.lengths, self.obs
+        """Split the uncertain steps until each is certified (or a collision is raised). Only the
+        steps still uncertain are worked on: the midpoints are appended as rows, each step knows
+        its two rows, and the block is put back in order along the path once at the end."""
+        L, obs, margin = self.linkage.lengths, self.obs, self.obs.margin
+        k = self.path.shape[0]
+        rows = _Growing(self.path, self.position, self.dist, self.which, self.capped_at)
+        steps = _Growing(np.arange(k - 1), np.arange(1, k), self.half)  # each step's rows and D_i / 2
+        active = np.arange(k - 1)
         for halving in range(MAX_HALVINGS + 1):
-            half = self.half
+            path, position, dist, which, capped_at = rows.arrays
+            left, right, half = steps.arrays
+            a, b, h = left[active], right[active], half[active]
             if not self.exact:
-                clear, inexact = self.clear, self._inexact()
-                before, after = (~is_clear(side - half, obs.margin) for side in (clear[:-1], clear[1:]))
-                loose = np.union1d(np.flatnonzero((before & inexact[:-1]).any(axis=1)),
-                                   np.flatnonzero((after & inexact[1:]).any(axis=1)) + 1)
+                da, db = dist[a, 1:], dist[b, 1:]
+                before = (~is_clear(da - margin - h, margin) & (da >= capped_at[a, 1:])).any(axis=1)
+                after = (~is_clear(db - margin - h, margin) & (db >= capped_at[b, 1:])).any(axis=1)
+                loose = np.union1d(a[before], b[after])
                 if loose.size:  # a lower bound too low for a step (its cap was set for longer steps): measure
-                    self.measure(loose, np.inf)
-            uncertain = np.flatnonzero(~is_clear(_step_bounds(self.clear, half), obs.margin).all(axis=1))
+                    caps = np.full((loose.size, path.shape[1]), np.inf)
+                    dist[loose], which[loose] = link_clearance(self.linkage, path[loose], obs, caps)
+                    capped_at[loose] = caps
+            uncertain = np.flatnonzero(~is_clear(np.minimum(dist[a, 1:], dist[b, 1:]) - margin - h, margin).all(axis=1))
             if not uncertain.size:
-                return
-            arr, position = self.path, self.position
+                break
+            a, b, split = a[uncertain], b[uncertain], active[uncertain]
+            first = int(position[a].min())
             if halving == MAX_HALVINGS:
-                first = int(position[uncertain[0]])
-                raise _collision(obs, self.clear, self.which, position, uncertain[:1] + np.arange(2),
+                at = int(np.argmin(position[a]))
+                raise _collision(obs, dist[:, 1:] - margin, which, position, np.array([a[at], b[at]]),
                                  f"the path cannot be certified clear between samples {first} and {first + 1} (split "
                                  f"down to max_step / {2 ** MAX_HALVINGS})")
             budget.take(uncertain.size)
-            mids, closed = projected_onto_closure(L, 0.5 * (arr[uncertain] + arr[uncertain + 1]))
+            mids, closed = projected_onto_closure(L, 0.5 * (path[a] + path[b]))
             if not closure_residual(L, mids[~closed]).max(initial=0.0) <= PATH_CLOSURE_TOL:
-                raise PathError(f"the path's step from sample {int(position[uncertain[0]])} is too long to split on "
-                                "the loop closure")
-            first_half, second_half = _half_travel(L, arr[uncertain], mids), _half_travel(L, mids, arr[uncertain + 1])
+                raise PathError(f"the path's step from sample {first} is too long to split on the loop closure")
+            first_half, second_half = _half_travel(L, path[a], mids), _half_travel(L, mids, path[b])
             caps = (np.full(mids.shape, np.inf) if self.exact else
-                    _caps(obs.margin, np.maximum(first_half, second_half), self.slack))
+                    _caps(margin, np.maximum(first_half, second_half), self.slack))
             mid_dist, mid_which = link_clearance(self.linkage, mids, obs, caps)
-            at = uncertain + 1
-            self.path = np.insert(arr, at, mids, axis=0)
-            half[uncertain] = first_half
-            self.half = np.insert(half, at, second_half, axis=0)
-            self.position = np.insert(position, at, 0.5 * (position[uncertain] + position[uncertain + 1]))
-            self.dist, self.which = np.insert(self.dist, at, mid_dist, axis=0), np.insert(self.which, at, mid_which, axis=0)
-            self.capped_at = np.insert(self.capped_at, at, caps, axis=0)
-            hit = ~is_clear(mid_dist[:, 1:] - obs.margin, obs.margin).all(axis=1)
+            new = rows.append(mids, 0.5 * (position[a] + position[b]), mid_dist, mid_which, caps)
+            hit = ~is_clear(mid_dist[:, 1:] - margin, margin).all(axis=1)
             if hit.any():
-                rows = at + np.arange(at.size)  # where the midpoints now sit
-                raise _collision(obs, self.clear, self.which, self.position, rows[hit][:1],
+                path, position, dist, which, _ = rows.arrays
+                raise _collision(obs, dist[:, 1:] - margin, which, position, new[hit][:1],
                                  "the path collides between samples")
+            half[split], right[split] = first_half, new  # step (a, b) becomes (a, mid) and (mid, b)
+            active = np.concatenate([split, steps.append(new, b, second_half)])
+        if rows.count > k:
+            path, position, dist, which, capped_at = rows.arrays
+            left, _, half = steps.arrays
+            order = np.argsort(position, kind="stable")
+            rank = np.empty_like(order)
+            rank[order] = np.arange(order.size)
+            self.half = np.empty_like(half)
+            self.half[rank[left]] = half
+            self.path, self.position = path[order], position[order]
+            self.dist, self.which, self.capped_at = dist[order], which[order], capped_at[order]
 
     def loose(self) -> tuple[float, np.ndarray, np.ndarray]:
         """The least exact bound over these steps, and the steps whose least bound comes from a

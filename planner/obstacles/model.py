@@ -19,10 +19,12 @@ from functools import cached_property
 import numpy as np
 
 from planner._blocks import for_blocks
+from planner.core import kernels
 from planner.errors import PlannerError
 from planner.loop.linkage import Linkage
 
-__all__ = ["Obstacle", "ObstacleError", "Obstacles", "closest_points", "link_clearance", "winding_numbers"]
+__all__ = ["Obstacle", "ObstacleError", "Obstacles", "closest_points", "link_clearance", "link_clearance_reference",
+           "winding_numbers"]
 
 #: A polygon whose hull's area is at most this fraction of its bounding box's squared size is
 #: degenerate (collinear or repeated vertices).
@@ -298,6 +300,22 @@ class _Packed:
         """About the temporaries per link of `_all_distances` (sizes its row blocks)."""
         return max(8, 2 * (self.circles.size + self.vx.size))
 
+    @cached_property
+    def per_obstacle(self) -> tuple[np.ndarray, ...]:
+        """The compiled core's arrays (`planner._core.link_clearance`), each `(M,)`: kind (0 a point
+        or disc, 1 a polygon), centre `px, py` and `radius`, anchor `ox, oy`, `reach`, and each
+        polygon's vertices `lo .. hi`; then the vertices' `vx, vy, ex, ey, einv` `(V,)`."""
+        M = self.count
+        kind, px, py, radius = np.zeros(M, dtype=np.int32), np.zeros(M), np.zeros(M), np.zeros(M)
+        lo, hi = np.zeros(M, dtype=np.intp), np.zeros(M, dtype=np.intp)
+        kind[self.polygons] = 1
+        px[self.circles], py[self.circles], radius[self.circles] = self.cx, self.cy, self.radius
+        for j, (a, b) in zip(self.polygons.tolist(), self.spans, strict=True):
+            lo[j], hi[j] = a, b
+        anchors = np.array(self.anchors, dtype=float).reshape(M, 2)
+        return (kind, px, py, radius, np.ascontiguousarray(anchors[:, 0]), np.ascontiguousarray(anchors[:, 1]),
+                np.array(self.reaches, dtype=float), lo, hi, self.vx, self.vy, self.ex, self.ey, self.einv)
+
 
 def _all_distances(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, inv: np.ndarray,
                    packed: _Packed) -> np.ndarray:
@@ -337,8 +355,33 @@ def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
         together, then of each link (its midpoint, half its length), against each obstacle's.
         Those bounds cost a small part of an exact distance, so a path whose links are mostly
         far from the obstacles is measured in about the time of its joint positions.
-    Rows are done in blocks.
+    Rows are done in blocks, in the compiled core (`link_clearance_reference` without it).
     """
+    core = kernels()
+    if core is None:
+        return link_clearance_reference(linkage, path, obstacles, cap)
+    th = np.atleast_2d(np.asarray(path, dtype=float))
+    rows, n = th.shape
+    dist = np.full((rows, n), np.inf)
+    which = np.zeros((rows, n), dtype=np.int64)
+    if not len(obstacles):
+        return dist, which
+    caps = np.broadcast_to(np.asarray(cap, dtype=float), (rows, n))
+    exact = not np.isfinite(caps).any()
+    lengths = np.ascontiguousarray(linkage.lengths, dtype=float)
+    arrays = obstacles.packed.per_obstacle
+
+    def block(lo: int, hi: int) -> None:
+        core.link_clearance(th[lo:hi], lengths, caps[lo:hi], exact, *arrays, dist[lo:hi], which[lo:hi])
+
+    for_blocks(rows, n, block)
+    return dist, which
+
+
+def link_clearance_reference(linkage: Linkage, path: object, obstacles: Obstacles,
+                             cap: object = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """`link_clearance` in numpy (the compiled core's twin): the same bounds and distances, each
+    step over a block of rows at once."""
     th = np.atleast_2d(np.asarray(path, dtype=float))
     rows, n = th.shape
     dist = np.full((rows, n), np.inf)
