@@ -25,6 +25,7 @@ import time
 import httpx
 import numpy as np
 
+from bench._cli import exit_on_sigterm
 from bench._table import header, row
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
@@ -128,6 +129,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="small memory cases (CI)")
     args = parser.parse_args()
+    exit_on_sigterm()
     r = recovery()
     print(header("after SIGKILL of both workers mid-refine", "seconds"))
     print(row(f"the killed request answered ({r['status']})", f"{r['answered']:.2f}"))

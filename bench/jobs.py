@@ -31,6 +31,7 @@ import orjson
 import redis as redis_lib
 
 import planner
+from bench._cli import exit_on_sigterm
 from bench._table import header, row
 from planner import core
 from planner.examples import fig1_six_bars
@@ -295,6 +296,7 @@ def main() -> None:
     parser.add_argument("--large", type=int, default=None, metavar="N",
                         help="instead: one batch of N items through Redis on 2 workers, with memory while fetched")
     args = parser.parse_args()
+    exit_on_sigterm()
     if args.large:
         print(table_large(run_large(args.large)))
         return

@@ -21,6 +21,7 @@ import numpy as np
 import orjson
 
 import planner
+from bench._cli import exit_on_sigterm
 from bench._table import header, row
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
@@ -73,6 +74,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="1 s per scenario, 2,000 links for the big plan")
     parser.add_argument("--clients", type=int, default=8)
     args = parser.parse_args()
+    exit_on_sigterm()
     seconds = 1.0 if args.quick else 5.0
     big_n = 2000 if args.quick else 10_000
     port = free_port()
