@@ -217,6 +217,14 @@ class _Budget:
                                      limit=self.limit, estimate=self.samples)
 
 
+def _measure_exactly(linkage: Linkage, obs: Obstacles, rows: np.ndarray, path: np.ndarray, dist: np.ndarray,
+                     which: np.ndarray, capped_at: np.ndarray) -> None:
+    """Measure `rows` of `path` exactly, in place in `dist`, `which` and `capped_at` (inf: exact)."""
+    caps = np.full((rows.size, path.shape[1]), np.inf)
+    dist[rows], which[rows] = link_clearance(linkage, path[rows], obs, caps)
+    capped_at[rows] = caps
+
+
 class _Growing:
     """Arrays that share their first axis, grown at its end by doubling their capacity (a block's
     rows while its steps are split, or its steps): `arrays` the filled part, `count` rows."""
@@ -285,14 +293,14 @@ class _Steps:
         """Measure `rows` again: exactly where a link's distance is below what certifies both
         steps beside it plus `above` (inf: everywhere)."""
         if self.exact or np.isinf(above):
-            caps = np.full((rows.size, self.path.shape[1]), np.inf)
-        else:
-            need = np.zeros((rows.size, self.path.shape[1] - 1))
-            inner = rows < self.half.shape[0]
-            need[inner] = self.half[rows[inner]]
-            after = rows > 0
-            need[after] = np.maximum(need[after], self.half[rows[after] - 1])
-            caps = _caps(self.obs.margin, need + above, self.slack)
+            _measure_exactly(self.linkage, self.obs, rows, self.path, self.dist, self.which, self.capped_at)
+            return
+        need = np.zeros((rows.size, self.path.shape[1] - 1))
+        inner = rows < self.half.shape[0]
+        need[inner] = self.half[rows[inner]]
+        after = rows > 0
+        need[after] = np.maximum(need[after], self.half[rows[after] - 1])
+        caps = _caps(self.obs.margin, need + above, self.slack)
         self.dist[rows], self.which[rows] = link_clearance(self.linkage, self.path[rows], self.obs, caps)
         self.capped_at[rows] = caps
 
@@ -318,9 +326,7 @@ class _Steps:
                 after = (~is_clear(db - margin - h, margin) & (db >= capped_at[b, 1:])).any(axis=1)
                 loose = np.union1d(a[before], b[after])
                 if loose.size:  # a lower bound too low for a step (its cap was set for longer steps): measure
-                    caps = np.full((loose.size, path.shape[1]), np.inf)
-                    dist[loose], which[loose] = link_clearance(self.linkage, path[loose], obs, caps)
-                    capped_at[loose] = caps
+                    _measure_exactly(self.linkage, obs, loose, path, dist, which, capped_at)
             uncertain = np.flatnonzero(~is_clear(np.minimum(dist[a, 1:], dist[b, 1:]) - margin - h, margin).all(axis=1))
             if not uncertain.size:
                 break

@@ -344,6 +344,17 @@ def _all_distances(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarra
     return out
 
 
+def _outputs(path: object, obstacles: Obstacles, cap: object
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """`link_clearance`'s inputs and outputs: the angles `(K, n)`, the distances (inf) and nearest
+    obstacles (0) to fill `(K, n)`, the caps broadcast to `(K, n)`, and whether every one is inf."""
+    th = np.atleast_2d(np.asarray(path, dtype=float))
+    dist = np.full(th.shape, np.inf)
+    which = np.zeros(th.shape, dtype=np.int64)
+    caps = np.broadcast_to(np.asarray(cap, dtype=float), th.shape)
+    return th, dist, which, caps, not np.isfinite(caps).any()
+
+
 def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
                    cap: object = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """For link angles `path (K, n)`: each link's distance to its nearest obstacle `(K, n)` (0
@@ -360,14 +371,10 @@ def link_clearance(linkage: Linkage, path: object, obstacles: Obstacles,
     core = kernels()
     if core is None:
         return link_clearance_reference(linkage, path, obstacles, cap)
-    th = np.atleast_2d(np.asarray(path, dtype=float))
+    th, dist, which, caps, exact = _outputs(path, obstacles, cap)
     rows, n = th.shape
-    dist = np.full((rows, n), np.inf)
-    which = np.zeros((rows, n), dtype=np.int64)
     if not len(obstacles):
         return dist, which
-    caps = np.broadcast_to(np.asarray(cap, dtype=float), (rows, n))
-    exact = not np.isfinite(caps).any()
     lengths = np.ascontiguousarray(linkage.lengths, dtype=float)
     arrays = obstacles.packed.per_obstacle
 
@@ -382,14 +389,10 @@ def link_clearance_reference(linkage: Linkage, path: object, obstacles: Obstacle
                              cap: object = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """`link_clearance` in numpy (the compiled core's twin): the same bounds and distances, each
     step over a block of rows at once."""
-    th = np.atleast_2d(np.asarray(path, dtype=float))
+    th, dist, which, caps, exact = _outputs(path, obstacles, cap)
     rows, n = th.shape
-    dist = np.full((rows, n), np.inf)
-    which = np.zeros((rows, n), dtype=int)
     if not len(obstacles):
         return dist, which
-    caps = np.broadcast_to(np.asarray(cap, dtype=float), (rows, n))
-    exact = not np.isfinite(caps).any()
     half = 0.5 * linkage.lengths
     inv = 1.0 / (linkage.lengths * linkage.lengths)  # a link's squared length is exact
     starts = np.arange(0, n, CHUNK)
