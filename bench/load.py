@@ -1,19 +1,31 @@
-"""Load benchmark: `nbar serve` on a loopback port, bounded concurrent clients for a fixed time
-per scenario (it stops by itself): requests per second and p50/p99 latency for six-bar plans,
-100-link plans and six-bar refinements; then a 10,000-link plan over HTTP as JSON and as .npy,
-from request to parsed array (httpx, and for npy also the standard library's http.client),
-against the plan alone in process.
+"""Load benchmark: `nbar serve` on a loopback port under closed-loop clients (`service.loadgen`, as
+wrk runs them), each scenario for a fixed time.
+
+1. Throughput: requests per second and p50/p99 latency for six-bar plans, 100-link plans and
+   six-bar refinements.
+2. Overload, `--workers 2` and default settings: the Fig. 1 six-bar plan, then a six-bar
+   refinement of 200 knots (a tenth of a second or more of a worker each), from 8, 32 and 256
+   connections: goodput (answers 200 per second) against the 8-connection run, the other
+   answers (each a 503 with Retry-After, or not), p99 and the longest answer; then one plan
+   right after, and what /metrics counted (refusals by reason, work dropped for departed
+   clients). With `--wrk` and Debian's wrk on the PATH, the plan's rows are measured by wrk too.
+3. A 10,000-link plan over HTTP as JSON and as .npy, from request to parsed array (httpx, and
+   for npy also the standard library's http.client), against the plan alone in process.
+
 Run: `python -m bench.load` (`--quick` for a short run).
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import http.client
 import io
 import os
+import re
+import shutil
 import statistics
+import subprocess
+import tempfile
 import time
 
 import httpx
@@ -26,30 +38,73 @@ from bench._table import header, row
 from planner.examples import fig1_six_bars
 from planner.random import random_problem
 from service.launch import free_port, nbar, start, stop
+from service.loadgen import Run, load
+
+#: The overload runs' connection counts (the issue's wrk runs).
+OVERLOAD_CONNECTIONS = (8, 32, 256)
 
 
 def _body(problem, **extra) -> dict:
     return {"lengths": problem.lengths.tolist(), "start": problem.start.tolist(), "goal": problem.goal.tolist(), **extra}
 
 
-async def _scenario(url: str, route: str, body: dict, clients: int, seconds: float) -> dict:
-    latencies, codes = [], []
-    deadline = time.perf_counter() + seconds
+def _metrics(port: int) -> dict[str, float]:
+    """Refusals by reason and dropped work by stage, from /metrics."""
+    text = httpx.get(f"http://127.0.0.1:{port}/metrics", timeout=10).text
+    found = re.findall(r'^nbar_(refusals|dropped)_total\{(?:reason|stage)="(\w+)"\} (\S+)$', text, flags=re.M)
+    return {f"{kind} {label}": float(value) for kind, label, value in found}
 
-    async def client(c: httpx.AsyncClient) -> None:
-        while time.perf_counter() < deadline:
+
+def _wrk(port: int, path: str, body: dict, connections: int, seconds: float) -> tuple[float, int, float]:
+    """wrk's run: answers 200 per second, other answers, p99 seconds."""
+    script = ('wrk.method = "POST"\nwrk.body = [[' + orjson.dumps(body).decode() + ']]\n'
+              'wrk.headers["Content-Type"] = "application/json"\n'
+              'done = function(s, latency, r)\n  io.write(string.format("STATS %d %d %d %d\\n", s.requests, '
+              's.errors.status, latency:percentile(99), s.duration))\nend\n')
+    with tempfile.NamedTemporaryFile("w", suffix=".lua") as f:
+        f.write(script)
+        f.flush()
+        out = subprocess.run(["wrk", "-t2", f"-c{connections}", f"-d{seconds:g}s", "-s", f.name,
+                              f"http://127.0.0.1:{port}{path}"], capture_output=True, text=True, check=True).stdout
+    requests, other, p99_us, duration_us = (int(x) for x in out.split("STATS ")[1].split()[:4])
+    return (requests - other) / (duration_us / 1e6), other, p99_us / 1e6
+
+
+def _overload_rows(name: str, runs: list[Run]) -> None:
+    base = runs[0].goodput
+    for r in runs:
+        others = [a for a in r.answers if a.status != 200]
+        told = sum(a.status == 503 and a.retry_after is not None for a in others)
+        print(row(name, r.connections, f"{r.goodput:.0f}", f"{r.goodput / base:.2f}", len(others), told,
+                  f"{r.percentile(99) * 1e3:.0f}", f"{r.longest():.2f}"))
+
+
+def overload(seconds: float, use_wrk: bool) -> None:
+    port = free_port()
+    proc = start([nbar(), "serve", "--port", str(port), "--workers", "2"], port)
+    six = fig1_six_bars()["connected"]
+    try:
+        load(port, "/v1/plan", _body(six), 8, 1.0)  # the workers' first plans
+        print(f"\nOverload: `nbar serve --workers 2`, default settings, {seconds:g} s per run\n")
+        print(header("request", "connections", "200/s", "against 8", "other answers", "503 + Retry-After",
+                     "p99 ms (200s)", "longest s"))
+        after = []
+        for name, path, body in (("six-bar plan", "/v1/plan", _body(six)),
+                                 ("six-bar refine, 200 knots", "/v1/refine", _body(six, knots=200))):
+            _overload_rows(name, [load(port, path, body, c, seconds) for c in OVERLOAD_CONNECTIONS])
             began = time.perf_counter()
-            r = await c.post(route, json=body)
-            latencies.append(time.perf_counter() - began)
-            codes.append(r.status_code)
-
-    began = time.perf_counter()
-    async with httpx.AsyncClient(base_url=url, timeout=60) as c:
-        await asyncio.gather(*(client(c) for _ in range(clients)))
-    elapsed = time.perf_counter() - began
-    lat = np.array(latencies) * 1e3
-    return {"requests": len(codes), "rps": len(codes) / elapsed, "p50": float(np.percentile(lat, 50)),
-            "p99": float(np.percentile(lat, 99)), "non_200": sum(c != 200 for c in codes)}
+            status = httpx.post(f"http://127.0.0.1:{port}/v1/plan", json=_body(six), timeout=30).status_code
+            after.append(f"after the {name} runs, {status} in {(time.perf_counter() - began) * 1e3:.0f} ms")
+        print("\nA plan right after: " + "; ".join(after))
+        if use_wrk:
+            print("\nThe plan's runs by wrk (-t2)\n")
+            print(header("connections", "200/s", "against 8", "other answers", "p99 ms"))
+            rates = [(c, *_wrk(port, "/v1/plan", _body(six), c, seconds)) for c in OVERLOAD_CONNECTIONS]
+            for c, rate, other, p99 in rates:
+                print(row(c, f"{rate:.0f}", f"{rate / rates[0][1]:.2f}", other, f"{p99 * 1e3:.0f}"))
+        print("\n/metrics over the whole run: " + ", ".join(f"{k} {v:.0f}" for k, v in sorted(_metrics(port).items())))
+    finally:
+        stop(proc)
 
 
 def _post(client: str, port: int, fmt: str, body: dict) -> bytes:
@@ -73,14 +128,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="1 s per scenario, 2,000 links for the big plan")
     parser.add_argument("--clients", type=int, default=8)
+    parser.add_argument("--wrk", action="store_true", help="the overload's plan runs by wrk too (Debian's wrk)")
     args = parser.parse_args()
     exit_on_sigterm()
+    if args.wrk and shutil.which("wrk") is None:
+        raise SystemExit("--wrk: no wrk on the PATH (apt-get install wrk)")
     seconds = 1.0 if args.quick else 5.0
     big_n = 2000 if args.quick else 10_000
     port = free_port()
     proc = start([nbar(), "serve", "--port", str(port)], port,
-                  env={"NBAR_WORKERS": os.environ.get("NBAR_WORKERS", "2"), "NBAR_QUEUE": "64", "NBAR_LOG_LEVEL": "WARNING"})
-    url = f"http://127.0.0.1:{port}"
+                 env={"NBAR_WORKERS": os.environ.get("NBAR_WORKERS", "2"), "NBAR_LOG_LEVEL": "WARNING"})
     six = fig1_six_bars()["connected"]
     hundred = random_problem(100, "connected", np.random.default_rng(100))
     scenarios = [("six-bar plan", "/v1/plan", _body(six), 1),
@@ -90,8 +147,9 @@ def main() -> None:
     try:
         print(header("scenario", "clients", "requests", "requests/s", "p50 ms", "p99 ms", "non-200"))
         for name, route, body, clients in scenarios:
-            r = asyncio.run(_scenario(url, route, body, clients, seconds))
-            print(row(name, clients, r["requests"], f"{r['rps']:.0f}", f"{r['p50']:.2f}", f"{r['p99']:.2f}", r["non_200"]))
+            r = load(port, route, body, clients, seconds)
+            print(row(name, clients, len(r.answers), f"{len(r.answers) / r.seconds:.0f}", f"{r.percentile(50, None) * 1e3:.2f}",
+                      f"{r.percentile(99, None) * 1e3:.2f}", sum(a.status != 200 for a in r.answers)))
         big = random_problem(big_n, "connected", np.random.default_rng(big_n))
         alone = []
         for _ in range(3):
@@ -115,6 +173,7 @@ def main() -> None:
             print(row(fmt, client, f"{len(content) / 1e6:.0f}", f"{med:.2f}", f"{med / alone:.2f}"))
     finally:
         stop(proc)
+    overload(seconds, args.wrk)
 
 
 if __name__ == "__main__":

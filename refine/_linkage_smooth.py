@@ -22,13 +22,13 @@ curve than the margin allows sends the solve round again with the margins double
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from threading import Lock
 
 import casadi as ca
 import numpy as np
 
+from planner import clock
 from planner.cache import BytesLRU
 from planner.contract import STEP_RTOL
 from planner.linkages.construct import Construction, Ops
@@ -182,7 +182,7 @@ def smooth_inputs(construction: Construction, U: np.ndarray, Q: np.ndarray, sign
     `signs` `(m,)` smoothed over `knots` knots, before `deadline` (a `time.perf_counter()` value)."""
     a = U.shape[1]
     sg = tuple(int(x) for x in signs)
-    if not _cached(construction, knots, sg) and time.perf_counter() + build_seconds(construction, knots) > deadline:
+    if not _cached(construction, knots, sg) and clock.now() + build_seconds(construction, knots) > deadline:
         return SmoothedInputs(f"time limit: building the transcription of {knots} knots would take about "
                               f"{build_seconds(construction, knots):.2g} s", U[[0, -1]], None, None, None, None, None, 0, 0,
                               False)
@@ -200,7 +200,7 @@ def smooth_inputs(construction: Construction, U: np.ndarray, Q: np.ndarray, sign
     status = "not solved"
     knot_inputs = x0
     for _ in range(MARGIN_ROUNDS):
-        if time.perf_counter() >= deadline:
+        if clock.now() >= deadline:
             status = "time limit"
             break
         with built.busy:

@@ -21,6 +21,7 @@ from enum import StrEnum
 import numpy as np
 
 import planner
+from planner import clock
 from planner.dynamics import Dynamics, Inertia, inverse_dynamics
 from planner.loop.geometry import TWO_PI
 
@@ -241,7 +242,7 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
             problem = str(exc)
         if problem is not None:
             return _Attempt(None, Status.FALLBACK, f"the refined path failed its check ({problem})", solved, bounds)
-        if time.perf_counter() > limit_at:
+        if clock.now() > limit_at:
             return _Attempt(None, Status.FALLBACK, f"the time limit of {opts.time_limit_s:g} s ran out while the "
                             "refined path was sampled densely", solved, bounds)
         dense_d = distance(L, dense)
@@ -253,7 +254,7 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
             cleared = clearing.check(dense)
             if cleared is None:
                 reason = f"the refined path is not certified clear of the obstacles ({clearing.failure})"
-                if time.perf_counter() > deadline:
+                if clock.now() > deadline:
                     reason += f", and the time limit of {opts.time_limit_s:g} s left no time to solve again"
                     break
                 continue
@@ -265,7 +266,7 @@ def _solves(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
             clear = "" if cleared is None else f"; certified clear of the obstacles by {cleared.min:.3g}"
             return _Attempt(dense, status, f"refined: {result.message}{kept}{clear}", solved, bounds)
         reason = f"the refined path breaks {short.describe()}"
-        if time.perf_counter() > deadline:
+        if clock.now() > deadline:
             reason += f", and the time limit of {opts.time_limit_s:g} s left no time to solve again"
             break
         tightening = bounds.tightened(tightening, short)
@@ -284,7 +285,7 @@ def _smooth(linkage: planner.Linkage, unit: planner.Linkage, original: np.ndarra
     original_d = InputDistance(unit.lengths, original)
     out = _solves(linkage, unit, original, original_d, init, opts, mech, opts.singular_floor, deadline, limit_at, metrics,
                   clearing)
-    if out.path is None and out.floor_active and time.perf_counter() < deadline:
+    if out.path is None and out.floor_active and clock.now() < deadline:
         given_up = f"the singularity floor of {opts.singular_floor:g} could not be kept ({out.message})"
         out = _solves(linkage, unit, original, original_d, init, opts, mech, 0.0, deadline, limit_at, metrics, clearing)
         out.message += f"; {given_up}" if out.path is None else f" ({given_up})"
@@ -388,7 +389,7 @@ def refine(lengths: object, path: object, knots: int | None = None, max_step: fl
         _require_holding(linkage, inertia, actuated, final, torque, joint_names)  # type: ignore[arg-type]
     if bounds is None:
         times, vel, acc = unit_duration(final)
-    elif time.perf_counter() + time_optimal_seconds(final.shape[0], n) > limit_at:
+    elif clock.now() + time_optimal_seconds(final.shape[0], n) > limit_at:
         times, vel, acc = unit_duration(final)
         message += (f"; the time limit of {opts.time_limit_s:g} s leaves no time for TOPP-RA on {final.shape[0]} "
                     "samples: unit-duration times given, untimed")

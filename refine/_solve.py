@@ -23,6 +23,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 import planner
+from planner import clock
 
 from . import _structured, _transcription
 from ._clearance import ClearRows
@@ -74,7 +75,7 @@ def _ipopt(linkage: planner.Linkage, init: np.ndarray, start_inner: np.ndarray, 
     slots = 0 if clear is None else clear.slots
     key = _transcription.key(n, knots, margins, opts.max_iter, opts.tol, joints, slots)
     if key not in _transcription.cached_keys() and \
-            time.perf_counter() + BUILD_SECONDS_PER_ENTRY * n * knots * (1 + slots) > deadline:
+            clock.now() + BUILD_SECONDS_PER_ENTRY * n * knots * (1 + slots) > deadline:
         return None
     began = time.perf_counter()
     tr, cached = _transcription.get(n, knots, margins, opts.max_iter, opts.tol, joints, slots)

@@ -46,6 +46,7 @@ import numpy as np
 import scipy.linalg
 
 import planner
+from planner import clock
 from planner.cache import bytes_lru
 
 from ._paths import largest_steps
@@ -416,7 +417,7 @@ def _newton_step(q: np.ndarray, h: np.ndarray, ax: np.ndarray, ay: np.ndarray, g
             reduced = None  # the Schur path, which has its own checks
     shift = 0.0  # Ipopt's rule: no shift first, then a third of the last one, then growing
     for _ in range(40):
-        if time.perf_counter() > deadline:
+        if clock.now() > deadline:
             return None
         if reduced is not None:
             step = reduced.step(h.T, g.T, shift)
@@ -480,20 +481,20 @@ def solve(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, init: np.nda
             return StructuredResult(x, Outcome.CONVERGED, it, f, stationarity, shifts)
         if it == max_iter:
             return StructuredResult(x, Outcome.MAX_ITER, it, f, stationarity, shifts)
-        if now + (iteration if it else 0.0) > deadline:
+        if clock.called_off() or now + (iteration if it else 0.0) > deadline:
             return StructuredResult(x, Outcome.TIME_LIMIT, it, f, stationarity, shifts)
         h = -ell * (lam[:, :1] * c + lam[:, 1:] * s)  # curvature of lam . c, (m, n')
         closure = np.stack([np.cos(x) @ lengths, np.sin(x) @ lengths])  # (2, m), ~0 on the manifold
         newton = _newton_step(q, h.T, ax.T, ay.T, g.T, closure.ravel(), shift, deadline)
         if newton is None:
-            late = time.perf_counter() > deadline
+            late = clock.now() > deadline
             return StructuredResult(x, Outcome.TIME_LIMIT if late else Outcome.STALLED, it, f, stationarity, shifts)
         step, shift = newton
         shifts += shift > 0
         slope = float(np.sum(g * step))
         alpha, accepted = 1.0, False
         for _ in range(MAX_HALVINGS):
-            if time.perf_counter() > deadline:
+            if clock.now() > deadline:
                 return StructuredResult(x, Outcome.TIME_LIMIT, it, f, stationarity, shifts)
             trial = x.copy()
             trial[:, 1:] += alpha * step

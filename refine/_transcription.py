@@ -42,6 +42,7 @@ from typing import cast
 import casadi as ca
 import numpy as np
 
+from planner import clock
 from planner.cache import BytesLRU
 
 #: Transcriptions kept per process (least recently used dropped first); NBAR_REFINE_CACHE_SIZE,
@@ -133,7 +134,7 @@ class _Deadline(ca.Callback):
         iteration, self.last, self.calls = now - self.last, now, self.calls + 1
         if self.calls > 1:  # the first call's interval is Ipopt's set-up, not an iteration
             self.longest = max(self.longest, iteration)
-        return [1 if now + max(iteration, self.previous) > self.deadline else 0]
+        return [1 if clock.called_off() or now + max(iteration, self.previous) > self.deadline else 0]
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from pydantic import BaseModel
 
 import refine
-from service.models import PlotRequest, RefineRequest
+from service.admission import BYTES_PER_LINK, Cost
+from service.models import MechanismModel, PlotRequest, RefineRequest
 from service.settings import Settings
 
 #: The refinement a plot draws with `refine: true` (the refiner's defaults).
@@ -61,3 +62,19 @@ class Caps:
         if cells > self.max_refine_cells:
             raise TooLarge(f"{what}`knots` x links = {knots} x {n} = {cells}, more than the {self.max_refine_cells} "
                            "allowed (NBAR_MAX_REFINE_CELLS): use fewer knots")
+
+
+def cost_of(kind: str, body: BaseModel | bytes) -> Cost:
+    """What the request of endpoint `kind` is expected to cost a worker (`service.admission`): by
+    links (knots x links for a refinement), its kind told apart by obstacles and linkages; a large
+    body, which the main process does not parse, as a kind of its own, by its links as its bytes
+    tell them (`BYTES_PER_LINK`)."""
+    if isinstance(body, bytes):
+        return Cost(f"{kind}:large", len(body) / BYTES_PER_LINK)
+    mechanism = getattr(body, "mechanism", None)
+    tag = ":linkage" if mechanism is not None and not isinstance(mechanism, MechanismModel) else \
+        ":obstacles" if getattr(body, "obstacles", None) else ""
+    units = body.links  # type: ignore[attr-defined]
+    if isinstance(body, RefineRequest):
+        units *= body.knots
+    return Cost(kind + tag, units)

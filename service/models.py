@@ -767,7 +767,8 @@ ERRORS: Responses = {
     413: {"model": ErrorMessage | WorkLimit, "description": "request body, number of links or work past a cap"},
     422: {"model": InvalidInput, "description": "invalid input, located at the field at fault"},
     500: {"model": InternalError, "description": "an internal check failed (not the client's fault); quote the request id"},
-    503: {"model": ErrorMessage, "description": "overloaded: every worker busy and the queue full (see Retry-After)"},
+    503: {"model": ErrorMessage, "description": "not admitted now: the expected wait past NBAR_MAX_WAIT_S, the queue "
+                                                "or the connection limit full, or shutting down (see Retry-After)"},
     504: {"model": ErrorMessage, "description": "the request exceeded its time limit"},
 }
 

@@ -10,7 +10,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
 class Settings(BaseSettings):
-    """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
+    """NBAR_WORKERS, NBAR_QUEUE, NBAR_MAX_WAIT_S, NBAR_MAX_LINKS, NBAR_MAX_PLAN_CELLS, NBAR_MAX_REFINE_CELLS,
     NBAR_MAX_BODY_BYTES, NBAR_REQUEST_TIMEOUT_S, NBAR_REFINE_TIME_LIMIT_S, NBAR_REFINE_CACHE_SIZE,
     NBAR_REFINE_CACHE_BYTES, NBAR_REFINE_STEP_BYTES,
     NBAR_MAX_CONNECTIONS, NBAR_HEADER_TIMEOUT_S, NBAR_BODY_STALL_S, NBAR_SHUTDOWN_GRACE_S, NBAR_API_KEY,
@@ -22,7 +22,10 @@ class Settings(BaseSettings):
 
     workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=1, le=256,
                          description="worker processes for planning and refinement")
-    queue: int = Field(default=8, ge=0, le=10_000, description="requests that may wait for a worker")
+    queue: int = Field(default=256, ge=0, le=10_000, description="most requests that may wait for a worker")
+    max_wait_s: float = Field(default=2.0, gt=0, le=600,
+                              description="longest expected wait for a worker before a request is refused (503 with "
+                                          "Retry-After)")
     max_links: int = Field(default=20_000, ge=3, description="largest n accepted (413 past it)")
     max_plan_cells: int = Field(default=30_000_000, ge=1000,
                                 description="largest samples x links of a path (413 past it; 240 MB as float64)")

@@ -13,6 +13,7 @@ import orjson
 import pytest
 import redis as redis_lib
 
+from service.admission import Refusal
 from service.caps import Caps
 from service.cli import main
 from service.http.app import create_app
@@ -38,10 +39,10 @@ class FullPool:
     def __init__(self, full: int) -> None:
         self.full, self.calls = full, 0
 
-    async def run(self, timeout_s, fn, *args):
+    async def run(self, timeout_s, fn, *args, cost=None):
         self.calls += 1
         if self.calls <= self.full:
-            raise Overloaded()
+            raise Overloaded(Refusal("wait", "busy", 1))
         return fn(*args)
 
 

@@ -247,14 +247,14 @@ def test_a_pool_is_ready_only_once_its_workers_answered():
 
     from service.pool import WorkerPool
 
-    pool = WorkerPool(2, 0)
+    pool = WorkerPool(2, 0, 2.0)
     try:
         assert not pool.ready and not pool.serving()
         asyncio.run(pool.warm_up())
         assert pool.ready and pool.serving() and pool.alive_workers() == 2
     finally:
         pool.shutdown()
-    broken = WorkerPool(1, 0, refine_cache_size=0)  # its worker's initializer raises ValueError
+    broken = WorkerPool(1, 0, 2.0, refine_cache_size=0)  # its worker's initializer raises ValueError
     try:
         with pytest.raises(Exception):  # noqa: B017 - pebble reports the failed start-up its own way
             asyncio.run(broken.warm_up(timeout_s=20))

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import clock
 from planner.errors import OptionError, PathError
 from planner.loop.chart import MIN_DIAGONAL, Chart
 from planner.loop.flips import Leg, resolve_signs
@@ -270,7 +271,7 @@ def _search(grid: _Grid, starts: np.ndarray, goals: np.ndarray, blocked: set[tup
     while frontier.size:
         if reached.size:
             return path_to(int(reached[0])), used, True
-        if time.perf_counter() > deadline:
+        if clock.now() > deadline:
             return None, used, False
         a, b, kind = grid.neighbours(frontier)
         fresh = grid.ok[b] & (parent[b] == -2)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import clock
 from planner.errors import ConstructionError
 from planner.loop.chart import Chart, Coordinates, random_point
 from planner.loop.flips import EmptyFace, Leg, flip_legs, resolve_signs
@@ -170,7 +171,7 @@ def rrt_connect(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstacles
     side = linkage.component(start)
     grow, other = from_start, from_goal
     target: _Point | None = goal_point  # first the chart's own route to the goal
-    while time.perf_counter() < deadline and len(grow) + len(other) < 2 * MAX_NODES:
+    while clock.now() < deadline and len(grow) + len(other) < 2 * MAX_NODES:
         if target is None:
             d, s = random_point(chart.unit_lengths, rng)
             target = _Point(d, s, chart.angles(d[None], s)[0])

@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from planner import clock
 from planner.contract import DEFAULT_MAX_STEP, DEFAULT_STRATEGY
 from planner.errors import OptionError
 from planner.loop.complete import PlanResult, plan
@@ -120,7 +121,7 @@ def _grid_searches(linkage: Linkage, start: np.ndarray, goal: np.ndarray, obstac
         if finer is None:
             break
         estimate = REFINE_SAFETY * last.seconds * grid_nodes(k, finer) / grid_nodes(k, last.resolution)
-        if time.perf_counter() + estimate > deadline:
+        if clock.now() + estimate > deadline:
             break
         answers.append(grid_search(linkage, start, goal, obstacles, sampling, finer, deadline))
     return answers[-1], answers

@@ -215,6 +215,7 @@ def _serve(args: argparse.Namespace) -> int:
     settings = Settings(**overrides)
     app = create_app(settings)
     HeaderTimeoutProtocol.header_timeout_s = settings.header_timeout_s
+    HeaderTimeoutProtocol.max_connections = settings.max_connections
 
     class Server(uvicorn.Server):
         """On SIGTERM (or Ctrl-C) the pool starts draining at once: new jobs get 503, running
@@ -228,11 +229,11 @@ def _serve(args: argparse.Namespace) -> int:
             super().handle_exit(sig, frame)
 
     # idle keep-alive connections close after 5 s, a request head must arrive within
-    # NBAR_HEADER_TIMEOUT_S, and past `max_connections` open connections new ones get 503
+    # NBAR_HEADER_TIMEOUT_S, and past `max_connections` open connections new ones get 503 (the
+    # protocol and the app's door, not uvicorn's limit_concurrency)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", timeout_keep_alive=5,
                             http=HeaderTimeoutProtocol,
-                            timeout_graceful_shutdown=int(settings.shutdown_grace_s) + 5,
-                            limit_concurrency=settings.max_connections)
+                            timeout_graceful_shutdown=int(settings.shutdown_grace_s) + 5)
     Server(config).run()
     return 0
 

@@ -1,6 +1,7 @@
 """The ASGI app (`service.app:app`): routers, middleware, error handlers and the worker pool.
 
-Middleware, outermost first: request id, log and metrics (and a JSON 500 for anything that
+Middleware, outermost first: the door (refusals past the connection limit or the wait bound,
+answered before the body is read); request id, log and metrics (and a JSON 500 for anything that
 escapes); the API key, checked before any body is read; the body size limit (413 before
 parsing, chunked bodies too); CORS when configured. Bodies are validated by `service.body`
 (off the event loop when large). The lifespan starts and warms the pool, and on shutdown lets
@@ -9,6 +10,7 @@ in-flight jobs finish for `shutdown_grace_s` before it stops every worker.
 
 from __future__ import annotations
 
+import gc
 import logging
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
@@ -24,6 +26,7 @@ from service.caps import Caps, TooLarge
 from service.endpoints import spool
 from service.http.api_key import ApiKey
 from service.http.body_limit import BodyLimit
+from service.http.door import Door
 from service.http.handlers import field_error, internal_error, invalid_body, jobs_unavailable, too_large, validation_error, work_limit
 from service.http.metrics import Metrics
 from service.http.request_log import RequestLog
@@ -59,6 +62,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.pool = WorkerPool.of(settings)
         spool.sweep()  # answers a killed server left behind
         await app.state.pool.warm_up()
+        gc.collect()
+        gc.freeze()  # what start-up made lives on: collections under load need not scan it
         app.state.jobs = job_backend(settings, lambda: app.state.pool)
         yield
         await app.state.jobs.close()
@@ -98,6 +103,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                        max_stream_bytes=settings.max_batch_bytes)
     app.add_middleware(ApiKey, key=settings.api_key)
     app.add_middleware(RequestLog, metrics=app.state.metrics)
+    app.add_middleware(Door, pool=lambda: app.state.pool, metrics=app.state.metrics, timeout_s=settings.request_timeout_s,
+                       max_connections=settings.max_connections)
     return app
 
 

@@ -16,6 +16,7 @@ import logging
 import time
 from collections.abc import AsyncIterator, Callable
 
+from service.admission import Cost
 from service.caps import Caps
 from service.jobqueue import policy, work
 from service.jobqueue.records import FINAL, JobRecord, JobStatus
@@ -101,11 +102,12 @@ class EmbeddedJobs:
     async def _chunk(self, rec: JobRecord, k: int, limit: asyncio.Semaphore) -> None:
         pool = self.pool()
         args = (rec.item_operation, self.chunks[rec.id][k], k * rec.chunk_size, rec.batch, self.caps)
+        cost = Cost(f"job:{rec.item_operation}", policy.items_in(rec.total, rec.chunk_size, k))
         async with limit:
             deaths = 0
             while True:
                 try:
-                    out = await pool.run(self.timeout_s, work.run_chunk, *args)
+                    out = await pool.run(self.timeout_s, work.run_chunk, *args, cost=cost)
                     break
                 except Overloaded:  # direct requests hold every slot: wait for one (not a try)
                     await asyncio.sleep(policy.FULL_POOL_WAIT_S)
