@@ -205,13 +205,15 @@ class WorkerPool:
         return (timeout_s + WORKER_START_S) * math.ceil(self.capacity / self.workers)
 
     async def run(self, timeout_s: float, fn: Callable[..., Any], *args: Any, cost: Cost | None = None,
-                  gone: Awaitable[Any] | None = None) -> Any:
+                  gone: Awaitable[Any] | None = None, admit: bool = True) -> Any:
         """`fn(*args)` in a worker, stopped (`TimedOut`, its worker replaced) `timeout_s` after the
         worker started it: time in the queue, or a replacement worker's start, does not count.
         `cost` is what the job is expected to take (default one unit of kind "job"); when `gone`
-        completes first (the client left), the job is dropped or called off (`ClientGone`)."""
+        completes first (the client left), the job is dropped or called off (`ClientGone`).
+        `admit=False` (a job's chunk, which is there to wait) skips the admission rule: the job
+        still counts as work ahead of the others."""
         refused = self.refusal(timeout_s)
-        if refused is not None:
+        if refused is not None and admit:
             raise Overloaded(refused)
         cost = cost or Cost("job")
         ticket = _Ticket(fn, args, timeout_s, cost, self.costs.estimate(cost))

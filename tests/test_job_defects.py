@@ -13,7 +13,7 @@ import orjson
 import pytest
 import redis as redis_lib
 
-from service.admission import Refusal
+from service.admission import Cost
 from service.caps import Caps
 from service.cli import main
 from service.http.app import create_app
@@ -23,41 +23,40 @@ from service.jobqueue.embedded import EmbeddedJobs
 from service.jobqueue.records import JobRecord, JobStatus
 from service.jobqueue.worker import WorkerStore
 from service.models import PlotRequest
-from service.pool import Overloaded
+from service.pool import WorkerPool
 from service.settings import Settings
+from tests import load_work
 from tests.strict import StrictClient
 
 needs_redis = pytest.mark.skipif(shutil.which("redis-server") is None, reason="no redis-server (apt-get install redis-server)")
 CAPS = Caps.of(Settings())
 
 
-class FullPool:
-    """A pool that is full for its first `full` calls, then runs the call here."""
-
-    workers = 1
-
-    def __init__(self, full: int) -> None:
-        self.full, self.calls = full, 0
-
-    async def run(self, timeout_s, fn, *args, cost=None):
-        self.calls += 1
-        if self.calls <= self.full:
-            raise Overloaded(Refusal("wait", "busy", 1))
-        return fn(*args)
-
-
-def test_a_pool_full_for_many_tries_is_waited_for_and_the_job_finishes():
-    async def scenario() -> tuple[JobRecord, int]:
-        pool = FullPool(full=12)  # more than the retries a dead worker gets
+def test_a_jobs_chunks_are_never_refused_by_the_wait_bound_and_the_job_finishes():
+    """A pool far past its wait bound (a second of known work ahead, a bound of 10 ms) refuses a
+    direct request, but a job's chunks wait their turn and the job finishes."""
+    async def scenario(pool: WorkerPool) -> tuple[JobRecord, object]:
+        await pool.warm_up()
+        holder = asyncio.ensure_future(pool.run(60, load_work.hold, 1.0, cost=Cost("hold", 1)))
+        await asyncio.sleep(0.05)
+        refused = pool.refusal(60)
         jobs = EmbeddedJobs(lambda: pool, CAPS, ttl_s=60, timeout_s=60)
-        prepared = work.prepare(orjson.dumps({"operation": "topology", "request": {"lengths": [1, 1, 1.5]}}), CAPS, 10, 5)
+        prepared = work.prepare(orjson.dumps({"operation": "batch", "request": {"operation": "topology", "items": [
+            {"lengths": [1, 1, 1.5]}] * 10}}), CAPS, 10, 3)  # four chunks
         rec = await jobs.submit(prepared)
-        done = await jobs.wait(rec.id, 10)
+        done = await jobs.wait(rec.id, 30)
+        await holder
         assert done is not None
-        return done, pool.calls
+        return done, refused
 
-    rec, calls = asyncio.run(scenario())
-    assert rec.status == JobStatus.DONE and calls == 13, (rec, calls)
+    pool = WorkerPool(1, 8, 0.01)
+    pool.costs.observe(Cost("hold", 1), 1.0)
+    try:
+        rec, refused = asyncio.run(scenario(pool))
+    finally:
+        pool.shutdown(1)
+    assert refused is not None and refused.reason == "wait"  # type: ignore[attr-defined]
+    assert rec.status == JobStatus.DONE and rec.done == 10, rec
 
 
 def test_a_plots_refinement_is_held_to_the_refine_caps(body):

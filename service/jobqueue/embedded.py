@@ -2,8 +2,9 @@
 run in the service's own worker pool. `nbar serve` alone does all of it; nothing is shared
 between replicas and nothing survives a restart (use `NBAR_JOBS_URL` for that).
 
-Chunks run by the `policy`: at most one chunk per pool worker at a time, so jobs leave room for
-direct requests only when the pool has a queue; a full pool is waited for; a chunk whose worker
+Chunks run by the `policy`: at most one chunk per pool worker at a time; each is admitted to the
+pool whatever the wait (it counts as work ahead of direct requests, which the wait bound may
+refuse, but is never refused itself) and waits its turn in the pool's queue; a chunk whose worker
 dies runs again; cancelling a job cancels its chunks' futures, which kills the workers running
 them (pebble), so the work stops at once. Answers are kept packed (`packing`).
 """
@@ -20,7 +21,7 @@ from service.admission import Cost
 from service.caps import Caps
 from service.jobqueue import policy, work
 from service.jobqueue.records import FINAL, JobRecord, JobStatus
-from service.pool import Overloaded, ShuttingDown, TimedOut, WorkerDied, WorkerPool
+from service.pool import ShuttingDown, TimedOut, WorkerDied, WorkerPool
 
 log = logging.getLogger("nbar.jobs")
 
@@ -106,11 +107,9 @@ class EmbeddedJobs:
         async with limit:
             deaths = 0
             while True:
-                try:
-                    out = await pool.run(self.timeout_s, work.run_chunk, *args, cost=cost)
+                try:  # admitted whatever the wait: a chunk waits its turn in the pool's queue
+                    out = await pool.run(self.timeout_s, work.run_chunk, *args, cost=cost, admit=False)
                     break
-                except Overloaded:  # direct requests hold every slot: wait for one (not a try)
-                    await asyncio.sleep(policy.FULL_POOL_WAIT_S)
                 except WorkerDied:
                     deaths += 1
                     if deaths > policy.RETRIES:

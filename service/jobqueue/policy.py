@@ -18,8 +18,6 @@ from __future__ import annotations
 RETRIES = 3
 #: Seconds between a running chunk's checks for a cancel (`nbar worker`).
 CANCEL_POLL_S = 0.2
-#: Seconds to wait before trying a full pool again.
-FULL_POOL_WAIT_S = 0.05
 
 
 def items_in(total: int, chunk_size: int, k: int) -> int:
@@ -46,4 +44,4 @@ def shut_down() -> dict:
     return {"status": 503, "detail": "the service shut down while the job ran"}
 
 
-__all__ = ["CANCEL_POLL_S", "FULL_POOL_WAIT_S", "RETRIES", "died", "items_in", "running_stage", "shut_down", "timed_out"]
+__all__ = ["CANCEL_POLL_S", "RETRIES", "died", "items_in", "running_stage", "shut_down", "timed_out"]
