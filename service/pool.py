@@ -27,7 +27,6 @@ import bisect
 import collections
 import concurrent.futures
 import functools
-import gc
 import math
 import multiprocessing
 import os
@@ -351,8 +350,6 @@ def _configure(flags: Any, *settings: Any) -> None:
     global _flags
     _flags = flags
     answers.configure_worker(*settings)
-    gc.collect()
-    gc.freeze()  # the imported packages live on: collections between jobs need not scan them
 
 
 def _in_slot(slot: int, fn: Callable[..., Any], args: tuple) -> tuple[Any, tuple[float, float]]:

@@ -8,6 +8,7 @@ internal check) is answered 500.
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from service.body import validate
 from service.caps import Caps
 from service.endpoints import export
 from service.endpoints.spool import SPOOL_FROM, remove
-from service.models import PlanRequest, PlotRequest, RefineRequest, TopologyRequest
+from service.models import EXAMPLE_GOAL, EXAMPLE_LENGTHS, EXAMPLE_START, PlanRequest, PlotRequest, RefineRequest, TopologyRequest
 from service.settings import Settings
 
 #: Numbers per row block of a spooled table.
@@ -45,8 +46,12 @@ class Answer:
 
 
 def ping(hold_s: float = 0.0) -> bool:
-    """Warm-up: importing this module in a worker loads numpy, CasADi and the packages; holding
-    the worker for `hold_s` lets the other pings reach the other workers."""
+    """Warm-up: importing this module in a worker loads numpy, CasADi and the packages, and one
+    plan of the API's example six-bar, answered as JSON, runs the plan's code once (a fresh
+    worker's first plans took a tenth longer); holding the worker for `hold_s` lets the other
+    pings reach the other workers."""
+    example = PlanRequest(lengths=EXAMPLE_LENGTHS, start=EXAMPLE_START, goal=EXAMPLE_GOAL)
+    export.json_bytes(plan_answer(example)[1])
     time.sleep(hold_s)
     return True
 
@@ -57,9 +62,13 @@ def worker_args(settings: Settings) -> tuple[int, int, int]:
 
 
 def configure_worker(refine_cache_size: int, refine_cache_bytes: int, refine_step_bytes: int) -> None:
-    """A worker process's initializer: the settings that live in the worker."""
+    """A worker process's initializer: the settings that live in the worker; then what the imports
+    made is frozen out of the garbage collector's generations (it lives on: collections between
+    jobs need not scan it)."""
     refine.set_cache_size(refine_cache_size, refine_cache_bytes)
     refine.set_step_bytes(refine_step_bytes)
+    gc.collect()
+    gc.freeze()
 
 
 #: The fields of a request that describe its problem (`planner.mechanism.Problem.of`).

@@ -23,8 +23,9 @@ from service.jobqueue.records import FINAL, JobRecord, JobStatus
 #: Seconds after which a record whose messages were not all sent has them sent again by a
 #: submission of the same request (a replica that is sending them now is given this long).
 RESEND_AFTER_S = 5.0
-#: The long poll's first and largest pause between two looks at a job's status.
-POLL_FIRST_S, POLL_MAX_S = 0.002, 0.1
+#: The long poll's first and largest pause between two looks at a job's status (one HGETALL each:
+#: a waiting client costs Redis at most 50 a second, and learns of the end within 20 ms).
+POLL_FIRST_S, POLL_MAX_S = 0.002, 0.02
 
 
 class RedisJobs:

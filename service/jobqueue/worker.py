@@ -36,6 +36,10 @@ from service.jobqueue.records import FINAL, JobRecord, JobStatus
 from service.settings import Settings
 
 PR_SET_PDEATHSIG = 1
+#: The longest a worker's consumer sleeps between two looks at the queue when it found nothing
+#: (dramatiq's `worker_timeout`; its own default, 1 s, left a worker idle for up to a second
+#: between chunks once its prefetch was full, and at the start of a batch).
+IDLE_POLL_MS = 20
 T = TypeVar("T")
 log = logging.getLogger("nbar.worker")
 
@@ -175,7 +179,7 @@ def main(threads: int | None = None) -> int:
         future.result(timeout=120)
     _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s, settings.job_timeout_s, settings.jobs_outage_s),
                     pool, Caps.of(settings), settings.job_timeout_s)
-    worker = dramatiq.Worker(broker, worker_threads=threads, queues={connection.QUEUE})
+    worker = dramatiq.Worker(broker, worker_threads=threads, queues={connection.QUEUE}, worker_timeout=IDLE_POLL_MS)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
