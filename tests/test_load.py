@@ -204,7 +204,8 @@ def _raw_head(port: int, head: bytes, timeout: float) -> tuple[bytes, float]:
 def test_past_the_wait_bound_a_request_is_refused_before_its_body_is_read(body, slow_body):
     """One worker busy with a refinement of seconds and a wait bound of half a second: a request
     whose body never comes is answered 503 with Retry-After at once (after the hold), not 408
-    after the body stall, and the next request after the work is done gets its 200."""
+    after the body stall (one announcing a large body has its connection closed too), and the
+    next request after the work is done gets its 200."""
     port = free_port()
     proc = start([nbar(), "serve", "--port", str(port)], port,
                  env={"NBAR_WORKERS": "1", "NBAR_MAX_WAIT_S": "0.5", **SLOW_ENV})
@@ -217,6 +218,8 @@ def test_past_the_wait_bound_a_request_is_refused_before_its_body_is_read(body, 
         head = (f"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
                 f"Content-Length: {len(orjson.dumps(body))}\r\n\r\n").encode()
         data, seconds = _raw_head(port, head, timeout=20)
+        big = head.replace(f"Content-Length: {len(orjson.dumps(body))}".encode(), b"Content-Length: 50000000")
+        big_data, _ = _raw_head(port, big, timeout=20)  # a large body: refused and its connection closed
         worker.join(120)
         refused = metric(port, "nbar_refusals_total", '{reason="wait"}')
         after = httpx.post(f"http://127.0.0.1:{port}/v1/plan", json=body, timeout=30)
@@ -224,6 +227,8 @@ def test_past_the_wait_bound_a_request_is_refused_before_its_body_is_read(body, 
         stop(proc)
     assert data.startswith(b"HTTP/1.1 503") and re.search(rb"retry-after: [1-9]\d*\r\n", data, flags=re.I), data[:300]
     assert b"NBAR_MAX_WAIT_S" in data and seconds < 5, (data[:300], seconds)
+    assert b"connection: close" not in data.lower()  # a small body's connection is kept
+    assert big_data.startswith(b"HTTP/1.1 503") and b"connection: close" in big_data.lower(), big_data[:300]
     assert slow["r"].status_code == 200 and after.status_code == 200 and refused >= 1
 
 

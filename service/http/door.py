@@ -4,7 +4,9 @@ anything reads or parses their body, and before the request log and routing cost
 - A connection past `NBAR_MAX_CONNECTIONS` (marked by `protocol.HeaderTimeoutProtocol`) gets
   `503` and is closed.
 - A POST to an endpoint that runs in the worker pool gets `503` when the pool would refuse it
-  now (`WorkerPool.refusal`: the expected wait past `NBAR_MAX_WAIT_S`, or a full queue).
+  now (`WorkerPool.refusal`: the expected wait past `NBAR_MAX_WAIT_S`, or a full queue); when
+  its body is large (past `body.INLINE_BYTES`, or chunked) the connection is closed too, so the
+  body is not read only to be dropped.
 
 Every refusal carries `Retry-After` and is counted in `nbar_refusals{reason}`. Refusals are
 answered after `REFUSAL_HOLD_S` (shutdown's at once): a client that retries at once, in a loop,
@@ -19,6 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 from service.admission import REFUSAL_HOLD_S, Refusal
+from service.body import INLINE_BYTES
 from service.http.body_limit import send_json
 from service.http.metrics import Metrics
 from service.http.protocol import OVER_LIMIT
@@ -41,6 +44,14 @@ async def refuse(send: Any, refusal: Refusal, metrics: Metrics, close: bool = Fa
     await send_json(send, 503, {"detail": refusal.detail}, headers)
 
 
+def _large_body(scope: dict) -> bool:
+    """Whether the request's body is larger than the server parses itself (or of unknown size):
+    refused, its connection is closed rather than the body read to the end and dropped."""
+    headers = dict(scope.get("headers") or [])
+    length = headers.get(b"content-length")
+    return length is None or not length.isdigit() or int(length) > INLINE_BYTES
+
+
 class Door:
     def __init__(self, app: Any, pool: Callable[[], WorkerPool | None], metrics: Metrics, timeout_s: float,
                  max_connections: int) -> None:
@@ -57,9 +68,10 @@ class Door:
         if pool is None or scope["method"] != "POST" or scope["path"] not in POOLED:
             return None, False
         try:
-            return pool.refusal(self.timeout_s), False
+            refusal = pool.refusal(self.timeout_s)
         except ShuttingDown:
-            return SHUTTING_DOWN, False
+            refusal = SHUTTING_DOWN
+        return refusal, refusal is not None and _large_body(scope)
 
     async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
         if scope["type"] == "http":
