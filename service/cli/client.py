@@ -8,7 +8,9 @@ batch, follow its progress, fetch the result, cancel.
 done; `batch` streams its items as ndjson lines, so no single JSON body holds them all. Requests
 reuse one kept-alive connection per thread (a new connection costs about 0.3 ms on loopback);
 one that the service closed while idle is opened again and the request sent once more (every
-request here may be repeated: a job's id comes from its request).
+request here may be repeated: a job's id comes from its request). A `503` with `Retry-After`
+(the service past its wait bound, shutting down, or its Redis away) is sent again after the
+seconds it asks, for up to `retry_for_s` in all; a streamed batch is not (its lines are gone).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import http.client
 import json
 import threading
+import time
 import urllib.parse
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -34,11 +37,20 @@ class JobError(RuntimeError):
         self.status, self.detail = status, detail
 
 
-class Client:
-    """The jobs of the service at `url` (`api_key` when it sets NBAR_API_KEY)."""
+class _Refused(Exception):
+    """A `503` with `Retry-After`: the error to raise if it is not retried, and the seconds asked."""
 
-    def __init__(self, url: str, api_key: str | None = None, timeout_s: float = 60.0) -> None:
-        self.url, self.api_key, self.timeout_s = url.rstrip("/"), api_key, timeout_s
+    def __init__(self, error: JobError, retry_after_s: int) -> None:
+        super().__init__(str(error))
+        self.error, self.retry_after_s = error, retry_after_s
+
+
+class Client:
+    """The jobs of the service at `url` (`api_key` when it sets NBAR_API_KEY); a `503` with
+    `Retry-After` is retried for up to `retry_for_s` seconds (0: never)."""
+
+    def __init__(self, url: str, api_key: str | None = None, timeout_s: float = 60.0, retry_for_s: float = 30.0) -> None:
+        self.url, self.api_key, self.timeout_s, self.retry_for_s = url.rstrip("/"), api_key, timeout_s, retry_for_s
         parts = urllib.parse.urlsplit(self.url)
         if parts.scheme not in ("http", "https") or not parts.hostname:
             raise ValueError(f"the service's URL must be http://host[:port] or https://..., got {url!r}")
@@ -68,7 +80,20 @@ class Client:
     def request(self, method: str, path: str, body: Any = None, lines: Iterable[bytes] | None = None,
                 timeout_s: float | None = None) -> tuple[int, bytes]:
         """`method path` on the service: (status, body bytes); `body` sent as JSON, or `lines` streamed
-        as an ndjson body (chunked). Raises `JobError` for an error status."""
+        as an ndjson body (chunked). A `503` with `Retry-After` is sent again after that long while
+        `retry_for_s` lasts (not a stream). Raises `JobError` for an error status."""
+        give_up = time.monotonic() + self.retry_for_s
+        while True:
+            try:
+                return self._request(method, path, body, lines, timeout_s)
+            except _Refused as refused:
+                wait = refused.retry_after_s
+                if lines is not None or time.monotonic() + wait > give_up:
+                    raise refused.error from None
+                time.sleep(wait)
+
+    def _request(self, method: str, path: str, body: Any, lines: Iterable[bytes] | None,
+                 timeout_s: float | None) -> tuple[int, bytes]:
         headers = {}
         if lines is not None:
             headers["Content-Type"] = "application/x-ndjson"
@@ -102,6 +127,9 @@ class Client:
                 detail = json.loads(raw).get("detail", raw.decode())
             except (ValueError, AttributeError):
                 detail = raw.decode(errors="replace")
+            retry_after = res.getheader("Retry-After", "")
+            if res.status == 503 and retry_after.isdigit():
+                raise _Refused(JobError(res.status, detail), int(retry_after))
             raise JobError(res.status, detail)
         return res.status, raw
 
