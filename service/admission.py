@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Admission", "BYTES_PER_LINK", "Cost", "CostModel", "PRIOR_S_PER_UNIT", "REFUSAL_HOLD_S", "Refusal"]
+__all__ = ["Admission", "BYTES_PER_LINK", "Cost", "CostModel", "HELD_MAX", "PRIOR_S_PER_UNIT", "REFUSAL_HOLD_S", "Refusal"]
 
 #: Seconds a worker takes per unit of a kind before any has run (then measured); a kind not
 #: listed starts from its endpoint's ("plot:obstacles" from "plot"), else `DEFAULT_S_PER_UNIT`.
@@ -32,8 +32,10 @@ SMOOTHING = 0.2
 #: The longest Retry-After given (seconds).
 MAX_RETRY_AFTER_S = 60
 #: Seconds a refusal is held before it is answered, so that a client retrying at once in a loop
-#: costs the server a few refusals per second.
+#: costs the server a few refusals per second; at most `HELD_MAX` at a time (each holds a
+#: connection), the others answered at once.
 REFUSAL_HOLD_S = 0.5
+HELD_MAX = 1000
 
 
 @dataclass(frozen=True)

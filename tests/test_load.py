@@ -17,8 +17,10 @@ import httpx
 import orjson
 import pytest
 
-from service.admission import PRIOR_S_PER_UNIT, Admission, Cost, CostModel
+from service.admission import PRIOR_S_PER_UNIT, Admission, Cost, CostModel, Refusal
 from service.caps import cost_of
+from service.http import door
+from service.http.door import SHUTTING_DOWN
 from service.launch import free_port, nbar, start, stop
 from service.loadgen import load
 from service.models import PlanRequest, RefineRequest
@@ -69,6 +71,20 @@ def test_a_request_costs_its_links_its_knots_and_its_kind(body):
     among = PlanRequest.model_validate({**body, "obstacles": [{"point": [5.0, 5.0]}]})
     assert cost_of("plan", among) == Cost("plan:obstacles", 6)
     assert cost_of("plan", b"x" * 6000) == Cost("plan:large", 100)  # a large body by its bytes
+
+
+def test_refusals_are_held_but_never_more_than_held_max_at_once(monkeypatch):
+    monkeypatch.setattr(door, "HELD_MAX", 2)
+    busy = Refusal("wait", "busy", 1)
+
+    async def scenario() -> tuple[int, int]:
+        holds = [asyncio.ensure_future(door.hold(busy)) for _ in range(5)] + [asyncio.ensure_future(door.hold(SHUTTING_DOWN))]
+        await asyncio.sleep(0.1)  # well within the hold
+        done = sum(h.done() for h in holds)
+        await asyncio.gather(*holds)
+        return done, door._held
+
+    assert asyncio.run(scenario()) == (4, 0)  # two held; three past the bound and shutdown's answered at once
 
 
 # --- the pool, with real workers -------------------------------------------------------------------

@@ -9,8 +9,9 @@ anything reads or parses their body, and before the request log and routing cost
   body is not read only to be dropped.
 
 Every refusal carries `Retry-After` and is counted in `nbar_refusals{reason}`. Refusals are
-answered after `REFUSAL_HOLD_S` (shutdown's at once): a client that retries at once, in a loop,
-then costs the server a few refusals per second instead of a core.
+answered after `REFUSAL_HOLD_S` (shutdown's at once, and any past `HELD_MAX` held together): a
+client that retries at once, in a loop, then costs the server a few refusals per second instead
+of a core.
 """
 
 from __future__ import annotations
@@ -20,14 +21,14 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from service.admission import REFUSAL_HOLD_S, Refusal
+from service.admission import HELD_MAX, REFUSAL_HOLD_S, Refusal
 from service.body import INLINE_BYTES
 from service.http.body_limit import send_json
 from service.http.metrics import Metrics
 from service.http.protocol import OVER_LIMIT
 from service.pool import ShuttingDown, WorkerPool
 
-__all__ = ["Door", "POOLED", "SHUTTING_DOWN", "refuse"]
+__all__ = ["Door", "POOLED", "SHUTTING_DOWN", "hold", "refuse"]
 
 #: The endpoints whose work runs in the pool (each POST is admitted by its expected wait).
 POOLED = frozenset({"/v1/plan", "/v1/refine", "/v1/topology", "/v1/plot"})
@@ -35,11 +36,27 @@ POOLED = frozenset({"/v1/plan", "/v1/refine", "/v1/topology", "/v1/plot"})
 SHUTTING_DOWN = Refusal("shutdown", "the service is shutting down; retry on another replica", 5)
 
 
+#: Refusals being held now (this process).
+_held = 0
+
+
+async def hold(refusal: Refusal) -> None:
+    """Wait `REFUSAL_HOLD_S` before `refusal` is answered, unless it is shutdown's or `HELD_MAX`
+    others are held already."""
+    global _held
+    if refusal.reason == SHUTTING_DOWN.reason or _held >= HELD_MAX:
+        return
+    _held += 1
+    try:
+        await asyncio.sleep(REFUSAL_HOLD_S)
+    finally:
+        _held -= 1
+
+
 async def refuse(send: Any, refusal: Refusal, metrics: Metrics, close: bool = False) -> None:
     """Answer `refusal` (503 with Retry-After) after the hold, and count it."""
     metrics.refusals.labels(refusal.reason).inc()
-    if refusal.reason != SHUTTING_DOWN.reason:
-        await asyncio.sleep(REFUSAL_HOLD_S)
+    await hold(refusal)
     headers = [(b"retry-after", str(refusal.retry_after_s).encode())] + ([(b"connection", b"close")] if close else [])
     await send_json(send, 503, {"detail": refusal.detail}, headers)
 

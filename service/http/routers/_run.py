@@ -4,18 +4,17 @@ or called off (logged as 499)."""
 
 from __future__ import annotations
 
-import asyncio
 from typing import Any
 
 from fastapi import HTTPException, Request
 from fastapi.responses import Response, StreamingResponse
 
-from service.admission import REFUSAL_HOLD_S, Cost
+from service.admission import Cost
 from service.body import INLINE_BYTES, validate
 from service.caps import Caps, cost_of
 from service.endpoints import answers, spool
 from service.http.deps import pool_of
-from service.http.door import SHUTTING_DOWN
+from service.http.door import SHUTTING_DOWN, hold
 from service.pool import ClientGone, Overloaded, ShuttingDown, TimedOut, WorkerDied
 
 #: The status logged for a request whose client left before its answer (nginx's).
@@ -68,7 +67,7 @@ async def call(request: Request, fn: Any, *args: Any, cost: Cost | None = None) 
         return await pool_of(request).run(settings.request_timeout_s, fn, *args, cost=cost, gone=_departure(request))
     except Overloaded as exc:
         request.app.state.metrics.refusals.labels(exc.refusal.reason).inc()
-        await asyncio.sleep(REFUSAL_HOLD_S)
+        await hold(exc.refusal)
         raise HTTPException(503, exc.refusal.detail, headers={"Retry-After": str(exc.refusal.retry_after_s)}) from None
     except ClientGone:
         raise HTTPException(CLIENT_GONE, "the client closed the connection before the answer; its work was "
