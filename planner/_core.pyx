@@ -24,6 +24,10 @@ a step (the twin of `planner.obstacles.clearance.half_travel`).
 of angles, their Newton projection onto it, and the link angles of points of a chart of
 diagonals; the twins of `planner.loop.geometry`'s references and of `Chart._angles_into`'s numpy.
 
+`sample_lines` (`_sample.pxi`): the samples of straight legs in a chart at about the fewest that a
+largest step allows (pilot, bisection, placement, refinement) in one call; the twin of
+`planner.loop.sampling.sample_segments` with `planner.loop.flips.leg_segments`.
+
 `solve_many` (`_solve.pxi`): many small dense systems, one per sample, by Gaussian elimination with
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
 """
@@ -337,3 +341,4 @@ include "_topp.pxi"
 include "_solve.pxi"
 include "_clearance.pxi"
 include "_loop.pxi"
+include "_sample.pxi"

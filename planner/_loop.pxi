@@ -79,6 +79,47 @@ def project_rows(double[:, ::1] theta, const double[::1] lengths, int iterations
         free(buf)
 
 
+cdef void _chart_row(const double* d, Py_ssize_t ds, const signed char* sigma, Py_ssize_t ss, const double* L,
+                     Py_ssize_t m, const Py_ssize_t* unit_of_link, const double* offsets, Py_ssize_t n,
+                     double base_angle, double* phi, double* out, Py_ssize_t os) noexcept nogil:
+    """One row of `chart_angles`: diagonals `d` and signs `sigma` (element strides `ds`, `ss`), the
+    link angles into `out` (stride `os`); `phi` is scratch of `m` entries."""
+    cdef Py_ssize_t j
+    cdef double a, b, c, num, den, ab, total, co, si, tr, ti, pr, pi_, sr, si_, lr, li, shift
+    tr = 1.0  # the running product of the rotations
+    ti = 0.0
+    lr = d[0]  # the partial sum s_0 = d_0 (turn_0 = 1)
+    li = 0.0
+    phi[0] = atan2(li, lr)
+    for j in range(1, m - 1):
+        a = d[(j - 1) * ds]
+        b = d[j * ds]
+        c = L[j]
+        num = ((c - a) + b) * ((c + a) - b)
+        num = num if num > 0.0 else 0.0
+        ab = a + b
+        den = (ab + c) * (ab - c)
+        den = den if den > 0.0 else 0.0
+        total = num + den
+        co = (den - num) / total
+        si = (sqrt(num * den) * 2.0) / total * sigma[(j - 1) * ss]
+        pr = co * tr - si * ti  # the rotation times the running product
+        pi_ = co * ti + si * tr
+        tr = pr
+        ti = pi_
+        sr = tr * b  # s_j = turn_j d_j
+        si_ = ti * b
+        phi[j] = atan2(si_ - li, sr - lr)
+        lr = sr
+        li = si_
+    phi[m - 1] = atan2(-li, -lr)
+    for j in range(n):
+        out[j * os] = phi[unit_of_link[j]] + offsets[j]
+    shift = base_angle - out[0]
+    for j in range(n):
+        out[j * os] = out[j * os] + shift
+
+
 def chart_angles(const double[:, :] d, const signed char[:, :] sigma, const double[::1] L,
                  const Py_ssize_t[::1] unit_of_link, const double[::1] offsets, double base_angle, double[:, :] out):
     """Link angles `out` `(K, n)` of the chart points with diagonals `d` `(K, m - 1)` and triangle
@@ -86,45 +127,15 @@ def chart_angles(const double[:, :] d, const signed char[:, :] sigma, const doub
     (`planner.loop.chart.Chart._angles_into`'s arithmetic, row by row): each triangle's rotation
     from its sides, their running product, the partial sums' differences and one atan2 per
     unit. MemoryError if its scratch cannot be had."""
-    cdef Py_ssize_t K = d.shape[0], m = L.shape[0], n = out.shape[1], k, j
-    cdef double a, b, c, num, den, ab, total, co, si, tr, ti, pr, pi_, sr, si_, lr, li, shift
+    cdef Py_ssize_t K = d.shape[0], m = L.shape[0], n = out.shape[1], k
+    cdef Py_ssize_t ds = d.strides[1] // sizeof(double), ss = sigma.strides[1], os = out.strides[1] // sizeof(double)
     cdef double* phi = <double*>malloc((m + 1) * sizeof(double))
     if phi == NULL:
         raise MemoryError("the compiled core's scratch for a row of link angles")
     try:
         with nogil:
             for k in range(K):
-                tr = 1.0  # the running product of the rotations
-                ti = 0.0
-                lr = d[k, 0]  # the partial sum s_0 = d_0 (turn_0 = 1)
-                li = 0.0
-                phi[0] = atan2(li, lr)
-                for j in range(1, m - 1):
-                    a = d[k, j - 1]
-                    b = d[k, j]
-                    c = L[j]
-                    num = ((c - a) + b) * ((c + a) - b)
-                    num = num if num > 0.0 else 0.0
-                    ab = a + b
-                    den = (ab + c) * (ab - c)
-                    den = den if den > 0.0 else 0.0
-                    total = num + den
-                    co = (den - num) / total
-                    si = (sqrt(num * den) * 2.0) / total * sigma[k, j - 1]
-                    pr = co * tr - si * ti  # the rotation times the running product
-                    pi_ = co * ti + si * tr
-                    tr = pr
-                    ti = pi_
-                    sr = tr * b  # s_j = turn_j d_j
-                    si_ = ti * b
-                    phi[j] = atan2(si_ - li, sr - lr)
-                    lr = sr
-                    li = si_
-                phi[m - 1] = atan2(-li, -lr)
-                for j in range(n):
-                    out[k, j] = phi[unit_of_link[j]] + offsets[j]
-                shift = base_angle - out[k, 0]
-                for j in range(n):
-                    out[k, j] = out[k, j] + shift
+                _chart_row(&d[k, 0], ds, &sigma[k, 0], ss, &L[0], m, &unit_of_link[0], &offsets[0], n, base_angle,
+                           phi, &out[k, 0], os)
     finally:
         free(phi)

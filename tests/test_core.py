@@ -19,6 +19,7 @@ import pytest
 
 import planner
 from planner import core
+from planner.errors import ConstructionError
 from planner.linalg import solve_many, solve_many_reference
 from planner.linkages import LINKAGE_EXAMPLES, linkage_example
 from planner.linkages.circuits import all_signs
@@ -296,6 +297,79 @@ def test_a_charts_link_angles_are_numpys_for_many_rows_and_a_few(n, rng):
         with core.reference():
             theirs = chart.angles(dd, ss[0])
         assert np.abs(ours - theirs).max() <= 1e-12
+
+
+def _legs_of(n: int, family: str, rng: np.random.Generator):
+    """A chart of a random problem's lengths and the legs the fast route flips along, or None."""
+    from planner.loop.chart import Chart
+    from planner.loop.flips import EmptyFace, flip_legs
+    from planner.loop.geometry import project_closure
+
+    p = random_problem(n, family, rng)
+    L = p.lengths / p.lengths.sum()
+    S, G = project_closure(L, np.stack([p.start, p.goal]))
+    chart = Chart.of_links(L, np.arange(n), float(S[0]))
+    coords = chart.usable_coordinates(S, G)
+    try:
+        return None if coords is None else (chart, flip_legs(chart, coords))
+    except EmptyFace:  # start and goal in different components
+        return None
+
+
+def _both_samplings(chart, legs, max_step: float, max_samples: int | None = None):
+    """The compiled sampling of `legs` and the numpy flow's (`sample_segments` of `leg_segments`,
+    the chart's angles compiled in both, so the two are equal to the bit): each `(rows, bounds,
+    used)` or the error's type, text and samples used."""
+    from planner.loop.flips import leg_segments, sample_legs
+    from planner.loop.sampling import Sampling, sample_segments
+
+    out = []
+    for ref in (False, True):
+        sampling = Sampling(max_step, max_samples)
+        try:
+            if ref:
+                rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)
+            else:
+                rows, bounds = sample_legs(chart, legs, sampling)
+            out.append((rows, bounds, sampling.used))
+        except (planner.PlannerError, ValueError) as exc:
+            out.append((type(exc), str(exc), sampling.used))
+    return out
+
+
+@compiled
+@pytest.mark.parametrize("n,family", [(4, "grashof"), (6, "connected"), (6, "three_long"), (9, "near_critical"),
+                                      (40, "connected"), (300, "connected")])
+def test_sampling_legs_is_the_numpy_sampling_row_for_row(n, family, rng):
+    compared = 0
+    for _ in range(12 if n < 300 else 2):
+        found = _legs_of(n, family, rng)
+        if found is None:
+            continue
+        for max_step in (1.0, 0.3, 0.05, 0.002):
+            (rows, bounds, used), (rows_ref, bounds_ref, used_ref) = _both_samplings(*found, max_step)
+            assert np.array_equal(rows, rows_ref) and np.array_equal(bounds, bounds_ref) and used == used_ref
+            compared += 1
+    assert compared
+
+
+@compiled
+def test_sampling_legs_stops_at_max_samples_and_at_a_jump_as_numpy_does(rng):
+    found = None
+    while found is None:
+        found = _legs_of(8, "connected", rng)
+    chart, legs = found
+    for limit in (10, 200, 1000):  # past the pilot, during the bisection, at the placement
+        ours, theirs = _both_samplings(chart, legs, 0.002, limit)
+        assert ours[0] is theirs[0] is planner.WorkLimitError and ours[1:] == theirs[1:]
+    # a unit of length 0 between two diagonals that cross: its angle jumps by pi there, which no refinement closes
+    from planner.loop.chart import Chart
+
+    chart = Chart.of_links(np.array([0.3, 0.2, 0.0, 0.25, 0.25]), np.arange(5), 0.0)
+    jump = [type(legs[0])(np.array([0.3, 0.35, 0.30, 0.25]), np.array([0.3, 0.30, 0.35, 0.25]), np.array([1, 1, -1], np.int8), ())]
+    ours, theirs = _both_samplings(chart, jump, 0.05)
+    assert ours[0] is theirs[0] is ConstructionError and ours[1:] == theirs[1:]
+    assert "discontinuous near u = 0.4999" in ours[1]
 
 
 @compiled

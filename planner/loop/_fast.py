@@ -16,13 +16,13 @@ import numpy as np
 from planner.errors import ConstructionError
 
 from .chart import ORDER_TRIES, Chart, candidate_orders
-from .flips import EmptyFace, Leg, flip_legs, leg_segments
+from .flips import EmptyFace, Leg, flip_legs, sample_legs
 from .moves import Move, MoveKind, Route
-from .sampling import Sampling, sample_segments
+from .sampling import Sampling
 
 
 def _route(chart: Chart, order: np.ndarray, legs: list[Leg], sampling: Sampling) -> Route:
-    rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)
+    rows, bounds = sample_legs(chart, legs, sampling)
     moves = tuple(Move(MoveKind.MULTI_ACCORDION, int(bounds[i]), int(bounds[i + 1]),
                        tuple(sorted(int(order[t + 1]) for t in leg.flips))) for i, leg in enumerate(legs))
     return Route(rows, moves)

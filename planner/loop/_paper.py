@@ -19,7 +19,7 @@ from planner.errors import ConstructionError
 
 from ._torus import torus_segment
 from .chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
-from .flips import FOLD_FLOOR, Leg, flip_legs, leg_segments, resolve_signs
+from .flips import FOLD_FLOOR, Leg, flip_legs, resolve_signs, sample_legs
 from .moves import MoveKind, Piece
 from .sampling import Sampling, sample_segments
 from .topology import classify
@@ -90,7 +90,7 @@ def _degenerates(fused: float, L: np.ndarray) -> bool:
 
 
 def _sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> np.ndarray:
-    return sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)[0]
+    return sample_legs(chart, legs, sampling)[0]
 
 
 def _four_bar(units: _Units, lengths, x, goal, base, sampling: Sampling) -> Piece:

@@ -15,11 +15,16 @@ from itertools import accumulate
 
 import numpy as np
 
+from planner.core import kernels
 from planner.errors import ConstructionError
 
 from .chart import INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, nearest_pick
-from .sampling import Segments
+from .sampling import Sampling, Segments, sample_lines, sample_segments
 
+#: Legs of charts of at most this many links are sampled in one call of the compiled core; wider
+#: rows go through the numpy flow, whose blocks of rows run on several threads (measured: the same
+#: time at 1,000 links, the compiled call 1.7x slower at 10,000 and 1.3x faster at 20-100).
+COMPILED_UP_TO = 1000
 #: Folded diagonals are kept at least this fraction of the total length away from zero.
 FOLD_FLOOR = 1e-6
 
@@ -132,3 +137,15 @@ def leg_segments(chart: Chart, legs: list[Leg]) -> Segments:
         return chart.line_angles(d_from, delta, sigma, which, u * u * (3.0 - 2.0 * u), out)
 
     return evaluate
+
+
+def sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> tuple[np.ndarray, np.ndarray]:
+    """The samples `(K, n)` of `legs` in `chart` and each leg's first row `bounds (len(legs)+1,)`
+    (`sample_segments` of `leg_segments`), in one call of the compiled core where it runs and
+    the chart has at most `COMPILED_UP_TO` links."""
+    core = kernels()
+    if core is None or chart.link_lengths.size > COMPILED_UP_TO:
+        return sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)
+    d_from = np.stack([leg.d_from for leg in legs])
+    return sample_lines(core, d_from, np.stack([leg.d_to for leg in legs]) - d_from,
+                        np.stack([leg.sigma for leg in legs]), chart.kernel_arrays, float(chart.base_angle), sampling)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Protocol
 
 import numpy as np
@@ -53,6 +54,8 @@ MAX_PARTS = 64
 TINY = float(np.finfo(float).tiny)
 #: Blocks of at most this many rows are unwrapped row by row (see `assemble`).
 SHORT_BLOCK = 32
+#: The rules above as the compiled core's `sample_lines` reads them.
+KERNEL_RULES = (SAFETY, float(SETTLE), ADDITIVE, float(SMOOTH_MAX), MAX_LEVELS, MAX_ROUNDS, MIN_WIDTH, MAX_PARTS)
 
 
 @dataclass
@@ -195,10 +198,14 @@ def _pilot_grid(count: int, per: int) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return which, u, inner
 
 
+def _pilot_size(count: int, width: int) -> int:
+    """Pilot intervals per segment for `count` segments of rows `width` wide."""
+    return min(max(BLOCK // (8 * count * width), PILOT), PILOT_MAX)
+
+
 def _pilot(evaluate: Segments, count: int, width: int, sampling: Sampling) -> tuple[_Rows, _Intervals]:
     """The pilot's rows (`PILOT + 1` or more per segment) and its intervals."""
-    per = min(max(BLOCK // (8 * count * width), PILOT), PILOT_MAX)
-    which, u, inner = _pilot_grid(count, per)
+    which, u, inner = _pilot_grid(count, _pilot_size(count, width))
     sampling.charge(u.size)
     store = _Rows(evaluate(which, u))
     return store, _Intervals(which[inner], u[inner], u[inner + 1], inner, inner + 1,
@@ -337,14 +344,45 @@ def sample_segments(evaluate: Segments, count: int, width: int, sampling: Sampli
         worse = final.take(bad)
         span = worse.b_u - worse.a_u
         if span.min() < MIN_WIDTH:
-            raise ConstructionError(
-                f"segment is discontinuous near u = {worse.a_u[np.argmin(span)]:.17g} "
-                f"(a step of {worse.step.max():.3g} rad cannot be refined)"
-            )
+            raise _discontinuous(float(worse.a_u[np.argmin(span)]), float(worse.step.max()))
         split = worse.split(np.minimum(np.ceil(worse.step / target), MAX_PARTS).astype(int), store,
                             evaluate, sampling)
         final = _Intervals.join([final.take(~bad), split])
-    raise ConstructionError("segment sampling did not converge")
+    raise ConstructionError(NOT_CONVERGED)
+
+
+#: What a sampling that cannot meet `max_step` within `MAX_ROUNDS` refinements says.
+NOT_CONVERGED = "segment sampling did not converge"
+
+
+def _discontinuous(u: float, step: float) -> ConstructionError:
+    """The error for an interval near `u` whose step of `step` rad cannot be refined (a jump)."""
+    return ConstructionError(f"segment is discontinuous near u = {u:.17g} (a step of {step:.3g} rad cannot be refined)")
+
+
+def sample_lines(core: ModuleType, d_from: np.ndarray, delta: np.ndarray, sigma: np.ndarray,
+                 chart_arrays: tuple[np.ndarray, np.ndarray, np.ndarray], base_angle: float,
+                 sampling: Sampling) -> tuple[np.ndarray, np.ndarray]:
+    """`sample_segments` of straight legs in a chart (as `planner.loop.flips.leg_segments` makes
+    them: `d_from`, `delta` `(S, m-1)`, signs `sigma (S, m-2)`, the chart's `kernel_arrays` and
+    base angle) in one call of the compiled core `core`: the same rows `(K, n)` and `bounds
+    (S+1,)`, the same errors, and the samples counted in `sampling`."""
+    L, unit_of_link, offsets = chart_arrays
+    count, width = d_from.shape[0], unit_of_link.size
+    per = _pilot_size(count, width)
+    status, rows, bounds, used, u, step = core.sample_lines(
+        np.ascontiguousarray(d_from, dtype=float), np.ascontiguousarray(delta, dtype=float),
+        np.ascontiguousarray(sigma, dtype=np.int8), L, unit_of_link, offsets, base_angle,
+        _pilot_grid(1, per)[1], sampling.max_step, sampling.used,
+        -1 if sampling.max_samples is None else sampling.max_samples, KERNEL_RULES)
+    sampling.used = used
+    if status == 1:
+        sampling.charge(0)  # past max_samples: its WorkLimitError
+    if status == 2:
+        raise _discontinuous(u, step)
+    if status == 3:
+        raise ConstructionError(NOT_CONVERGED)
+    return rows, bounds
 
 
 def _joined(store: _Rows, final: _Intervals, count: int) -> tuple[np.ndarray, np.ndarray]:

@@ -15,10 +15,10 @@ import numpy as np
 
 from planner.errors import PathError
 from planner.loop.chart import Chart, candidate_orders
-from planner.loop.flips import Leg, leg_segments
+from planner.loop.flips import Leg, sample_legs
 from planner.loop.geometry import wrap
 from planner.loop.linkage import Linkage
-from planner.loop.sampling import Sampling, assemble, sample_segments
+from planner.loop.sampling import Sampling, assemble
 
 from .clearance import Clearance, check_clearance, half_travel, is_clear
 from .model import Obstacles, link_clearance
@@ -74,7 +74,7 @@ def certify_legs(chart: Chart, linkage: Linkage, start: np.ndarray, goal: np.nda
     contract (`sampling`) and certified by `check_clearance` (at most `sampling.max_samples`
     samples): its `Clearance`, or the `PathError` that refused it (a `CollisionError` names the
     sample); and `bounds (len(legs)+1,)`, the rows where each leg begins."""
-    rows, bounds = sample_segments(leg_segments(chart, legs), len(legs), linkage.n, sampling)
+    rows, bounds = sample_legs(chart, legs, sampling)
     path = assemble(start, goal, rows)
     try:
         linkage.check_path(path, sampling.max_step, start=start, goal=goal)
