@@ -28,6 +28,13 @@ diagonals; the twins of `planner.loop.geometry`'s references and of `Chart._angl
 largest step allows (pilot, bisection, placement, refinement) in one call; the twin of
 `planner.loop.sampling.sample_segments` with `planner.loop.flips.leg_segments`.
 
+`path_measures` and `unwrap_rows` (`_path.pxi`): what the path contract bounds, in one pass over a
+path, and the unwrapping that assembles a sampled path; the twins of `Linkage.check_path`'s numpy
+checks and of `planner.loop.sampling.assemble`.
+
+`greedy_point` (`_chart.pxi`): the point of a chart that folds the triangles a fast-route leg must
+flip; the twin of `planner.loop.chart.build_point` with `planner.loop.flips._greedy_pick`.
+
 `solve_many` (`_solve.pxi`): many small dense systems, one per sample, by Gaussian elimination with
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
 """
@@ -88,6 +95,44 @@ cdef void _sincos_row(const double* x, Py_ssize_t nb, double* s, double* c) noex
         if not fabs(x[j]) < LOSSLESS:
             s[j] = sin(x[j])
             c[j] = cos(x[j])
+
+
+cdef double T3P8 = 2.41421356237309504880  # tan(3 pi / 8)
+cdef double MOREBITS = 6.123233995736765886130E-17  # pi / 2 less its double
+
+
+cdef inline double _atan2(double y, double x) noexcept nogil:
+    """atan2 to about an ulp: Cephes' atan of y / x, its reduction by pi / 4 or pi / 2 and the
+    quadrant; libm's where either is 0 (the signed zeros) or not finite."""
+    cdef double t, w, z, base
+    cdef bint negative
+    if x == 0.0 or y == 0.0 or not (fabs(x) < INFINITY and fabs(y) < INFINITY):
+        return atan2(y, x)
+    t = y / x
+    negative = t < 0.0
+    t = fabs(t)
+    if t > T3P8:
+        base = 1.57079632679489661923
+        t = -(1.0 / t)
+        w = MOREBITS
+    elif t <= 0.66:
+        base = 0.0
+        w = 0.0
+    else:
+        base = 0.78539816339744830962
+        t = (t - 1.0) / (t + 1.0)
+        w = 0.5 * MOREBITS
+    z = t * t
+    z = z * ((((-8.750608600031904122785E-1 * z - 1.615753718733365076637E1) * z - 7.500855792314704667340E1) * z
+              - 1.228866684490136173410E2) * z - 6.485021904942025371773E1) / (
+        ((((z + 2.485846490142306297962E1) * z + 1.650270098316988542046E2) * z + 4.328810604912902668951E2) * z
+         + 4.853903996359136964868E2) * z + 1.945506571482613964425E2)
+    z = t * z + t
+    z = base + (z + w)
+    z = -z if negative else z
+    if x < 0.0:
+        z = z + (3.14159265358979323846 if y > 0.0 else -3.14159265358979323846)
+    return z
 
 
 cdef inline double _sqrt0(double d) noexcept nogil:
@@ -342,3 +387,5 @@ include "_solve.pxi"
 include "_clearance.pxi"
 include "_loop.pxi"
 include "_sample.pxi"
+include "_path.pxi"
+include "_chart.pxi"

@@ -90,7 +90,7 @@ cdef void _chart_row(const double* d, Py_ssize_t ds, const signed char* sigma, P
     ti = 0.0
     lr = d[0]  # the partial sum s_0 = d_0 (turn_0 = 1)
     li = 0.0
-    phi[0] = atan2(li, lr)
+    phi[0] = _atan2(li, lr)
     for j in range(1, m - 1):
         a = d[(j - 1) * ds]
         b = d[j * ds]
@@ -109,10 +109,10 @@ cdef void _chart_row(const double* d, Py_ssize_t ds, const signed char* sigma, P
         ti = pi_
         sr = tr * b  # s_j = turn_j d_j
         si_ = ti * b
-        phi[j] = atan2(si_ - li, sr - lr)
+        phi[j] = _atan2(si_ - li, sr - lr)
         lr = sr
         li = si_
-    phi[m - 1] = atan2(-li, -lr)
+    phi[m - 1] = _atan2(-li, -lr)
     for j in range(n):
         out[j * os] = phi[unit_of_link[j]] + offsets[j]
     shift = base_angle - out[0]

@@ -373,6 +373,68 @@ def test_sampling_legs_stops_at_max_samples_and_at_a_jump_as_numpy_does(rng):
 
 
 @compiled
+@pytest.mark.parametrize("m", [3, 4, 6, 9, 40])
+def test_the_greedy_point_is_build_points_with_the_greedy_pick(m, rng):
+    from planner.loop.chart import ANCHOR_SLACK, INTERVAL_TOL, build_point
+    from planner.loop.flips import FOLD_FLOOR, _greedy_pick
+
+    for trial in range(60):
+        L = rng.uniform(0.05, 1.0, m)
+        if trial % 3 == 0:  # a long link: narrow intervals, tails that fold
+            L[rng.integers(m)] = 0.45 * L.sum() / (1 - 0.45)
+        L = np.ascontiguousarray(L / L.sum())
+        need = rng.random(m - 2) < 0.5
+        target = rng.uniform(0.0, 0.6, m - 1)
+        tol, floor = INTERVAL_TOL * float(L.sum()) * 10, FOLD_FLOOR * float(L.sum())
+        point, flipped = np.empty(m - 1), np.empty(m - 2, dtype=np.uint8)
+        index, lo, hi = core.compiled.greedy_point(L, need.view(np.uint8), target, floor, tol, INTERVAL_TOL, ANCHOR_SLACK,
+                                                   point, flipped)
+        try:
+            theirs = build_point(L, _greedy_pick(need, target, floor, tol), floor=floor)
+        except ConstructionError as exc:
+            assert index >= 0 and str(exc) == f"no feasible diagonal at index {index}: [{lo!r}, {hi!r}]"
+            continue
+        assert index == -1 and np.array_equal(point, theirs)
+        a, b, c = theirs[:-1], theirs[1:], L[1:-1]
+        assert np.array_equal(flipped.astype(bool), need & ((np.abs(b - (a + c)) <= tol) | (np.abs(b - np.abs(a - c)) <= tol)))
+
+
+@compiled
+def test_the_path_measures_and_the_unwrapping_are_numpys(rng):
+    from planner.loop.geometry import TWO_PI, largest_steps, wrap
+    from planner.loop.sampling import assemble
+
+    for n in (4, 6, 40):
+        p = random_problem(n, "connected", rng)
+        path = planner.plan(p.lengths, p.start, p.goal).path
+        for case in range(4):
+            arr = path.copy()
+            if case == 1:
+                arr[1:-1] += rng.normal(0.0, 1e-6, arr[1:-1].shape)  # inner rows off closure
+            if case == 2:
+                arr[:, 0] += rng.normal(0.0, 1e-8, arr.shape[0])  # the base moves
+            start, goal = arr[0] + TWO_PI * rng.integers(-2, 3, n), arr[-1] + 1e-7 * (case == 3)
+            finite, inner, ends, step, base, off_s, off_g = core.compiled.path_measures(arr, p.lengths, start, goal)
+            res = closure_residual_reference(p.lengths, arr)
+            assert finite
+            assert inner == pytest.approx(res[1:-1].max(), rel=1e-12, abs=1e-15)
+            assert ends == pytest.approx(max(res[0], res[-1]), rel=1e-12, abs=1e-15)
+            assert step == largest_steps(arr).max()
+            assert base == max(arr[:, 0].max() - arr[0, 0], arr[0, 0] - arr[:, 0].min())
+            assert off_s == np.abs(wrap(start - arr[0])).max() and off_g == np.abs(wrap(goal - arr[-1])).max()
+        arr = path.copy()
+        arr[rng.integers(arr.shape[0]), rng.integers(n)] = rng.choice([np.nan, np.inf, -np.inf])
+        assert core.compiled.path_measures(arr, p.lengths, arr[0], arr[-1])[0] is False
+        # sampled rows on any branch: whole turns added at random, assembled as numpy does
+        sampled = path + TWO_PI * rng.integers(-3, 4, path.shape)
+        ours = sampled.copy()
+        core.compiled.unwrap_rows(ours, p.start, p.goal + TWO_PI)
+        with core.reference():
+            theirs = assemble(p.start, p.goal + TWO_PI, sampled.copy())
+        assert np.array_equal(ours, theirs)
+
+
+@compiled
 def test_the_references_run_in_a_reference_block_and_the_compiled_core_after_it(rng):
     L, rows = _single_loop(rng, 6, 50)
     with core.reference():

@@ -30,6 +30,9 @@ DEGENERATE_ANGLE = 1e-9
 INTERVAL_TOL = 1e-12
 #: A chart is used only where every diagonal at its ends exceeds this fraction of the total.
 MIN_DIAGONAL = 1e-6
+#: `build_point` accepts an anchor or an empty interval within this many interval tolerances
+#: (rounding), and refuses beyond.
+ANCHOR_SLACK = 1e3
 
 class Pick(Protocol):
     """Chooses diagonal `d[i]` in its feasible interval `[lo, hi]` (`build_point` calls it once
@@ -120,6 +123,12 @@ class Chart:
                 np.ascontiguousarray(self.offsets, dtype=float))
 
     @cached_property
+    def kernel_links(self) -> np.ndarray | None:
+        """`links_in_order` as the compiled core reads it (contiguous intp), or None."""
+        links = self.links_in_order
+        return None if links is None else np.ascontiguousarray(links, dtype=np.intp)
+
+    @cached_property
     def links_in_order(self) -> np.ndarray | None:
         """The link at each chart position `(m,)` when every unit is a single link, else None."""
         return np.argsort(self.unit_of_link) if self.m == self.link_lengths.size else None
@@ -129,6 +138,13 @@ class Chart:
         `theta (n,)`; or of each row of a stack `theta (k, n)`: `(k, m-1)`, `(k, m-2)`."""
         rows = np.atleast_2d(theta)
         links = self.links_in_order
+        core = kernels()
+        if core is not None and links is not None:  # single links: the compiled core (the arithmetic below is its twin)
+            d = np.empty((rows.shape[0], self.m - 1))
+            sigma = np.empty((rows.shape[0], self.m - 2), dtype=np.int8)
+            core.chart_coordinates(np.asarray(rows, dtype=float), self.kernel_arrays[0], self.kernel_links, DEGENERATE_ANGLE,
+                                   d, sigma)
+            return (d, sigma) if np.ndim(theta) == 2 else (d[0], sigma[0])
         if links is None:  # fused units: each unit's vector sums its links'
             vectors = np.stack([self.unit_vectors(row) for row in rows])
             vx, vy = vectors[..., 0], vectors[..., 1]
@@ -306,7 +322,7 @@ def build_point(
         tri_hi = prev + Ls[i]
         if i in fixed:
             value = fixed[i]
-            if not tri_lo - 1e3 * tol <= value <= tri_hi + 1e3 * tol:
+            if not tri_lo - ANCHOR_SLACK * tol <= value <= tri_hi + ANCHOR_SLACK * tol:
                 raise ConstructionError(f"anchor d[{i}] = {value!r} outside its triangle interval")
             d[i] = value
             continue
@@ -319,14 +335,19 @@ def build_point(
         lo = max(tri_lo, fut_lo)
         hi = min(tri_hi, fut_hi)
         if lo > hi:
-            if lo - hi > 1e3 * tol:
-                raise ConstructionError(f"no feasible diagonal at index {i}: [{lo!r}, {hi!r}]")
+            if lo - hi > ANCHOR_SLACK * tol:
+                raise infeasible(i, lo, hi)
             lo = hi = 0.5 * (lo + hi)
         if lo < floor < hi:
             lo = floor
         value = pick(i, lo, hi, tri_lo, tri_hi, fut_lo, fut_hi, a)
         d[i] = min(max(value, lo), hi)
     return np.asarray(d)
+
+
+def infeasible(index: int, lo: float, hi: float) -> ConstructionError:
+    """The error for a diagonal `d[index]` whose feasible interval `[lo, hi]` is empty."""
+    return ConstructionError(f"no feasible diagonal at index {index}: [{lo!r}, {hi!r}]")
 
 
 def faces(L: np.ndarray, floor: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ import numpy as np
 from planner.core import kernels
 from planner.errors import ConstructionError
 
-from .chart import INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, nearest_pick
+from .chart import ANCHOR_SLACK, INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, infeasible, nearest_pick
 from .sampling import Sampling, Segments, sample_lines, sample_segments
 
 #: Legs of charts of at most this many links are sampled in one call of the compiled core; wider
@@ -84,6 +84,22 @@ def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: f
     return pick
 
 
+def _greedy_point(chart: Chart, need: np.ndarray, target: np.ndarray, floor: float, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The point `(m-1,)` of `build_point` with `_greedy_pick` and the needed triangles degenerate
+    there `(m-2,)`, in the compiled core where it runs."""
+    core = kernels()
+    if core is None:
+        point = build_point(chart.unit_lengths, _greedy_pick(need, target, floor, tol), floor=floor)
+        return point, need & chart.degenerate(point)
+    point, flipped = np.empty(chart.m - 1), np.empty(chart.m - 2, dtype=bool)
+    L = chart.kernel_arrays[0]
+    index, lo, hi = core.greedy_point(L, need.view(np.uint8), np.ascontiguousarray(target, dtype=float), floor, tol,
+                                      INTERVAL_TOL, ANCHOR_SLACK, point, flipped.view(np.uint8))
+    if index >= 0:
+        raise infeasible(index, lo, hi)
+    return point, flipped
+
+
 def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
     """Legs from `(coords.d_x, coords.s_x)` to `(coords.d_g, coords.s_g)`; raises `EmptyFace`
     when no path exists."""
@@ -97,8 +113,7 @@ def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
     legs: list[Leg] = []
     here = d_x
     while need.any():
-        point = build_point(L, _greedy_pick(need, d_g, floor, tol), floor=floor)
-        flipped = need & chart.degenerate(point)
+        point, flipped = _greedy_point(chart, need, d_g, floor, tol)
         if not flipped.any():
             width, x, y = faces(L, floor)
             ok = np.flatnonzero(need & (width >= 0))

@@ -22,6 +22,7 @@ import numpy as np
 
 from planner._blocks import BLOCK, for_blocks, row_blocks
 from planner.cache import bytes_lru
+from planner.core import kernels
 from planner.errors import ConstructionError, WorkLimitError
 
 from .geometry import TWO_PI, largest_steps, row_max
@@ -424,8 +425,12 @@ def assemble(start: np.ndarray, goal: np.ndarray, path: np.ndarray) -> np.ndarra
     """Make sampled rows `path (K, n)` (changed in place and returned) a path that begins at
     `start` and ends at `goal` (mod 2 pi): the first row is replaced by `start` as given,
     angles are unwrapped from it (every step is below pi), and the last row is replaced by
-    `goal` on the branch that continues the path.
+    `goal` on the branch that continues the path (in the compiled core where it runs; `path` C-contiguous).
     """
+    core = kernels()
+    if core is not None:
+        core.unwrap_rows(path, np.ascontiguousarray(start, dtype=float), np.ascontiguousarray(goal, dtype=float))
+        return path
     path[0] = start
     turns = np.zeros(path.shape[1])  # whole turns removed from the previous row so far
     previous = path[0].copy()  # the previous row as sampled
