@@ -32,8 +32,10 @@ largest step allows (pilot, bisection, placement, refinement) in one call; the t
 path, and the unwrapping that assembles a sampled path; the twins of `Linkage.check_path`'s numpy
 checks and of `planner.loop.sampling.assemble`.
 
-`greedy_point` (`_chart.pxi`): the point of a chart that folds the triangles a fast-route leg must
-flip; the twin of `planner.loop.chart.build_point` with `planner.loop.flips._greedy_pick`.
+`flip_points` and `chart_coordinates` (`_chart.pxi`): the points where the fast route's legs flip
+triangles (greedy points, and a face's point where one misses), and the coordinates of
+configurations in a chart of single links; the twins of `planner.loop.flips.flip_legs` and of
+`planner.loop.chart.Chart.coordinates`.
 
 `solve_many` (`_solve.pxi`): many small dense systems, one per sample, by Gaussian elimination with
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).

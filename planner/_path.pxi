@@ -5,9 +5,9 @@
 from libc.math cimport M_PI, hypot
 
 
-def path_measures(const double[:, :] theta, const double[::1] lengths, const double[::1] start,
+def path_measures(const double[:, ::1] theta, const double[::1] lengths, const double[::1] start,
                   const double[::1] goal) -> tuple:
-    """What the path contract bounds, for a path `theta (K, n)` with `K >= 2` and `lengths (n,)`:
+    """What the path contract bounds, for a path `theta (K, n)` (C-contiguous) with `K >= 2` and `lengths (n,)`:
     `(finite, inner, ends, step, base, start_off, goal_off)`: whether every angle is finite (the
     rest is not measured when not), the largest relative closure residual over the inner rows and
     over the two ends, the largest change of any angle between consecutive rows, how far the base
@@ -16,10 +16,11 @@ def path_measures(const double[:, :] theta, const double[::1] lengths, const dou
     cdef Py_ssize_t K = theta.shape[0], n = theta.shape[1], r, i
     cdef double sx, sy, total = 0.0, res, inner = 0.0, ends = 0.0, step = 0.0, v, lo, hi, off_s = 0.0, off_g = 0.0
     cdef bint finite = True
-    cdef double* buf = <double*>malloc((3 * n + 1) * sizeof(double))
-    cdef double* th = buf
-    cdef double* s = buf + n
-    cdef double* c = buf + 2 * n
+    cdef const double* row
+    cdef const double* before
+    cdef double* buf = <double*>malloc((2 * n + 1) * sizeof(double))
+    cdef double* s = buf
+    cdef double* c = buf + n
     if buf == NULL:
         raise MemoryError("the compiled core's scratch for a row of angles")
     try:
@@ -29,12 +30,10 @@ def path_measures(const double[:, :] theta, const double[::1] lengths, const dou
             lo = hi = theta[0, 0]
             for r in range(K):
                 for i in range(n):
-                    th[i] = theta[r, i]
-                    if not fabs(th[i]) < INFINITY:  # NaN or infinite
-                        finite = False
+                    finite = finite and fabs(theta[r, i]) < INFINITY  # not NaN, not infinite
                 if not finite:
                     break
-                _sincos_row(th, n, s, c)
+                _sincos_row(&theta[r, 0], n, s, c)
                 sx = 0.0
                 sy = 0.0
                 for i in range(n):
@@ -46,8 +45,9 @@ def path_measures(const double[:, :] theta, const double[::1] lengths, const dou
                 else:
                     inner = res if res > inner else inner
                 if r:
+                    row, before = &theta[r, 0], &theta[r - 1, 0]
                     for i in range(n):
-                        v = fabs(theta[r, i] - theta[r - 1, i])
+                        v = fabs(row[i] - before[i])
                         step = v if v > step else step
                 lo = theta[r, 0] if theta[r, 0] < lo else lo
                 hi = theta[r, 0] if theta[r, 0] > hi else hi

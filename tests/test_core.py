@@ -372,31 +372,45 @@ def test_sampling_legs_stops_at_max_samples_and_at_a_jump_as_numpy_does(rng):
     assert "discontinuous near u = 0.4999" in ours[1]
 
 
+def _legs_or_error(chart, coords):
+    from planner.loop.flips import EmptyFace, flip_legs
+
+    try:
+        return [(leg.d_from, leg.d_to, leg.sigma, leg.flips) for leg in flip_legs(chart, coords)]
+    except (EmptyFace, ConstructionError) as exc:
+        return type(exc), str(exc)
+
+
 @compiled
 @pytest.mark.parametrize("m", [3, 4, 6, 9, 40])
-def test_the_greedy_point_is_build_points_with_the_greedy_pick(m, rng):
-    from planner.loop.chart import ANCHOR_SLACK, INTERVAL_TOL, build_point
-    from planner.loop.flips import FOLD_FLOOR, _greedy_pick
+def test_the_fast_routes_points_are_flip_legs_numpy_points(m, rng):
+    from planner.loop.chart import Chart, Coordinates, random_point
 
-    for trial in range(60):
+    seen = set()
+    for trial in range(150):
         L = rng.uniform(0.05, 1.0, m)
-        if trial % 3 == 0:  # a long link: narrow intervals, tails that fold
-            L[rng.integers(m)] = 0.45 * L.sum() / (1 - 0.45)
-        L = np.ascontiguousarray(L / L.sum())
-        need = rng.random(m - 2) < 0.5
-        target = rng.uniform(0.0, 0.6, m - 1)
-        tol, floor = INTERVAL_TOL * float(L.sum()) * 10, FOLD_FLOOR * float(L.sum())
-        point, flipped = np.empty(m - 1), np.empty(m - 2, dtype=np.uint8)
-        index, lo, hi = core.compiled.greedy_point(L, need.view(np.uint8), target, floor, tol, INTERVAL_TOL, ANCHOR_SLACK,
-                                                   point, flipped)
+        if trial % 3 == 0:  # long links: narrow intervals, tails that fold, faces that are empty
+            L[rng.choice(m, size=min(3, m), replace=False)] *= 6.0
+        L = L / L.sum()
+        chart = Chart.of_links(L, rng.permutation(m), 0.3)
         try:
-            theirs = build_point(L, _greedy_pick(need, target, floor, tol), floor=floor)
-        except ConstructionError as exc:
-            assert index >= 0 and str(exc) == f"no feasible diagonal at index {index}: [{lo!r}, {hi!r}]"
+            (d_x, s_x), (d_g, s_g) = random_point(chart.unit_lengths, rng), random_point(chart.unit_lengths, rng)
+        except ConstructionError:  # a link longer than the rest together: nothing closes
             continue
-        assert index == -1 and np.array_equal(point, theirs)
-        a, b, c = theirs[:-1], theirs[1:], L[1:-1]
-        assert np.array_equal(flipped.astype(bool), need & ((np.abs(b - (a + c)) <= tol) | (np.abs(b - np.abs(a - c)) <= tol)))
+        s_x[rng.random(m - 2) < 0.1] = 0  # degenerate triangles at the ends
+        coords = Coordinates(d_x, s_x, d_g, s_g)
+        ours = _legs_or_error(chart, coords)
+        with core.reference():
+            theirs = _legs_or_error(chart, coords)
+        if isinstance(theirs, tuple):
+            assert ours == theirs
+            seen.add(theirs[0].__name__)
+            continue
+        assert len(ours) == len(theirs)
+        for a, b in zip(ours, theirs, strict=True):
+            assert all(np.array_equal(x, y) for x, y in zip(a[:3], b[:3], strict=True)) and a[3] == b[3]
+        seen.add("legs")
+    assert "legs" in seen and (m == 40 or "EmptyFace" in seen)
 
 
 @compiled

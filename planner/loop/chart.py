@@ -323,7 +323,7 @@ def build_point(
         if i in fixed:
             value = fixed[i]
             if not tri_lo - ANCHOR_SLACK * tol <= value <= tri_hi + ANCHOR_SLACK * tol:
-                raise ConstructionError(f"anchor d[{i}] = {value!r} outside its triangle interval")
+                raise anchor_outside(i, value)
             d[i] = value
             continue
         a = nxt_l[i]
@@ -343,6 +343,11 @@ def build_point(
         value = pick(i, lo, hi, tri_lo, tri_hi, fut_lo, fut_hi, a)
         d[i] = min(max(value, lo), hi)
     return np.asarray(d)
+
+
+def anchor_outside(index: int, value: float) -> ConstructionError:
+    """The error for an anchor `d[index] = value` outside its triangle interval."""
+    return ConstructionError(f"anchor d[{index}] = {value!r} outside its triangle interval")
 
 
 def infeasible(index: int, lo: float, hi: float) -> ConstructionError:

@@ -12,18 +12,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import accumulate
+from types import ModuleType
 
 import numpy as np
 
 from planner.core import kernels
 from planner.errors import ConstructionError
 
-from .chart import ANCHOR_SLACK, INTERVAL_TOL, Chart, Coordinates, Pick, build_point, faces, infeasible, nearest_pick
+from .chart import ANCHOR_SLACK, INTERVAL_TOL, Chart, Coordinates, Pick, anchor_outside, build_point, faces, infeasible, nearest_pick
 from .sampling import Sampling, Segments, sample_lines, sample_segments
 
-#: Legs of charts of at most this many links are sampled in one call of the compiled core; wider
-#: rows go through the numpy flow, whose blocks of rows run on several threads (measured: the same
-#: time at 1,000 links, the compiled call 1.7x slower at 10,000 and 1.3x faster at 20-100).
+#: Legs of charts of at most this many links are found and sampled in calls of the compiled core;
+#: wider rows go through the numpy flow, whose blocks of rows run on several threads (measured: the
+#: same time at 1,000 links, the compiled sampling 1.7x slower at 10,000 and 1.3x faster at 20-100).
 COMPILED_UP_TO = 1000
 #: Folded diagonals are kept at least this fraction of the total length away from zero.
 FOLD_FLOOR = 1e-6
@@ -84,20 +85,35 @@ def _greedy_pick(need: np.ndarray, target: np.ndarray, fold_floor: float, tol: f
     return pick
 
 
-def _greedy_point(chart: Chart, need: np.ndarray, target: np.ndarray, floor: float, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """The point `(m-1,)` of `build_point` with `_greedy_pick` and the needed triangles degenerate
-    there `(m-2,)`, in the compiled core where it runs."""
-    core = kernels()
-    if core is None:
-        point = build_point(chart.unit_lengths, _greedy_pick(need, target, floor, tol), floor=floor)
-        return point, need & chart.degenerate(point)
-    point, flipped = np.empty(chart.m - 1), np.empty(chart.m - 2, dtype=bool)
-    L = chart.kernel_arrays[0]
-    index, lo, hi = core.greedy_point(L, need.view(np.uint8), np.ascontiguousarray(target, dtype=float), floor, tol,
-                                      INTERVAL_TOL, ANCHOR_SLACK, point, flipped.view(np.uint8))
-    if index >= 0:
-        raise infeasible(index, lo, hi)
-    return point, flipped
+#: What `flip_legs` says when a triangle must flip and its face has no usable point.
+VANISHING_FACE = "a triangle must flip but its face has only points with vanishing diagonals"
+
+
+def _not_degenerate(t: int) -> ConstructionError:
+    return ConstructionError(f"face point of triangle {t} is not degenerate")
+
+
+def _compiled_legs(core: ModuleType, chart: Chart, coords: Coordinates, sigma: np.ndarray, floor: float,
+                   tol: float) -> list[Leg]:
+    """`flip_legs` with its points found in one call of the compiled core (`flip_points`)."""
+    m = chart.m
+    points, flips = np.empty((max(m - 2, 1), m - 1)), np.zeros((max(m - 2, 1), m - 2), dtype=bool)
+    status, count, index, lo, hi = core.flip_points(
+        chart.kernel_arrays[0], np.ascontiguousarray(coords.d_g, dtype=float), np.ascontiguousarray(coords.s_x, dtype=np.int8),
+        np.ascontiguousarray(coords.s_g, dtype=np.int8), floor, tol, INTERVAL_TOL, INTERVAL_TOL * float(chart.unit_lengths.sum()),
+        ANCHOR_SLACK, points, flips.view(np.uint8))
+    if status:
+        raise (EmptyFace(index) if status == 1 else ConstructionError(VANISHING_FACE) if status == 2 else
+               _not_degenerate(index) if status == 3 else infeasible(index, lo, hi) if status == 4 else
+               anchor_outside(index, lo))
+    legs, here, s_g = [], coords.d_x, coords.s_g
+    for k in range(count):
+        flipped = flips[k]
+        legs.append(Leg(here, points[k], sigma.copy(), tuple(np.flatnonzero(flipped).tolist())))
+        sigma[flipped] = s_g[flipped]
+        here = points[k]
+    legs.append(Leg(here, coords.d_g, sigma.copy(), ()))
+    return legs
 
 
 def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
@@ -109,11 +125,15 @@ def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
     tol = INTERVAL_TOL * total * 10
     floor = FOLD_FLOOR * total
     sigma = resolve_signs(s_x, s_g)
+    core = kernels()
+    if core is not None and chart.link_lengths.size <= COMPILED_UP_TO:
+        return _compiled_legs(core, chart, coords, sigma, floor, tol)
     need = (s_x != 0) & (s_g != 0) & (s_x != s_g)
     legs: list[Leg] = []
     here = d_x
     while need.any():
-        point, flipped = _greedy_point(chart, need, d_g, floor, tol)
+        point = build_point(L, _greedy_pick(need, d_g, floor, tol), floor=floor)
+        flipped = need & chart.degenerate(point)
         if not flipped.any():
             width, x, y = faces(L, floor)
             ok = np.flatnonzero(need & (width >= 0))
@@ -122,14 +142,12 @@ def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
                 bad = np.flatnonzero(need & (width0 < 0))
                 if bad.size:
                     raise EmptyFace(int(bad[0]))
-                raise ConstructionError(
-                    "a triangle must flip but its face has only points with vanishing diagonals"
-                )
+                raise ConstructionError(VANISHING_FACE)
             t = int(ok[0])
             point = build_point(L, nearest_pick(d_g), anchors={t: float(x[t]), t + 1: float(y[t])}, floor=floor)
             flipped = need & chart.degenerate(point)
             if not flipped[t]:
-                raise ConstructionError(f"face point of triangle {t} is not degenerate")
+                raise _not_degenerate(t)
         legs.append(Leg(here, point, sigma.copy(), tuple(np.flatnonzero(flipped).tolist())))
         sigma[flipped] = s_g[flipped]
         need &= ~flipped

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner._blocks import PARALLEL_FROM
 from planner.contract import ANGLE_TOL, DEFAULT_MAX_STEP, INPUT_CLOSURE_TOL, PATH_CLOSURE_TOL, STEP_RTOL
 from planner.core import kernels
 from planner.errors import LengthsError, PathError
@@ -130,11 +131,13 @@ class Linkage:
         if arr.ndim != 2 or arr.shape[1] != n or arr.shape[0] < 2:
             raise PathError(f"expected `path` of shape (K, {n}) with K >= 2, got {arr.shape}")
         core = kernels()
-        if core is not None and not self.topology.component_links:  # every bound in one pass; the checks below name a failure
+        # every bound in one pass of the compiled core, for a path too small for the row blocks' threads (at 10,000 links
+        # the threaded checks below are 1.5x faster); the checks below name a failure
+        if core is not None and not self.topology.component_links and arr.size < PARALLEL_FROM:
             lengths = np.ascontiguousarray(self.lengths)
             ends = [np.ascontiguousarray(row if end is None else end, dtype=float)
                     for end, row in ((start, arr[0]), (goal, arr[-1]))]
-            measured = core.path_measures(arr, lengths, *ends) if all(e.shape == (n,) for e in ends) else None
+            measured = core.path_measures(np.ascontiguousarray(arr), lengths, *ends) if all(e.shape == (n,) for e in ends) else None
             finite, inner, at_ends, step, moved, off_start, off_goal = measured or (False,) + (0.0,) * 6
             if (finite and inner <= closure_tol and at_ends <= INPUT_CLOSURE_TOL and step <= max_step * (1 + STEP_RTOL)
                     and moved <= ANGLE_TOL and off_start <= ANGLE_TOL and off_goal <= ANGLE_TOL):
