@@ -24,9 +24,10 @@ a step (the twin of `planner.obstacles.clearance.half_travel`).
 of angles, their Newton projection onto it, and the link angles of points of a chart of
 diagonals; the twins of `planner.loop.geometry`'s references and of `Chart._angles_into`'s numpy.
 
-`sample_lines` (`_sample.pxi`): the samples of straight legs in a chart at about the fewest that a
-largest step allows (pilot, bisection, placement, refinement) in one call; the twin of
-`planner.loop.sampling.sample_segments` with `planner.loop.flips.leg_segments`.
+`sample_lines` and `sample_torus` (`_sample.pxi`): the samples of straight legs in a chart, or of the
+three-long-link move's torus geodesic, at about the fewest that a largest step allows (pilot,
+bisection, placement, refinement) in one call; the twins of `planner.loop.sampling.sample_segments`
+with `planner.loop.flips.leg_segments` and with `planner.loop._torus._evaluator`.
 
 `path_measures` and `unwrap_rows` (`_path.pxi`): what the path contract bounds, in one pass over a
 path, and the unwrapping that assembles a sampled path; the twins of `Linkage.check_path`'s numpy

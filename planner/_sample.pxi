@@ -1,8 +1,9 @@
-# The sampling of straight legs in a chart (included by _core.pyx): `planner.loop.sampling.sample_segments`
-# with `planner.loop.flips.leg_segments` as its segments, in one call. The numpy flow is its twin: the
-# same pilot, bisection rounds, placement and refinement rounds, in the same order and arithmetic.
+# The sampling of smooth segments (included by _core.pyx): `planner.loop.sampling.sample_segments` in one
+# call, its segments a chart's straight legs (`planner.loop.flips.leg_segments`) or the three-long-link
+# move's torus geodesic (`planner.loop._torus._evaluator`). The numpy flow is its twin: the same
+# pilot, bisection rounds, placement and refinement rounds, in the same order and arithmetic.
 
-from libc.math cimport ceil, rint
+from libc.math cimport ceil, hypot, rint
 from libc.stdlib cimport qsort, realloc
 
 cdef double TWO_PI_C = 6.283185307179586  # 2 pi, as planner.loop.geometry.TWO_PI
@@ -34,7 +35,9 @@ cdef struct Intervals:
 
 
 cdef struct Legs:
-    # the segments: straight lines d_from[s] + t delta[s] in a chart, t = 3u^2 - 2u^3, signs sigma[s]
+    # the segments: straight lines d_from[s] + t delta[s] in a chart, t = 3u^2 - 2u^3, signs sigma[s];
+    # or (torus) one torus geodesic
+    bint torus
     const double* d_from  # (S, m - 1)
     const double* delta  # (S, m - 1)
     const signed char* sigma  # (S, m - 2)
@@ -46,6 +49,21 @@ cdef struct Legs:
     Py_ssize_t n
     double* d  # scratch (m - 1,)
     double* phi  # scratch (m + 1,)
+    # the torus geodesic: the short units (shorts (ns,), their lengths ls) turn from psi_x by u * turn
+    # relative to the long unit a; the long units b, c (lengths la, lb, lc) close the loop, elbow +1 or -1
+    Py_ssize_t ns
+    const Py_ssize_t* shorts
+    const double* psi_x
+    const double* turn
+    const double* ls
+    double la
+    double lb
+    double lc
+    double elbow
+    Py_ssize_t a
+    Py_ssize_t b
+    Py_ssize_t c
+    double* scratch  # (3 ns,)
     double* rows  # the samples evaluated so far, (capacity, n)
     Py_ssize_t count
     Py_ssize_t capacity
@@ -93,6 +111,10 @@ cdef Py_ssize_t _evaluate(Legs* g, Py_ssize_t s, double u) noexcept nogil:
         if p == NULL:
             return -1
         g.rows, g.capacity = p, cap
+    if g.torus:
+        _torus_row(g, u, g.rows + g.count * g.n)
+        g.count += 1
+        return g.count - 1
     t = u * u * (3.0 - 2.0 * u)
     for j in range(w):
         g.d[j] = g.d_from[s * w + j] + g.delta[s * w + j] * t
@@ -100,6 +122,44 @@ cdef Py_ssize_t _evaluate(Legs* g, Py_ssize_t s, double u) noexcept nogil:
                g.rows + g.count * g.n, 1)
     g.count += 1
     return g.count - 1
+
+
+cdef void _torus_row(Legs* g, double u, double* out) noexcept nogil:
+    """The torus geodesic's row at `u` into `out (n,)` (`torus_segment`'s evaluate with the gap's exact sum)."""
+    cdef Py_ssize_t j, ns = g.ns
+    cdef double* psi = g.scratch
+    cdef double* sn = g.scratch + ns
+    cdef double* cs = g.scratch + 2 * ns
+    cdef double fx = g.la, fy = 0.0, gx, gy, a, b, c, num, den, ab, total, co, si, phi_b, phi_c, shift
+    for j in range(ns):
+        psi[j] = g.psi_x[j] + u * g.turn[j]
+    _sincos_row(psi, ns, sn, cs)
+    for j in range(ns):  # the gap the long units b and c close: A + the short units
+        fx = fx + cs[j] * g.ls[j]
+        fy = fy + sn[j] * g.ls[j]
+    gx = -fx
+    gy = -fy
+    a, b, c = hypot(gx, gy), g.lb, g.lc  # triangle_rotation(|gap|, lb, lc): the angle opposite lc
+    num = ((c - a) + b) * ((c + a) - b)
+    num = num if num > 0.0 else 0.0
+    ab = a + b
+    den = (ab + c) * (ab - c)
+    den = den if den > 0.0 else 0.0
+    total = num + den
+    co = (den - num) / total
+    si = (sqrt(num * den) * 2.0) / total
+    phi_b = _atan2(gy, gx) - g.elbow * _atan2(si, co)
+    phi_c = _atan2(gy - g.lb * sin(phi_b), gx - g.lb * cos(phi_b))
+    g.phi[g.a] = 0.0
+    for j in range(ns):
+        g.phi[g.shorts[j]] = psi[j]
+    g.phi[g.b] = phi_b
+    g.phi[g.c] = phi_c
+    for j in range(g.n):
+        out[j] = g.phi[g.unit_of_link[j]] + g.offsets[j]
+    shift = g.base_angle - out[0]
+    for j in range(g.n):
+        out[j] = out[j] + shift
 
 
 cdef double _largest_step(Legs* g, Py_ssize_t a, Py_ssize_t b) noexcept nogil:
@@ -375,9 +435,43 @@ def sample_lines(const double[:, ::1] d_from, const double[:, ::1] delta, const 
     leg's first row `bounds (S + 1,)`; 1 past `max_samples`; 2 when an interval near `u` with a
     step of `step` cannot be refined; 3 when the refinement did not converge (rows None then).
     `used` counts the samples charged. MemoryError if its memory cannot be had."""
-    import numpy as np
-    cdef Py_ssize_t S = d_from.shape[0], m = L.shape[0], n = unit_of_link.shape[0], per = pilot_u.shape[0] - 1
     cdef Legs g
+    g.torus = False
+    g.d_from, g.delta, g.sigma = &d_from[0, 0], &delta[0, 0], &sigma[0, 0]
+    g.L, g.unit_of_link, g.offsets, g.base_angle, g.m, g.n = &L[0], &unit_of_link[0], &offsets[0], base_angle, L.shape[0], unit_of_link.shape[0]
+    g.scratch = NULL
+    return _sampled(&g, d_from.shape[0], pilot_u, max_step, used, max_samples, rules)
+
+
+def sample_torus(const Py_ssize_t[::1] shorts, const double[::1] psi_x, const double[::1] turn, const double[::1] ls,
+                 double la, double lb, double lc, double elbow, Py_ssize_t a, Py_ssize_t b, Py_ssize_t c, Py_ssize_t m,
+                 const Py_ssize_t[::1] unit_of_link, const double[::1] offsets, double base_angle,
+                 const double[::1] pilot_u, double max_step, Py_ssize_t used, Py_ssize_t max_samples, tuple rules):
+    """`sample_lines` for the three-long-link move's one segment (`planner.loop._torus._evaluator`
+    with the gap's exact sum): the short units `shorts (ns,)` of lengths `ls (ns,)` at angles
+    `psi_x + u turn` relative to the long unit `a`, the long units `b` and `c` closing the loop
+    with elbow `elbow`; `la`, `lb`, `lc` the long units' lengths, `m` the units. The same answer."""
+    cdef Legs g
+    cdef Py_ssize_t ns = shorts.shape[0]
+    g.torus = True
+    g.ns, g.shorts, g.psi_x, g.turn, g.ls = ns, &shorts[0], &psi_x[0], &turn[0], &ls[0]
+    g.la, g.lb, g.lc, g.elbow, g.a, g.b, g.c = la, lb, lc, elbow, a, b, c
+    g.unit_of_link, g.offsets, g.base_angle, g.m, g.n = &unit_of_link[0], &offsets[0], base_angle, m, unit_of_link.shape[0]
+    g.scratch = <double*>malloc((3 * ns + 1) * sizeof(double))
+    if g.scratch == NULL:
+        raise MemoryError("the compiled core's scratch for sampling a torus move")
+    try:
+        return _sampled(&g, 1, pilot_u, max_step, used, max_samples, rules)
+    finally:
+        free(g.scratch)
+
+
+cdef tuple _sampled(Legs* gp, Py_ssize_t S, const double[::1] pilot_u, double max_step, Py_ssize_t used,
+                    Py_ssize_t max_samples, tuple rules):
+    """The sampling of `S` segments described by `gp` (sample_lines' answer)."""
+    import numpy as np
+    cdef Legs g = gp[0]
+    cdef Py_ssize_t m = g.m, n = g.n, per = pilot_u.shape[0] - 1
     cdef Intervals active = Intervals(NULL, 0, 0), settled = Intervals(NULL, 0, 0)
     cdef Py_ssize_t* which = NULL
     cdef double* u = NULL
@@ -389,8 +483,6 @@ def sample_lines(const double[:, ::1] d_from, const double[:, ::1] delta, const 
     cdef Py_ssize_t[::1] bounds = np.empty(S + 1, dtype=np.intp)
     cdef double[:, ::1] rows
     info[0], info[1] = NAN, NAN
-    g.d_from, g.delta, g.sigma = &d_from[0, 0], &delta[0, 0], &sigma[0, 0]
-    g.L, g.unit_of_link, g.offsets, g.base_angle, g.m, g.n = &L[0], &unit_of_link[0], &offsets[0], base_angle, m, n
     g.rows, g.count, g.capacity, g.used, g.max_samples = NULL, 0, 0, used, max_samples
     g.safety, g.settle, g.additive, g.smooth_max = rules[0], rules[1], rules[2], rules[3]
     g.max_levels, g.max_rounds, g.min_width, g.max_parts = rules[4], rules[5], rules[6], rules[7]

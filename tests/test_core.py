@@ -372,6 +372,46 @@ def test_sampling_legs_stops_at_max_samples_and_at_a_jump_as_numpy_does(rng):
     assert "discontinuous near u = 0.4999" in ours[1]
 
 
+@compiled
+@pytest.mark.parametrize("n", [4, 5, 6, 12, 27])
+def test_sampling_the_torus_move_is_the_numpy_sampling(n, rng):
+    from planner.loop._torus import sample_torus
+    from planner.loop.chart import Chart
+    from planner.loop.geometry import project_closure
+    from planner.loop.sampling import Sampling
+
+    compared = 0
+    for _ in range(10):
+        p = random_problem(n, "three_long", rng)
+        linkage = planner.Linkage(p.lengths)
+        if linkage.component(p.start) != linkage.component(p.goal):
+            continue
+        L = p.lengths / p.lengths.sum()
+        S, G = project_closure(L, np.stack([p.start, p.goal]))
+        chart = Chart.of_links(L, np.arange(n), float(S[0]))
+        for max_step, limit in ((0.3, None), (0.01, None), (0.01, 40)):
+            out = []
+            for ref in (False, True):
+                sampling = Sampling(max_step, limit)
+                try:
+                    if ref:
+                        with core.reference():
+                            out.append((sample_torus(chart, linkage.topology.component_links, S, G, sampling), sampling.used))
+                    else:
+                        out.append((sample_torus(chart, linkage.topology.component_links, S, G, sampling), sampling.used))
+                except planner.WorkLimitError as exc:
+                    out.append((str(exc), sampling.used))
+            (ours, used), (theirs, used_ref) = out
+            assert used == used_ref
+            if isinstance(theirs, str):
+                assert ours == theirs
+                continue
+            # the same samples, to a rounding (the core's sines and arctangents are Cephes')
+            assert ours.shape == theirs.shape and np.abs(ours - theirs).max() <= 1e-12
+            compared += 1
+    assert compared
+
+
 def _legs_or_error(chart, coords):
     from planner.loop.flips import EmptyFace, flip_legs
 

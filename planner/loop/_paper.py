@@ -17,11 +17,11 @@ import numpy as np
 
 from planner.errors import ConstructionError
 
-from ._torus import torus_segment
+from ._torus import sample_torus
 from .chart import MIN_DIAGONAL, Chart, Coordinates, build_point, faces, nearest_pick, reach
 from .flips import FOLD_FLOOR, Leg, flip_legs, resolve_signs, sample_legs
 from .moves import MoveKind, Piece
-from .sampling import Sampling, sample_segments
+from .sampling import Sampling
 from .topology import classify
 
 
@@ -117,8 +117,8 @@ def paper_pieces(lengths: np.ndarray, start: np.ndarray, goal: np.ndarray, sampl
         m = units.m
         topo = classify(units.lengths)
         if topo.kind == "two_components":
-            seg = torus_segment(units.chart(lengths, np.arange(m), base), topo.long_links, x, goal)
-            pieces.append(Piece(sample_segments(seg, 1, lengths.size, sampling)[0], MoveKind.TORUS, tuple(range(n))))
+            rows = sample_torus(units.chart(lengths, np.arange(m), base), topo.long_links, x, goal, sampling)
+            pieces.append(Piece(rows, MoveKind.TORUS, tuple(range(n))))
             return pieces
         if topo.kind in ("empty", "degenerate") or m < 4:
             raise ConstructionError(f"reduced linkage of {m} units is {topo.kind}")

@@ -15,37 +15,46 @@ cheaper and is used.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from planner._blocks import for_blocks
+from planner.core import kernels
 from planner.errors import ConstructionError
 
 from .chart import Chart
 from .geometry import triangle_rotation, wrap
-from .sampling import Segments
+from .sampling import KERNEL_RULES, Sampling, Segments, kernel_answer, pilot_parameters, sample_segments
 
 #: Chebyshev points (minus one) at which the gap is computed exactly.
 GAP_NODES = 24
 
 
-def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: np.ndarray) -> Segments:
-    """evaluate(which, u) of the one segment from configuration `x (n,)` to `g (n,)` over the
-    units of `chart` (`which` is all 0).
+@dataclass(frozen=True)
+class _Geodesic:
+    """The torus move from `x` to `g` in a chart: the short units `shorts (ns,)` at angles
+    `psi_x + u delta` relative to the long unit `a`, the long units `b`, `c` following by
+    two-link inverse kinematics with the component's `elbow` (+1 or -1)."""
 
-    `long_units` are the chart positions of the three long units; x and g must lie in the
-    same component.
-    """
-    m = chart.m
+    a: int
+    b: int
+    c: int
+    shorts: np.ndarray
+    psi_x: np.ndarray
+    delta: np.ndarray
+    elbow: float
 
+
+def _geodesic(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: np.ndarray) -> _Geodesic:
     def directions(theta: np.ndarray) -> np.ndarray:
         v = chart.unit_vectors(theta)
         return np.arctan2(v[:, 1], v[:, 0])
 
-    unit_of_link, offsets, base_angle = chart.unit_of_link, chart.offsets, chart.base_angle
-    base_unit = int(unit_of_link[0])
+    base_unit = int(chart.unit_of_link[0])
     a = base_unit if base_unit in long_units else min(long_units)
     b, c = (u for u in long_units if u != a)
-    shorts = np.array([u for u in range(m) if u not in long_units], dtype=int)
+    shorts = np.array([u for u in range(chart.m) if u not in long_units], dtype=np.intp)
     phi_x, phi_g = directions(x), directions(g)
     elbow_x = np.sign(np.sin(phi_x[c] - phi_x[b]))
     elbow_g = np.sign(np.sin(phi_g[c] - phi_g[b]))
@@ -53,7 +62,35 @@ def torus_segment(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: n
         raise ConstructionError("torus move between different components")
     psi_x = wrap(phi_x[shorts] - phi_x[a])
     psi_g = wrap(phi_g[shorts] - phi_g[a])
-    delta = wrap(psi_g - psi_x)
+    return _Geodesic(a, b, c, shorts, psi_x, wrap(psi_g - psi_x), float(elbow_x))
+
+
+def sample_torus(chart: Chart, long_units: tuple[int, ...], x: np.ndarray, g: np.ndarray,
+                 sampling: Sampling) -> np.ndarray:
+    """The samples `(K, n)` of the torus move from `x (n,)` to `g (n,)` (both in one component)
+    over the units of `chart`, `long_units` the chart positions of the three long units: the
+    `sample_segments` of its one segment (`_evaluator`), in one call of the compiled core where
+    it runs and the gap is summed exactly (at most `GAP_NODES` short units)."""
+    core = kernels()
+    geo = _geodesic(chart, long_units, x, g)
+    if core is None or geo.shorts.size > GAP_NODES:
+        return sample_segments(_evaluator(chart, geo), 1, chart.link_lengths.size, sampling)[0]
+    L = chart.unit_lengths
+    _, unit_of_link, offsets = chart.kernel_arrays
+    pilot = pilot_parameters(1, unit_of_link.size)
+    status, rows, _, used, u, step = core.sample_torus(
+        geo.shorts, np.ascontiguousarray(geo.psi_x, dtype=float), np.ascontiguousarray(geo.delta, dtype=float),
+        np.ascontiguousarray(L[geo.shorts], dtype=float), float(L[geo.a]), float(L[geo.b]), float(L[geo.c]), geo.elbow,
+        geo.a, geo.b, geo.c, chart.m, unit_of_link, offsets, float(chart.base_angle), pilot, sampling.max_step,
+        sampling.used, -1 if sampling.max_samples is None else sampling.max_samples, KERNEL_RULES)
+    return kernel_answer(sampling, status, rows, used, u, step)
+
+
+def _evaluator(chart: Chart, geo: _Geodesic) -> Segments:
+    """evaluate(which, u) of the one segment, the geodesic `geo` in `chart` (numpy; `which` is all 0)."""
+    m = chart.m
+    unit_of_link, offsets, base_angle = chart.unit_of_link, chart.offsets, chart.base_angle
+    a, b, c, shorts, psi_x, delta, elbow_x = geo.a, geo.b, geo.c, geo.shorts, geo.psi_x, geo.delta, geo.elbow
     unit_lengths = chart.unit_lengths
     la, lb, lc = unit_lengths[a], unit_lengths[b], unit_lengths[c]
     ls = unit_lengths[shorts]

@@ -15,12 +15,12 @@ from planner.errors import ConstructionError, LengthsError, PathError
 
 from ._fast import fast_route
 from ._paper import paper_pieces
-from ._torus import torus_segment
+from ._torus import sample_torus
 from .chart import Chart
 from .geometry import project_closure, wrap
 from .linkage import Linkage
 from .moves import Move, MoveKind, Route
-from .sampling import SAFETY, Sampling, assemble, fewest_samples, sample_segments
+from .sampling import SAFETY, Sampling, assemble, fewest_samples
 from .topology import TOPOLOGY_RTOL, Topology
 from .validate import check_max_step, check_same_base, check_strategy
 
@@ -126,8 +126,7 @@ def _build(linkage: Linkage, L: np.ndarray, S: np.ndarray, G: np.ndarray, strate
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
         Sp, Gp = project_closure(L, np.stack([S, G]))
-        seg = torus_segment(Chart.of_links(L, np.arange(n), float(S[0])), long_links, Sp, Gp)
-        rows, _ = sample_segments(seg, 1, n, sampling)
+        rows = sample_torus(Chart.of_links(L, np.arange(n), float(S[0])), long_links, Sp, Gp, sampling)
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
         Sp, Gp = project_closure(L, np.stack([S, G]))

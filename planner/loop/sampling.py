@@ -369,21 +369,31 @@ def sample_lines(core: ModuleType, d_from: np.ndarray, delta: np.ndarray, sigma:
     base angle) in one call of the compiled core `core`: the same rows `(K, n)` and `bounds
     (S+1,)`, the same errors, and the samples counted in `sampling`."""
     L, unit_of_link, offsets = chart_arrays
-    count, width = d_from.shape[0], unit_of_link.size
-    per = _pilot_size(count, width)
     status, rows, bounds, used, u, step = core.sample_lines(
         np.ascontiguousarray(d_from, dtype=float), np.ascontiguousarray(delta, dtype=float),
         np.ascontiguousarray(sigma, dtype=np.int8), L, unit_of_link, offsets, base_angle,
-        _pilot_grid(1, per)[1], sampling.max_step, sampling.used,
+        pilot_parameters(d_from.shape[0], unit_of_link.size), sampling.max_step, sampling.used,
         -1 if sampling.max_samples is None else sampling.max_samples, KERNEL_RULES)
+    return kernel_answer(sampling, status, rows, used, u, step), bounds
+
+
+def pilot_parameters(count: int, width: int) -> np.ndarray:
+    """The pilot's parameters `(per + 1,)` in each of `count` segments of rows `width` wide (read-only)."""
+    return _pilot_grid(1, _pilot_size(count, width))[1]
+
+
+def kernel_answer(sampling: Sampling, status: int, rows: np.ndarray | None, used: int, u: float,
+                  step: float) -> np.ndarray:
+    """The rows of a compiled sampling (`planner._core.sample_lines`' answer), its samples counted in
+    `sampling`; or the error `sample_segments` raises for its status."""
     sampling.used = used
     if status == 1:
         sampling.charge(0)  # past max_samples: its WorkLimitError
     if status == 2:
         raise _discontinuous(u, step)
-    if status == 3:
+    if status == 3 or rows is None:
         raise ConstructionError(NOT_CONVERGED)
-    return rows, bounds
+    return rows
 
 
 def _joined(store: _Rows, final: _Intervals, count: int) -> tuple[np.ndarray, np.ndarray]:
