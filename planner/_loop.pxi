@@ -79,30 +79,35 @@ def project_rows(double[:, ::1] theta, const double[::1] lengths, int iterations
         free(buf)
 
 
+cdef inline void _rotation(double a, double b, double c, double* co, double* si) noexcept nogil:
+    """Cosine and sine (>= 0) of the angle opposite side `c` of the triangle with sides `a`, `b`, `c`
+    (`planner.loop.geometry.triangle_rotation`'s half-angle form, clamped where rounding breaks the
+    triangle inequality)."""
+    cdef double num = ((c - a) + b) * ((c + a) - b), den, ab = a + b, total
+    num = num if num > 0.0 else 0.0
+    den = (ab + c) * (ab - c)
+    den = den if den > 0.0 else 0.0
+    total = num + den
+    co[0] = (den - num) / total
+    si[0] = (sqrt(num * den) * 2.0) / total
+
+
 cdef void _chart_row(const double* d, Py_ssize_t ds, const signed char* sigma, Py_ssize_t ss, const double* L,
                      Py_ssize_t m, const Py_ssize_t* unit_of_link, const double* offsets, Py_ssize_t n,
                      double base_angle, double* phi, double* out, Py_ssize_t os) noexcept nogil:
     """One row of `chart_angles`: diagonals `d` and signs `sigma` (element strides `ds`, `ss`), the
     link angles into `out` (stride `os`); `phi` is scratch of `m` entries."""
     cdef Py_ssize_t j
-    cdef double a, b, c, num, den, ab, total, co, si, tr, ti, pr, pi_, sr, si_, lr, li, shift
+    cdef double b, co, si, tr, ti, pr, pi_, sr, si_, lr, li, shift
     tr = 1.0  # the running product of the rotations
     ti = 0.0
     lr = d[0]  # the partial sum s_0 = d_0 (turn_0 = 1)
     li = 0.0
     phi[0] = _atan2(li, lr)
     for j in range(1, m - 1):
-        a = d[(j - 1) * ds]
         b = d[j * ds]
-        c = L[j]
-        num = ((c - a) + b) * ((c + a) - b)
-        num = num if num > 0.0 else 0.0
-        ab = a + b
-        den = (ab + c) * (ab - c)
-        den = den if den > 0.0 else 0.0
-        total = num + den
-        co = (den - num) / total
-        si = (sqrt(num * den) * 2.0) / total * sigma[(j - 1) * ss]
+        _rotation(d[(j - 1) * ds], b, L[j], &co, &si)
+        si = si * sigma[(j - 1) * ss]
         pr = co * tr - si * ti  # the rotation times the running product
         pi_ = co * ti + si * tr
         tr = pr

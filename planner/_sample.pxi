@@ -130,7 +130,7 @@ cdef void _torus_row(Legs* g, double u, double* out) noexcept nogil:
     cdef double* psi = g.scratch
     cdef double* sn = g.scratch + ns
     cdef double* cs = g.scratch + 2 * ns
-    cdef double fx = g.la, fy = 0.0, gx, gy, a, b, c, num, den, ab, total, co, si, phi_b, phi_c, shift
+    cdef double fx = g.la, fy = 0.0, gx, gy, co, si, phi_b, phi_c, shift
     for j in range(ns):
         psi[j] = g.psi_x[j] + u * g.turn[j]
     _sincos_row(psi, ns, sn, cs)
@@ -139,15 +139,7 @@ cdef void _torus_row(Legs* g, double u, double* out) noexcept nogil:
         fy = fy + sn[j] * g.ls[j]
     gx = -fx
     gy = -fy
-    a, b, c = hypot(gx, gy), g.lb, g.lc  # triangle_rotation(|gap|, lb, lc): the angle opposite lc
-    num = ((c - a) + b) * ((c + a) - b)
-    num = num if num > 0.0 else 0.0
-    ab = a + b
-    den = (ab + c) * (ab - c)
-    den = den if den > 0.0 else 0.0
-    total = num + den
-    co = (den - num) / total
-    si = (sqrt(num * den) * 2.0) / total
+    _rotation(hypot(gx, gy), g.lb, g.lc, &co, &si)  # the angle opposite lc
     phi_b = _atan2(gy, gx) - g.elbow * _atan2(si, co)
     phi_c = _atan2(gy - g.lb * sin(phi_b), gx - g.lb * cos(phi_b))
     g.phi[g.a] = 0.0
