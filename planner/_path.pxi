@@ -1,6 +1,6 @@
-# Included by _core.pyx: a sampled path's measures for the path contract, and the unwrapping that
-# assembles it (the twins of `planner.loop.linkage.Linkage.check_path`'s numpy checks and of
-# `planner.loop.sampling.assemble`).
+# Included by _core.pyx: a sampled path's measures for the path contract, the unwrapping that
+# assembles it and its largest steps (the twins of `planner.loop.linkage.Linkage.check_path`'s numpy
+# checks, of `planner.loop.sampling.assemble` and of `planner.loop.geometry.largest_steps`).
 
 from libc.math cimport M_PI, hypot
 
@@ -92,3 +92,18 @@ def unwrap_rows(double[:, ::1] path, const double[::1] start, const double[::1] 
                 path[K - 1, i] = goal[i] + TWO_PI_C * rint((path[K - 1, i] - goal[i]) / TWO_PI_C)
     finally:
         free(previous)
+
+
+def largest_steps(const double[:, ::1] path, double[::1] out):
+    """Each step's largest change of any angle, `out (K-1,)` for `path (K, n)` (not wrapped; NaN
+    where an angle is NaN, as NumPy's maximum): the twin of `planner.loop.geometry.largest_steps`."""
+    cdef Py_ssize_t K = path.shape[0], n = path.shape[1], r, i
+    cdef double v, top
+    with nogil:
+        for r in range(K - 1):
+            top = 0.0
+            for i in range(n):
+                v = fabs(path[r + 1, i] - path[r, i])
+                if i == 0 or v > top or v != v:
+                    top = v if top == top else top
+            out[r] = top

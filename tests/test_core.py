@@ -479,6 +479,12 @@ def test_the_path_measures_and_the_unwrapping_are_numpys(rng):
         arr = path.copy()
         arr[rng.integers(arr.shape[0]), rng.integers(n)] = rng.choice([np.nan, np.inf, -np.inf])
         assert core.compiled.path_measures(arr, p.lengths, arr[0], arr[-1])[0] is False
+        for rows in (path, arr):  # the largest steps, NaN where numpy's maximum gives NaN
+            with core.reference():
+                theirs = largest_steps(rows)
+            assert np.array_equal(largest_steps(rows), theirs, equal_nan=True)
+        # one configuration's closure, as a row of many
+        assert closure_residual(p.lengths, path[1]) == closure_residual(p.lengths, path[1:2])[0]
         # sampled rows on any branch: whole turns added at random, assembled as numpy does
         sampled = path + TWO_PI * rng.integers(-3, 4, path.shape)
         ours = sampled.copy()

@@ -283,6 +283,9 @@ def test_a_refinement_whose_client_left_is_called_off_and_frees_its_worker(body,
     port = free_port()
     proc = start([nbar(), "serve", "--port", str(port)], port, env={"NBAR_WORKERS": "1", **SLOW_ENV})
     try:
+        began = time.perf_counter()
+        assert httpx.post(f"http://127.0.0.1:{port}/v1/refine", json=slow_body, timeout=120).status_code == 200
+        alone = time.perf_counter() - began  # the refinement to its end, on this machine now
         data = orjson.dumps(slow_body)
         head = (f"POST /v1/refine HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
                 f"Content-Length: {len(data)}\r\n\r\n").encode()
@@ -296,9 +299,9 @@ def test_a_refinement_whose_client_left_is_called_off_and_frees_its_worker(body,
         deaths = metric(port, "nbar_pool_worker_deaths_total")
     finally:
         stop(proc)
-    # the refinement alone takes 3-7 s: answered well within its remaining time, no worker killed
+    # answered well within the refinement's remaining time (about 1 s against 3-7 s alone), no worker killed
     assert after.status_code == 200 and called_off == 1 and deaths == 0, (after.status_code, called_off, deaths)
-    assert waited < 2.0, waited
+    assert waited < 0.8 * (alone - 1.0), (waited, alone)
 
 
 def test_the_load_generator_counts_what_the_server_answers(body):

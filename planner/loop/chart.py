@@ -261,7 +261,7 @@ class Chart:
     def usable_coordinates(self, x: np.ndarray, g: np.ndarray) -> Coordinates | None:
         """Coordinates of configurations `x` and `g` `(n,)`, or None where a diagonal at either
         nearly vanishes (there the split into triangles loses an angle: use another order)."""
-        d, s = self.coordinates(np.stack([x, g]))
+        d, s = self.coordinates(np.array([x, g]))  # np.array of two rows: a third of np.stack's cost
         if d.min() < MIN_DIAGONAL * self.total:
             return None
         d_x, d_g = d

@@ -125,11 +125,11 @@ def _build(linkage: Linkage, L: np.ndarray, S: np.ndarray, G: np.ndarray, strate
         if c_s != c_g:
             return PlanResult(False, None, (), _no_path_reason(linkage, c_s, c_g), topo, strategy,
                               {"seconds": time.perf_counter() - began, "samples": 0, "samples_min": 0, "segments": 0})
-        Sp, Gp = project_closure(L, np.stack([S, G]))
+        Sp, Gp = project_closure(L, np.array([S, G]))
         rows = sample_torus(Chart.of_links(L, np.arange(n), float(S[0])), long_links, Sp, Gp, sampling)
         route = Route(rows, (Move(MoveKind.TORUS, 0, rows.shape[0] - 1, tuple(range(n))),))
     else:
-        Sp, Gp = project_closure(L, np.stack([S, G]))
+        Sp, Gp = project_closure(L, np.array([S, G]))
         try:
             route = fast_route(L, Sp, Gp, sampling) if strategy == "fast" else Route.of_pieces(paper_pieces(L, Sp, Gp, sampling))
         except ConstructionError as exc:

@@ -179,6 +179,6 @@ def sample_legs(chart: Chart, legs: list[Leg], sampling: Sampling) -> tuple[np.n
     core = kernels()
     if core is None or chart.link_lengths.size > COMPILED_UP_TO:
         return sample_segments(leg_segments(chart, legs), len(legs), chart.link_lengths.size, sampling)
-    d_from = np.stack([leg.d_from for leg in legs])
-    return sample_lines(core, d_from, np.stack([leg.d_to for leg in legs]) - d_from,
-                        np.stack([leg.sigma for leg in legs]), chart.kernel_arrays, float(chart.base_angle), sampling)
+    d_from = np.array([leg.d_from for leg in legs])  # np.array of a few rows: half np.stack's cost
+    return sample_lines(core, d_from, np.array([leg.d_to for leg in legs]) - d_from,
+                        np.array([leg.sigma for leg in legs]), chart.kernel_arrays, float(chart.base_angle), sampling)

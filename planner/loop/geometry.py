@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner._blocks import BLOCK, for_blocks
+from planner._blocks import BLOCK, PARALLEL_FROM, for_blocks
 from planner.core import kernels
 
 TWO_PI = 2.0 * np.pi
@@ -65,6 +65,10 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     lengths = np.ascontiguousarray(lengths, dtype=float)
     theta = np.asarray(theta, dtype=float)
     core = kernels()
+    if core is not None and theta.ndim == 1 and lengths.shape == theta.shape:  # one configuration
+        x, y = np.empty(1), np.empty(1)
+        core.closure_sums(theta[None], lengths, x, y)
+        return np.hypot(x[0], y[0]) / lengths.sum()
     if core is None or theta.ndim != 2 or lengths.shape != theta.shape[1:]:
         return closure_residual_reference(lengths, theta)
     x, y = np.empty(theta.shape[0]), np.empty(theta.shape[0])
@@ -108,8 +112,13 @@ def row_max(rows: np.ndarray, out: np.ndarray) -> np.ndarray:
 
 
 def largest_steps(path: np.ndarray) -> np.ndarray:
-    """Largest change of any angle between consecutive rows of `path (K, n)` (not wrapped): `(K-1,)`."""
+    """Largest change of any angle between consecutive rows of `path (K, n)` (not wrapped): `(K-1,)`;
+    in the compiled core for a C-contiguous path too small for the row blocks' threads."""
     out = np.empty(path.shape[0] - 1)
+    core = kernels()
+    if core is not None and path.size < PARALLEL_FROM and path.flags.c_contiguous and path.dtype == np.float64:
+        core.largest_steps(path, out)
+        return out
 
     def block(lo: int, hi: int) -> None:
         d = path[lo + 1 : hi + 1] - path[lo:hi]
