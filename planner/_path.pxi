@@ -104,6 +104,6 @@ def largest_steps(const double[:, ::1] path, double[::1] out):
             top = 0.0
             for i in range(n):
                 v = fabs(path[r + 1, i] - path[r, i])
-                if i == 0 or v > top or v != v:
-                    top = v if top == top else top
+                if v > top or v != v:  # a NaN stays: nothing is greater than it
+                    top = v
             out[r] = top

@@ -168,10 +168,6 @@ cdef double _largest_step(Legs* g, Py_ssize_t a, Py_ssize_t b) noexcept nogil:
     return top
 
 
-cdef inline bint _order_le(const Interval* x, const Interval* y) noexcept nogil:
-    return x.seg < y.seg or (x.seg == y.seg and x.a_u <= y.a_u)
-
-
 cdef int _by_place(const void* x, const void* y) noexcept nogil:
     cdef const Interval* a = <const Interval*>x
     cdef const Interval* b = <const Interval*>y

@@ -134,11 +134,10 @@ class Linkage:
         # every bound in one pass of the compiled core, for a path too small for the row blocks' threads (at 10,000 links
         # the threaded checks below are 1.5x faster); the checks below name a failure
         if core is not None and not self.topology.component_links and arr.size < PARALLEL_FROM:
-            lengths = np.ascontiguousarray(self.lengths)
-            ends = [np.ascontiguousarray(row if end is None else end, dtype=float)
-                    for end, row in ((start, arr[0]), (goal, arr[-1]))]
-            measured = core.path_measures(np.ascontiguousarray(arr), lengths, *ends) if all(e.shape == (n,) for e in ends) else None
-            finite, inner, at_ends, step, moved, off_start, off_goal = measured or (False,) + (0.0,) * 6
+            ends = [np.ascontiguousarray(row if end is None else end, dtype=float) for end, row in ((start, arr[0]), (goal, arr[-1]))]
+            finite, inner, at_ends, step, moved, off_start, off_goal = core.path_measures(
+                np.ascontiguousarray(arr), np.ascontiguousarray(self.lengths), *ends) if all(e.shape == (n,) for e in ends) else (
+                False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # an end of another shape: the checks below say so
             if (finite and inner <= closure_tol and at_ends <= INPUT_CLOSURE_TOL and step <= max_step * (1 + STEP_RTOL)
                     and moved <= ANGLE_TOL and off_start <= ANGLE_TOL and off_goal <= ANGLE_TOL):
                 return arr
