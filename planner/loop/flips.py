@@ -90,7 +90,21 @@ VANISHING_FACE = "a triangle must flip but its face has only points with vanishi
 
 
 def _not_degenerate(t: int) -> ConstructionError:
+    """The error for a face point of triangle `t` where that triangle is not degenerate."""
     return ConstructionError(f"face point of triangle {t} is not degenerate")
+
+
+def _legs_through(points: list[np.ndarray], flips: list[np.ndarray], coords: Coordinates, sigma: np.ndarray) -> list[Leg]:
+    """The legs from `coords.d_x` through `points` (each `(m-1,)`) to `coords.d_g`, the signs
+    `sigma (m-2,)` held along each and the triangles `flips[k]` (bool `(m-2,)`) switched to the
+    goal's at `points[k]` (`sigma` is changed)."""
+    legs, here = [], coords.d_x
+    for point, flipped in zip(points, flips, strict=True):
+        legs.append(Leg(here, point, sigma.copy(), tuple(np.flatnonzero(flipped).tolist())))
+        sigma[flipped] = coords.s_g[flipped]
+        here = point
+    legs.append(Leg(here, coords.d_g, sigma.copy(), ()))
+    return legs
 
 
 def _compiled_legs(core: ModuleType, chart: Chart, coords: Coordinates, sigma: np.ndarray, floor: float,
@@ -106,20 +120,13 @@ def _compiled_legs(core: ModuleType, chart: Chart, coords: Coordinates, sigma: n
         raise (EmptyFace(index) if status == 1 else ConstructionError(VANISHING_FACE) if status == 2 else
                _not_degenerate(index) if status == 3 else infeasible(index, lo, hi) if status == 4 else
                anchor_outside(index, lo))
-    legs, here, s_g = [], coords.d_x, coords.s_g
-    for k in range(count):
-        flipped = flips[k]
-        legs.append(Leg(here, points[k], sigma.copy(), tuple(np.flatnonzero(flipped).tolist())))
-        sigma[flipped] = s_g[flipped]
-        here = points[k]
-    legs.append(Leg(here, coords.d_g, sigma.copy(), ()))
-    return legs
+    return _legs_through(list(points[:count]), list(flips[:count]), coords, sigma)
 
 
 def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
     """Legs from `(coords.d_x, coords.s_x)` to `(coords.d_g, coords.s_g)`; raises `EmptyFace`
     when no path exists."""
-    d_x, s_x, d_g, s_g = coords.d_x, coords.s_x, coords.d_g, coords.s_g
+    s_x, d_g, s_g = coords.s_x, coords.d_g, coords.s_g
     L = chart.unit_lengths
     total = chart.total
     tol = INTERVAL_TOL * total * 10
@@ -129,8 +136,8 @@ def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
     if core is not None and chart.link_lengths.size <= COMPILED_UP_TO:
         return _compiled_legs(core, chart, coords, sigma, floor, tol)
     need = (s_x != 0) & (s_g != 0) & (s_x != s_g)
-    legs: list[Leg] = []
-    here = d_x
+    points: list[np.ndarray] = []
+    flips: list[np.ndarray] = []
     while need.any():
         point = build_point(L, _greedy_pick(need, d_g, floor, tol), floor=floor)
         flipped = need & chart.degenerate(point)
@@ -148,12 +155,10 @@ def flip_legs(chart: Chart, coords: Coordinates) -> list[Leg]:
             flipped = need & chart.degenerate(point)
             if not flipped[t]:
                 raise _not_degenerate(t)
-        legs.append(Leg(here, point, sigma.copy(), tuple(np.flatnonzero(flipped).tolist())))
-        sigma[flipped] = s_g[flipped]
+        points.append(point)
+        flips.append(flipped)
         need &= ~flipped
-        here = point
-    legs.append(Leg(here, d_g, sigma.copy(), ()))
-    return legs
+    return _legs_through(points, flips, coords, sigma)
 
 
 def leg_segments(chart: Chart, legs: list[Leg]) -> Segments:
