@@ -2,7 +2,8 @@
 paper's Fig. 1 connected six-bar, goals along a random walk in its component)
 
 - directly: `planner.plan` in a loop in this process on the same items (the baseline, measured
-  just before each row, since a shared machine's speed drifts);
+  just before and just after each row and the two averaged per item, since a shared machine's
+  speed drifts);
 - the cost per item by stage, in this process: parsing and validating the body, resolving the
   description, the plan, the answer's series and report, packing it for the store; and again on
   the compiled core's numpy twins (`planner.core.reference()`);
@@ -25,6 +26,7 @@ import argparse
 import statistics
 import time
 import urllib.request
+from collections.abc import Callable
 
 import numpy as np
 import orjson
@@ -69,6 +71,15 @@ def _direct(items: list[dict]) -> tuple[float, float]:
     for lengths, start_, goal in arrays:
         planner.plan(lengths, start_, goal)
     return len(items) / (time.perf_counter() - began), (time.process_time() - cpu) * 1e3 / len(items)
+
+
+def _around(items: list[dict], measure: Callable[[], dict]) -> dict:
+    """`measure()`'s row with the direct loop on `items` run just before and just after it: its
+    rate and CPU per item from the two runs' mean time per item."""
+    before, cpu_before = _direct(items)
+    row = measure()
+    after, cpu_after = _direct(items)
+    return {"direct": 2.0 / (1.0 / before + 1.0 / after), "direct_cpu": (cpu_before + cpu_after) / 2.0, **row}
 
 
 def _stages(items: list[dict]) -> dict[str, float]:
@@ -155,9 +166,8 @@ def run(count: int) -> dict:
     port = free_port()
     server = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port)
     try:
-        direct, direct_cpu = _direct(items)  # measured next to each row: this machine's speed drifts
-        rows.append({"setup": "embedded (nbar serve, 1 pool worker)", "direct": direct, "direct_cpu": direct_cpu,
-                     **_throughput(f"http://127.0.0.1:{port}", items, [server.pid])})
+        rows.append({"setup": "embedded (nbar serve, 1 pool worker)",
+                     **_around(items, lambda: _throughput(f"http://127.0.0.1:{port}", items, [server.pid]))})
         job_s, direct_s = _overhead(f"http://127.0.0.1:{port}", items)
     finally:
         stop(server)
@@ -171,18 +181,16 @@ def run(count: int) -> dict:
                 try:
                     # a fresh id per run: the same items as another batch would be the same job
                     varied = [{**item, "max_step": 0.05 - 1e-6 * count_workers} for item in items]
-                    direct, direct_cpu = _direct(varied)
                     before = _redis_bytes(url)
-                    measured = _throughput(f"http://127.0.0.1:{port}", varied,
-                                           [api.pid, redis.pid, *(proc.pid for proc in procs)])
+                    measured = _around(varied, lambda: _throughput(f"http://127.0.0.1:{port}", varied,
+                                                                   [api.pid, redis.pid, *(proc.pid for proc in procs)]))
                     measured["grew"] = _redis_bytes(url) - before
                     measured["stored"] = _stored_answers(url, measured["job"])
                 finally:
                     for proc in procs:
                         proc.terminate()
                         proc.wait(30)
-                rows.append({"setup": f"Redis, {count_workers} nbar worker{'s' if count_workers > 1 else ''}",
-                             "direct": direct, "direct_cpu": direct_cpu, **measured})
+                rows.append({"setup": f"Redis, {count_workers} nbar worker{'s' if count_workers > 1 else ''}", **measured})
         finally:
             stop(api)
     finally:
@@ -194,7 +202,7 @@ def run(count: int) -> dict:
 
 
 def table(res: dict) -> str:
-    lines = [f"{res['count']} six-bar plans in one batch; the direct loop measured just before each row", "",
+    lines = [f"{res['count']} six-bar plans in one batch; the direct loop measured just before and after each row", "",
              header("setup", "items per second (until done)", "direct loop, items/s", "against the direct loop",
                     "CPU ms per item: direct loop / service (ratio)", "answered 200",
                     "fetching the lines, s", "lines, MB", "answers in Redis, MB (x the lines)", "Redis grew, MB")]

@@ -42,7 +42,7 @@ configurations in a chart of single links; the twins of `planner.loop.flips.flip
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
 """
 
-from libc.math cimport INFINITY, NAN, atan2, cos, fabs, sin, sqrt
+from libc.math cimport INFINITY, NAN, atan2, cos, fabs, hypot, sin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 

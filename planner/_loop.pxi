@@ -30,6 +30,61 @@ def closure_sums(const double[:, :] theta, const double[::1] lengths, double[::1
         free(buf)
 
 
+def closure_relative(const double[::1] theta, const double[::1] lengths, double total):
+    """One configuration's relative closure residual `|sum_i l_i u_i| / total` (`theta` and
+    `lengths` `(n,)`, `total` their sum as numpy sums them, so that a row of a path gives the same):
+    NaN when an angle is not finite. MemoryError if its scratch cannot be had."""
+    cdef Py_ssize_t n = theta.shape[0], i
+    cdef double sx = 0.0, sy = 0.0
+    cdef double* buf
+    if n == 0:
+        return NAN
+    buf = <double*>malloc(2 * n * sizeof(double))
+    if buf == NULL:
+        raise MemoryError("the compiled core's scratch for a row of angles")
+    with nogil:
+        _sincos_row(&theta[0], n, buf, buf + n)
+        for i in range(n):
+            sx = sx + lengths[i] * buf[n + i]
+            sy = sy + lengths[i] * buf[i]
+    free(buf)
+    return hypot(sx, sy) / total
+
+
+def singularity_rows(const double[:, :] theta, const double[::1] lengths, double[::1] out):
+    """Each row's distance from a singular configuration (`planner.mechanism.report`'s
+    `singularity_distance`: `sqrt(1 - |sum_i w_i e^(2 i theta_i)|^2 / W^2)`, `w_i = l_i^2` and
+    `W` their sum, the base left out) for `theta` `(R, n)`, into `out` `(R,)`. MemoryError if its
+    scratch cannot be had."""
+    cdef Py_ssize_t R = theta.shape[0], n = theta.shape[1], m = n - 1, r, i
+    cdef double p, q, d, W = 0.0
+    cdef double* buf = <double*>malloc((4 * m + 1) * sizeof(double))
+    cdef double* w = buf
+    cdef double* th = buf + m
+    cdef double* s = buf + 2 * m
+    cdef double* c = buf + 3 * m
+    if buf == NULL:
+        raise MemoryError("the compiled core's scratch for a row of angles")
+    try:
+        with nogil:
+            for i in range(m):
+                w[i] = lengths[i + 1] * lengths[i + 1]
+                W = W + w[i]
+            for r in range(R):
+                for i in range(m):
+                    th[i] = theta[r, i + 1] * 2.0
+                _sincos_row(th, m, s, c)
+                p = 0.0
+                q = 0.0
+                for i in range(m):
+                    p = p + w[i] * c[i]
+                    q = q + w[i] * s[i]
+                d = 1.0 - (p * p + q * q) / (W * W)
+                out[r] = sqrt(0.0 if d < 0.0 else (1.0 if d > 1.0 else d))  # clipped as numpy's twin; NaN stays
+    finally:
+        free(buf)
+
+
 def project_rows(double[:, ::1] theta, const double[::1] lengths, int iterations, double tol,
                  unsigned char[::1] closed):
     """Move each row of `theta` `(R, n)` (in place) onto closure by minimum-norm Newton steps that

@@ -25,6 +25,7 @@ from planner.linkages import LINKAGE_EXAMPLES, linkage_example
 from planner.linkages.circuits import all_signs
 from planner.linkages.problem import model_of
 from planner.loop.geometry import closure_residual, closure_residual_reference, projected_onto_closure, projected_onto_closure_reference
+from planner.mechanism.report import singularity_distance, singularity_distance_reference
 from planner.obstacles.clearance import _half_travel, half_travel
 from planner.obstacles.model import link_clearance, link_clearance_reference
 from planner.random import random_problem
@@ -227,6 +228,22 @@ def test_a_single_loops_closure_and_its_projection_are_numpys(n, K, rng):
     theirs, _ = projected_onto_closure_reference(L.lengths, rows)
     assert np.abs(ours - theirs).max() <= 1e-9 and np.array_equal(ours[:, 0], rows[:, 0])  # the base stays
     assert closure_residual_reference(L.lengths, ours)[seen].max(initial=0.0) <= 1e-14
+
+
+@compiled
+@pytest.mark.parametrize("n, K", [(4, 1), (6, 300), (40, 50), (2000, 3)])
+def test_the_distance_from_a_singular_configuration_is_numpys(n, K, rng):
+    """The squares agree to rounding (the root near a singular configuration magnifies an ulp), a
+    flat configuration is 0 in both, an unknown one NaN in both."""
+    L, rows = _single_loop(rng, n, K)
+    flat = np.zeros((1, n))
+    flat[0, n // 2:] = np.pi  # every moving link parallel: singular wherever the lengths close it
+    unknown = np.full((1, n), np.nan)
+    rows = np.concatenate([rows, unknown, flat])
+    ours, theirs = singularity_distance(L, rows), singularity_distance_reference(L, rows)
+    assert ours.shape == theirs.shape == (K + 2,) and np.isnan(ours[-2]) and np.isnan(theirs[-2])
+    known = np.r_[:K, K + 1]
+    assert np.abs(ours[known] ** 2 - theirs[known] ** 2).max() <= 1e-14 and ours[-1] <= 1e-7 and theirs[-1] <= 1e-7
 
 
 def _obstacles_near(rng: np.random.Generator, L: planner.Linkage, rows: np.ndarray, m: int) -> planner.Obstacles:

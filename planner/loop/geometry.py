@@ -66,9 +66,7 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     core = kernels()
     if core is not None and theta.ndim == 1 and lengths.shape == theta.shape:  # one configuration
-        x, y = np.empty(1), np.empty(1)
-        core.closure_sums(theta[None], lengths, x, y)
-        return np.hypot(x[0], y[0]) / lengths.sum()
+        return np.float64(core.closure_relative(np.ascontiguousarray(theta), lengths, np.add.reduce(lengths)))
     if core is None or theta.ndim != 2 or lengths.shape != theta.shape[1:]:
         return closure_residual_reference(lengths, theta)
     x, y = np.empty(theta.shape[0]), np.empty(theta.shape[0])

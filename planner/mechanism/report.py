@@ -7,23 +7,47 @@ from __future__ import annotations
 import numpy as np
 
 from planner._blocks import BLOCK, for_blocks
+from planner.core import kernels
 from planner.loop import Linkage
 
 from .errors import MechanismError
 from .pivots import MAX_VIOLATIONS, Mechanism, wrap_joint
 
-__all__ = ["DEAD_POINT_TOL", "dead_points", "four_bar_report", "singularity_distance"]
+__all__ = ["DEAD_POINT_TOL", "dead_points", "four_bar_report", "singularity_distance", "singularity_distance_reference"]
 
 
 def singularity_distance(linkage: Linkage, path: object) -> np.ndarray:
     """`(K,)` in [0, 1]: `sqrt(det(J J^T)) / (W / 2)` of the closure Jacobian `J (2, n-1)` at each
     sample (`W = sum of l_i^2`, base excluded): 0 exactly at a singular configuration (all moving
-    links parallel), 1 at the best conditioned."""
+    links parallel), 1 at the best conditioned. `det(J J^T)` is `(W^2 - |sum_i l_i^2 e^(2 i
+    theta_i)|^2) / 4`. The compiled core's `singularity_rows`, in row blocks on the planner's
+    threads; `singularity_distance_reference` is its numpy twin."""
+    th = np.asarray(path, dtype=float)
+    th = th[None] if th.ndim == 1 else th
+    core = kernels()
+    if core is None or th.ndim != 2 or th.shape[1] != linkage.n:
+        return singularity_distance_reference(linkage, th)
+    out = np.empty(th.shape[0])
+    for_blocks(th.shape[0], th.shape[1], lambda lo, hi: core.singularity_rows(th[lo:hi], linkage.lengths, out[lo:hi]))
+    return out
+
+
+def _distance(p: np.ndarray, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """`singularity_distance` of the doubled angles' sums `p, q (K,)` with weights `w (n-1,)`."""
+    ratio = p * p
+    ratio += q * q
+    ratio /= float(w.sum()) ** 2
+    np.subtract(1.0, ratio, out=ratio)
+    return np.sqrt(np.clip(ratio, 0.0, 1.0, out=ratio), out=ratio)
+
+
+def singularity_distance_reference(linkage: Linkage, path: object) -> np.ndarray:
+    """`singularity_distance` in numpy (the compiled core's twin)."""
     th = np.asarray(path, dtype=float)
     th = th[None] if th.ndim == 1 else th
     w = linkage.lengths[1:] ** 2
     rows, width = th.shape[0], th.shape[1] - 1
-    if rows * width <= BLOCK:  # one block: as few numpy calls as can be (a report per batch item)
+    if rows * width <= BLOCK:  # one block: as few numpy calls as can be
         twice = th[:, 1:] * 2.0
         p, q = np.cos(twice) @ w, np.sin(twice) @ w
     else:
@@ -38,11 +62,7 @@ def singularity_distance(linkage: Linkage, path: object) -> np.ndarray:
             np.einsum("kn,n->k", buf, w, out=q[lo:hi])
 
         for_blocks(rows, width, block)
-    ratio = p * p
-    ratio += q * q
-    ratio /= float(w.sum()) ** 2
-    np.subtract(1.0, ratio, out=ratio)
-    return np.sqrt(np.clip(ratio, 0.0, 1.0, out=ratio), out=ratio)
+    return _distance(p, q, w)
 
 
 #: Radians: a sample whose transmission angle comes this close to 0 or pi and turns back (a

@@ -2,11 +2,12 @@
 run in the service's own worker pool. `nbar serve` alone does all of it; nothing is shared
 between replicas and nothing survives a restart (use `NBAR_JOBS_URL` for that).
 
-Chunks run by the `policy`: at most one chunk per pool worker at a time; each is admitted to the
-pool whatever the wait (it counts as work ahead of direct requests, which the wait bound may
-refuse, but is never refused itself) and waits its turn in the pool's queue; a chunk whose worker
-dies runs again; cancelling a job cancels its chunks' futures, which kills the workers running
-them (pebble), so the work stops at once. Answers are kept packed (`packing`).
+Chunks run by the `policy`: at most `policy.AT_HAND` chunks per pool worker at a time (one
+running, the next handed over); each is admitted to the pool whatever the wait (it counts as
+work ahead of direct requests, which the wait bound may refuse, but is never refused itself) and
+waits its turn in the pool's queue; a chunk whose worker dies runs again; cancelling a job
+cancels its chunks' futures, which kills the workers running them (pebble), so the work stops
+at once. Answers are kept packed (`packing`).
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ class EmbeddedJobs:
 
     async def _run(self, rec: JobRecord) -> None:
         rec.status, rec.started, rec.stage = JobStatus.RUNNING, time.time(), policy.running_stage(rec.batch, rec.item_operation)
-        limit = asyncio.Semaphore(self.pool().workers)
+        limit = asyncio.Semaphore(self.pool().workers * policy.AT_HAND)
         try:
             try:
                 async with asyncio.TaskGroup() as group:  # one chunk failing for good stops the others

@@ -3,26 +3,31 @@ their float arrays in binary and the rest as compressed JSON, and rebuilt when f
 very bytes `service.endpoints.export.json_bytes` writes.
 
 A path's angles are most of an answer, and as JSON text each float64 takes about 19 bytes. The
-answers are packed straight from the dicts the endpoints build, before any JSON is written:
+answers are packed straight from the dicts the endpoints build, in one `orjson.dumps` each:
 
 - every float64 array (a path `(K, n)`, velocities, times `(K,)`, pivots `(K, n, 2)`) is taken
-  out; its rows are XORed with the row before (the first kept), which zeroes the bits that
-  neighbouring samples share, and all arrays' bytes are split into the eight byte planes of
-  their float64s and compressed with Zstandard (level 1);
-- what is left (the JSON skeleton, with `null` where an array was, and each array's key path
-  and shape) is written once with `json_bytes` and compressed too.
+  out where orjson meets it (its `default` hook) and a token written in its place, unique to the
+  packer (a random nonce: no string of an answer can be it); its rows are XORed with the row
+  before (the first kept), which zeroes the bits that neighbouring samples share, and all
+  arrays' bytes are split into the eight byte planes of their float64s and compressed with
+  Zstandard (level 1); any other array is written as `json_bytes` writes it;
+- what is left (the lines' JSON with the tokens) is compressed too, after a header with the
+  nonce and each array's shape, in order.
 
-A six-bar plan batch packs to about 0.19x its ndjson bytes, at about 0.1 ms an item
-(`python -m bench.jobs`). Rebuilding
-undoes the XOR exactly (bits, not arithmetic), puts each array back and writes the line again:
-the same bytes, since orjson writes a float64 the same shortest way each time.
+A six-bar plan batch packs to about 0.2x its ndjson bytes (`python -m bench.jobs`). Rebuilding
+undoes the XOR exactly (bits, not arithmetic) and writes each array's JSON where its token was:
+the same bytes, since orjson writes compact JSON (a value's text is the same wherever it stands)
+and a float64 the same shortest way each time.
 
-Layout: `MAGIC`, the sizes of the two parts (little-endian u32), the skeleton (zstd of the JSON
-`[newline, [[entry, [[key path, shape], ...]], ...]]`) and the arrays' planes (zstd).
+Layout: `MAGIC`, the sizes of the two parts (little-endian u32), the text (zstd of the JSON
+header `[lines, nonce, [shape, ...]]`, a newline, then the JSON with tokens) and the arrays'
+planes (zstd).
 """
 
 from __future__ import annotations
 
+import math
+import secrets
 import struct
 import sys
 from typing import Any
@@ -37,12 +42,10 @@ if sys.version_info >= (3, 14):
 else:  # the same module, backported (backports.zstd)
     from backports import zstd
 
-MAGIC = b"NBP2"
-#: Zstandard levels of the skeleton and of the arrays (1: about 300 MB/s on the planes).
-SKELETON_LEVEL, ARRAY_LEVEL = 3, 1
+MAGIC = b"NBP3"
+#: Zstandard levels of the text and of the arrays (1: about 300 MB/s on the planes).
+TEXT_LEVEL, ARRAY_LEVEL = 3, 1
 _SIZES = struct.Struct("<II")
-#: What may hold an array (everything else is a JSON scalar, kept as it is).
-_CONTAINERS = (dict, list, tuple, np.ndarray)
 
 
 def _xor_rows(arr: np.ndarray) -> np.ndarray:
@@ -57,64 +60,56 @@ class Packer:
     """Answers added one by one (`add`), then packed (`pack`)."""
 
     def __init__(self) -> None:
-        self.entries: list = []
+        self.nonce = secrets.token_hex(8)
+        self.token = "\x00" + self.nonce  # written by orjson as `"\u0000<nonce>"`
+        self.texts: list[bytes] = []
+        self.shapes: list[list[int]] = []
         self.bits: list[np.ndarray] = []
 
-    def _extract(self, node: Any, path: list, places: list) -> Any:
-        kind = type(node)
-        if kind is dict:
-            return {k: self._extract(v, [*path, k], places) if type(v) in _CONTAINERS else v for k, v in node.items()}
-        if kind is np.ndarray:
-            if node.dtype != np.float64 or node.ndim == 0 or not node.size:
-                return node
-            places.append([path, list(node.shape)])
+    def _hook(self, node: Any) -> Any:
+        """orjson's `default`: a float64 array taken out (its token in its place), anything else
+        as `json_bytes` writes it."""
+        if type(node) is np.ndarray and node.dtype == np.float64 and node.ndim and node.size:
+            self.shapes.append(list(node.shape))
             self.bits.append(_xor_rows(node))
-            return None
-        if kind in (list, tuple) and node and type(node[0]) in _CONTAINERS:  # of dicts, arrays or lists
-            return [self._extract(v, [*path, i], places) if type(v) in _CONTAINERS else v for i, v in enumerate(node)]
-        return node
+            return self.token
+        return orjson.Fragment(json_bytes(node))
 
     def add(self, answer: dict) -> None:
         """One answer (a dict of JSON values and numpy arrays, as `json_bytes` takes)."""
-        places: list = []
-        self.entries.append([self._extract(answer, [], places), places])
+        self.texts.append(orjson.dumps(answer, default=self._hook))
 
     def pack(self, lines: bool) -> bytes:
         """The answers packed: as JSON lines (each ending in a newline) when `lines`, else the
         one answer as a JSON document."""
-        head = zstd.compress(json_bytes([lines, self.entries]), level=SKELETON_LEVEL)
+        header = orjson.dumps([lines, self.nonce, self.shapes])
+        text = zstd.compress(b"\n".join([header, *self.texts]), level=TEXT_LEVEL)
         bits = np.concatenate(self.bits) if self.bits else np.empty(0, np.uint64)
         planes = zstd.compress(np.ascontiguousarray(bits.view(np.uint8).reshape(-1, 8).T).tobytes(), level=ARRAY_LEVEL)
-        return MAGIC + _SIZES.pack(len(head), len(planes)) + head + planes
-
-
-def _put(node: Any, path: list, value: np.ndarray) -> Any:
-    if not path:
-        return value
-    node[path[0]] = _put(node[path[0]], path[1:], value)
-    return node
+        return MAGIC + _SIZES.pack(len(text), len(planes)) + text + planes
 
 
 def unpack(packed: bytes) -> bytes:
     """The JSON (lines, or one document) of what was packed, as `json_bytes` writes it."""
     if not packed.startswith(MAGIC):
         raise ValueError(f"not a packed answer (no {MAGIC!r} header)")
-    n_head, n_planes = _SIZES.unpack_from(packed, len(MAGIC))
+    n_text, n_planes = _SIZES.unpack_from(packed, len(MAGIC))
     at = len(MAGIC) + _SIZES.size
-    lines, entries = orjson.loads(zstd.decompress(packed[at:at + n_head]))
-    planes = np.frombuffer(zstd.decompress(packed[at + n_head:at + n_head + n_planes]), dtype=np.uint8)
+    header, _, text = zstd.decompress(packed[at:at + n_text]).partition(b"\n")
+    lines, nonce, shapes = orjson.loads(header)
+    planes = np.frombuffer(zstd.decompress(packed[at + n_text:at + n_text + n_planes]), dtype=np.uint8)
     bits = np.ascontiguousarray(planes.reshape(8, -1).T).view(np.uint64).ravel()
-    out, used = [], 0
-    for obj, places in entries:
-        for path, shape in places:
-            size = int(np.prod(shape))
-            rows = np.bitwise_xor.accumulate(bits[used:used + size].reshape(shape[0], -1), axis=0)
-            obj = _put(obj, path, rows.view(np.float64).reshape(shape))
-            used += size
-        out.append(orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY))
-    if not lines:
-        return out[0] if out else b""
-    return b"".join(line + b"\n" for line in out)
+    pieces = text.split(orjson.dumps("\x00" + nonce))
+    if len(pieces) != len(shapes) + 1:
+        raise ValueError(f"a packed answer with {len(pieces) - 1} array tokens for {len(shapes)} arrays")
+    out, used = [pieces[0]], 0
+    for shape, after in zip(shapes, pieces[1:], strict=True):
+        size = math.prod(shape)
+        rows = np.bitwise_xor.accumulate(bits[used:used + size].reshape(shape[0], -1), axis=0)
+        out += [orjson.dumps(rows.view(np.float64).reshape(shape), option=orjson.OPT_SERIALIZE_NUMPY), after]
+        used += size
+    body = b"".join(out)
+    return body + b"\n" if lines and body else body
 
 
 __all__ = ["MAGIC", "Packer", "unpack"]
