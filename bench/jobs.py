@@ -2,20 +2,22 @@
 paper's Fig. 1 connected six-bar, goals along a random walk in its component)
 
 - directly: `planner.plan` in a loop in this process on the same items (the baseline, measured
-  just before and just after each row and the two averaged per item, since a shared machine's
+  just before and just after each batch and the two averaged per item, since a shared machine's
   speed drifts);
 - the cost per item by stage, in this process: parsing and validating the body, resolving the
   description, the plan, the answer's series and report, packing it for the store; and again on
   the compiled core's numpy twins (`planner.core.reference()`);
 - through the embedded default (`nbar serve --workers 1`: one worker process) and through
-  Redis with one `nbar worker` (one thread, one child process), then two: items per second from
+  Redis with one `nbar worker` (one child process), then two: items per second from
   submission until done (long polls), against the direct loop, and the fetch of all its lines;
+  three batches per setup (`--rounds`), the median of their ratios shown;
 - the stored answers' bytes against their ndjson (Redis's memory before and after the batch);
 - one small job against the direct call on the same server, both with the standard-library
   client of `service.cli.client`: submit, a long poll (`GET /v1/jobs/{id}?wait=`), fetch;
   medians of 30.
 
-Run: `python -m bench.jobs` (10,000 items; `--quick`: 1,000, as CI runs it; `--items N`).
+Run: `python -m bench.jobs` (10,000 items, 3 rounds; `--quick`: 1,000 items, 1 round, as CI runs
+it; `--items N`, `--rounds R`).
 `python -m bench.jobs --large 100000`: one 100,000-item batch through Redis on two workers, its
 items streamed as ndjson, with Redis's and the API's peak memory while its lines are fetched.
 """
@@ -73,13 +75,22 @@ def _direct(items: list[dict]) -> tuple[float, float]:
     return len(items) / (time.perf_counter() - began), (time.process_time() - cpu) * 1e3 / len(items)
 
 
-def _around(items: list[dict], measure: Callable[[], dict]) -> dict:
-    """`measure()`'s row with the direct loop on `items` run just before and just after it: its
-    rate and CPU per item from the two runs' mean time per item."""
-    before, cpu_before = _direct(items)
-    row = measure()
-    after, cpu_after = _direct(items)
-    return {"direct": 2.0 / (1.0 / before + 1.0 / after), "direct_cpu": (cpu_before + cpu_after) / 2.0, **row}
+def _rounds(items: list[dict], rounds: int, measure: Callable[[list[dict]], dict]) -> dict:
+    """`rounds` runs of `measure` on `items` (each round's a new job: its items' `max_step` moved
+    by a nanoradian), each with the direct loop on the same items just before and just after it
+    (its rate and CPU from the two runs' mean time per item); the round whose rate against the
+    direct loop is the median, with every round's ratio in `ratios`. A shared machine's speed
+    drifts by a third within seconds: pairs measured side by side, and their median, hold."""
+    done = []
+    for r in range(rounds):
+        varied = [{**item, "max_step": item.get("max_step", 0.05) - 1e-9 * (r + 1)} for item in items]
+        before, cpu_before = _direct(varied)
+        row = measure(varied)
+        after, cpu_after = _direct(varied)
+        direct = 2.0 / (1.0 / before + 1.0 / after)
+        done.append({**row, "direct": direct, "direct_cpu": (cpu_before + cpu_after) / 2.0, "ratio": row["rate"] / direct})
+    done.sort(key=lambda row: row["ratio"])
+    return {**done[len(done) // 2], "ratios": [row["ratio"] for row in done]}
 
 
 def _stages(items: list[dict]) -> dict[str, float]:
@@ -154,7 +165,7 @@ def _stored_answers(url: str, job: str) -> int:
     return sum(client.hstrlen(outs, k) for k in client.hkeys(outs))
 
 
-def run(count: int) -> dict:
+def run(count: int, rounds: int) -> dict:
     items = _items(count)
     stages = _stages(items[: min(count, 2000)])
     if core.kernels() is not None:
@@ -167,7 +178,7 @@ def run(count: int) -> dict:
     server = start([nbar(), "serve", "--port", str(port), "--workers", "1"], port)
     try:
         rows.append({"setup": "embedded (nbar serve, 1 pool worker)",
-                     **_around(items, lambda: _throughput(f"http://127.0.0.1:{port}", items, [server.pid]))})
+                     **_rounds(items, rounds, lambda varied: _throughput(f"http://127.0.0.1:{port}", varied, [server.pid]))})
         job_s, direct_s = _overhead(f"http://127.0.0.1:{port}", items)
     finally:
         stop(server)
@@ -178,14 +189,16 @@ def run(count: int) -> dict:
         try:
             for count_workers in (1, 2):
                 procs = [start_worker(url, 1) for _ in range(count_workers)]
-                try:
-                    # a fresh id per run: the same items as another batch would be the same job
-                    varied = [{**item, "max_step": 0.05 - 1e-6 * count_workers} for item in items]
+                groups = [api.pid, redis.pid, *(proc.pid for proc in procs)]
+
+                def measure(varied: list[dict]) -> dict:
                     before = _redis_bytes(url)
-                    measured = _around(varied, lambda: _throughput(f"http://127.0.0.1:{port}", varied,
-                                                                   [api.pid, redis.pid, *(proc.pid for proc in procs)]))
-                    measured["grew"] = _redis_bytes(url) - before
-                    measured["stored"] = _stored_answers(url, measured["job"])
+                    measured = _throughput(f"http://127.0.0.1:{port}", varied, groups)
+                    return {**measured, "grew": _redis_bytes(url) - before, "stored": _stored_answers(url, measured["job"])}
+
+                try:  # a fresh id per round and setup: the same items as another batch would be the same job
+                    shifted = [{**item, "max_step": 0.05 - 1e-6 * count_workers} for item in items]
+                    measured = _rounds(shifted, rounds, measure)
                 finally:
                     for proc in procs:
                         proc.terminate()
@@ -196,21 +209,24 @@ def run(count: int) -> dict:
     finally:
         redis.terminate()
         redis.wait(10)
-    for r in rows:
-        r["ratio"] = r["rate"] / r["direct"]
-    return {"count": count, "stages": stages, "reference": reference, "rows": rows, "job_s": job_s, "direct_s": direct_s}
+    return {"count": count, "rounds": rounds, "stages": stages, "reference": reference, "rows": rows, "job_s": job_s,
+            "direct_s": direct_s}
 
 
 def table(res: dict) -> str:
-    lines = [f"{res['count']} six-bar plans in one batch; the direct loop measured just before and after each row", "",
+    rounds = f"{res['rounds']} rounds per setup" if res["rounds"] > 1 else "one round per setup"
+    lines = [f"{res['count']} six-bar plans in one batch, {rounds}, each with the direct loop just before and after it; "
+             "the median round", "",
              header("setup", "items per second (until done)", "direct loop, items/s", "against the direct loop",
+                    "every round's ratio",
                     "CPU ms per item: direct loop / service (ratio)", "answered 200",
                     "fetching the lines, s", "lines, MB", "answers in Redis, MB (x the lines)", "Redis grew, MB")]
     for r in res["rows"]:
         stored = f"{r['stored'] / 1e6:.1f} ({r['stored'] / r['ndjson']:.2f}x)" if "stored" in r else "-"
         grew = f"{r['grew'] / 1e6:.1f}" if "grew" in r else "-"
         cpu = f"{r['direct_cpu']:.2f} / {r['cpu_ms']:.2f} ({r['direct_cpu'] / r['cpu_ms']:.2f})"
-        lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['direct']:.0f}", f"{r['ratio']:.2f}", cpu, f"{r['ok']}/{res['count']}",
+        lines.append(row(r["setup"], f"{r['rate']:.0f}", f"{r['direct']:.0f}", f"{r['ratio']:.2f}",
+                         " ".join(f"{x:.2f}" for x in r["ratios"]), cpu, f"{r['ok']}/{res['count']}",
                          f"{r['fetch_s']:.2f}", f"{r['ndjson'] / 1e6:.0f}", stored, grew))
     total = sum(res["stages"].values())
     lines += ["", header("stage of one item (in one process)", f"ms per item ({core.CORE} core)", "share",
@@ -301,6 +317,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="1,000 items (as CI runs it)")
     parser.add_argument("--items", type=int, default=None, help="items in the batch (default 10,000)")
+    parser.add_argument("--rounds", type=int, default=None, help="batches per setup (default 3; --quick: 1)")
     parser.add_argument("--large", type=int, default=None, metavar="N",
                         help="instead: one batch of N items through Redis on 2 workers, with memory while fetched")
     args = parser.parse_args()
@@ -308,7 +325,7 @@ def main() -> None:
     if args.large:
         print(table_large(run_large(args.large)))
         return
-    print(table(run(args.items or (1000 if args.quick else 10_000))))
+    print(table(run(args.items or (1000 if args.quick else 10_000), args.rounds or (1 if args.quick else 3))))
 
 
 if __name__ == "__main__":

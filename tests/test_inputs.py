@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
 import planner
-from planner import ConfigurationError, LengthsError, OptionError, PlannerError
+from planner import ConfigurationError, LengthsError, OptionError, PlannerError, core
 
 
 @pytest.fixture
@@ -53,11 +55,19 @@ def test_goal_of_wrong_shape(problem):
         planner.plan(problem.lengths, problem.start, problem.goal[:, None])
 
 
-def test_start_with_nan(problem):
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("on", ["compiled", "numpy"])
+@pytest.mark.filterwarnings("error")
+def test_an_angle_that_is_not_finite_is_named_on_either_core_without_a_warning(problem, value, on):
     start = problem.start.copy()
-    start[3] = np.nan
-    with pytest.raises(ConfigurationError, match=r"`start\[3\]` is nan: angles must be finite"):
-        planner.plan(problem.lengths, start, problem.goal)
+    start[3] = value
+    with contextlib.ExitStack() as stack:
+        if on == "numpy":
+            stack.enter_context(core.reference())
+        with pytest.raises(ConfigurationError, match=rf"`start\[3\]` is {value}: angles must be finite"):
+            planner.plan(problem.lengths, start, problem.goal)
+        with pytest.raises(ConfigurationError, match=rf"`goal\[3\]` is {value}: angles must be finite"):
+            planner.plan(problem.lengths, problem.start, start)
 
 
 def test_start_that_does_not_close_gives_its_residual(problem):

@@ -75,11 +75,13 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
 
 
 def closure_residual_reference(lengths: object, theta: object) -> np.ndarray:
-    """`closure_residual` in numpy (the compiled core's twin)."""
+    """`closure_residual` in numpy (the compiled core's twin): NaN, without a warning, where an
+    angle is not finite."""
     lengths = np.asarray(lengths, dtype=float)
     theta = np.asarray(theta, dtype=float)
     if theta.ndim < 2 or theta.size <= BLOCK:
-        return np.hypot(np.cos(theta) @ lengths, np.sin(theta) @ lengths) / lengths.sum()
+        with np.errstate(invalid="ignore"):
+            return np.hypot(np.cos(theta) @ lengths, np.sin(theta) @ lengths) / lengths.sum()
     x = np.empty(theta.shape[0])
     y = np.empty(theta.shape[0])
 

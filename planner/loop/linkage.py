@@ -78,7 +78,7 @@ class Linkage:
         """`theta` as a finite `(n,)` array that closes to `INPUT_CLOSURE_TOL`, or a
         `ConfigurationError` naming `name`."""
         self.require_closable()
-        arr = as_configuration(theta, self.n, name)
+        arr = as_configuration(theta, self.n, name, finite=False)  # check_closes names a non-finite angle
         check_closes(self.lengths, arr, name)
         return arr
 

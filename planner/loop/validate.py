@@ -43,24 +43,33 @@ def as_lengths(lengths: object, name: str = "lengths") -> np.ndarray:
     return arr
 
 
-def as_configuration(theta: object, n: int, name: str) -> np.ndarray:
-    """Return `theta` as a finite float array of shape `(n,)`."""
+def as_configuration(theta: object, n: int, name: str, finite: bool = True) -> np.ndarray:
+    """Return `theta` as a float array of shape `(n,)`, finite unless `finite` is False (then
+    `check_closes` tells: a non-finite angle makes the residual NaN, and it names the angle)."""
     try:
         arr = np.asarray(theta, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ConfigurationError(f"`{name}` must be a list of numbers: {exc}", name) from None
     if arr.shape != (n,):
         raise ConfigurationError(f"expected `{name}` of shape ({n},), got {arr.shape}", name)
-    if not np.isfinite(arr).all():
-        bad = np.flatnonzero(~np.isfinite(arr))
-        raise ConfigurationError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: angles must be finite", name)
+    if finite and not np.isfinite(arr).all():
+        _not_finite(arr, name)
     return arr
 
 
+def _not_finite(arr: np.ndarray, name: str) -> None:
+    """Raise naming `arr`'s first angle that is not finite, if it has one."""
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ConfigurationError(f"`{name}[{bad[0]}]` is {arr[bad[0]]}: angles must be finite", name)
+
+
 def check_closes(lengths: np.ndarray, theta: np.ndarray, name: str) -> float:
-    """Raise unless `theta` closes to `INPUT_CLOSURE_TOL`; return its relative residual."""
+    """Raise unless `theta` closes to `INPUT_CLOSURE_TOL` (a non-finite angle is named first);
+    return its relative residual."""
     res = float(closure_residual(lengths, theta))
     if not res <= INPUT_CLOSURE_TOL:
+        _not_finite(theta, name)
         raise ConfigurationError(
             f"`{name}` does not close: relative closure residual {res:.3e} > {INPUT_CLOSURE_TOL:.0e} "
             "(|sum_i l_i (cos theta_i, sin theta_i)| / sum_i l_i)",
