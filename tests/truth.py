@@ -154,23 +154,33 @@ def winding_number(points: list[tuple[float, float]], x: tuple[float, float]) ->
 
 def resampled(lengths, path, factor: int = 10) -> np.ndarray:
     """`factor - 1` closed configurations between each two samples of `path (K, n)` (angles
-    interpolated, then projected onto closure), with the samples themselves: where the
-    clearance promised between samples is checked."""
+    interpolated, then projected onto closure moving each link in proportion to how far the
+    step moves it, so that a link the step leaves in place stays: the motions the certified
+    check speaks of move each angle monotonically between samples), with the samples themselves:
+    where the clearance promised between samples is checked."""
     path = np.asarray(path, dtype=float)
     t = np.arange(factor) / factor
-    inner = path[:-1, None, :] + t[None, :, None] * np.diff(path, axis=0)[:, None, :]
-    return closed(lengths, np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]]))
+    moved = np.diff(path, axis=0)
+    inner = path[:-1, None, :] + t[None, :, None] * moved[:, None, :]
+    weights = np.abs(moved[:, 1:])
+    weights[weights.max(axis=1) == 0.0] = 1.0  # a step that moves nothing: its rows are its sample
+    weights += 1e-6 * weights.max(axis=1, keepdims=True)  # two links that move, whatever the step
+    weights = np.concatenate([np.repeat(weights, factor, axis=0), np.ones((1, path.shape[1] - 1))])
+    return closed(lengths, np.concatenate([inner.reshape(-1, path.shape[1]), path[-1:]]), weights=weights)
 
 
-def closed(lengths, rows, iterations: int = 8) -> np.ndarray:
-    """`rows (K, n)` moved onto closure with the base fixed: Gauss-Newton's least-norm steps on
-    the two closure equations (written here from cos and sin, not the planner's projection)."""
+def closed(lengths, rows, iterations: int = 8, weights=None) -> np.ndarray:
+    """`rows (K, n)` moved onto closure with the base fixed: Gauss-Newton's steps on the two
+    closure equations (written here from cos and sin, not the planner's projection), least norm
+    in the metric of `weights (K, n-1)` (each link's share of the motion; default all 1)."""
     L = np.asarray(lengths, dtype=float)
     th = np.array(rows, dtype=float)
+    w = np.ones((th.shape[0], th.shape[1] - 1)) if weights is None else np.asarray(weights, dtype=float)
     for _ in range(iterations):
         r = np.stack([(L * np.cos(th)).sum(axis=1), (L * np.sin(th)).sum(axis=1)], axis=1)  # (K, 2)
         J = np.stack([-L[1:] * np.sin(th[:, 1:]), L[1:] * np.cos(th[:, 1:])], axis=1)  # (K, 2, n-1)
-        step = np.einsum("kin,ki->kn", J, np.linalg.solve(J @ J.transpose(0, 2, 1), r[..., None])[..., 0])
+        JW = J * w[:, None, :]
+        step = np.einsum("kin,ki->kn", JW, np.linalg.solve(JW @ J.transpose(0, 2, 1), r[..., None])[..., 0])
         th[:, 1:] -= step
     return th
 
