@@ -388,6 +388,7 @@ def linkage_positions(const int[::1] kinds, const int[:, ::1] ints, const double
 include "_topp.pxi"
 include "_solve.pxi"
 include "_clearance.pxi"
+include "_certify.pxi"
 include "_loop.pxi"
 include "_sample.pxi"
 include "_path.pxi"

@@ -26,7 +26,18 @@ from planner.linkages.circuits import all_signs
 from planner.linkages.problem import model_of
 from planner.loop.geometry import closure_residual, closure_residual_reference, projected_onto_closure, projected_onto_closure_reference
 from planner.mechanism.report import singularity_distance, singularity_distance_reference
-from planner.obstacles.clearance import _half_travel, half_travel
+from planner.obstacles.clearance import (
+    _half_travel,
+    half_travel,
+    least_bound,
+    least_bound_reference,
+    loose_sides,
+    loose_sides_reference,
+    step_summary,
+    step_summary_reference,
+    uncertain_steps,
+    uncertain_steps_reference,
+)
 from planner.obstacles.model import link_clearance, link_clearance_reference
 from planner.random import random_problem
 from refine._timing import Spline, parameterize, parameterize_reference
@@ -244,6 +255,42 @@ def test_the_distance_from_a_singular_configuration_is_numpys(n, K, rng):
     assert ours.shape == theirs.shape == (K + 2,) and np.isnan(ours[-2]) and np.isnan(theirs[-2])
     known = np.r_[:K, K + 1]
     assert np.abs(ours[known] ** 2 - theirs[known] ** 2).max() <= 1e-14 and ours[-1] <= 1e-7 and theirs[-1] <= 1e-7
+
+
+def _certify_inputs(rng: np.random.Generator, K: int, n: int) -> tuple:
+    """Distances, caps and travel bounds of a block of `K` rows on a coarse grid, so that ties
+    (a bound exactly 0, a distance exactly at its cap, two sides equal) are common; some caps
+    infinite (exact), a NaN now and then."""
+    dist = rng.integers(0, 8, (K, n)) / 8.0
+    capped = np.where(rng.random((K, n)) < 0.4, np.inf, rng.integers(0, 8, (K, n)) / 8.0)
+    half = rng.integers(0, 4, (K - 1, n - 1)) / 8.0
+    if rng.random() < 0.2:
+        dist[rng.integers(K), rng.integers(n)] = np.nan
+    return dist, capped, half
+
+
+@compiled
+@pytest.mark.parametrize("margin", [0.0, 0.125])
+def test_the_certified_checks_decisions_over_steps_are_numpys(margin, rng):
+    """Which steps have a loose side, which are uncertain, the least exact and loose bounds, and
+    the least bound and where: the same as the numpy twins, ties and NaN included, for steps in
+    order and for a block's split steps (rows in any order, bounds by step)."""
+    for _ in range(300):
+        K, n = int(rng.integers(2, 14)), int(rng.integers(3, 40))
+        dist, capped, half = _certify_inputs(rng, K, n)
+        a, b, active = np.arange(K - 1), np.arange(1, K), np.arange(K - 1)
+        if rng.random() < 0.5:  # split steps: any rows, any of the bounds
+            m = int(rng.integers(1, 2 * K))
+            a, b, active = rng.integers(0, K, m), rng.integers(0, K, m), rng.integers(0, K - 1, m)
+        for ours, theirs in [(loose_sides(dist, capped, half, a, b, active, margin),
+                              loose_sides_reference(dist, capped, half, a, b, active, margin)),
+                             ((uncertain_steps(dist, half, a, b, active, margin),),
+                              (uncertain_steps_reference(dist, half, a, b, active, margin),)),
+                             (step_summary(dist, capped, half, margin), step_summary_reference(dist, capped, half, margin)),
+                             (least_bound(dist, half, margin), least_bound_reference(dist, half, margin))]:
+            assert len(ours) == len(theirs)
+            for x, y in zip(ours, theirs, strict=True):
+                assert np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True), (x, y)
 
 
 def _obstacles_near(rng: np.random.Generator, L: planner.Linkage, rows: np.ndarray, m: int) -> planner.Obstacles:

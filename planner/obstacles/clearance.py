@@ -119,6 +119,101 @@ def is_clear(values: np.ndarray, margin: float) -> np.ndarray:
     return np.asarray(values >= 0 if margin > 0 else values > 0)
 
 
+def _ints(values: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(values, dtype=np.int64)
+
+
+def loose_sides(dist: np.ndarray, capped_at: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.ndarray,
+                active: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """`(m,)` bools for steps `j` from row `a[j]` to row `b[j]` of `dist`, `capped_at (R, n)` with
+    travel bounds `half[active[j]]` (of `half (S, n-1)`): whether some link of row `a[j]`
+    (before), or of row `b[j]` (after), is not clear over the step while its distance is only a
+    lower bound (at or above its cap). The compiled core's `loose_sides`; the numpy twin is
+    `loose_sides_reference`."""
+    core = kernels()
+    if core is None:
+        return loose_sides_reference(dist, capped_at, half, a, b, active, margin)
+    before, after = np.empty(a.shape[0], dtype=np.uint8), np.empty(a.shape[0], dtype=np.uint8)
+    core.loose_sides(np.ascontiguousarray(dist), np.ascontiguousarray(capped_at), np.ascontiguousarray(half), _ints(a),
+                     _ints(b), _ints(active), margin, not margin > 0, before, after)
+    return before.view(bool), after.view(bool)
+
+
+def loose_sides_reference(dist: np.ndarray, capped_at: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.ndarray,
+                          active: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """`loose_sides` in numpy (the compiled core's twin)."""
+    da, db, h = dist[a, 1:], dist[b, 1:], half[active]
+    before = (~is_clear(da - margin - h, margin) & (da >= capped_at[a, 1:])).any(axis=1)
+    after = (~is_clear(db - margin - h, margin) & (db >= capped_at[b, 1:])).any(axis=1)
+    return before, after
+
+
+def uncertain_steps(dist: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.ndarray, active: np.ndarray,
+                    margin: float) -> np.ndarray:
+    """`(m,)` bools, for the steps of `loose_sides`: whether some link is not certified clear over
+    the step (the lesser of its distances at the two rows, less the margin and its travel bound).
+    The compiled core's `uncertain_steps`; the numpy twin is `uncertain_steps_reference`."""
+    core = kernels()
+    if core is None:
+        return uncertain_steps_reference(dist, half, a, b, active, margin)
+    out = np.empty(a.shape[0], dtype=np.uint8)
+    core.uncertain_steps(np.ascontiguousarray(dist), np.ascontiguousarray(half), _ints(a), _ints(b), _ints(active),
+                         margin, not margin > 0, out)
+    return out.view(bool)
+
+
+def uncertain_steps_reference(dist: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.ndarray, active: np.ndarray,
+                              margin: float) -> np.ndarray:
+    """`uncertain_steps` in numpy (the compiled core's twin)."""
+    return ~is_clear(np.minimum(dist[a, 1:], dist[b, 1:]) - margin - half[active], margin).all(axis=1)
+
+
+def step_summary(dist: np.ndarray, capped_at: np.ndarray, half: np.ndarray,
+                 margin: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """Over the steps between consecutive rows of `dist`, `capped_at (K, n)` with travel bounds
+    `half (K-1, n-1)`: each moving link's certified bound is `_step_bounds`', loose where the
+    nearer side's distance is only a lower bound. Returns the least bound that is not loose, the
+    steps with a loose bound, and the least loose bound of each of them. The compiled core's
+    `step_summary`; the numpy twin is `step_summary_reference`."""
+    core = kernels()
+    if core is None:
+        return step_summary_reference(dist, capped_at, half, margin)
+    loose, least = np.empty(dist.shape[0] - 1, dtype=np.uint8), np.empty(dist.shape[0] - 1)
+    exact_least = core.step_summary(np.ascontiguousarray(dist), np.ascontiguousarray(capped_at), np.ascontiguousarray(half),
+                                    margin, loose, least)
+    steps = np.flatnonzero(loose)
+    return exact_least, steps, least[steps]
+
+
+def step_summary_reference(dist: np.ndarray, capped_at: np.ndarray, half: np.ndarray,
+                           margin: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """`step_summary` in numpy (the compiled core's twin)."""
+    clear, inexact = dist[:, 1:] - margin, dist[:, 1:] >= capped_at[:, 1:]
+    bounds = _step_bounds(clear, half)
+    loose = (inexact[:-1] & (clear[:-1] <= clear[1:])) | (inexact[1:] & (clear[1:] <= clear[:-1]))
+    exact_least = float(bounds[~loose].min(initial=np.inf))
+    steps = np.flatnonzero(loose.any(axis=1))
+    return exact_least, steps, np.where(loose[steps], bounds[steps], np.inf).min(axis=1)
+
+
+def least_bound(dist: np.ndarray, half: np.ndarray, margin: float) -> tuple[float, int, int]:
+    """The least of `_step_bounds` over the steps between consecutive rows of `dist (K, n)` with
+    travel bounds `half (K-1, n-1)`, and where: `(value, step, moving link from 0)`, the first
+    in row order. The compiled core's `least_bound`; the numpy twin is `least_bound_reference`."""
+    core = kernels()
+    if core is None:
+        return least_bound_reference(dist, half, margin)
+    value, k, i = core.least_bound(np.ascontiguousarray(dist), np.ascontiguousarray(half), margin)
+    return float(value), int(k), int(i)
+
+
+def least_bound_reference(dist: np.ndarray, half: np.ndarray, margin: float) -> tuple[float, int, int]:
+    """`least_bound` in numpy (the compiled core's twin)."""
+    bounds = _step_bounds(dist[:, 1:] - margin, half)
+    k, i = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
+    return float(bounds[k, i]), int(k), int(i)
+
+
 def _collision(obstacles: Obstacles, clear: np.ndarray, which: np.ndarray, position: np.ndarray, rows: np.ndarray,
                why: str) -> CollisionError:
     """The error for the least clearance among `rows` of the (split) path, whose rows lie at
@@ -304,9 +399,6 @@ class _Steps:
         self.dist[rows], self.which[rows] = link_clearance(self.linkage, self.path[rows], self.obs, caps)
         self.capped_at[rows] = caps
 
-    def _inexact(self) -> np.ndarray:
-        return self.dist[:, 1:] >= self.capped_at[:, 1:]
-
     def _split(self, budget: _Budget) -> None:
         """Split the uncertain steps until each is certified (or a collision is raised). Only the
         steps still uncertain are worked on: the midpoints are appended as rows, each step knows
@@ -319,15 +411,13 @@ class _Steps:
         for halving in range(MAX_HALVINGS + 1):
             path, position, dist, which, capped_at = rows.arrays
             left, right, half = steps.arrays
-            a, b, h = left[active], right[active], half[active]
+            a, b = left[active], right[active]
             if not self.exact:
-                da, db = dist[a, 1:], dist[b, 1:]
-                before = (~is_clear(da - margin - h, margin) & (da >= capped_at[a, 1:])).any(axis=1)
-                after = (~is_clear(db - margin - h, margin) & (db >= capped_at[b, 1:])).any(axis=1)
+                before, after = loose_sides(dist, capped_at, half, a, b, active, margin)
                 loose = np.union1d(a[before], b[after])
                 if loose.size:  # a lower bound too low for a step (its cap was set for longer steps): measure
                     _measure_exactly(self.linkage, obs, loose, path, dist, which, capped_at)
-            uncertain = np.flatnonzero(~is_clear(np.minimum(dist[a, 1:], dist[b, 1:]) - margin - h, margin).all(axis=1))
+            uncertain = np.flatnonzero(uncertain_steps(dist, half, a, b, active, margin))
             if not uncertain.size:
                 break
             a, b, split = a[uncertain], b[uncertain], active[uncertain]
@@ -367,20 +457,14 @@ class _Steps:
     def loose(self) -> tuple[float, np.ndarray, np.ndarray]:
         """The least exact bound over these steps, and the steps whose least bound comes from a
         lower bound of a distance (the nearer side inexact), with those bounds."""
-        clear, inexact = self.clear, self._inexact()
-        bounds = _step_bounds(clear, self.half)
-        loose = (inexact[:-1] & (clear[:-1] <= clear[1:])) | (inexact[1:] & (clear[1:] <= clear[:-1]))
-        exact_least = float(bounds[~loose].min(initial=np.inf))
-        steps = np.flatnonzero(loose.any(axis=1))
-        return exact_least, steps, np.where(loose[steps], bounds[steps], np.inf).min(axis=1)
+        return step_summary(self.dist, self.capped_at, self.half, self.obs.margin)
 
     def least(self) -> tuple[float, int, int, str]:
         """The least bound: its value, step, link and obstacle."""
-        clear = self.clear
-        bounds = _step_bounds(clear, self.half)
-        k, i = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
-        nearer = k if clear[k, i] <= clear[k + 1, i] else k + 1
-        return float(bounds[k, i]), int(k), int(i) + 1, self.obs.items[int(self.which[nearer, i + 1])].name
+        value, k, i = least_bound(self.dist, self.half, self.obs.margin)
+        margin = self.obs.margin
+        nearer = k if self.dist[k, i + 1] - margin <= self.dist[k + 1, i + 1] - margin else k + 1
+        return value, k, i + 1, self.obs.items[int(self.which[nearer, i + 1])].name
 
     def kept(self) -> np.ndarray:
         """Where the block's own samples sit in `path`."""
