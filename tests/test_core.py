@@ -4,7 +4,8 @@ dead points, with NaN and infinite inputs, in and across the kernel's blocks of 
 against toppra on random paths, limits that stand still or cannot hold, singular torques; many
 small systems against numpy's solve, singular, ill-conditioned and non-finite among them; a single
 loop's closure, its projection onto it, each link's clearance from obstacles (exact and capped,
-points, discs and polygons, links through them) and travel bounds against numpy. And what
+points, discs and polygons, links through them), travel bounds and the certified check's decisions
+over a block's steps (ties and NaN among them) against numpy. And what
 runs: the compiled core where CI requires it, and a missing one said at the service's start and
 in `/healthz`, never silently."""
 

@@ -94,6 +94,12 @@ def _hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1], dtype=float).reshape(-1, 2)
 
 
+def _area(vertices: list) -> float:
+    """The signed area of the polygon of `vertices` `[[x, y], ...]` in order (the shoelace sum;
+    a few vertices, so plain floats)."""
+    return 0.5 * math.fsum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(vertices, vertices[1:] + vertices[:1]))
+
+
 def _obstacle(spec: object, k: int) -> Obstacle:
     """One obstacle of a request's list: `{"point": [x, y]}`, `{"disc": {"center", "radius"}}`
     or `{"polygon": [[x, y], ...]}`, each with an optional `"name"`."""
@@ -132,7 +138,7 @@ def _obstacle(spec: object, k: int) -> Obstacle:
                             f"{where}.polygon")
     hull = _hull(pts) if pts.shape[0] >= 3 else pts
     size = float(np.ptp(pts, axis=0).max()) if pts.size else 0.0
-    area = 0.5 * float(np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1) * hull[:, 1])) if hull.shape[0] >= 3 else 0.0
+    area = _area(hull.tolist()) if hull.shape[0] >= 3 else 0.0
     if hull.shape[0] < 3 or area <= DEGENERATE_AREA_RTOL * size * size:
         raise ObstacleError(f"`{where}.polygon` is degenerate: its {pts.shape[0]} vertices span no area (fewer than three, "
                             "collinear or repeated); give a point, a disc, or three or more vertices that span an area",
