@@ -42,7 +42,7 @@ configurations in a chart of single links; the twins of `planner.loop.flips.flip
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
 """
 
-from libc.math cimport INFINITY, NAN, atan2, cos, fabs, hypot, sin, sqrt
+from libc.math cimport INFINITY, NAN, atan2, cos, fabs, hypot, rint, sin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 
@@ -393,3 +393,4 @@ include "_loop.pxi"
 include "_sample.pxi"
 include "_path.pxi"
 include "_chart.pxi"
+include "_lines.pxi"

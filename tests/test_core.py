@@ -4,8 +4,8 @@ dead points, with NaN and infinite inputs, in and across the kernel's blocks of 
 against toppra on random paths, limits that stand still or cannot hold, singular torques; many
 small systems against numpy's solve, singular, ill-conditioned and non-finite among them; a single
 loop's closure, its projection onto it, each link's clearance from obstacles (exact and capped,
-points, discs and polygons, links through them), travel bounds and the certified check's decisions
-over a block's steps (ties and NaN among them) against numpy. And what
+points, discs and polygons, links through them), travel bounds, the certified check's decisions
+over a block's steps (ties and NaN among them) and a chart's lines certified among obstacles against numpy. And what
 runs: the compiled core where CI requires it, and a missing one said at the service's start and
 in `/healthz`, never silently."""
 
@@ -484,6 +484,42 @@ def _legs_or_error(chart, coords):
         return [(leg.d_from, leg.d_to, leg.sigma, leg.flips) for leg in flip_legs(chart, coords)]
     except (EmptyFace, ConstructionError) as exc:
         return type(exc), str(exc)
+
+
+@compiled
+@pytest.mark.parametrize("n", [4, 6, 9, 30])
+@pytest.mark.parametrize("margin", [0.0, 0.01])
+def test_certifying_a_charts_lines_is_the_numpy_flow_line_for_line(n, margin, rng):
+    """Lines short and long (certified at the first stage, the second, or not: a sample on an
+    obstacle, or still uncertain), among points, discs and polygons about the lines' joints: the
+    same lines certified, and the same configurations counted, as the numpy flow on the same
+    angles and distances."""
+    from planner.loop.chart import Chart, random_point
+    from planner.obstacles._lines import LINE_SAMPLES, certify_lines, certify_lines_reference
+
+    seen = set()
+    for _ in range(40):
+        L = rng.uniform(0.2, 1.0, n)
+        L = L / L.sum()
+        chart = Chart.of_links(L, rng.permutation(n), float(rng.uniform(-3, 3)))
+        try:
+            ends = [random_point(chart.unit_lengths, rng) for _ in range(6)]
+        except ConstructionError:
+            continue
+        d_from = np.stack([d for d, _ in ends])
+        sigma = np.stack([s for _, s in ends])
+        step = np.stack([random_point(chart.unit_lengths, rng)[0] for _ in ends]) - d_from
+        d_to = d_from + step * rng.choice([0.01, 0.05, 0.3, 1.0], size=(len(ends), 1))  # inside D: it is convex
+        linkage = planner.Linkage(L)
+        rows = chart.angles(np.concatenate([d_from, d_to]), np.concatenate([sigma, sigma]))
+        obstacles = _obstacles_near(rng, linkage, rows, int(rng.integers(1, 5)))
+        obstacles = planner.Obstacles.of(list(obstacles.items), clearance=margin)
+        ours, used = certify_lines(chart, linkage, obstacles, d_from, d_to, sigma)
+        theirs, counted = certify_lines_reference(chart, linkage, obstacles, d_from, d_to, sigma)
+        assert np.array_equal(ours, theirs) and used == counted
+        seen.update(ours.tolist())
+        seen.add("second stage" if used > (LINE_SAMPLES[0] + 1) * len(ends) else "first stage")
+    assert seen == {True, False, "first stage", "second stage"}
 
 
 @compiled

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.core import kernels
 from planner.errors import PathError
 from planner.loop.chart import Chart, candidate_orders
 from planner.loop.flips import Leg, sample_legs
@@ -23,7 +24,7 @@ from planner.loop.sampling import Sampling, assemble
 from .clearance import Clearance, check_clearance, half_travel, is_clear
 from .model import Obstacles, link_clearance
 
-__all__ = ["LINE_SAMPLES", "certify_legs", "certify_lines", "chart_for"]
+__all__ = ["LINE_SAMPLES", "certify_legs", "certify_lines", "certify_lines_reference", "chart_for"]
 
 #: Samples per line the check refines to (endpoints first, then these many intervals).
 LINE_SAMPLES = (4, 16)
@@ -44,7 +45,33 @@ def chart_for(L: np.ndarray, start: np.ndarray, goal: np.ndarray) -> tuple[Chart
 def certify_lines(chart: Chart, linkage: Linkage, obstacles: Obstacles, d_from: np.ndarray, d_to: np.ndarray,
                   sigma: np.ndarray) -> tuple[np.ndarray, int]:
     """Which straight lines `d_from -> d_to (E, m-1)` of `chart` with signs `sigma (E, m-2)` are
-    certified clear of `obstacles`, `(E,)` bool, and how many configurations that took."""
+    certified clear of `obstacles`, `(E,)` bool, and how many configurations that took. The
+    compiled core's `certify_lines`, line by line in one pass (`certify_lines_reference` is its
+    numpy twin, stage by stage over the lines)."""
+    core = kernels()
+    if core is None or not len(obstacles):
+        return certify_lines_reference(chart, linkage, obstacles, d_from, d_to, sigma)
+    ok = np.empty(d_from.shape[0], dtype=np.uint8)
+    used = core.certify_lines(np.ascontiguousarray(d_from, dtype=float), np.ascontiguousarray(d_to, dtype=float),
+                              np.ascontiguousarray(sigma, dtype=np.int8), *chart.kernel_arrays, float(chart.base_angle),
+                              np.ascontiguousarray(linkage.lengths, dtype=float), obstacles.margin,
+                              not obstacles.margin > 0, *_STAGES, *obstacles.packed.per_obstacle, ok)
+    return ok.view(bool), int(used)
+
+
+def _stages() -> tuple[np.ndarray, np.ndarray]:
+    """`LINE_SAMPLES`' parameters along a line, as the compiled core reads them: all stages' `t`
+    one after another, and where each stage's begin (the last entry: where they end)."""
+    ts = [np.linspace(0.0, 1.0, parts + 1) for parts in LINE_SAMPLES]
+    return np.concatenate(ts), np.cumsum([0] + [t.size for t in ts]).astype(np.intp)
+
+
+_STAGES = _stages()
+
+
+def certify_lines_reference(chart: Chart, linkage: Linkage, obstacles: Obstacles, d_from: np.ndarray, d_to: np.ndarray,
+                            sigma: np.ndarray) -> tuple[np.ndarray, int]:
+    """`certify_lines` in numpy (the compiled core's twin)."""
     E = d_from.shape[0]
     ok = np.zeros(E, dtype=bool)
     todo = np.arange(E)
