@@ -111,6 +111,22 @@ def _reversed(legs: list[Leg]) -> list[Leg]:
     return [Leg(leg.d_to, leg.d_from, leg.sigma, ()) for leg in legs[::-1]]
 
 
+def _pieces(legs: list[Leg]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
+    """`legs` cut into pieces of at most `PIECE`, each leg into equal ones (at the parameters
+    `np.linspace(0, 1, count + 1)` gives): the pieces' starts and ends `(P, m-1)`, signs
+    `(P, m-2)` and the leg each belongs to."""
+    counts = [max(1, math.ceil(float(np.sqrt(delta @ delta)) / PIECE)) for delta in (leg.d_to - leg.d_from for leg in legs)]
+    owner = np.repeat(np.arange(len(legs)), counts)
+    begins = np.stack([leg.d_from for leg in legs])[owner]
+    delta = np.stack([leg.d_to - leg.d_from for leg in legs])[owner]
+    step = 1.0 / np.asarray(counts, dtype=float)[owner]
+    k = np.arange(owner.size) - np.repeat(np.cumsum([0, *counts[:-1]]), counts)
+    after = (k + 1) * step
+    after[k + 1 == np.asarray(counts)[owner]] = 1.0  # linspace's last parameter is 1 exactly
+    sigma = np.stack([leg.sigma for leg in legs])[owner]
+    return begins + (k * step)[:, None] * delta, begins + after[:, None] * delta, sigma, owner.tolist()
+
+
 class _Steer:
     """The certified local planner (see the module's docstring)."""
 
@@ -125,18 +141,8 @@ class _Steer:
             legs = flip_legs(self.chart, Coordinates(a.d, a.s, b.d, b.s))
         except (EmptyFace, ConstructionError):
             return None
-        starts, ends, sigmas, owner = [], [], [], []
-        for k, leg in enumerate(legs):
-            delta = leg.d_to - leg.d_from
-            count = max(1, math.ceil(float(np.sqrt(delta @ delta)) / PIECE))
-            f = np.linspace(0.0, 1.0, count + 1)[:, None]
-            starts.append(leg.d_from + f[:-1] * delta)
-            ends.append(leg.d_from + f[1:] * delta)
-            sigmas.append(np.repeat(leg.sigma[None], count, axis=0))
-            owner += [k] * count
-        d_to = np.concatenate(ends)
-        ok, used = certify_lines(self.chart, self.linkage, self.obstacles, np.concatenate(starts), d_to,
-                                 np.concatenate(sigmas))
+        d_from, d_to, sigma, owner = _pieces(legs)
+        ok, used = certify_lines(self.chart, self.linkage, self.obstacles, d_from, d_to, sigma)
         self.samples += used
         if ok.all():
             return legs, b, True
