@@ -161,8 +161,7 @@ def _heartbeat(broker: RedisBroker) -> None:
 
 
 def main(threads: int | None = None) -> int:
-    """Run until SIGTERM or SIGINT; `threads` chunks at a time (default NBAR_WORKERS), each
-    child process with its next chunk at hand (`policy.AT_HAND`)."""
+    """Run until SIGTERM or SIGINT; `threads` chunks at a time (default NBAR_WORKERS)."""
     global _STATE
     settings = Settings()
     if not settings.jobs_url:
@@ -180,9 +179,7 @@ def main(threads: int | None = None) -> int:
         future.result(timeout=120)
     _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s, settings.job_timeout_s, settings.jobs_outage_s),
                     pool, Caps.of(settings), settings.job_timeout_s)
-    # a thread per chunk at hand: while a child runs one chunk, its next is fetched and waits in pebble's queue
-    worker = dramatiq.Worker(broker, worker_threads=threads * policy.AT_HAND, queues={connection.QUEUE},
-                             worker_timeout=IDLE_POLL_MS)
+    worker = dramatiq.Worker(broker, worker_threads=threads, queues={connection.QUEUE}, worker_timeout=IDLE_POLL_MS)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
