@@ -5,6 +5,8 @@ angles in the compiled core, whose numpy twins are `closure_residual_reference` 
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from planner._blocks import BLOCK, PARALLEL_FROM, for_blocks
@@ -66,7 +68,8 @@ def closure_residual(lengths: object, theta: object) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     core = kernels()
     if core is not None and theta.ndim == 1 and lengths.shape == theta.shape:  # one configuration
-        return np.float64(core.closure_relative(np.ascontiguousarray(theta), lengths, np.add.reduce(lengths)))
+        # a numpy float, as the reference gives for one configuration
+        return cast(np.ndarray, np.float64(core.closure_relative(np.ascontiguousarray(theta), lengths, np.add.reduce(lengths))))
     if core is None or theta.ndim != 2 or lengths.shape != theta.shape[1:]:
         return closure_residual_reference(lengths, theta)
     x, y = np.empty(theta.shape[0]), np.empty(theta.shape[0])

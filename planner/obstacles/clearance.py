@@ -165,7 +165,7 @@ def uncertain_steps(dist: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.nda
 def uncertain_steps_reference(dist: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.ndarray, active: np.ndarray,
                               margin: float) -> np.ndarray:
     """`uncertain_steps` in numpy (the compiled core's twin)."""
-    return ~is_clear(np.minimum(dist[a, 1:], dist[b, 1:]) - margin - half[active], margin).all(axis=1)
+    return np.asarray(~is_clear(np.minimum(dist[a, 1:], dist[b, 1:]) - margin - half[active], margin).all(axis=1))
 
 
 def step_summary(dist: np.ndarray, capped_at: np.ndarray, half: np.ndarray,
