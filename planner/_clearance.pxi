@@ -67,6 +67,36 @@ cdef inline double _exact(Py_ssize_t j, double ax, double ay, double dx, double 
     return d if d > 0.0 else 0.0
 
 
+cdef inline void _joints(const double* th, const double* lengths, Py_ssize_t n, double* s, double* co, double* xs,
+                         double* ys) noexcept nogil:
+    """The joints `xs, ys` `(n + 1,)` of one row of link angles `th` `(n,)` (the base's at the
+    origin), `s, co` the angles' sines and cosines."""
+    cdef Py_ssize_t i
+    _sincos_row(th, n, s, co)
+    xs[0] = 0.0
+    ys[0] = 0.0
+    for i in range(n):
+        xs[i + 1] = xs[i] + lengths[i] * co[i]
+        ys[i + 1] = ys[i] + lengths[i] * s[i]
+
+
+cdef inline void _nearest(Py_ssize_t i, const double* xs, const double* ys, const double* inv, Py_ssize_t M,
+                          const int* kind, const double* px, const double* py, const double* radius,
+                          const Py_ssize_t* lo, const Py_ssize_t* hi, const double* vx, const double* vy,
+                          const double* ex, const double* ey, const double* einv, double* best,
+                          int64_t* arg) noexcept nogil:
+    """Link `i`'s exact distance to each obstacle, `best` and `arg` lowered to the nearest one's
+    where it is below `best`."""
+    cdef Py_ssize_t j
+    cdef double d
+    for j in range(M):
+        d = _exact(j, xs[i], ys[i], xs[i + 1] - xs[i], ys[i + 1] - ys[i], inv[i], kind, px, py, radius, lo, hi, vx, vy,
+                   ex, ey, einv)
+        if d < best[0]:
+            best[0] = d
+            arg[0] = j
+
+
 def link_clearance(const double[:, :] theta, const double[::1] lengths, const double[:, :] caps, bint exact,
                    const int[::1] kind, const double[::1] px, const double[::1] py, const double[::1] radius,
                    const double[::1] ox, const double[::1] oy, const double[::1] reach, const Py_ssize_t[::1] lo,
@@ -104,20 +134,11 @@ def link_clearance(const double[:, :] theta, const double[::1] lengths, const do
             for r in range(R):
                 for i in range(n):
                     th[i] = theta[r, i]
-                _sincos_row(th, n, s, co)
-                xs[0] = 0.0
-                ys[0] = 0.0
-                for i in range(n):
-                    xs[i + 1] = xs[i] + lengths[i] * co[i]
-                    ys[i + 1] = ys[i] + lengths[i] * s[i]
+                _joints(th, &lengths[0], n, s, co, xs, ys)
                 if exact:
                     for i in range(n):
-                        for j in range(M):
-                            d = _exact(j, xs[i], ys[i], xs[i + 1] - xs[i], ys[i + 1] - ys[i], inv[i], pk, &px[0],
-                                       &py[0], &radius[0], plo, phi, pvx, pvy, pex, pey, pei)
-                            if d < dist[r, i]:
-                                dist[r, i] = d
-                                which[r, i] = j
+                        _nearest(i, xs, ys, inv, M, pk, &px[0], &py[0], &radius[0], plo, phi, pvx, pvy, pex, pey, pei,
+                                 &dist[r, i], &which[r, i])
                     continue
                 for c in range((n + CHUNK_LINKS - 1) // CHUNK_LINKS):
                     start = c * CHUNK_LINKS

@@ -29,7 +29,8 @@ def certify_lines(const double[:, ::1] d_from, const double[:, ::1] d_to, const 
     scratch cannot be had."""
     cdef Py_ssize_t E = d_from.shape[0], m = L.shape[0], n = lengths.shape[0], M = kind.shape[0]
     cdef Py_ssize_t S = t_start.shape[0] - 1, P = 0, e, s, k, i, j, c, count, used = 0
-    cdef double t, d, best, total, bound, x
+    cdef double t, total, bound, x
+    cdef int64_t nearest
     cdef bint hit, certified
     for s in range(S):
         c = t_start[s + 1] - t_start[s]
@@ -73,20 +74,11 @@ def certify_lines(const double[:, ::1] d_from, const double[:, ::1] d_to, const 
                             dl[j] = d_from[e, j] + t * delta[j]
                         _chart_row(dl, 1, &sigma[e, 0], 1, &L[0], m, &unit_of_link[0], &offsets[0], n, base_angle,
                                    phi, th + k * n, 1)
-                        _sincos_row(th + k * n, n, sn, cs)
-                        xs[0] = 0.0
-                        ys[0] = 0.0
-                        for i in range(n):
-                            xs[i + 1] = xs[i] + lengths[i] * cs[i]
-                            ys[i + 1] = ys[i] + lengths[i] * sn[i]
+                        _joints(th + k * n, &lengths[0], n, sn, cs, xs, ys)
                         for i in range(1, n):  # the base's distance is not needed
-                            best = INFINITY
-                            for j in range(M):
-                                d = _exact(j, xs[i], ys[i], xs[i + 1] - xs[i], ys[i + 1] - ys[i], inv[i], &kind[0],
-                                           &px[0], &py[0], &radius[0], &lo[0], &hi[0], pvx, pvy, pex, pey, pei)
-                                if d < best:
-                                    best = d
-                            dist[k * n + i] = best
+                            dist[k * n + i] = INFINITY
+                            _nearest(i, xs, ys, inv, M, &kind[0], &px[0], &py[0], &radius[0], &lo[0], &hi[0], pvx, pvy,
+                                     pex, pey, pei, dist + k * n + i, &nearest)
                     hit = False
                     for k in range(count):
                         for i in range(1, n):
