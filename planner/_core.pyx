@@ -40,6 +40,11 @@ configurations in a chart of single links; the twins of `planner.loop.flips.flip
 
 `solve_many` (`_solve.pxi`): many small dense systems, one per sample, by Gaussian elimination with
 partial pivoting; the twin of numpy's `linalg.solve` (`planner.linalg`).
+
+`null_bases` and `reduced_step` (`_reduced.pxi`): the structured refine's Newton step by the null
+space of each knot's closure rows (Householder QR per knot, the block-pentadiagonal reduced Hessian
+in band storage, its banded Cholesky and solve); the twins of `refine._structured`'s numpy QR and
+LAPACK's banded Cholesky.
 """
 
 from libc.math cimport INFINITY, NAN, atan2, cos, fabs, hypot, rint, sin, sqrt
@@ -394,3 +399,4 @@ include "_sample.pxi"
 include "_path.pxi"
 include "_chart.pxi"
 include "_lines.pxi"
+include "_reduced.pxi"

@@ -32,11 +32,14 @@ knot k involves only that knot's angles, so a null-space basis `Z_k (n', n'-2)` 
 (QR of `A_k^T`) turns the step into a banded positive definite system on `(n'-2)` values per
 knot (`Z^T (Q + diag h) Z`, block-pentadiagonal: half-bandwidth `3 (n'-2) - 1`). Its Cholesky
 factorisation both solves and is the inertia test (it succeeds exactly when the KKT matrix has
-the right inertia), O(m (n'-2)^3) per step instead of O(n' m^2 + m^3).
+the right inertia), O(m (n'-2)^3) per step instead of O(n' m^2 + m^3). It runs knot by knot in
+the compiled core (`planner._core.null_bases`, `reduced_step`), numpy's QR and LAPACK's banded
+Cholesky its reference.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from dataclasses import dataclass
@@ -48,6 +51,7 @@ import scipy.linalg
 import planner
 from planner import clock
 from planner.cache import bytes_lru
+from planner.core import kernels
 
 from ._paths import largest_steps
 
@@ -309,37 +313,74 @@ def use_reduced(links: int, m: int) -> bool:
     return (cheaper and fits) or (fits and not schur_fits)
 
 
+def _null_bases_reference(ax: np.ndarray, ay: np.ndarray, closure: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`_null_bases` by numpy's complete QR (LAPACK's dgeqrf and dorgqr)."""
+    basis, tri = np.linalg.qr(np.stack([ax, ay], axis=2), mode="complete")  # (m, n', n'), (m, n', 2)
+    r11, r12, r22 = tri[:, 0, 0], tri[:, 0, 1], tri[:, 1, 1]
+    # A_k = R1^T Y^T, so dX = Y R1^-T (-c) (forward substitution with the 2 x 2 R1^T)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a singular knot: refused by the caller
+        y1 = -closure[0] / r11
+        y2 = (-closure[1] - r12 * y1) / r22
+    rng = basis[:, :, 0] * y1[:, None] + basis[:, :, 1] * y2[:, None]
+    return basis[:, :, 2:], rng, np.stack([r11, r12, r22], axis=1)
+
+
+def _null_bases(ax: np.ndarray, ay: np.ndarray, closure: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each knot's null-space basis `Z (m, n', n'-2)` of its closure rows `ax, ay` `(m, n')`, the
+    minimum-norm solution `(m, n')` of `A_k dX_k = -c_k` (`closure (2, m)`) and the triangle
+    `(r11, r12, r22)` `(m, 3)` of the QR of `A_k^T`. In the compiled core (`null_bases`; the
+    reference by numpy's QR without it)."""
+    core = kernels()
+    if core is None:
+        return _null_bases_reference(ax, ay, closure)
+    m, links = ax.shape
+    z, rng, tri = np.empty((m, links, links - 2)), np.empty((m, links)), np.empty((m, 3))
+    core.null_bases(np.ascontiguousarray(ax, dtype=float), np.ascontiguousarray(ay, dtype=float),
+                    np.ascontiguousarray(closure, dtype=float), z, rng, tri)
+    return z, rng, tri
+
+
 class _Reduced:
     """The Newton step by the null space of each knot's closure rows, for knot-major `(m, n')`
     closure Jacobian `ax, ay`: `Z_k` and the minimum-norm solution of `A_k dX_k = -c_k` are
-    computed once per iterate, the banded reduced Hessian per shift. Raises `_Singular` at a
+    computed once per iterate, the banded reduced Hessian per shift (in the compiled core:
+    `reduced_step`; `step_reference` by LAPACK's banded Cholesky). Raises `_Singular` at a
     (nearly) singular configuration (rank of `A_k` below 2)."""
 
     def __init__(self, q: np.ndarray, ax: np.ndarray, ay: np.ndarray, closure: np.ndarray) -> None:
         m, links = ax.shape
         self.q, self.m, self.r = q, m, links - 2
-        basis, tri = np.linalg.qr(np.stack([ax, ay], axis=2), mode="complete")  # (m, n', n'), (m, n', 2)
-        r11, r12, r22 = tri[:, 0, 0], tri[:, 0, 1], tri[:, 1, 1]
+        self.z, self.range, tri = _null_bases(ax, ay, closure)  # (m, n', r), (m, n'), (m, 3)
         scale = float(np.abs(tri).max())
-        if not (np.all(np.isfinite(tri)) and min(np.abs(r11).min(), np.abs(r22).min()) > 1e-10 * scale):
+        if not (np.all(np.isfinite(tri)) and min(np.abs(tri[:, 0]).min(), np.abs(tri[:, 2]).min()) > 1e-10 * scale):
             raise _Singular("a knot is at a singular configuration")
-        # A_k = R1^T Y^T, so dX = Y R1^-T (-c) (forward substitution with the 2 x 2 R1^T)
-        y1 = -closure[0] / r11
-        y2 = (-closure[1] - r12 * y1) / r22
-        self.range = basis[:, :, 0] * y1[:, None] + basis[:, :, 1] * y2[:, None]  # (m, n')
-        self.z = basis[:, :, 2:]  # (m, n', r)
-        self.cross = [np.einsum("kia,kib->kab", self.z[:-e], self.z[e:]) for e in (1, 2) if e < m]
+        self.bands = tuple(np.ascontiguousarray(np.diag(q, e)) for e in range(3))  # Q's diagonals (m,), (m-1,), (m-2,)
 
     def step(self, h: np.ndarray, g: np.ndarray, shift: float) -> np.ndarray | None:
         """`dX (m, n')` for curvature `h` and gradient `g` (knot-major `(m, n')`) at this shift,
         or None when the reduced Hessian is not positive definite (the inertia is wrong)."""
+        core = kernels()
+        if core is None:
+            return self.step_reference(h, g, shift)
+        out = np.empty_like(self.range)
+        ok = core.reduced_step(self.z, self.range, np.ascontiguousarray(h, dtype=float), np.ascontiguousarray(g, dtype=float),
+                               *self.bands, float(shift), out)
+        return out if ok else None
+
+    @functools.cached_property
+    def _cross(self) -> list[np.ndarray]:
+        """`Z_k^T Z_{k+e}` `(m - e, r, r)` for e = 1, 2 (the reference's off-diagonal blocks, once per iterate)."""
+        return [np.einsum("kia,kib->kab", self.z[:-e], self.z[e:]) for e in (1, 2) if e < self.m]
+
+    def step_reference(self, h: np.ndarray, g: np.ndarray, shift: float) -> np.ndarray | None:
+        """`step` by numpy and LAPACK's banded Cholesky."""
         m, r, q, z = self.m, self.r, self.q, self.z
         curv = h + shift
         hd = q @ self.range + curv * self.range
         rhs = -np.einsum("kir,ki->kr", z, g + hd).ravel()
         diag = np.einsum("kia,ki,kib->kab", z, curv, z)
         diag[:, np.arange(r), np.arange(r)] += np.diag(q)[:, None]
-        blocks = [diag] + [np.diag(q, e)[:, None, None] * self.cross[e - 1] for e in (1, 2) if e < m]
+        blocks = [diag] + [np.diag(q, e)[:, None, None] * self._cross[e - 1] for e in (1, 2) if e < m]
         band = _banded(blocks, m, r)
         try:
             factor = scipy.linalg.cholesky_banded(band, check_finite=False)

@@ -41,6 +41,7 @@ from planner.obstacles.clearance import (
 )
 from planner.obstacles.model import link_clearance, link_clearance_reference
 from planner.random import random_problem
+from refine import _structured
 from refine._timing import Spline, parameterize, parameterize_reference
 from service.launch import RUN_DIR
 from tests.live_server import REQUIRE_COMPILED
@@ -222,6 +223,47 @@ def test_many_small_systems_with_singular_ill_conditioned_and_non_finite_ones(rn
     assert np.abs(x[5] - ref[5]).max() <= 1e-12 * np.abs(ref[5]).max()  # an infinite pivot: its unknown 0, as LAPACK's
     with pytest.raises(ValueError, match=r"A must be \(K, n, n\) and b \(K, n\), got A \(6, 4, 4\) and b \(6, 3\)"):
         solve_many(A, b[:, :3])
+
+
+@compiled
+@pytest.mark.parametrize("links, knots", [(3, 3), (3, 4), (5, 100), (9, 30), (14, 12)])
+def test_the_refines_null_space_step_is_numpys_and_lapacks(links, knots, rng):
+    """Each knot's null space and minimum-norm closure step are numpy's QR's, and the reduced
+    Newton step and its verdict on the inertia are LAPACK's banded Cholesky's, on mildly and
+    strongly indefinite curvature, unshifted and shifted, for one knot up to a hundred."""
+    q = _structured._hessian(knots, 1e-3)
+    m = q.shape[0]
+    lengths = rng.uniform(0.2, 1.0, links)
+    theta = rng.uniform(-np.pi, np.pi, (m, links))
+    ax, ay = -lengths * np.sin(theta), lengths * np.cos(theta)
+    closure = rng.normal(0.0, 1e-3, (2, m))
+    ours, numpys = _structured._null_bases(ax, ay, closure), _structured._null_bases_reference(ax, ay, closure)
+    for a, b in zip(ours, numpys, strict=True):
+        assert a.shape == b.shape and np.abs(a - b).max() <= 1e-12 * max(1.0, float(np.abs(b).max()))
+    reduced = _structured._Reduced(q, ax, ay, closure)
+    verdicts = {True: 0, False: 0}
+    curvatures = [rng.normal(0.0, spread * float(np.diag(q).min()), (m, links)) for spread in (0.05, 3.0, 300.0)]
+    for h in [*curvatures, np.full((m, links), -2.0 * float(np.abs(q).sum(axis=1).max()))]:  # the last: negative definite
+        g = rng.normal(size=(m, links))
+        for shift in (0.0, 0.5 * float(np.diag(q).max())):
+            step, ref = reduced.step(h, g, shift), reduced.step_reference(h, g, shift)
+            assert (step is None) == (ref is None), shift
+            verdicts[step is None] += 1
+            if step is not None:
+                assert np.abs(step - ref).max() <= 1e-9 * np.abs(ref).max()
+                lin = np.stack([np.sum(ax * step, axis=1), np.sum(ay * step, axis=1)])
+                assert np.abs(lin + closure).max() <= 1e-12  # the linearised closure holds
+    assert verdicts[True] and verdicts[False]  # both verdicts were compared
+    ax[m // 2], ay[m // 2] = ax[m // 2, 0] * np.ones(links), ay[m // 2, 0] * np.ones(links)  # a knot of rank 1
+    for null_bases in (_structured._null_bases, _structured._null_bases_reference):
+        tri = null_bases(ax, ay, closure)[2]
+        assert abs(tri[m // 2, 2]) <= 1e-14 * np.abs(tri).max()
+    with pytest.raises(_structured._Singular, match="a knot is at a singular configuration"):
+        _structured._Reduced(q, ax, ay, closure)
+    shapes = rf"z \({m}, {links}, {links - 2}\), rng \({m}, {links}\), h \({m}, {links - 1}\)"
+    with pytest.raises(ValueError, match=rf"reduced_step: {shapes}, g .* do not match"):
+        core.compiled.reduced_step(reduced.z, reduced.range, np.zeros((m, links - 1)), np.zeros((m, links)), *reduced.bands,
+                                   0.0, np.empty((m, links)))
 
 
 def _single_loop(rng: np.random.Generator, n: int, K: int) -> tuple[planner.Linkage, np.ndarray]:
