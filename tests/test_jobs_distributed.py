@@ -223,3 +223,74 @@ def test_redis_gone_for_seconds_mid_batch_loses_nothing(tmp_path, body):
             worker.wait(30)
         redis_proc.kill()
         redis_proc.wait(10)
+
+
+#: Dramatiq's fetch without its reply: the queue's first message moved into a worker's
+#: acknowledgement set (KEYS: the queue, the set), as its script does before it replies.
+FETCH_WITHOUT_REPLY = """
+local id = redis.call('lpop', KEYS[1])
+if id then redis.call('sadd', KEYS[2], id) end
+return id
+"""
+
+
+def _until(condition, seconds: float, what: str) -> None:
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
+
+
+@needs_redis
+def test_a_chunk_whose_fetch_lost_its_reply_with_redis_runs_once_redis_is_back(tmp_path):
+    """The fetch race of an outage, caused on purpose: Dramatiq's fetch script moved a chunk's
+    message into the live worker's acknowledgement set and its reply died with Redis, so no
+    thread holds it (made by hand while the worker is paused). With the worker's heartbeat
+    going on, nothing requeues it; once Redis has been away and is back, the worker takes a new
+    identity and the message goes back to the queue after NBAR_JOBS_HEARTBEAT_S: the batch
+    finishes with every item once, each equal to the direct answer."""
+    import redis as redis_lib
+
+    from service.jobqueue.connection import NAMESPACE, QUEUE
+
+    port = free_port()
+    redis_proc, url = start_redis(port, aof_dir=tmp_path)
+    env = {"NBAR_JOBS_URL": url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
+    api_port = free_port()
+    api = start([nbar(), "serve", "--port", str(api_port), "--workers", "1"], api_port, env=env)
+    worker = _worker(url)
+    client = Client(f"http://127.0.0.1:{api_port}")
+    store = redis_lib.Redis.from_url(url)
+    try:
+        heartbeats = f"{NAMESPACE}:__heartbeats__"
+        _until(lambda: store.zcard(heartbeats) == 1, 30, "the worker never fetched")
+        (worker_id,) = [raw.decode() for raw in store.zrange(heartbeats, 0, -1)]
+        items = _items()[:20]  # four chunks
+        os.kill(worker.pid, signal.SIGSTOP)
+        try:
+            job = client.submit("batch", {"operation": "plan", "items": items})
+            moved = store.eval(FETCH_WITHOUT_REPLY, 2, f"{NAMESPACE}:{QUEUE}", f"{NAMESPACE}:__acks__.{worker_id}.{QUEUE}")
+            assert moved is not None
+        finally:
+            os.kill(worker.pid, signal.SIGCONT)
+        _until(lambda: client.status(job)["progress"]["done"] == 15, 60, "the other three chunks did not run")
+        time.sleep(float(HEARTBEAT_S) + 1.0)
+        st = client.status(job)
+        assert st["status"] == "running" and st["progress"]["done"] == 15  # a live worker's set is never requeued
+        redis_proc.kill()
+        redis_proc.wait(10)
+        time.sleep(1.5)
+        assert worker.poll() is None
+        redis_proc, _ = start_redis(port, aof_dir=tmp_path)
+        _until(lambda: client.status(job)["status"] != "running", 60, "the lost chunk never ran")
+        lines = [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
+        assert [x["index"] for x in lines] == list(range(len(items))) and all(x["status"] == 200 for x in lines)
+        assert [_comparable(x["answer"]) for x in lines] == _direct(items)
+        assert worker.poll() is None
+    finally:
+        stop(api)
+        if worker.poll() is None:
+            os.killpg(worker.pid, signal.SIGTERM)
+            worker.wait(30)
+        redis_proc.kill()
+        redis_proc.wait(10)

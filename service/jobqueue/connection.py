@@ -19,16 +19,18 @@ timeout, which runs any longer job twice; arq is asyncio-first and in limited ma
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import dramatiq
 import redis
 import redis.asyncio
 from dramatiq.brokers.redis import RedisBroker
 from dramatiq.middleware import Retries
-from redis.backoff import ExponentialBackoff
+from redis.backoff import ExponentialBackoff, NoBackoff
 from redis.retry import Retry
 
 #: The Dramatiq queue of chunk messages, and the actor that `nbar worker` declares on it.
@@ -69,12 +71,53 @@ def async_client(url: str) -> redis.asyncio.Redis:
     return redis.asyncio.Redis.from_url(url, **options)
 
 
-def make_broker(url: str, heartbeat_s: float) -> RedisBroker:
+class Broker(RedisBroker):
+    """Dramatiq's Redis broker that notes when one of its calls could not reach Redis (`lost`),
+    so that `renew` can give it a new identity once Redis is back.
+
+    Why: Dramatiq's fetch is a script that moves messages from the queue into this worker's
+    acknowledgement set and then replies with them. When Redis goes away after the script ran
+    but before its reply arrived, the messages sit in that set and no thread of the worker holds
+    them; Dramatiq requeues a set only when its worker's heartbeat stops, which for a live worker
+    is never. Under a new identity the old one's heartbeat stops, so after `heartbeat_s` every
+    message left in its set goes back to the queue: the lost ones run, and those this worker
+    still ran (their acknowledgements now go to the new set, where they are not) run again and
+    find their chunk already counted (`scripts.FINISH` counts a chunk once)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.lost = threading.Event()
+
+    def _dispatch(self, command: str) -> Callable[..., Any]:
+        call = super()._dispatch(command)
+
+        def dispatch(*args: Any) -> Any:
+            try:
+                return call(*args)
+            except OUTAGE:
+                self.lost.set()
+                raise
+
+        return dispatch
+
+    def renew(self) -> bool:
+        """After a call that could not reach Redis: take a new identity (True), else nothing."""
+        if not self.lost.is_set():
+            return False
+        self.lost.clear()
+        self.broker_id = str(uuid.uuid4())
+        return True
+
+
+def make_broker(url: str, heartbeat_s: float) -> Broker:
     """Dramatiq's Redis broker: one message per chunk, never retried by Dramatiq (the chunk's
     runner records every failure itself); a dead worker's messages come back after `heartbeat_s`
-    without its heartbeat, and every broker call may do that maintenance."""
-    return RedisBroker(client=sync_client(url), namespace=NAMESPACE, heartbeat_timeout=int(heartbeat_s * 1000),
-                       maintenance_chance=MAINTENANCE_CHANCE, middleware=[Retries(max_retries=0)])
+    without its heartbeat, and every broker call may do that maintenance. Its client does not
+    retry a call on a dropped connection: a fetch script that ran and lost its reply must
+    surface as an error (`Broker.lost`), not run again and leave its first messages behind."""
+    client = redis.Redis.from_url(url, **{**_options(), "retry": Retry(NoBackoff(), 0)})
+    return Broker(client=client, namespace=NAMESPACE, heartbeat_timeout=int(heartbeat_s * 1000),
+                  maintenance_chance=MAINTENANCE_CHANCE, middleware=[Retries(max_retries=0)])
 
 
 def send_chunks(broker: RedisBroker, job: str, chunks: range) -> None:
@@ -107,5 +150,5 @@ def persist(call: Callable[[], T], outage_s: float, sleep: Callable[[float], Non
             pause = min(2 * pause, 2.0)
 
 
-__all__ = ["ACTOR", "QUEUE", "RETRY_AFTER_S", "JobsUnavailable", "async_client", "make_broker", "persist", "send_chunks",
+__all__ = ["ACTOR", "QUEUE", "RETRY_AFTER_S", "Broker", "JobsUnavailable", "async_client", "make_broker", "persist", "send_chunks",
            "sync_client", "unavailable"]

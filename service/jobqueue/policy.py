@@ -2,11 +2,10 @@
 own pool), `nbar worker` (Redis) and a local `nbar batch`.
 
 - A chunk is `chunk_size` consecutive items (NBAR_BATCH_CHUNK_ITEMS), the unit a worker takes.
-- A pool worker of the embedded backend holds `AT_HAND` chunks: the one it runs and the next,
-  handed over already, so that it starts that one as soon as it ends the other (the round trip
-  between two chunks through the pool cost a tenth of a six-bar batch's time when it left the
-  process idle; `python -m bench.jobs`). `nbar worker` takes one chunk per thread, and Dramatiq
-  prefetches the next messages.
+- A worker process holds `AT_HAND` chunks: the one it runs and the next, handed over already
+  (through the embedded pool's queue, or fetched from Redis by a second thread of `nbar worker`),
+  so that it starts that one as soon as it ends the other (the round trip between two chunks
+  cost a tenth of a six-bar batch's time when it left the process idle; `python -m bench.jobs`).
 - A chunk whose process dies (killed, out of memory) runs again, up to `RETRIES` more times;
   then the job fails with `died()`. A pool that is full is waited for, never counted as a try.
 - A chunk past its time limit (NBAR_JOB_TIMEOUT_S, counted once a worker runs it) fails the
@@ -19,7 +18,7 @@ own pool), `nbar worker` (Redis) and a local `nbar batch`.
 
 from __future__ import annotations
 
-#: Chunks an embedded pool worker holds at a time: the one it runs and the next.
+#: Chunks a worker process holds at a time: the one it runs and the next.
 AT_HAND = 2
 #: Runs of one chunk after its process died, before the job fails.
 RETRIES = 3

@@ -6,9 +6,15 @@ unacknowledged messages go back to the queue once its heartbeat (sent every quar
 NBAR_JOBS_HEARTBEAT_S, also while every thread is busy) stops. SIGTERM stops taking messages
 and lets running chunks end.
 
+Each child has its next chunk at hand (`policy.AT_HAND` Dramatiq threads per child): while it
+runs one chunk, another thread has fetched the next and queued it in the pool, so the child
+starts it as soon as it ends the other.
+
 Redis may go away for a while: the worker stays up, its own calls wait for Redis
 (`connection.persist`, up to NBAR_JOBS_OUTAGE_S), so a chunk finished during an outage is
-stored once Redis is back, and Dramatiq's consumers reconnect by themselves.
+stored once Redis is back, and Dramatiq's consumers reconnect by themselves. Once Redis answers
+again the worker takes a new identity (`connection.Broker`), so that a message whose fetch lost
+its reply in the outage goes back to the queue after NBAR_JOBS_HEARTBEAT_S.
 """
 
 from __future__ import annotations
@@ -27,7 +33,6 @@ from typing import Any, TypeVar
 
 import orjson
 import pebble
-from dramatiq.brokers.redis import RedisBroker
 
 from service.caps import Caps
 from service.endpoints import answers
@@ -152,23 +157,29 @@ def run_chunk_message(job: str, k: int) -> None:
         state.store.finish(rec, k, out)
 
 
-def _heartbeat(broker: RedisBroker) -> None:
-    """One broker call (the heartbeat, also while every thread is busy); an outage is waited out."""
+def _heartbeat(broker: connection.Broker) -> None:
+    """One broker call (the heartbeat, also while every thread is busy); an outage is waited out,
+    and once Redis answers after one the broker takes a new identity (`connection.Broker`)."""
     try:
         broker.do_qsize(connection.QUEUE)
     except connection.OUTAGE as exc:
         log.warning("Redis cannot be reached (%s); waiting for it", type(exc).__name__)
+        return
+    if broker.renew():
+        log.warning("Redis is back: this worker takes a new identity; messages left in the old one's acknowledgement set "
+                    "go back to the queue in NBAR_JOBS_HEARTBEAT_S")
 
 
 def main(threads: int | None = None) -> int:
-    """Run until SIGTERM or SIGINT; `threads` chunks at a time (default NBAR_WORKERS)."""
+    """Run until SIGTERM or SIGINT; `threads` chunks at a time (default NBAR_WORKERS), each
+    child process with its next chunk at hand (`policy.AT_HAND`)."""
     global _STATE
     settings = Settings()
     if not settings.jobs_url:
         print("nbar worker: set NBAR_JOBS_URL=redis://host:port/db (the API's too)", file=sys.stderr)
         return 2
     threads = threads or settings.workers
-    import dramatiq  # its default prefetch (2 per thread) keeps the next chunk at hand while one runs
+    import dramatiq
 
     broker = connection.make_broker(settings.jobs_url, settings.jobs_heartbeat_s)
     dramatiq.actor(broker=broker, actor_name=connection.ACTOR, queue_name=connection.QUEUE, max_retries=0)(run_chunk_message)
@@ -179,7 +190,9 @@ def main(threads: int | None = None) -> int:
         future.result(timeout=120)
     _STATE = _State(WorkerStore(settings.jobs_url, settings.jobs_ttl_s, settings.job_timeout_s, settings.jobs_outage_s),
                     pool, Caps.of(settings), settings.job_timeout_s)
-    worker = dramatiq.Worker(broker, worker_threads=threads, queues={connection.QUEUE}, worker_timeout=IDLE_POLL_MS)
+    # a thread per chunk at hand: while a child runs one chunk, its next is fetched and waits in pebble's queue
+    worker = dramatiq.Worker(broker, worker_threads=threads * policy.AT_HAND, queues={connection.QUEUE},
+                             worker_timeout=IDLE_POLL_MS)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
