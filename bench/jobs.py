@@ -108,11 +108,13 @@ def _stages(items: list[dict]) -> dict[str, float]:
         problem.describe(path)
     t4 = time.perf_counter()
     answers = [plan_answer(r)[1] for r in reqs]
-    packer = Packer()
+    chunk = Settings().batch_chunk_items  # packed a chunk at a time, as a worker packs them
     t5 = time.perf_counter()
-    for k, answer in enumerate(answers):
-        packer.add({"index": k, "status": 200, "answer": answer})
-    packer.pack(lines=True)
+    for lo in range(0, len(answers), chunk):
+        packer = Packer()
+        for k, answer in enumerate(answers[lo:lo + chunk], lo):
+            packer.add({"index": k, "status": 200, "answer": answer})
+        packer.pack(lines=True)
     t6 = time.perf_counter()
     per = 1e3 / len(items)
     return {"parse and validate": (t1 - t0) * per, "caps and resolve": (t2 - t1) * per, "plan": (t3 - t2) * per,
