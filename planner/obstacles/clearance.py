@@ -374,9 +374,10 @@ class _Steps:
             name = obs.items[int(self.which[0, 0])].name
             raise ObstacleError(f"the base (link 0) is within {self.dist[0, 0]:.6g} of obstacle {name!r}, less than the "
                                 f"margin {obs.margin:g} (clearance + link width): it never moves, so no motion keeps clear")
-        if not is_clear(self.clear, obs.margin).all():
-            raise _collision(obs, self.clear, self.which, self.position,
-                             np.flatnonzero(~is_clear(self.clear, obs.margin).all(axis=1))[:1], "the path collides")
+        clear = self.clear
+        held = is_clear(clear, obs.margin)
+        if not held.all():
+            raise _collision(obs, clear, self.which, self.position, np.flatnonzero(~held.all(axis=1))[:1], "the path collides")
         self._split(budget)
 
     @property
