@@ -4,8 +4,10 @@ worker is killed in the middle, and every item's answer must equal the direct ca
 and progress work across processes; the same request on both APIs is one job. Redis itself is
 killed in the middle of a batch and started again seconds later (with AOF, as
 docker/compose.yaml runs it): the jobs endpoints answer 503 meanwhile, the synchronous ones
-200, the worker stays up, and the batch finishes with every item once. The embedded default is
-tested the same way without Redis (a pool worker killed mid-batch).
+200, the worker stays up, and the batch finishes with every item once; a chunk whose fetch lost its
+reply with Redis runs once Redis is back, and the worker's broker never runs a dropped call
+twice. The embedded default is tested the same way without Redis (a pool worker killed
+mid-batch).
 
 Without `redis-server` (Debian's redis-server) the Redis tests skip, unless
 NBAR_REQUIRE_REDIS=1 (as `.ci/run` sets), where they fail instead.
@@ -294,3 +296,43 @@ def test_a_chunk_whose_fetch_lost_its_reply_with_redis_runs_once_redis_is_back(t
             worker.wait(30)
         redis_proc.kill()
         redis_proc.wait(10)
+
+
+def test_a_workers_broker_tries_a_dropped_call_once_then_takes_a_new_identity():
+    """A fetch must not run again on a dropped connection (the messages of the run whose reply
+    was lost would be left behind unseen): against a server that accepts and drops every
+    connection, `nbar worker`'s broker connects once per call and raises (the API's retries
+    once), notes the outage, and takes a new identity once."""
+    import socket
+    import threading
+
+    from service.jobqueue import connection
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    accepted: list[int] = []
+
+    def drop_every_connection() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            accepted.append(1)
+            conn.close()
+
+    threading.Thread(target=drop_every_connection, daemon=True).start()
+    url = f"redis://127.0.0.1:{server.getsockname()[1]}/0"
+    try:
+        for consumer, connections in ((True, 1), (False, 2)):
+            broker = connection.make_broker(url, 2.0, consumer=consumer)
+            accepted.clear()
+            with pytest.raises(connection.OUTAGE):
+                broker.do_qsize(connection.QUEUE)
+            assert len(accepted) == connections, consumer
+        before = broker.broker_id
+        assert broker.renew() and broker.broker_id != before
+        assert not broker.renew() and not broker.lost.is_set()  # once per outage
+    finally:
+        server.close()

@@ -109,13 +109,15 @@ class Broker(RedisBroker):
         return True
 
 
-def make_broker(url: str, heartbeat_s: float) -> Broker:
+def make_broker(url: str, heartbeat_s: float, consumer: bool = False) -> Broker:
     """Dramatiq's Redis broker: one message per chunk, never retried by Dramatiq (the chunk's
     runner records every failure itself); a dead worker's messages come back after `heartbeat_s`
-    without its heartbeat, and every broker call may do that maintenance. Its client does not
-    retry a call on a dropped connection: a fetch script that ran and lost its reply must
-    surface as an error (`Broker.lost`), not run again and leave its first messages behind."""
-    client = redis.Redis.from_url(url, **{**_options(), "retry": Retry(NoBackoff(), 0)})
+    without its heartbeat, and every broker call may do that maintenance. A `consumer`'s (`nbar
+    worker`'s) client does not retry a call on a dropped connection: a fetch script that ran and
+    lost its reply must surface as an error (`Broker.lost`), not run again and leave its first
+    messages behind. (The API's retries once: an enqueue run twice sends a chunk twice, which
+    counts once.)"""
+    client = redis.Redis.from_url(url, **{**_options(), "retry": Retry(NoBackoff(), 0)}) if consumer else sync_client(url)
     return Broker(client=client, namespace=NAMESPACE, heartbeat_timeout=int(heartbeat_s * 1000),
                   maintenance_chance=MAINTENANCE_CHANCE, middleware=[Retries(max_retries=0)])
 

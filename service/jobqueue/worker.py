@@ -181,7 +181,7 @@ def main(threads: int | None = None) -> int:
     threads = threads or settings.workers
     import dramatiq
 
-    broker = connection.make_broker(settings.jobs_url, settings.jobs_heartbeat_s)
+    broker = connection.make_broker(settings.jobs_url, settings.jobs_heartbeat_s, consumer=True)
     dramatiq.actor(broker=broker, actor_name=connection.ACTOR, queue_name=connection.QUEUE, max_retries=0)(run_chunk_message)
     pool = pebble.ProcessPool(max_workers=threads, initializer=_child_init, initargs=answers.worker_args(settings),
                               context=multiprocessing.get_context("spawn"))
