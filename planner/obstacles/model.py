@@ -54,13 +54,15 @@ class Obstacle:
     vertices: np.ndarray
     radius: float = 0.0
 
-    @property
+    @cached_property
     def anchor(self) -> np.ndarray:
         """A point of the obstacle `(2,)` (the centre, or the hull's vertex mean), about which a
         winding number is taken."""
-        return self.vertices.mean(axis=0)
+        mean = self.vertices.sum(axis=0) / self.vertices.shape[0]  # numpy's mean, without its wrapper
+        mean.setflags(write=False)
+        return mean
 
-    @property
+    @cached_property
     def reach(self) -> float:
         """The radius of a circle about `anchor` that holds the obstacle."""
         return self.radius + float(np.sqrt(((self.vertices - self.anchor) ** 2).sum(axis=1)).max())
@@ -292,7 +294,7 @@ class _Packed:
         centres = np.array([items[j].vertices[0] for j in circles]).reshape(-1, 2)
         hulls = [items[j].vertices for j in polygons]
         v = np.concatenate(hulls) if hulls else np.zeros((0, 2))
-        e = (np.concatenate([np.roll(h, -1, axis=0) for h in hulls]) if hulls else np.zeros((0, 2))) - v
+        e = (np.concatenate([np.vstack((h[1:], h[:1])) for h in hulls]) if hulls else np.zeros((0, 2))) - v  # next vertex
         ends = np.cumsum([h.shape[0] for h in hulls]).tolist()
         spans = [(end - h.shape[0], end) for h, end in zip(hulls, ends, strict=True)]
         return cls(len(items), [o.anchor.tolist() for o in items], [o.reach for o in items],
