@@ -172,29 +172,64 @@ def test_the_embedded_default_survives_a_killed_pool_worker(tmp_path):
         stop(proc)
 
 
+class _OnAof:
+    """Redis on an AOF file, an API and one `nbar worker` on it (chunks of 5 items): `redis` is
+    the server's process (`restart` kills it, waits, and starts it again on the same port and
+    file), `base` the API's URL. Everything is stopped at the end of the `with` block."""
+
+    def __init__(self, tmp_path) -> None:
+        self.tmp_path, self.port = tmp_path, free_port()
+        self.redis, self.url = start_redis(self.port, aof_dir=tmp_path)
+        env = {"NBAR_JOBS_URL": self.url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
+        api_port = free_port()
+        self.api = start([nbar(), "serve", "--port", str(api_port), "--workers", "1"], api_port, env=env)
+        self.worker = _worker(self.url)
+        self.base = f"http://127.0.0.1:{api_port}"
+
+    def __enter__(self) -> _OnAof:
+        return self
+
+    def kill_redis(self) -> None:
+        self.redis.kill()
+        self.redis.wait(10)
+
+    def start_redis(self) -> None:
+        self.redis, _ = start_redis(self.port, aof_dir=self.tmp_path)
+
+    def __exit__(self, *exc: object) -> None:
+        stop(self.api)
+        if self.worker.poll() is None:
+            os.killpg(self.worker.pid, signal.SIGTERM)
+            self.worker.wait(30)
+        self.kill_redis()
+
+
+def _every_item_once(client: Client, job: str, items: list[dict]) -> None:
+    """The batch's lines: every item once, in order, each 200 and equal to the direct answer."""
+    lines = [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
+    assert [x["index"] for x in lines] == list(range(len(items))) and all(x["status"] == 200 for x in lines)
+    assert [_comparable(x["answer"]) for x in lines] == _direct(items)
+
+
+def _until(condition, seconds: float, what: str) -> None:
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
+
+
 @needs_redis
 def test_redis_gone_for_seconds_mid_batch_loses_nothing(tmp_path, body):
     """Redis killed (SIGKILL) in the middle of a batch and started again 3 s later on the same
     port and AOF file: meanwhile every jobs endpoint answers 503 with Retry-After within 5 s,
     /v1/plan answers 200 and /readyz says the jobs cannot be served; the worker stays up, and
     the batch finishes with every item exactly once, each equal to the direct answer."""
-    port = free_port()
-    redis_proc, url = start_redis(port, aof_dir=tmp_path)
-    env = {"NBAR_JOBS_URL": url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
-    api_port = free_port()
-    api = start([nbar(), "serve", "--port", str(api_port), "--workers", "1"], api_port, env=env)
-    worker = _worker(url)
-    base = f"http://127.0.0.1:{api_port}"
-    try:
-        items = _items()
-        client = Client(base)
+    with _OnAof(tmp_path) as run:
+        base, items, client = run.base, _items(), Client(run.base)
         job = client.submit("batch", {"operation": "plan", "items": items})
-        deadline = time.monotonic() + 60
-        while client.status(job)["progress"]["done"] < 20 and time.monotonic() < deadline:
-            time.sleep(0.05)
+        _until(lambda: client.status(job)["progress"]["done"] >= 20, 60, "the batch did not start")
         assert client.status(job)["status"] == "running"
-        redis_proc.kill()
-        redis_proc.wait(10)
+        run.kill_redis()
         down_at = time.monotonic()
         calls = {"submit": ("POST", "/v1/jobs", {"operation": "plan", "request": body}),
                  "status": ("GET", f"/v1/jobs/{job}", None), "long poll": ("GET", f"/v1/jobs/{job}?wait=10", None),
@@ -208,23 +243,14 @@ def test_redis_gone_for_seconds_mid_batch_loses_nothing(tmp_path, body):
         ready = httpx.get(base + "/readyz", timeout=10)
         assert ready.status_code == 200 and ready.json()["jobs"]["ready"] is False
         time.sleep(max(0.0, 3.0 - (time.monotonic() - down_at)))
-        assert worker.poll() is None, "nbar worker exited while Redis was away"
-        redis_proc, _ = start_redis(port, aof_dir=tmp_path)
+        assert run.worker.poll() is None, "nbar worker exited while Redis was away"
+        run.start_redis()
         assert httpx.get(base + "/readyz", timeout=10).json()["jobs"]["ready"] is True
         st = client.status(job)
         assert st["status"] in ("running", "done") and st["progress"]["done"] >= 20  # kept through the restart
         client.wait(job)
-        lines = [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
-        assert [x["index"] for x in lines] == list(range(ITEMS)) and all(x["status"] == 200 for x in lines)
-        assert [_comparable(x["answer"]) for x in lines] == _direct(items)
-        assert worker.poll() is None
-    finally:
-        stop(api)
-        if worker.poll() is None:
-            os.killpg(worker.pid, signal.SIGTERM)
-            worker.wait(30)
-        redis_proc.kill()
-        redis_proc.wait(10)
+        _every_item_once(client, job, items)
+        assert run.worker.poll() is None
 
 
 #: Dramatiq's fetch without its reply: the queue's first message moved into a worker's
@@ -234,13 +260,6 @@ local id = redis.call('lpop', KEYS[1])
 if id then redis.call('sadd', KEYS[2], id) end
 return id
 """
-
-
-def _until(condition, seconds: float, what: str) -> None:
-    deadline = time.monotonic() + seconds
-    while not condition():
-        assert time.monotonic() < deadline, what
-        time.sleep(0.05)
 
 
 @needs_redis
@@ -255,48 +274,30 @@ def test_a_chunk_whose_fetch_lost_its_reply_with_redis_runs_once_redis_is_back(t
 
     from service.jobqueue.connection import NAMESPACE, QUEUE
 
-    port = free_port()
-    redis_proc, url = start_redis(port, aof_dir=tmp_path)
-    env = {"NBAR_JOBS_URL": url, "NBAR_BATCH_CHUNK_ITEMS": "5", "NBAR_JOBS_HEARTBEAT_S": HEARTBEAT_S}
-    api_port = free_port()
-    api = start([nbar(), "serve", "--port", str(api_port), "--workers", "1"], api_port, env=env)
-    worker = _worker(url)
-    client = Client(f"http://127.0.0.1:{api_port}")
-    store = redis_lib.Redis.from_url(url)
-    try:
+    with _OnAof(tmp_path) as run:
+        client, store = Client(run.base), redis_lib.Redis.from_url(run.url)
         heartbeats = f"{NAMESPACE}:__heartbeats__"
         _until(lambda: store.zcard(heartbeats) == 1, 30, "the worker never fetched")
         (worker_id,) = [raw.decode() for raw in store.zrange(heartbeats, 0, -1)]
         items = _items()[:20]  # four chunks
-        os.kill(worker.pid, signal.SIGSTOP)
+        os.kill(run.worker.pid, signal.SIGSTOP)
         try:
             job = client.submit("batch", {"operation": "plan", "items": items})
             moved = store.eval(FETCH_WITHOUT_REPLY, 2, f"{NAMESPACE}:{QUEUE}", f"{NAMESPACE}:__acks__.{worker_id}.{QUEUE}")
             assert moved is not None
         finally:
-            os.kill(worker.pid, signal.SIGCONT)
+            os.kill(run.worker.pid, signal.SIGCONT)
         _until(lambda: client.status(job)["progress"]["done"] == 15, 60, "the other three chunks did not run")
         time.sleep(float(HEARTBEAT_S) + 1.0)
         st = client.status(job)
         assert st["status"] == "running" and st["progress"]["done"] == 15  # a live worker's set is never requeued
-        redis_proc.kill()
-        redis_proc.wait(10)
+        run.kill_redis()
         time.sleep(1.5)
-        assert worker.poll() is None
-        redis_proc, _ = start_redis(port, aof_dir=tmp_path)
+        assert run.worker.poll() is None
+        run.start_redis()
         _until(lambda: client.status(job)["status"] != "running", 60, "the lost chunk never ran")
-        lines = [orjson.loads(x) for x in client.result(job, "ndjson").splitlines()]
-        assert [x["index"] for x in lines] == list(range(len(items))) and all(x["status"] == 200 for x in lines)
-        assert [_comparable(x["answer"]) for x in lines] == _direct(items)
-        assert worker.poll() is None
-    finally:
-        stop(api)
-        if worker.poll() is None:
-            os.killpg(worker.pid, signal.SIGTERM)
-            worker.wait(30)
-        redis_proc.kill()
-        redis_proc.wait(10)
-
+        _every_item_once(client, job, items)
+        assert run.worker.poll() is None
 
 def test_a_workers_broker_tries_a_dropped_call_once_then_takes_a_new_identity():
     """A fetch must not run again on a dropped connection (the messages of the run whose reply
