@@ -379,8 +379,8 @@ class _Reduced:
         hd = q @ self.range + curv * self.range
         rhs = -np.einsum("kir,ki->kr", z, g + hd).ravel()
         diag = np.einsum("kia,ki,kib->kab", z, curv, z)
-        diag[:, np.arange(r), np.arange(r)] += np.diag(q)[:, None]
-        blocks = [diag] + [np.diag(q, e)[:, None, None] * self._cross[e - 1] for e in (1, 2) if e < m]
+        diag[:, np.arange(r), np.arange(r)] += self.bands[0][:, None]
+        blocks = [diag] + [self.bands[e][:, None, None] * self._cross[e - 1] for e in (1, 2) if e < m]
         band = _banded(blocks, m, r)
         try:
             factor = scipy.linalg.cholesky_banded(band, check_finite=False)
